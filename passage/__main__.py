@@ -1,0 +1,5 @@
+"""``python -m passage``."""
+
+from passage.cli import entry
+
+entry()

@@ -1,0 +1,135 @@
+"""The ``passage`` command: one function per subcommand, dispatched from a table.
+
+Exit status: 0 success; 1 the planner ran and found no path (the report is
+still written); 2 bad input (one line on stderr, nothing overwritten).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import os
+import sys
+from collections.abc import Callable, Sequence
+
+from passage.quiet import import_pybullet_quietly
+
+import_pybullet_quietly()
+
+from planner import PLANNERS, PlanReport, plan_baseline, quiet_ompl, write_report  # noqa: E402
+from sim import ParameterError, PassageError, SceneSpec, World, load_scene, parse_params  # noqa: E402
+
+EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _scene_from_args(args: argparse.Namespace) -> SceneSpec:
+    return load_scene(args.scene, parse_params(args.param or []))
+
+
+def _positive(name: str, value: float) -> float:
+    if not value > 0:
+        raise ParameterError(f"{name} must be > 0, got {value:g}")
+    return value
+
+
+def _check_output(path: str | None) -> None:
+    """Fail early (exit 2, nothing written) when an output path cannot be written."""
+    if path is None:
+        return
+    parent = os.path.dirname(os.path.abspath(path)) or "."
+    if os.path.isdir(path):
+        raise ParameterError(f"output {path!r} is a directory")
+    probe = parent
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.access(probe, os.W_OK):
+        raise ParameterError(f"cannot write output {path!r}: {probe!r} is not writable")
+
+
+def format_table(report: PlanReport, label: str) -> str:
+    """A one-row summary in the layout of the paper's Table 1."""
+    t = report.times_s
+    head = f"{'':16}{'T_all(s)':>10}{'T_C(s)':>10}{'T_R(s)':>10}{'T_S(s)':>10}{'Num_node':>10}{'Num_R':>8}{'checks':>10}  result"
+    ret = "N/A" if report.method != "interactive" else f"{t.retraction:.3f}"
+    num_r = "N/A" if report.method != "interactive" else str(report.num_retractions)
+    result = "path found, verified" if report.success else "no path"
+    row = (
+        f"{label:16}{t.total:>10.3f}{t.connection:>10.3f}{ret:>10}{t.smoothing:>10.3f}"
+        f"{report.num_nodes:>10}{num_r:>8}{report.collision_checks:>10}  {result}"
+    )
+    return head + "\n" + row
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    """``passage plan``: a plain OMPL planner from start to goal (the baseline)."""
+    scene = _scene_from_args(args)
+    _positive("--timeout", args.timeout)
+    if args.planner not in PLANNERS:
+        raise ParameterError(f"unknown planner {args.planner!r}; valid: {', '.join(PLANNERS)}")
+    _check_output(args.report)
+    with World(scene) as world:
+        report = plan_baseline(world, planner=args.planner, timeout=args.timeout, seed=args.seed)
+    if args.report:
+        write_report(args.report, report)
+    print(format_table(report, args.planner))
+    return EXIT_OK if report.success else EXIT_NO_PATH
+
+
+def _add_scene_args(p: argparse.ArgumentParser, default: str | None = "lhole") -> None:
+    p.add_argument("--scene", default=default, help="built-in scene (lhole, lhole3d) or a scene file")
+    p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = argparse.ArgumentParser(prog="passage", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of input errors")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("plan", help="a plain OMPL planner from start to goal (the baseline)")
+    _add_scene_args(p)
+    p.add_argument("--planner", default="rrtconnect", help=f"one of {', '.join(PLANNERS)}")
+    p.add_argument("--timeout", type=float, default=60.0, help="planner time limit [s]")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--report", default=None, help="write the report JSON here")
+    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
+    return parser
+
+
+#: Subcommand names -> handlers.
+COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "plan": cmd_plan,
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    pass
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``passage`` command; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # argparse: usage errors are bad input
+        return EXIT_BAD_INPUT if e.code not in (0, None) else EXIT_OK
+    quiet_ompl(getattr(args, "verbose", False))
+    try:
+        return COMMANDS[args.command](args)
+    except PassageError as e:
+        if args.debug:
+            raise
+        print(f"passage {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print(f"passage {args.command}: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        gc.collect()  # release OMPL objects before shutdown: no nanobind leak lines
+
+
+def entry() -> None:
+    """Console-script entry point."""
+    code = main()
+    gc.collect()
+    sys.exit(code)

@@ -1,0 +1,77 @@
+"""The baseline: a plain OMPL planner from start to goal in the World (the paper's basic BiRRT)."""
+
+from __future__ import annotations
+
+import time
+
+from planner.ompl_setup import OmplContext, planner_class, seed_ompl
+from planner.report import PlanReport, Times, as_tuple
+from planner.verify import planner_data_size, simplify_path, verify_path
+from sim import ParameterError, World
+
+
+def plan_baseline(
+    world: World,
+    *,
+    planner: str = "rrtconnect",
+    timeout: float = 60.0,
+    seed: int | None = None,
+    simplify_time: float = 1.0,
+) -> PlanReport:
+    """Plan from the scene's start to its goal with one OMPL planner.
+
+    Only an exact solution counts. The path is simplified, then re-verified
+    densely.
+
+    Args:
+        world: The world to plan in.
+        planner: A name of `planner.ompl_setup.PLANNERS`.
+        timeout: Time limit for the planner [s], > 0.
+        seed: Seed for OMPL's RNG (effective for the first planner in a process).
+        simplify_time: Time limit for the path simplifier [s].
+    """
+    planner_class(planner)
+    if not timeout > 0:
+        raise ParameterError(f"timeout must be > 0 seconds, got {timeout}")
+    seed_ompl(seed)
+    scene = world.scene
+    checks0 = world.collision_checks
+    t0 = time.perf_counter()
+    with OmplContext(world) as ctx:
+        ss = ctx.setup
+        ss.setStartAndGoalStates(ctx.to_state(scene.start), ctx.to_state(scene.goal))
+        pl = ctx.make_planner(planner)
+        ss.setPlanner(pl)
+        ss.setup()
+        tc = time.perf_counter()
+        ss.solve(float(timeout))
+        t_conn = time.perf_counter() - tc
+        exact = bool(ss.haveExactSolutionPath())
+        num_nodes = planner_data_size(ctx, pl)
+        path: list = []
+        t_smooth = 0.0
+        verified = False
+        min_d = float("nan")
+        if exact:
+            ts = time.perf_counter()
+            raw = ctx.path_configs(ss.getSolutionPath())
+            path = simplify_path(ctx, raw, max_time=simplify_time)
+            check = verify_path(world, path)
+            verified, min_d = check.valid, check.min_distance
+            t_smooth = time.perf_counter() - ts
+        del pl, ss
+    total = time.perf_counter() - t0
+    return PlanReport(
+        success=exact and verified,
+        scene=scene.describe(),
+        times_s=Times(total=total, retraction=0.0, connection=t_conn, smoothing=t_smooth),
+        num_nodes=num_nodes,
+        num_retractions=0,
+        num_seeds=2,
+        collision_checks=world.collision_checks - checks0,
+        path=tuple(as_tuple(q) for q in path),
+        path_verified=verified,
+        path_min_distance=min_d,
+        method="basic_birrt" if planner == "rrtconnect" else planner,
+        seed=seed,
+    )

@@ -1,0 +1,175 @@
+"""OMPL bound to a World: the state space, validity checker, motion validator and planners.
+
+The SE(2) and SE(3) spaces are weighted so that OMPL's distance equals
+`World.distance_bound`: translation + part radius x rotation angle (OMPL's SO(3)
+distance is half the rotation angle, hence weight 2 r there). One unit of OMPL
+distance is then at most one scene unit of travel for any point of the part.
+"""
+
+from __future__ import annotations
+
+import gc
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import ompl.base as ob
+import ompl.geometric as og
+import ompl.util as ou
+
+from sim import ParameterError, World
+from sim.space import ConfigLike, Vec
+
+#: Planner names -> OMPL planner classes.
+PLANNERS: dict[str, Callable[[Any], Any]] = {
+    "rrtconnect": og.RRTConnect,
+    "rrt": og.RRT,
+    "rrtstar": og.RRTstar,
+    "kpiece1": og.KPIECE1,
+    "bkpiece1": og.BKPIECE1,
+    "lbkpiece1": og.LBKPIECE1,
+    "bitstar": og.BITstar,
+    "prm": og.PRM,
+    "prmstar": og.PRMstar,
+    "fmt": og.FMT,
+}
+
+#: Human-readable names, as OMPL's benchmark logs and the paper name them.
+PLANNER_LABELS: dict[str, str] = {
+    "rrtconnect": "RRTConnect",
+    "rrt": "RRT",
+    "rrtstar": "RRTstar",
+    "kpiece1": "KPIECE1",
+    "bkpiece1": "BKPIECE1",
+    "lbkpiece1": "LBKPIECE1",
+    "bitstar": "BITstar",
+    "prm": "PRM",
+    "prmstar": "PRMstar",
+    "fmt": "FMT",
+}
+
+
+def planner_class(name: str) -> Callable[[Any], Any]:
+    """The OMPL class for a planner name; unknown names raise `ParameterError` listing the valid ones."""
+    try:
+        return PLANNERS[name.lower()]
+    except KeyError:
+        raise ParameterError(f"unknown planner {name!r}; valid: {', '.join(PLANNERS)}") from None
+
+
+_quiet = False
+
+
+def quiet_ompl(verbose: bool = False) -> None:
+    """OMPL's log level: warnings only, unless ``verbose``."""
+    ou.setLogLevel(ou.LOG_INFO if verbose else ou.LOG_WARN)
+
+
+def seed_ompl(seed: int | None) -> None:
+    """Seed OMPL's global RNG; takes effect only before the first planner of the process exists."""
+    if seed is not None:
+        ou.RNG.setSeed(int(seed) & 0x7FFFFFFF or 1)
+
+
+class WorldMotionValidator(ob.MotionValidator):  # type: ignore[misc]
+    """OMPL motion validator that checks motions with `World.check_motion` (conservative advancement)."""
+
+    def __init__(self, si: Any, world: World, to_config: Callable[[Any], Vec]) -> None:
+        super().__init__(si)
+        self._world = world
+        self._to_config = to_config
+        self.motions = 0
+
+    def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802 - OMPL's name
+        self.motions += 1
+        return self._world.check_motion(self._to_config(s1), self._to_config(s2)).valid
+
+
+class OmplContext:
+    """An OMPL SimpleSetup over a World's scene; owns every OMPL object it makes.
+
+    Call `close` (or use it as a context manager) when done: OMPL objects still
+    alive at interpreter exit make nanobind print leak warnings.
+
+    Args:
+        world: The world whose scene and queries OMPL uses.
+    """
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+        scene = world.scene
+        self.space_name = scene.space
+        if scene.space == "se2":
+            space = ob.SE2StateSpace()
+            bounds = ob.RealVectorBounds(2)
+            space.setSubspaceWeight(1, max(world.part_radius, 1e-6))
+        else:
+            space = ob.SE3StateSpace()
+            bounds = ob.RealVectorBounds(3)
+            space.setSubspaceWeight(1, 2.0 * max(world.part_radius, 1e-6))
+        for i, (lo, hi) in enumerate(zip(scene.bounds_low, scene.bounds_high)):
+            bounds.setLow(i, float(lo))
+            bounds.setHigh(i, float(hi))
+        space.setBounds(bounds)
+        self.space = space
+        self.setup = og.SimpleSetup(space)
+        self.si = self.setup.getSpaceInformation()
+        self.setup.setStateValidityChecker(self._is_valid)
+        self.validator = WorldMotionValidator(self.si, world, self.to_config)
+        self.si.setMotionValidator(self.validator)
+        self.si.setup()
+
+    # -- conversions --------------------------------------------------------------
+    def to_config(self, s: Any) -> Vec:
+        """The configuration array of an OMPL state."""
+        if self.space_name == "se2":
+            return np.array([s.getX(), s.getY(), s.getYaw()])
+        r = s.rotation()
+        return np.array([s.getX(), s.getY(), s.getZ(), r.x, r.y, r.z, r.w])
+
+    def to_state(self, q: ConfigLike, state: Any | None = None) -> Any:
+        """An OMPL state (new, or ``state`` overwritten) at configuration ``q``."""
+        s = self.space.allocState() if state is None else state
+        if self.space_name == "se2":
+            s.setX(float(q[0]))
+            s.setY(float(q[1]))
+            s.setYaw(float(q[2]))
+        else:
+            s.setXYZ(float(q[0]), float(q[1]), float(q[2]))
+            r = s.rotation()
+            r.x, r.y, r.z, r.w = (float(q[3]), float(q[4]), float(q[5]), float(q[6]))
+        return s
+
+    def _is_valid(self, s: Any) -> bool:
+        return self.world.is_valid(self.to_config(s))
+
+    def path_configs(self, path: Any) -> list[Vec]:
+        """The configurations of an OMPL geometric path."""
+        return [self.to_config(path.getState(i)) for i in range(path.getStateCount())]
+
+    def make_path(self, configs: Sequence[ConfigLike]) -> Any:
+        """An OMPL PathGeometric through ``configs``."""
+        path = og.PathGeometric(self.si)
+        for q in configs:
+            path.append(self.to_state(q))
+        return path
+
+    def make_planner(self, name: str, *, range_: float | None = None) -> Any:
+        """A fresh planner of the given name on this context's space information."""
+        planner = planner_class(name)(self.si)
+        if range_ is not None and hasattr(planner, "setRange"):
+            planner.setRange(float(range_))
+        return planner
+
+    def close(self) -> None:
+        """Drop every OMPL object this context holds and collect them."""
+        for attr in ("validator", "setup", "si", "space"):
+            if hasattr(self, attr):
+                delattr(self, attr)
+        gc.collect()
+
+    def __enter__(self) -> OmplContext:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,137 @@
+"""The plan report (`report.json`) of DESIGN.md, as frozen dataclasses."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Times:
+    """Wall-clock times of a plan [s], split as the paper's Table 1.
+
+    Attributes:
+        total: T_all: everything from rough path (or start/goal) to verified path.
+        retraction: T_R: the random retraction of in-collision samples.
+        connection: T_C: connecting seeds (or start and goal) with OMPL.
+        smoothing: T_S: shortcutting the path and verifying it.
+    """
+
+    total: float = 0.0
+    retraction: float = 0.0
+    connection: float = 0.0
+    smoothing: float = 0.0
+
+
+@dataclass(frozen=True)
+class Interference:
+    """One contact that blocks a failed segment.
+
+    Attributes:
+        obstacle: Obstacle name.
+        point: Contact point on the obstacle, world frame [scene units].
+        normal: Direction the part would have to move to get out, world frame.
+        depth: How deep the part is in, or how close (negative) [scene units].
+        side: Which configuration of the nearest pair: "a" (start side) or "b" (goal side).
+    """
+
+    obstacle: str
+    point: tuple[float, ...]
+    normal: tuple[float, ...]
+    depth: float
+    side: str
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Why a plan failed, for the user who re-plans and the designer who resizes.
+
+    Attributes:
+        segment: Index of the seed pair that could not be connected.
+        nearest_pair: The closest configurations of the two trees (start side, goal side).
+        gap: Distance between them: ``config`` (OMPL's C-space metric) and
+            ``workspace`` (bound on part-point travel) [scene units].
+        interference: Contacts at both configurations of the pair.
+        suggestion: Plain-words advice.
+    """
+
+    segment: int
+    nearest_pair: tuple[tuple[float, ...], tuple[float, ...]]
+    gap: dict[str, float]
+    interference: tuple[Interference, ...]
+    suggestion: str
+
+
+@dataclass(frozen=True)
+class PlanReport:
+    """The outcome of a plan, baseline or interactive (`report.json`).
+
+    Attributes:
+        success: True when an exact, verified path was found.
+        scene: ``{name, params}`` of the scene.
+        times_s: Time split [s].
+        num_nodes: Configurations added to all OMPL trees or roadmaps.
+        num_retractions: In-collision configurations retracted.
+        num_seeds: Seeds connected (2 for a start-goal plan).
+        collision_checks: Every signed-distance query made.
+        path: The final path's configurations.
+        path_verified: Dense re-check of the path at the scene's resolution passed.
+        path_min_distance: Smallest signed distance along the path [scene units].
+        user_deviation: ``{mean, max}`` distance from the final path to the rough path [scene units].
+        failure: Why it failed, or None.
+        method: "basic_birrt", "interactive", or an OMPL planner name.
+        seed: The seed of the run, if any.
+    """
+
+    success: bool
+    scene: dict[str, Any]
+    times_s: Times
+    num_nodes: int
+    num_retractions: int
+    num_seeds: int
+    collision_checks: int
+    path: tuple[tuple[float, ...], ...]
+    path_verified: bool
+    path_min_distance: float
+    user_deviation: dict[str, float] = field(default_factory=lambda: {"mean": 0.0, "max": 0.0})
+    failure: Failure | None = None
+    method: str = "interactive"
+    seed: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-ready dict of DESIGN.md's report."""
+        d = asdict(self)
+        d["path"] = [list(q) for q in self.path]
+        if not math.isfinite(self.path_min_distance):
+            d["path_min_distance"] = None
+        return d
+
+
+def as_tuple(q: Sequence[float]) -> tuple[float, ...]:
+    """A configuration as a tuple of plain floats (for frozen reports)."""
+    return tuple(float(v) for v in q)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file and a rename, so a crash never leaves half a file."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_report(path: str | os.PathLike[str], report: PlanReport) -> None:
+    """Write ``report`` as JSON to ``path`` atomically."""
+    atomic_write_text(path, json.dumps(report.to_dict(), indent=2) + "\n")

@@ -1,0 +1,35 @@
+"""Smoothing with OMPL's PathSimplifier, dense verification, and planner statistics."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import ompl.base as ob
+import ompl.geometric as og
+
+from planner.ompl_setup import OmplContext
+from sim import MotionCheck, World
+from sim.space import ConfigLike, Vec
+
+
+def planner_data_size(ctx: OmplContext, planner: Any) -> int:
+    """Number of vertices the planner added to its trees or roadmap."""
+    pd = ob.PlannerData(ctx.si)
+    planner.getPlannerData(pd)
+    return int(pd.numVertices())
+
+
+def simplify_path(ctx: OmplContext, configs: Sequence[ConfigLike], *, max_time: float = 1.0) -> list[Vec]:
+    """Shortcut and smooth a valid path with OMPL's PathSimplifier within ``max_time`` [s]."""
+    if len(configs) < 3:
+        return [ctx.world.normalize(q) for q in configs]
+    path = ctx.make_path(configs)
+    simplifier = og.PathSimplifier(ctx.si)
+    simplifier.simplify(path, float(max_time))
+    return ctx.path_configs(path)
+
+
+def verify_path(world: World, path: Sequence[ConfigLike], resolution: float | None = None) -> MotionCheck:
+    """Re-check a path densely at the scene's resolution (or a finer one)."""
+    return world.check_path(path, resolution=resolution)

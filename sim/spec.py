@@ -1,0 +1,179 @@
+"""Frozen specifications of a scene: its space, bounds, start, goal, part and obstacles."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.errors import SceneError
+from sim.space import CONFIG_DIM, POSITION_DIM, SpaceName, normalize_config
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class BoxShape:
+    """A box, as one convex child of a part or an obstacle.
+
+    Attributes:
+        half_extents: Half sizes along the box's own x, y, z [scene units].
+        position: Centre in the owner's frame [scene units].
+        orientation: Orientation in the owner's frame, xyzw quaternion.
+    """
+
+    half_extents: Vec3
+    position: Vec3 = (0.0, 0.0, 0.0)
+    orientation: Quat = (0.0, 0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        if len(self.half_extents) != 3 or not all(math.isfinite(h) and h > 0 for h in self.half_extents):
+            raise SceneError(f"a box needs three positive half extents, got {self.half_extents}")
+
+    def corners(self) -> np.ndarray:
+        """The 8 corners (8 x 3) in the owner's frame."""
+        from sim.space import rotate_vector
+
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
+        local = signs * np.asarray(self.half_extents)
+        return np.array([rotate_vector(self.orientation, c) for c in local]) + np.asarray(self.position)
+
+
+@dataclass(frozen=True)
+class MeshShape:
+    """A triangle mesh, loaded from a file, as part of a part or an obstacle.
+
+    Attributes:
+        path: Mesh file (`.obj`, `.stl`, `.dae`), absolute.
+        scale: Scale applied to the mesh's vertices (per axis).
+        position: Placement of the mesh frame in the owner's frame [scene units].
+        orientation: Orientation of the mesh frame, xyzw quaternion.
+        vertices: The mesh's vertices after scale, in the mesh frame (N x 3),
+            filled by the loader so bounds and radii need no file access.
+        faces: Triangle indices (M x 3).
+    """
+
+    path: str
+    scale: Vec3 = (1.0, 1.0, 1.0)
+    position: Vec3 = (0.0, 0.0, 0.0)
+    orientation: Quat = (0.0, 0.0, 0.0, 1.0)
+    vertices: tuple[Vec3, ...] = ()
+    faces: tuple[tuple[int, int, int], ...] = ()
+
+    def corners(self) -> np.ndarray:
+        """The vertices (N x 3) in the owner's frame."""
+        from sim.space import rotate_vector
+
+        v = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
+        return np.array([rotate_vector(self.orientation, p) for p in v]).reshape(-1, 3) + np.asarray(self.position)
+
+
+Shape = BoxShape | MeshShape
+
+
+@dataclass(frozen=True)
+class ObstacleSpec:
+    """One named, static obstacle made of one or more shapes.
+
+    Attributes:
+        name: Name used in contacts and failure reports.
+        shapes: The obstacle's convex children, in world coordinates.
+        color: RGBA for viewers.
+    """
+
+    name: str
+    shapes: tuple[Shape, ...]
+    color: tuple[float, float, float, float] = (0.55, 0.57, 0.62, 1.0)
+
+
+@dataclass(frozen=True)
+class PartSpec:
+    """The moving part: a rigid body made of shapes in its own frame.
+
+    Attributes:
+        name: Name for viewers and reports.
+        shapes: Convex children in the part frame [scene units].
+        color: RGBA for viewers.
+    """
+
+    name: str
+    shapes: tuple[Shape, ...]
+    color: tuple[float, float, float, float] = (0.95, 0.55, 0.15, 1.0)
+
+    def points(self) -> np.ndarray:
+        """Every corner or vertex of the part (N x 3), in the part frame."""
+        return np.vstack([s.corners() for s in self.shapes])
+
+    def radius(self, space: str) -> float:
+        """Largest distance [scene units] from the origin to a point of the part.
+
+        For se2 it is measured in the plane (about the yaw axis), which is the
+        lever arm that matters for a rotation about +z.
+        """
+        pts = self.points()
+        if space == "se2":
+            pts = pts[:, :2]
+        return float(np.max(np.linalg.norm(pts, axis=1)))
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A complete planning problem.
+
+    Attributes:
+        name: Scene name (a built-in name or the file's stem).
+        params: The parameters it was built with (e.g. ``{"radius": 5.0}``).
+        space: "se2" or "se3".
+        bounds_low: Lower bounds of the part origin's position [scene units].
+        bounds_high: Upper bounds of the part origin's position [scene units].
+        start: Start configuration.
+        goal: Goal configuration.
+        part: The moving part.
+        obstacles: The static obstacles.
+        tolerance: Signed distance [scene units] down to which a configuration
+            still counts as valid (contact, not collision).
+        resolution: Largest point displacement [scene units] between two
+            checks of a motion; with the tolerance it bounds what can slip
+            between checks (see README, "Motion checking").
+        source: Where the scene came from (``builtin`` or a file path).
+    """
+
+    name: str
+    params: dict[str, float]
+    space: SpaceName
+    bounds_low: tuple[float, ...]
+    bounds_high: tuple[float, ...]
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
+    part: PartSpec
+    obstacles: tuple[ObstacleSpec, ...]
+    tolerance: float = 1e-3
+    resolution: float = 0.05
+    source: str = "builtin"
+    extra: dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.space not in CONFIG_DIM:
+            raise SceneError(f"scene {self.name!r}: unknown space {self.space!r}; valid: se2, se3")
+        k = POSITION_DIM[self.space]
+        if len(self.bounds_low) != k or len(self.bounds_high) != k:
+            raise SceneError(f"scene {self.name!r}: bounds need {k} numbers each for {self.space}")
+        if any(lo >= hi for lo, hi in zip(self.bounds_low, self.bounds_high)):
+            raise SceneError(f"scene {self.name!r}: every lower bound must be below its upper bound")
+        for label, q in (("start", self.start), ("goal", self.goal)):
+            if len(q) != CONFIG_DIM[self.space] or not all(math.isfinite(v) for v in q):
+                raise SceneError(f"scene {self.name!r}: {label} needs {CONFIG_DIM[self.space]} finite numbers")
+            normalize_config(self.space, q)
+        if not self.obstacles:
+            raise SceneError(f"scene {self.name!r}: no obstacles")
+        names = [o.name for o in self.obstacles]
+        if len(set(names)) != len(names):
+            raise SceneError(f"scene {self.name!r}: obstacle names must be unique, got {names}")
+        if not (self.tolerance >= 0 and self.resolution > 0):
+            raise SceneError(f"scene {self.name!r}: tolerance must be >= 0 and resolution > 0")
+
+    def describe(self) -> dict[str, object]:
+        """The ``{name, params}`` block of reports and recordings."""
+        return {"name": self.name, "params": dict(self.params)}

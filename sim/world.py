@@ -1,0 +1,267 @@
+"""The World: one PyBullet client holding one scene, and every geometric query on it."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from types import TracebackType
+
+import numpy as np
+import pybullet as p
+
+from sim.errors import SceneError
+from sim.shapes import create_collision_shape, create_visual_shape
+from sim.space import (
+    ConfigLike,
+    Vec,
+    config_to_pose,
+    displacement_bound,
+    interpolate,
+    normalize_config,
+)
+from sim.spec import SceneSpec
+
+#: How far [scene units] `signed_distance` looks by default before it caps the answer.
+DEFAULT_QUERY_DISTANCE = 4.0
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One closest-point pair between the part and an obstacle.
+
+    Attributes:
+        obstacle: Name of the obstacle.
+        point: Point on the obstacle's surface, world frame [scene units].
+        part_point: Point on the part's surface, world frame [scene units].
+        normal: Unit direction, world frame, in which moving the part reduces
+            the penetration (from the obstacle towards the part).
+        depth: Penetration depth [scene units]; negative when separated.
+    """
+
+    obstacle: str
+    point: tuple[float, float, float]
+    part_point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    depth: float
+
+
+@dataclass(frozen=True)
+class MotionCheck:
+    """The outcome of checking a straight motion between two configurations.
+
+    Attributes:
+        valid: True when every checked configuration was valid.
+        min_distance: Smallest signed distance seen [scene units].
+        checks: Number of configurations checked.
+        last_valid: Fraction in [0, 1] of the motion known valid.
+    """
+
+    valid: bool
+    min_distance: float
+    checks: int
+    last_valid: float
+
+
+class World:
+    """One PyBullet client with one scene: the part and its obstacles.
+
+    The world owns its client: use it as a context manager or call `close`.
+    Every query is counted in `collision_checks`.
+
+    Args:
+        scene: The scene to build.
+        gui: Open PyBullet's GUI instead of DIRECT (needs a display).
+        query_distance: How far [scene units] signed-distance queries look.
+    """
+
+    def __init__(self, scene: SceneSpec, *, gui: bool = False, query_distance: float = DEFAULT_QUERY_DISTANCE) -> None:
+        if query_distance <= 0:
+            raise SceneError(f"query_distance must be > 0, got {query_distance}")
+        self.scene = scene
+        self.space = scene.space
+        self.query_distance = float(query_distance)
+        self.collision_checks = 0
+        self._client = p.connect(p.GUI if gui else p.DIRECT)
+        if self._client < 0:
+            raise SceneError("could not start a PyBullet client")
+        cid = self._client
+        p.setGravity(0, 0, 0, physicsClientId=cid)
+        self.part_radius = scene.part.radius(scene.space)
+        self._obstacles: list[int] = []
+        self.obstacle_names: dict[int, str] = {}
+        for obs in scene.obstacles:
+            col = create_collision_shape(cid, obs.shapes, concave_ok=True)
+            vis = create_visual_shape(cid, obs.shapes, obs.color)
+            body = p.createMultiBody(
+                baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis, physicsClientId=cid
+            )
+            self._obstacles.append(body)
+            self.obstacle_names[body] = obs.name
+        col = create_collision_shape(cid, scene.part.shapes, concave_ok=False)
+        vis = create_visual_shape(cid, scene.part.shapes, scene.part.color)
+        pos, orn = config_to_pose(scene.space, scene.start)
+        self.part = p.createMultiBody(
+            baseMass=1.0,
+            baseCollisionShapeIndex=col,
+            baseVisualShapeIndex=vis,
+            basePosition=pos,
+            baseOrientation=orn,
+            physicsClientId=cid,
+        )
+        self._low = np.asarray(scene.bounds_low, dtype=np.float64)
+        self._high = np.asarray(scene.bounds_high, dtype=np.float64)
+        self._k = len(scene.bounds_low)
+
+    # -- lifetime -----------------------------------------------------------------
+    @property
+    def client(self) -> int:
+        """The PyBullet ``physicsClientId`` this world owns."""
+        return self._client
+
+    @property
+    def connected(self) -> bool:
+        """Whether the PyBullet client is still connected."""
+        return self._client >= 0 and bool(p.isConnected(physicsClientId=self._client))
+
+    @property
+    def obstacle_ids(self) -> tuple[int, ...]:
+        """PyBullet body ids of the obstacles, in scene order."""
+        return tuple(self._obstacles)
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        if self._client >= 0 and p.isConnected(physicsClientId=self._client):
+            p.disconnect(physicsClientId=self._client)
+        self._client = -1
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()
+
+    # -- configurations -----------------------------------------------------------
+    def normalize(self, q: ConfigLike) -> Vec:
+        """``q`` as a normalised configuration array of this world's space."""
+        return normalize_config(self.space, q)
+
+    def in_bounds(self, q: ConfigLike) -> bool:
+        """Whether the part origin of ``q`` lies inside the scene bounds."""
+        pos = np.asarray(q[: self._k], dtype=np.float64)
+        return bool(np.all(pos >= self._low) and np.all(pos <= self._high))
+
+    def set_config(self, q: ConfigLike) -> None:
+        """Place the part at configuration ``q`` (no physics step)."""
+        pos, orn = config_to_pose(self.space, q)
+        p.resetBasePositionAndOrientation(self.part, pos, orn, physicsClientId=self._client)
+
+    def distance_bound(self, q_a: ConfigLike, q_b: ConfigLike) -> float:
+        """Upper bound [scene units] on any part point's travel from q_a to q_b."""
+        return displacement_bound(self.space, q_a, q_b, self.part_radius)
+
+    # -- queries ------------------------------------------------------------------
+    def _closest(self, max_distance: float) -> list[tuple[int, tuple]]:
+        out: list[tuple[int, tuple]] = []
+        cid = self._client
+        for body in self._obstacles:
+            for pt in p.getClosestPoints(self.part, body, max_distance, physicsClientId=cid):
+                out.append((body, pt))
+        return out
+
+    def signed_distance(self, q: ConfigLike, max_distance: float | None = None) -> float:
+        """Smallest signed distance [scene units] between the part at ``q`` and any obstacle.
+
+        Negative values are penetration depths. The minimum is over every pair
+        of a part child and an obstacle child. Beyond ``max_distance`` (default
+        the world's query distance) the answer is capped at ``max_distance``.
+        """
+        self.collision_checks += 1
+        self.set_config(q)
+        cap = self.query_distance if max_distance is None else float(max_distance)
+        best = cap
+        cid = self._client
+        part = self.part
+        for body in self._obstacles:
+            for pt in p.getClosestPoints(part, body, cap, physicsClientId=cid):
+                if pt[8] < best:
+                    best = pt[8]
+        return float(best)
+
+    def penetration(self, q: ConfigLike) -> float:
+        """Penetration depth [scene units] at ``q``: ``max(0, -signed_distance(q))``."""
+        return max(0.0, -self.signed_distance(q, 0.0))
+
+    def is_valid(self, q: ConfigLike) -> bool:
+        """Whether ``q`` is in bounds and no deeper than the scene tolerance in any obstacle."""
+        if not self.in_bounds(q):
+            self.collision_checks += 1
+            return False
+        return self.signed_distance(q, 0.0) >= -self.scene.tolerance
+
+    def contacts(self, q: ConfigLike, max_distance: float = 0.0) -> list[Contact]:
+        """Every closest-point pair within ``max_distance`` at ``q``, deepest first."""
+        self.collision_checks += 1
+        self.set_config(q)
+        found: list[Contact] = []
+        for body, pt in self._closest(max_distance):
+            n = pt[7]  # contactNormalOnB: from the obstacle (B) towards the part (A)
+            found.append(
+                Contact(
+                    obstacle=self.obstacle_names[body],
+                    point=tuple(float(v) for v in pt[6]),  # type: ignore[arg-type]
+                    part_point=tuple(float(v) for v in pt[5]),  # type: ignore[arg-type]
+                    normal=tuple(float(v) for v in n),  # type: ignore[arg-type]
+                    depth=-float(pt[8]),
+                )
+            )
+        found.sort(key=lambda c: -c.depth)
+        return found
+
+    def check_motion(self, q_a: ConfigLike, q_b: ConfigLike, *, resolution: float | None = None) -> MotionCheck:
+        """Check the straight motion from ``q_a`` to ``q_b``.
+
+        Steps by conservative advancement: where the part is at signed distance
+        d, no point of it can reach an obstacle within a displacement of
+        d + tolerance, so the next check goes that far; near contact it steps
+        ``resolution`` (default the scene's). Nothing deeper than
+        tolerance + resolution / 2 can slip between two checks.
+        """
+        res = self.scene.resolution if resolution is None else float(resolution)
+        tol = self.scene.tolerance
+        length = self.distance_bound(q_a, q_b)
+        if not (self.in_bounds(q_a) and self.in_bounds(q_b)):
+            return MotionCheck(False, -math.inf, 1, 0.0)
+        checks = 0
+        min_d = math.inf
+        t = 0.0
+        last_ok = 0.0
+        while True:
+            q = q_b if t >= 1.0 else interpolate(self.space, q_a, q_b, t)
+            d = self.signed_distance(q)
+            checks += 1
+            min_d = min(min_d, d)
+            if d < -tol:
+                return MotionCheck(False, min_d, checks, last_ok)
+            last_ok = t
+            if t >= 1.0 or length <= 0.0:
+                return MotionCheck(True, min_d, checks, 1.0)
+            step = max(d + tol, res)
+            t = min(1.0, t + step / length)
+
+    def check_path(self, path: Sequence[ConfigLike], *, resolution: float | None = None) -> MotionCheck:
+        """Check a piecewise-straight path densely (see `check_motion`)."""
+        if len(path) == 0:
+            return MotionCheck(False, -math.inf, 0, 0.0)
+        if len(path) == 1:
+            d = self.signed_distance(path[0])
+            return MotionCheck(d >= -self.scene.tolerance and self.in_bounds(path[0]), d, 1, 1.0)
+        checks = 0
+        min_d = math.inf
+        for i in range(len(path) - 1):
+            m = self.check_motion(path[i], path[i + 1], resolution=resolution)
+            checks += m.checks
+            min_d = min(min_d, m.min_distance)
+            if not m.valid:
+                return MotionCheck(False, min_d, checks, (i + m.last_valid) / (len(path) - 1))
+        return MotionCheck(True, min_d, checks, 1.0)

@@ -1,0 +1,69 @@
+"""The baseline `passage plan`: a found path re-checked by an independent model, and the no-path case."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from planner import plan_baseline
+from sim import World
+from tests.geometry_model import path_penetration
+
+PASSAGE = [sys.executable, "-m", "passage"]
+ENV = {**os.environ, "RERUN_ANALYTICS": "off"}
+
+
+def run_passage(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*PASSAGE, *args], capture_output=True, text=True, env=ENV, timeout=timeout)
+
+
+def test_plan_radius_8_finds_a_path_the_independent_model_accepts(tmp_path: Path) -> None:
+    report_file = tmp_path / "report.json"
+    proc = run_passage("plan", "--scene", "lhole", "--param", "radius=8", "--seed", "3", "--report", str(report_file))
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(report_file.read_text())
+    assert report["success"] and report["path_verified"]
+    path = report["path"]
+    assert path[0] == [-25.0, 0.0, 0.0] and path[-1] == [25.0, 0.0, 0.0]
+    # tolerance + resolution / 2 is the most that can hide between two checks
+    assert path_penetration(path, radius=8.0) <= 1e-3 + 0.05 / 2 + 1e-6
+    assert report["collision_checks"] > 0 and report["num_nodes"] >= 2
+    assert "leaked" not in proc.stderr
+
+
+def test_plan_radius_2_2_exits_1_within_its_timeout(tmp_path: Path) -> None:
+    report_file = tmp_path / "report.json"
+    t0 = time.monotonic()
+    proc = run_passage("plan", "--param", "radius=2.2", "--timeout", "2", "--report", str(report_file))
+    elapsed = time.monotonic() - t0
+    assert proc.returncode == 1, proc.stderr
+    assert elapsed < 2 + 15
+    report = json.loads(report_file.read_text())
+    assert report["success"] is False and report["path"] == []
+
+
+def test_bad_radius_is_one_line_exit_2_and_keeps_the_old_report(tmp_path: Path) -> None:
+    report_file = tmp_path / "report.json"
+    report_file.write_text("earlier")
+    proc = run_passage("plan", "--param", "radius=40", "--report", str(report_file))
+    assert proc.returncode == 2
+    assert len(proc.stderr.strip().splitlines()) == 1 and "radius" in proc.stderr
+    assert report_file.read_text() == "earlier"
+
+
+def test_unknown_planner_lists_the_valid_ones() -> None:
+    proc = run_passage("plan", "--planner", "astar")
+    assert proc.returncode == 2
+    assert "rrtconnect" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_baseline_in_process_counts_checks_and_nodes(lhole8: World) -> None:
+    report = plan_baseline(lhole8, timeout=20.0, seed=5)
+    assert report.success
+    assert report.collision_checks > 0
+    check = lhole8.check_path(report.path, resolution=0.01)
+    assert check.valid

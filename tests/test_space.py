@@ -1,0 +1,53 @@
+"""Configuration conventions: pose round-trips and the displacement bound (property tests)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from sim.space import (
+    config_to_pose,
+    displacement_bound,
+    interpolate,
+    normalize_config,
+    pose_to_config,
+    transform_points,
+)
+
+coord = st.floats(-40, 40, allow_nan=False)
+angle = st.floats(-10, 10, allow_nan=False)
+quat = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4).filter(lambda v: sum(x * x for x in v) > 0.01)
+
+
+@given(coord, coord, angle)
+def test_se2_pose_round_trip(x: float, y: float, yaw: float) -> None:
+    q = normalize_config("se2", [x, y, yaw])
+    back = pose_to_config("se2", *config_to_pose("se2", q))
+    assert np.allclose(back, q, atol=1e-9)
+
+
+@given(coord, coord, coord, quat)
+def test_se3_pose_round_trip(x: float, y: float, z: float, qv: tuple[float, float, float, float]) -> None:
+    q = normalize_config("se3", [x, y, z, *qv])
+    back = pose_to_config("se3", *config_to_pose("se3", q))
+    assert np.allclose(back, q, atol=1e-9)
+
+
+@given(coord, coord, angle, coord, coord, angle, st.floats(0, 1))
+def test_no_point_moves_more_than_the_bound(
+    x0: float, y0: float, a0: float, x1: float, y1: float, a1: float, t: float
+) -> None:
+    radius = 17.3
+    qa, qb = [x0, y0, a0], [x1, y1, a1]
+    corner = np.array([[13.5, 10.75, 0.0]])
+    mid = interpolate("se2", qa, qb, t)
+    moved = np.linalg.norm(transform_points("se2", mid, corner) - transform_points("se2", qa, corner))
+    assert moved <= displacement_bound("se2", qa, qb, radius) * t + 1e-6 + 1e-9 * radius
+
+
+def test_interpolation_takes_the_short_way_round() -> None:
+    mid = interpolate("se2", [0, 0, math.pi - 0.1], [0, 0, -math.pi + 0.1], 0.5)
+    assert abs(abs(mid[2]) - math.pi) < 1e-9

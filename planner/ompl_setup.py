@@ -57,7 +57,7 @@ def planner_class(name: str) -> Callable[[Any], Any]:
         raise ParameterError(f"unknown planner {name!r}; valid: {', '.join(PLANNERS)}") from None
 
 
-_quiet = False
+_seeded: list[int] = []
 
 
 def quiet_ompl(verbose: bool = False) -> None:
@@ -66,9 +66,14 @@ def quiet_ompl(verbose: bool = False) -> None:
 
 
 def seed_ompl(seed: int | None) -> None:
-    """Seed OMPL's global RNG; takes effect only before the first planner of the process exists."""
-    if seed is not None:
+    """Seed OMPL's global RNG, once per process.
+
+    OMPL takes the seed only before its first random number; a later call
+    would be ignored with an error line, so later seeds are skipped here.
+    """
+    if seed is not None and not _seeded:
         ou.RNG.setSeed(int(seed) & 0x7FFFFFFF or 1)
+        _seeded.append(int(seed))
 
 
 class WorldMotionValidator(ob.MotionValidator):  # type: ignore[misc]

@@ -206,7 +206,9 @@ def parse_header(line: str, where: str) -> RecordingHeader:
     if obj.get("format") != FORMAT:
         raise RecordingError(f"{where}: not a recording (format must be {FORMAT!r}, got {obj.get('format')!r})"[:200])
     if obj.get("version") != VERSION:
-        raise RecordingError(f"{where}: unsupported version {obj.get('version')!r}; this Passage reads version {VERSION}")
+        raise RecordingError(
+            f"{where}: unsupported version {obj.get('version')!r}; this Passage reads version {VERSION}"
+        )
     scene = obj.get("scene")
     if not isinstance(scene, dict) or not isinstance(scene.get("name"), str):
         raise RecordingError(f"{where}: header 'scene' must be {{name, params}}")
@@ -280,7 +282,9 @@ def parse_recording(text: str, where: str = "recording", *, scene: SceneSpec | N
             s = parse_sample(line, dim, f"{where}:{i}")
         except (json.JSONDecodeError, UnicodeDecodeError):
             if i == len(lines) and trailing_cut:
-                warnings.append(f"{where}:{i}: last line cut short (a crash?); loaded the {len(samples)} complete samples")
+                warnings.append(
+                    f"{where}:{i}: last line cut short (a crash?); loaded the {len(samples)} complete samples"
+                )
                 break
             raise RecordingError(f"{where}:{i}: not JSON") from None
         if samples and not s.t > samples[-1].t:

@@ -1,0 +1,230 @@
+"""Connecting neighbouring seeds with OMPL's RRTConnect (the paper's BiRRT), in the same World."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import ompl.base as ob
+
+from planner.ompl_setup import OmplContext
+from planner.retraction import RetractionParams, retract
+from sim import ParameterError
+from sim.space import ConfigLike, interpolate
+
+Edge = tuple[tuple[float, ...], tuple[float, ...]]
+
+
+@dataclass(frozen=True)
+class ConnectParams:
+    """How neighbouring seeds are connected.
+
+    Attributes:
+        time_limit: RRTConnect's time limit per attempt [s].
+        retries: How many times a failed pair is split at a retracted
+            midpoint and retried (recursively).
+        range_factor: RRTConnect's range is this times the pair's distance,
+            clamped to [min_range, max_range] [scene units].
+        min_range: Smallest RRTConnect range [scene units].
+        max_range: Largest RRTConnect range [scene units].
+        keep_trees: Keep both trees of every attempt (for the review log).
+    """
+
+    time_limit: float = 1.0
+    retries: int = 2
+    range_factor: float = 1.0
+    min_range: float = 2.0
+    max_range: float = 12.0
+    keep_trees: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.time_limit > 0:
+            raise ParameterError(f"connection time_limit must be > 0, got {self.time_limit}")
+        if self.retries < 0:
+            raise ParameterError("connection retries must be >= 0")
+
+
+@dataclass(frozen=True)
+class Connection:
+    """The outcome of connecting one pair of seeds.
+
+    Attributes:
+        segment: Index of the pair (seed i to seed i + 1).
+        q_a: The start-side seed.
+        q_b: The goal-side seed.
+        success: Whether an exact path was found.
+        path: Configurations from q_a to q_b (empty on failure).
+        straight: The straight motion was valid; no tree was grown.
+        num_nodes: Vertices added to both trees over all attempts.
+        attempts: RRTConnect runs made (0 when straight).
+        time_s: Wall-clock time [s].
+        start_tree: Edges of the start-side tree of the last attempt.
+        goal_tree: Edges of the goal-side tree of the last attempt.
+        nearest_pair: On failure, the closest (start-tree, goal-tree) configurations.
+    """
+
+    segment: int
+    q_a: tuple[float, ...]
+    q_b: tuple[float, ...]
+    success: bool
+    path: tuple[tuple[float, ...], ...]
+    straight: bool
+    num_nodes: int
+    attempts: int
+    time_s: float
+    start_tree: tuple[Edge, ...] = ()
+    goal_tree: tuple[Edge, ...] = ()
+    nearest_pair: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+
+def _tup(q: ConfigLike) -> tuple[float, ...]:
+    return tuple(float(v) for v in q)
+
+
+def pairwise_distance(space: str, radius: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Displacement-bound distances between every row of ``a`` and every row of ``b`` (len(a) x len(b))."""
+    k = 2 if space == "se2" else 3
+    trans = np.linalg.norm(a[:, None, :k] - b[None, :, :k], axis=2)
+    if space == "se2":
+        dyaw = np.abs((a[:, None, 2] - b[None, :, 2] + math.pi) % (2 * math.pi) - math.pi)
+        return trans + radius * dyaw
+    dots = np.clip(np.abs(a[:, 3:] @ b[:, 3:].T), 0.0, 1.0)
+    return trans + radius * 2.0 * np.arccos(dots)
+
+
+@dataclass(frozen=True)
+class _Attempt:
+    success: bool
+    path: list[tuple[float, ...]]
+    num_nodes: int
+    start_tree: tuple[Edge, ...]
+    goal_tree: tuple[Edge, ...]
+    nearest_pair: tuple[tuple[float, ...], tuple[float, ...]] | None
+
+
+def _rrtconnect(
+    ctx: OmplContext, q_a: ConfigLike, q_b: ConfigLike, time_limit: float, params: ConnectParams
+) -> _Attempt:
+    ss = ctx.setup
+    ss.clear()
+    ss.setStartAndGoalStates(ctx.to_state(q_a), ctx.to_state(q_b))
+    dist = ctx.world.distance_bound(q_a, q_b)
+    planner = ctx.make_planner(
+        "rrtconnect", range_=min(params.max_range, max(params.min_range, params.range_factor * dist))
+    )
+    ss.setPlanner(planner)
+    ss.solve(float(time_limit))
+    exact = bool(ss.haveExactSolutionPath())
+    pd = ob.PlannerData(ctx.si)
+    planner.getPlannerData(pd)
+    n = int(pd.numVertices())
+    configs = [ctx.to_config(pd.getVertex(i).getState()) for i in range(n)]
+    tags = [pd.getVertex(i).getTag() for i in range(n)]
+    start_tree: list[Edge] = []
+    goal_tree: list[Edge] = []
+    if params.keep_trees or not exact:
+        for i in range(n):
+            for j in pd.getEdges(i):
+                edge = (_tup(configs[i]), _tup(configs[j]))
+                (start_tree if tags[i] == 1 else goal_tree).append(edge)
+    nearest = None
+    if not exact:
+        a_idx = [i for i in range(n) if tags[i] == 1]
+        b_idx = [i for i in range(n) if tags[i] == 2]
+        if a_idx and b_idx:
+            pa = np.array([configs[i] for i in a_idx])
+            pb = np.array([configs[i] for i in b_idx])
+            d = pairwise_distance(ctx.space_name, ctx.world.part_radius, pa, pb)
+            ia, ib = np.unravel_index(int(np.argmin(d)), d.shape)
+            nearest = (_tup(pa[ia]), _tup(pb[ib]))
+        else:
+            nearest = (_tup(q_a), _tup(q_b))
+    path = [_tup(q) for q in ctx.path_configs(ss.getSolutionPath())] if exact else []
+    del planner, pd
+    return _Attempt(exact, path, n, tuple(start_tree), tuple(goal_tree), nearest)
+
+
+def connect(
+    ctx: OmplContext,
+    segment: int,
+    q_a: ConfigLike,
+    q_b: ConfigLike,
+    params: ConnectParams,
+    rng: np.random.Generator,
+    *,
+    retraction: RetractionParams | None = None,
+    deadline: float | None = None,
+) -> Connection:
+    """Connect two seeds: the straight motion if it is valid, else RRTConnect with retries.
+
+    On failure the pair is split at its midpoint, retracted onto the contact
+    surface, and both halves are connected (at most ``params.retries`` deep).
+
+    Args:
+        ctx: OMPL bound to the world.
+        segment: Index of the pair, for reports.
+        q_a: Start-side seed (valid).
+        q_b: Goal-side seed (valid).
+        params: Time limits and retries.
+        rng: Randomness for the midpoint retraction.
+        retraction: Parameters for the midpoint retraction.
+        deadline: ``time.perf_counter()`` value past which no new attempt starts.
+    """
+    t0 = time.perf_counter()
+    world = ctx.world
+    qa, qb = _tup(q_a), _tup(q_b)
+    if world.check_motion(qa, qb).valid:
+        return Connection(segment, qa, qb, True, (qa, qb), True, 0, 0, time.perf_counter() - t0)
+    return _connect_rec(
+        ctx, segment, qa, qb, params, rng, retraction or RetractionParams(), deadline, params.retries, t0
+    )
+
+
+def _connect_rec(
+    ctx: OmplContext,
+    segment: int,
+    qa: tuple[float, ...],
+    qb: tuple[float, ...],
+    params: ConnectParams,
+    rng: np.random.Generator,
+    rparams: RetractionParams,
+    deadline: float | None,
+    depth: int,
+    t0: float,
+) -> Connection:
+    limit = params.time_limit
+    if deadline is not None:
+        limit = min(limit, max(0.01, deadline - time.perf_counter()))
+    att = _rrtconnect(ctx, qa, qb, limit, params)
+    if att.success:
+        return Connection(
+            segment, qa, qb, True, tuple(att.path), False, att.num_nodes, 1, time.perf_counter() - t0,
+            att.start_tree, att.goal_tree,
+        )  # fmt: skip
+    out_of_time = deadline is not None and time.perf_counter() >= deadline
+    if depth > 0 and not out_of_time:
+        world = ctx.world
+        mid = interpolate(world.space, qa, qb, 0.5)
+        r = retract(world, mid, rparams, rng)
+        far = world.distance_bound(r.q, qa) < 1e-6 or world.distance_bound(r.q, qb) < 1e-6
+        if r.success and not far:
+            left = _connect_rec(ctx, segment, qa, r.q, params, rng, rparams, deadline, depth - 1, t0)
+            if left.success:
+                right = _connect_rec(ctx, segment, r.q, qb, params, rng, rparams, deadline, depth - 1, t0)
+                nodes = att.num_nodes + left.num_nodes + right.num_nodes
+                tries = 1 + left.attempts + right.attempts
+                if right.success:
+                    return Connection(
+                        segment, qa, qb, True, left.path + right.path[1:], False, nodes, tries,
+                        time.perf_counter() - t0, right.start_tree, right.goal_tree,
+                    )  # fmt: skip
+                return Connection(
+                    segment, qa, qb, False, (), False, nodes, tries, time.perf_counter() - t0,
+                    right.start_tree, right.goal_tree, right.nearest_pair,
+                )  # fmt: skip
+    return Connection(
+        segment, qa, qb, False, (), False, att.num_nodes, 1, time.perf_counter() - t0,
+        att.start_tree, att.goal_tree, att.nearest_pair,
+    )  # fmt: skip

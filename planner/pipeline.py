@@ -1,0 +1,209 @@
+"""The interactive pipeline: rough path -> seeds (retraction) -> connection -> smoothing -> verified path.
+
+Times are split as the paper's Table 1: T_all (total), T_R (seed selection
+and retraction), T_C (connection), T_S (smoothing and verification).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from planner.connect import Connection, ConnectParams, connect
+from planner.failure import analyze_failure
+from planner.ompl_setup import OmplContext, seed_ompl
+from planner.report import Failure, PlanReport, Times
+from planner.retraction import RetractionParams
+from planner.seeds import Seed, SeedParams, make_seeds
+from planner.smoothing import deviation, smooth_within
+from planner.stage_log import NullLogger, StageLogger
+from sim import ParameterError, World
+from sim.recording import Recording, Sample
+from sim.space import ConfigLike
+
+
+@dataclass(frozen=True)
+class PipelineParams:
+    """Parameters of the whole pipeline.
+
+    Attributes:
+        seeds: How samples become seeds.
+        retraction: The random retraction.
+        connect: The seed connection.
+        smoothing_time: Time for OMPL's simplifier over the whole path [s].
+        deviation_limit: Largest deviation from the rough path a shortcut may
+            add [scene units]; None means the recording's max penetration
+            (at least 0.5).
+        time_budget: Overall limit on connection attempts [s]; past it the
+            plan ends with a failure report.
+    """
+
+    seeds: SeedParams = field(default_factory=SeedParams)
+    retraction: RetractionParams = field(default_factory=RetractionParams)
+    connect: ConnectParams = field(default_factory=ConnectParams)
+    smoothing_time: float = 0.3
+    deviation_limit: float | None = None
+    time_budget: float = 60.0
+
+    def __post_init__(self) -> None:
+        if not self.time_budget > 0:
+            raise ParameterError(f"time budget must be > 0 s, got {self.time_budget}")
+        if self.smoothing_time < 0:
+            raise ParameterError("smoothing time must be >= 0 s")
+
+
+@dataclass(frozen=True)
+class PipelineResult:
+    """Everything the pipeline made, beyond the report (for viewers and re-planning).
+
+    Attributes:
+        report: The plan report.
+        seeds: The seeds connected.
+        connections: One per connected (or failed) segment.
+    """
+
+    report: PlanReport
+    seeds: tuple[Seed, ...]
+    connections: tuple[Connection, ...]
+
+
+class InteractivePlanner:
+    """The paper's interactive planner on one World.
+
+    Args:
+        world: The world to plan in (its scene is the real, exact one).
+        params: Pipeline parameters.
+        logger: Stage logger (a null logger by default).
+        seed: Seed for the retraction's randomness and OMPL's RNG.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        params: PipelineParams | None = None,
+        *,
+        logger: StageLogger | None = None,
+        seed: int | None = None,
+    ) -> None:
+        self.world = world
+        self.params = params or PipelineParams()
+        self.logger: StageLogger = logger or NullLogger()
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        seed_ompl(seed)
+
+    def plan(self, samples: Sequence[Sample], *, max_penetration: float = 0.0) -> PipelineResult:
+        """Plan from a rough path (its first and last samples are start and goal)."""
+        if len(samples) < 2:
+            raise ParameterError("a rough path needs at least two samples")
+        world, params, log = self.world, self.params, self.logger
+        configs = [s.q for s in samples]
+        checks0 = world.collision_checks
+        t0 = time.perf_counter()
+        log.log_scene(world.scene)
+        log.log_rough_path(samples)
+
+        # T_R: seeds, retracting what is in collision
+        seeds, retractions = make_seeds(world, configs, params.seeds, params.retraction, self.rng)
+        for index, r in retractions:
+            log.log_retraction(index, r)
+        t_r = time.perf_counter() - t0
+        bad = [s for s in seeds if not s.valid]
+        for s in bad:
+            log.log_text(
+                f"sample {s.sample_index}: could not retract (left {s.retraction and s.retraction.penetration:.3g} deep); dropped",
+                "WARN",
+            )
+        seeds = [s for s in seeds if s.valid] if len(seeds) - len(bad) >= 2 else seeds
+        log.log_seeds(seeds)
+        log.log_text(f"{len(seeds)} seeds from {len(samples)} samples; {len(retractions)} retracted")
+
+        # T_C: connect neighbouring seeds
+        tc = time.perf_counter()
+        deadline = tc + params.time_budget
+        connections: list[Connection] = []
+        failure: Failure | None = None
+        path: list[tuple[float, ...]] = []
+        with OmplContext(world) as ctx:
+            for i in range(len(seeds) - 1):
+                if time.perf_counter() >= deadline:
+                    conn = Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0)
+                    connections.append(conn)
+                    break
+                conn = connect(
+                    ctx, i, seeds[i].q, seeds[i + 1].q, params.connect, self.rng,
+                    retraction=params.retraction, deadline=deadline,
+                )  # fmt: skip
+                connections.append(conn)
+                log.log_connection(conn)
+                if not conn.success:
+                    break
+                path.extend(conn.path if not path else conn.path[1:])
+            t_c = time.perf_counter() - tc
+            last = connections[-1] if connections else None
+            ok = bool(connections) and all(c.success for c in connections) and len(connections) == len(seeds) - 1
+
+            # T_S: smoothing within the deviation limit, then the dense re-check
+            ts = time.perf_counter()
+            verified, min_d = False, math.nan
+            final: list[ConfigLike] = []
+            if ok:
+                limit = params.deviation_limit
+                if limit is None:
+                    limit = max(0.5, max_penetration)
+                smoothed = smooth_within(ctx, path, configs, limit=limit, max_time=params.smoothing_time)
+                check = world.check_path(smoothed)
+                final = list(smoothed)
+                if not check.valid:  # never trade validity for smoothness
+                    log.log_text("smoothed path failed the dense check; keeping the connected path", "WARN")
+                    check = world.check_path(path)
+                    final = list(path)
+                verified, min_d = check.valid, check.min_distance
+            elif last is not None:
+                pen = [max(0.0, -world.signed_distance(q, 0.0)) for q in configs]
+                pair = last.nearest_pair or (last.q_a, last.q_b)
+                gap = float(ctx.space.distance(ctx.to_state(pair[0]), ctx.to_state(pair[1])))
+                failure = analyze_failure(world, last, seeds, pen, gap)
+                log.log_failure(failure)
+                log.log_text(failure.suggestion, "WARN")
+            t_s = time.perf_counter() - ts
+
+        total = time.perf_counter() - t0
+        dev = deviation(world, final, configs) if final else {"mean": 0.0, "max": 0.0}
+        report = PlanReport(
+            success=ok and verified,
+            scene=world.scene.describe(),
+            times_s=Times(total=total, retraction=t_r, connection=t_c, smoothing=t_s),
+            num_nodes=sum(c.num_nodes for c in connections),
+            num_retractions=len(retractions),
+            num_seeds=len(seeds),
+            collision_checks=world.collision_checks - checks0,
+            path=tuple(tuple(float(v) for v in q) for q in final),
+            path_verified=verified,
+            path_min_distance=min_d,
+            user_deviation=dev,
+            failure=failure,
+            method="interactive",
+            seed=self.seed,
+        )
+        log.log_result(report)
+        return PipelineResult(report=report, seeds=tuple(seeds), connections=tuple(connections))
+
+
+def plan_recording(
+    recording: Recording,
+    params: PipelineParams | None = None,
+    *,
+    seed: int | None = None,
+    logger: StageLogger | None = None,
+) -> PlanReport:
+    """Plan a recording in a World of its own scene (opened and closed here)."""
+    scene = recording.scene_spec()
+    with World(scene) as world:
+        planner = InteractivePlanner(world, params, logger=logger, seed=seed)
+        result = planner.plan(recording.samples, max_penetration=recording.header.max_penetration)
+    return result.report

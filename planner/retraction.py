@@ -1,0 +1,219 @@
+"""The Random Retraction Method (the paper's algorithm box), made robust.
+
+A configuration in collision is pushed out to the contact surface by random
+descent on the penetration depth: a random direction in translation and
+rotation scaled by the step lengths SL_T and SL_R; accept it if the
+penetration decreases, else try the opposite direction; double both steps on
+success, halve them on failure. Where the paper is silent: an iteration cap,
+minimum and maximum step lengths with a restart from the best point so far, a
+rotation step scaled by the part's radius (so both move the part's points by
+comparable distances), a bisection that lands the last step on the contact
+surface instead of somewhere in free space, and an explicit "could not retract".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim import ParameterError, World
+from sim.space import ConfigLike, Vec, axis_angle_quaternion, normalize_config, quat_multiply
+
+
+@dataclass(frozen=True)
+class RetractionParams:
+    """Parameters of the random retraction.
+
+    Attributes:
+        step: Initial translation step SL_T [scene units]; the rotation step
+            SL_R is ``step / part radius`` [rad], so both move the part's
+            farthest point by about ``step``.
+        min_step: Below this SL_T [scene units] the descent restarts from the
+            best point with the initial step.
+        max_step: SL_T never grows beyond this [scene units].
+        trials_per_step: Random directions tried at one step length before it
+            is halved (the paper halves after every failure, i.e. 1; a few
+            trials keep the step from collapsing where the descent cone is
+            narrow, e.g. where several contacts are equally deep).
+        max_iterations: Cap on direction trials, over all restarts.
+        max_restarts: Restarts allowed before giving up.
+        threshold: Stop when the penetration is at most this [scene units];
+            None means the scene's tolerance, so the result is valid.
+        land_on_contact: Bisect the final step back to the contact surface.
+    """
+
+    step: float = 0.5
+    min_step: float = 1e-3
+    max_step: float = 8.0
+    trials_per_step: int = 3
+    max_iterations: int = 2000
+    max_restarts: int = 6
+    threshold: float | None = None
+    land_on_contact: bool = True
+
+    def __post_init__(self) -> None:
+        if not (0 < self.min_step <= self.step <= self.max_step):
+            raise ParameterError("retraction steps need 0 < min_step <= step <= max_step")
+        if self.max_iterations < 1 or self.max_restarts < 0 or self.trials_per_step < 1:
+            raise ParameterError("retraction needs max_iterations >= 1 and max_restarts >= 0")
+
+
+@dataclass(frozen=True)
+class RetractionStep:
+    """One accepted iteration of the descent (for the review log).
+
+    Attributes:
+        iteration: Trial number at which it was accepted.
+        q: The configuration reached.
+        penetration: Penetration there [scene units].
+        step_translation: SL_T when it was taken [scene units].
+        step_rotation: SL_R when it was taken [rad].
+    """
+
+    iteration: int
+    q: tuple[float, ...]
+    penetration: float
+    step_translation: float
+    step_rotation: float
+
+
+@dataclass(frozen=True)
+class Retraction:
+    """The outcome of retracting one configuration.
+
+    Attributes:
+        q: The final configuration (the input when it was already valid).
+        penetration: Penetration at ``q`` [scene units].
+        initial_penetration: Penetration of the input [scene units].
+        iterations: Direction trials made.
+        checks: Penetration queries made.
+        success: Whether ``q`` is valid (penetration within the threshold).
+        restarts: How many times the step collapsed and was reset.
+        trace: Accepted steps, starting with the input; penetration never increases.
+    """
+
+    q: tuple[float, ...]
+    penetration: float
+    initial_penetration: float
+    iterations: int
+    checks: int
+    success: bool
+    restarts: int
+    trace: tuple[RetractionStep, ...]
+
+
+def _move(space: str, q: Vec, d_t: Vec, d_r: Vec) -> Vec:
+    out = q.copy()
+    if space == "se2":
+        out[:2] += d_t
+        out[2] += d_r[0]
+        return normalize_config(space, out)
+    out[:3] += d_t
+    angle = float(np.linalg.norm(d_r))
+    if angle > 0:
+        out[3:] = quat_multiply(axis_angle_quaternion(d_r, angle), out[3:])
+    return normalize_config(space, out)
+
+
+def retract(world: World, q: ConfigLike, params: RetractionParams, rng: np.random.Generator) -> Retraction:
+    """Push ``q`` out of collision onto the contact surface by random descent.
+
+    Args:
+        world: The world whose `penetration` is descended.
+        q: The configuration to retract.
+        params: Step lengths and caps.
+        rng: Random directions come from here (seeded by the caller).
+
+    Returns:
+        The retraction; ``success`` is False ("could not retract") when the
+        caps ran out first, and then ``q`` is the least-penetrating point found.
+    """
+    space = world.space
+    tol = world.scene.tolerance
+    thr = tol if params.threshold is None else params.threshold
+    radius = max(world.part_radius, 1e-9)
+    rot_dims = 1 if space == "se2" else 3
+    t_dims = 2 if space == "se2" else 3
+    checks = 0
+
+    def pd(x: Vec) -> float:
+        nonlocal checks
+        checks += 1
+        if not world.in_bounds(x):
+            return math.inf
+        return world.penetration(x)
+
+    cur = normalize_config(space, q)
+    cur_pd = pd(cur)
+    init_pd = cur_pd
+    sl_t = params.step
+    trace = [RetractionStep(0, tuple(cur.tolist()), cur_pd, sl_t, sl_t / radius)]
+    it = 0
+    restarts = 0
+    fails = 0
+    while cur_pd > thr and it < params.max_iterations:
+        it += 1
+        sl_r = sl_t / radius
+        # a random unit direction in the joint (translation, rotation * radius) space
+        u = rng.standard_normal(t_dims + rot_dims)
+        u /= np.linalg.norm(u)
+        d_t = u[:t_dims] * sl_t
+        d_r = u[t_dims:] * sl_r
+        accepted: Vec | None = None
+        new_pd = math.inf
+        for sign in (1.0, -1.0):
+            cand = _move(space, cur, sign * d_t, sign * d_r)
+            cand_pd = pd(cand)
+            if cand_pd < cur_pd:
+                accepted, new_pd = cand, cand_pd
+                break
+        if accepted is not None:
+            if new_pd <= thr and params.land_on_contact:
+                accepted, new_pd = _land(world, cur, accepted, pd, thr)
+            cur, cur_pd = accepted, new_pd
+            trace.append(RetractionStep(it, tuple(cur.tolist()), cur_pd, sl_t, sl_r))
+            sl_t = min(2.0 * sl_t, params.max_step)
+            fails = 0
+        else:
+            fails += 1
+            if fails < params.trials_per_step:
+                continue
+            fails = 0
+            sl_t *= 0.5
+            if sl_t < params.min_step:
+                if restarts >= params.max_restarts:
+                    break
+                restarts += 1
+                sl_t = params.step  # restart from the best point so far (the current one)
+    return Retraction(
+        q=tuple(cur.tolist()),
+        penetration=cur_pd,
+        initial_penetration=init_pd,
+        iterations=it,
+        checks=checks,
+        success=cur_pd <= thr,
+        restarts=restarts,
+        trace=tuple(trace),
+    )
+
+
+def _land(world: World, inside: Vec, outside: Vec, pd: object, thr: float) -> tuple[Vec, float]:
+    """Bisect between a penetrating and a free configuration to just outside the surface."""
+    from sim.space import interpolate
+
+    assert callable(pd)
+    lo, hi = inside, outside
+    hi_pd = float(pd(hi))
+    target = max(world.scene.tolerance, 1e-4) * 0.5
+    for _ in range(30):
+        if world.distance_bound(lo, hi) <= target:
+            break
+        mid = interpolate(world.space, lo, hi, 0.5)
+        mid_pd = float(pd(mid))
+        if mid_pd <= thr:
+            hi, hi_pd = mid, mid_pd
+        else:
+            lo = mid
+    return hi, hi_pd

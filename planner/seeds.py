@@ -1,0 +1,111 @@
+"""From rough path to seeds: thin where free, keep dense in contact, retract what is in collision."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.retraction import Retraction, RetractionParams, retract
+from sim import ParameterError, World
+from sim.space import ConfigLike
+
+
+@dataclass(frozen=True)
+class SeedParams:
+    """How samples become seeds.
+
+    Attributes:
+        free_spacing: Keep a free sample once the part has travelled this far
+            since the last kept one [scene units].
+        contact_spacing: The same near obstacles [scene units] (denser).
+        contact_margin: A sample is "in contact" when its signed distance is
+            below this [scene units].
+        duplicate_distance: Seeds closer than this are one [scene units].
+    """
+
+    free_spacing: float = 6.0
+    contact_spacing: float = 1.0
+    contact_margin: float = 1.0
+    duplicate_distance: float = 1e-3
+
+    def __post_init__(self) -> None:
+        if not (self.free_spacing > 0 and self.contact_spacing > 0 and self.duplicate_distance >= 0):
+            raise ParameterError("seed spacings must be > 0")
+
+
+@dataclass(frozen=True)
+class Seed:
+    """One seed of the connection stage.
+
+    Attributes:
+        q: The configuration (valid, unless its retraction failed).
+        sample_index: Index of the rough-path sample it came from.
+        kind: "free" (kept as captured) or "contact" (retracted onto the contact surface).
+        valid: Whether ``q`` is valid.
+        original_penetration: Penetration of the captured sample [scene units].
+        retraction: The retraction, for contact seeds.
+    """
+
+    q: tuple[float, ...]
+    sample_index: int
+    kind: str
+    valid: bool
+    original_penetration: float
+    retraction: Retraction | None = None
+
+
+def select_samples(world: World, configs: Sequence[ConfigLike], params: SeedParams) -> list[tuple[int, float, float]]:
+    """Pick the samples to seed from: (index, signed distance, penetration) each.
+
+    The first and last samples (start and goal) are always kept; in between, a
+    sample is kept once the part has moved ``free_spacing`` since the last
+    kept one, or ``contact_spacing`` when it is near or in an obstacle.
+    """
+    n = len(configs)
+    if n < 2:
+        raise ParameterError("a rough path needs at least two samples")
+    picked: list[tuple[int, float, float]] = []
+    last: ConfigLike | None = None
+    for i, q in enumerate(configs):
+        d = world.signed_distance(q)
+        near = d < params.contact_margin
+        if last is not None and i != n - 1:
+            travel = world.distance_bound(last, q)
+            if travel < (params.contact_spacing if near else params.free_spacing):
+                continue
+        picked.append((i, d, max(0.0, -d)))
+        last = q
+    return picked
+
+
+def make_seeds(
+    world: World,
+    configs: Sequence[ConfigLike],
+    seed_params: SeedParams,
+    retraction_params: RetractionParams,
+    rng: np.random.Generator,
+) -> tuple[list[Seed], list[tuple[int, Retraction]]]:
+    """Seeds from a rough path, and the retractions made (sample index, retraction).
+
+    Free samples are kept; samples in collision are retracted; duplicates
+    (consecutive seeds closer than ``duplicate_distance``) are dropped.
+    """
+    tol = world.scene.tolerance
+    seeds: list[Seed] = []
+    retractions: list[tuple[int, Retraction]] = []
+    for i, d, pen in select_samples(world, configs, seed_params):
+        q = tuple(float(v) for v in world.normalize(configs[i]))
+        if d >= -tol and world.in_bounds(q):
+            seed = Seed(q=q, sample_index=i, kind="free", valid=True, original_penetration=0.0)
+        else:
+            r = retract(world, q, retraction_params, rng)
+            retractions.append((i, r))
+            seed = Seed(q=r.q, sample_index=i, kind="contact", valid=r.success, original_penetration=pen, retraction=r)
+        if seeds and world.distance_bound(seeds[-1].q, seed.q) <= seed_params.duplicate_distance:
+            if seed.sample_index == len(configs) - 1:
+                seeds[-1] = seed  # keep the goal itself
+            continue
+        seeds.append(seed)
+    return seeds, retractions

@@ -1,0 +1,169 @@
+"""``passage bench``: the paper's Table 1, Table 2 and Fig. 6 side by side, in one run.
+
+Thin layer over `planner.bench`: parse, check everything (exit 2, nothing
+written), run the tasks on a backend with a progress bar on stderr, write
+the outputs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import time
+from datetime import datetime
+
+from passage.quiet import import_pybullet_quietly
+
+import_pybullet_quietly()
+
+from planner.bench import (  # noqa: E402
+    BACKENDS,
+    BenchRow,
+    BenchSpec,
+    label,
+    make_spec,
+    make_tasks,
+    measure_check_rate_in_process,
+    write_outputs,
+)
+from planner.ompl_setup import PLANNERS  # noqa: E402
+from sim import ParameterError, parse_params  # noqa: E402
+
+DEFAULT_PLANNERS = "rrtconnect,kpiece1,bitstar,prm"
+
+
+def worker_init() -> None:
+    """Start of every worker process: PyBullet imported without its banner, the worker's own output silenced.
+
+    A task's exceptions still come back through its future; what is silenced
+    is PyBullet's banner and nanobind's exit chatter, which would break the
+    progress bar.
+    """
+    import_pybullet_quietly()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    os.dup2(devnull, 2)
+    os.close(devnull)
+
+
+class Progress:
+    """A one-line progress bar on stderr (a line per task when stderr is not a terminal).
+
+    Args:
+        total: Number of tasks.
+        width: Characters of the bar.
+    """
+
+    def __init__(self, total: int, width: int = 30) -> None:
+        self.total = total
+        self.done = 0
+        self.width = width
+        self.t0 = time.perf_counter()
+        self.tty = sys.stderr.isatty()
+
+    def update(self, row: BenchRow) -> None:
+        """Count one finished task and redraw."""
+        self.done += 1
+        n = int(self.width * self.done / max(self.total, 1))
+        bar = "#" * n + "-" * (self.width - n)
+        ok = "ok" if row.success else "FAIL"
+        msg = (
+            f"[{bar}] {self.done}/{self.total} {time.perf_counter() - self.t0:6.0f}s  "
+            f"r={row.radius:g} {label(row.method)} run {row.run}: {row.total_s:.3f}s {ok}"
+        )
+        if self.tty:
+            sys.stderr.write("\r" + msg.ljust(110)[:110])
+        else:
+            sys.stderr.write(msg + "\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        """End the bar's line."""
+        if self.tty:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _radius(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"a radius is a number, got {text!r}") from None
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
+    """Add ``bench`` to the ``passage`` subcommands."""
+    p = subparsers.add_parser("bench", help="basic BiRRT vs the interactive pipeline vs OMPL peers, per radius")
+    p.add_argument("--scene", default="lhole", help="built-in scene (lhole, lhole3d) or a scene file with a radius")
+    p.add_argument("--param", action="append", metavar="K=V", help="other scene parameters")
+    p.add_argument("--radii", type=_radius, nargs="+", default=[5, 6, 7, 8, 9, 10], help="hole radii to sweep")
+    p.add_argument("--runs", type=int, default=5, help="runs per radius and method")
+    p.add_argument("--baseline-timeout", type=float, default=60.0, help="time cap of every planner [s]")
+    p.add_argument("--seed", type=int, default=0, help="base seed; run k uses seed + k")
+    p.add_argument("--out", default="runs/bench", help="output directory")
+    p.add_argument(
+        "--planners", default=DEFAULT_PLANNERS, help=f"comma-separated OMPL planners ({', '.join(PLANNERS)})"
+    )
+    p.add_argument("--backend", default="local", help=f"task runner: {', '.join(BACKENDS)}")
+    p.add_argument("--workers", type=int, default=1, help="tasks at once (1 keeps timings fair)")
+    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
+    return p
+
+
+def spec_from_args(args: argparse.Namespace) -> BenchSpec:
+    """The checked sweep of the command line (raises `PassageError` on bad input)."""
+    planners = [s.strip() for s in str(args.planners).split(",") if s.strip()]
+    return make_spec(
+        scene=args.scene,
+        scene_params=parse_params(args.param or []),
+        radii=args.radii,
+        runs=args.runs,
+        timeout=args.baseline_timeout,
+        seed=args.seed,
+        planners=planners,
+        backend=args.backend,
+        workers=args.workers,
+    )
+
+
+def _check_out_dir(path: str) -> None:
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ParameterError(f"--out {path!r} exists and is not a directory")
+    probe = os.path.abspath(path)
+    while not os.path.exists(probe):
+        probe = os.path.dirname(probe)
+    if not os.access(probe, os.W_OK):
+        raise ParameterError(f"cannot write --out {path!r}: {probe!r} is not writable")
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``passage bench``: run the sweep and write results.csv, table.md, plot.png, results.json and the OMPL logs."""
+    spec = spec_from_args(args)
+    _check_out_dir(args.out)
+    command = "passage " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "passage bench"
+    tasks = make_tasks(spec)
+    started = datetime.now()
+    t0 = time.perf_counter()
+    print(
+        f"passage bench: {len(tasks)} tasks ({len(spec.radii)} radii x {len(spec.methods)} methods x {spec.runs} runs), "
+        f"backend {spec.backend}, {spec.workers} worker(s)",
+        file=sys.stderr,
+    )
+    progress = Progress(len(tasks))
+    try:
+        rows = BACKENDS[spec.backend](tasks, spec.workers, progress.update, worker_init)
+    finally:
+        progress.close()
+    wall = time.perf_counter() - t0
+    scene_params = (*spec.scene_params, ("radius", spec.radii[0]))
+    rate = measure_check_rate_in_process(spec.scene, scene_params, worker_init)
+    written = write_outputs(args.out, spec, rows, command=command, wall_s=wall, started=started, check_rate=rate)
+    with open(os.path.join(args.out, "table.md"), encoding="utf-8") as f:
+        print(f.read())
+    print(
+        f"raw PyBullet queries: {rate.raw_per_s:,.0f}/s; World.is_valid: {rate.world_per_s:,.0f}/s (radius {rate.radius:g})"
+    )
+    print(f"wrote {', '.join(p.name for p in written)} to {args.out} in {wall:.0f} s")
+    return 0

@@ -1,0 +1,162 @@
+"""`passage bench`: a tiny sweep writes every output, OMPL's own tool reads the log, bad input writes nothing."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import sqlite3
+import subprocess
+import sys
+from datetime import datetime
+from pathlib import Path
+
+import ompl
+import pytest
+
+from planner.bench import (
+    BASIC,
+    CSV_COLUMNS,
+    INTERACTIVE,
+    BenchRow,
+    log_name,
+    log_planner_name,
+    make_spec,
+    make_tasks,
+    ompl_log,
+)
+from sim import ParameterError, SceneError
+
+PASSAGE = [sys.executable, "-m", "passage"]
+ENV = {**os.environ, "RERUN_ANALYTICS": "off"}
+STATS_SCRIPT = Path(ompl.__file__).parent / "ompl_benchmark_statistics.py"
+
+
+def run_passage(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*PASSAGE, *args], capture_output=True, text=True, env=ENV, timeout=timeout)
+
+
+def parse_log_into_sqlite(log: Path, db: Path) -> list[tuple[str, int, int]]:
+    """Run the ompl wheel's own statistics script; (planner, run, solved) of every run in the DB."""
+    proc = subprocess.run(
+        [sys.executable, str(STATS_SCRIPT), "-d", str(db), str(log)], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    with sqlite3.connect(db) as conn:
+        return conn.execute(
+            "SELECT p.name, r.run, r.solved FROM runs r JOIN plannerConfigs p ON p.id = r.plannerid ORDER BY p.name, r.run"
+        ).fetchall()
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bench") / "out"
+    proc = run_passage(
+        "bench", "--radii", "8", "--runs", "1", "--baseline-timeout", "5", "--planners", "rrtconnect",
+        "--seed", "2", "--out", str(out),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "leaked" not in proc.stderr
+    return out
+
+
+def test_tiny_sweep_writes_every_output(tiny_sweep: Path) -> None:
+    names = {p.name for p in tiny_sweep.iterdir()}
+    assert {"results.csv", "table.md", "plot.png", "results.json", "lhole_r8.log"} <= names
+    assert (tiny_sweep / "plot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_results_csv_has_exactly_the_contract_columns_and_one_row_per_task(tiny_sweep: Path) -> None:
+    with open(tiny_sweep / "results.csv", newline="") as f:
+        reader = csv.DictReader(f)
+        assert tuple(reader.fieldnames or ()) == CSV_COLUMNS
+        rows = list(reader)
+    assert sorted(r["method"] for r in rows) == [BASIC, INTERACTIVE]
+    for r in rows:
+        assert float(r["radius"]) == 8.0 and r["run"] == "1"
+        assert r["success"] == "True", r
+        assert float(r["total_s"]) > 0 and int(r["collision_checks"]) > 0 and int(r["num_nodes"]) >= 1
+    inter = next(r for r in rows if r["method"] == INTERACTIVE)
+    basic = next(r for r in rows if r["method"] == BASIC)
+    assert float(inter["user_s"]) > 0 and int(inter["num_retractions"]) >= 0
+    assert float(basic["user_s"]) == 0 and float(basic["retraction_s"]) == 0
+    # T_all excludes the capture but contains its own stages
+    parts = sum(float(inter[k]) for k in ("retraction_s", "connection_s", "smoothing_s"))
+    assert parts <= float(inter["total_s"]) + 1e-6
+
+
+def test_table_md_has_table_2_success_ratio_and_table_1(tiny_sweep: Path) -> None:
+    text = (tiny_sweep / "table.md").read_text()
+    for needle in ("Table 2", "| Hole radius | 8 |", "Basic BiRRT: T(s)", "M-interactive: T(s)", "Success rate",
+                   "basic / interactive", "Table 1", "T_all(s)", "Num_R"):  # fmt: skip
+        assert needle in text, needle
+
+
+def test_results_json_has_the_ratio_and_check_rates(tiny_sweep: Path) -> None:
+    doc = json.loads((tiny_sweep / "results.json").read_text())
+    ratio = doc["ratios"]["8"]
+    assert ratio["ratio"] > 0 and isinstance(ratio["lower_bound"], bool)
+    assert doc["check_rate"]["raw"]["raw_per_s"] > 0 and doc["check_rate"]["pipeline_per_s"] > 0
+    assert {r["seed"] for r in doc["rows"]} == {3}  # base seed 2, run 1
+
+
+def test_ompl_statistics_script_finds_every_planner_and_run_of_the_sweep(tiny_sweep: Path, tmp_path: Path) -> None:
+    runs = parse_log_into_sqlite(tiny_sweep / "lhole_r8.log", tmp_path / "bench.db")
+    assert runs == [("geometric_RRTConnect", 1, 1), ("passage_Interactive", 1, 1)]
+
+
+def _row(method: str, run: int, success: bool) -> BenchRow:
+    return BenchRow(5.0, method, run, success, 1.5 * run, 0.1, 1.0, 0.2, 40, 3, 900, 0.4, 10 + run, capped=not success)
+
+
+def test_ompl_log_of_many_planners_and_runs_parses_completely(tmp_path: Path) -> None:
+    spec = make_spec(radii=[5], runs=3, timeout=60, planners=["rrtconnect", "kpiece1", "bitstar", "prm"])
+    rows = [_row(m, k, k != 2) for m in spec.methods for k in (1, 2, 3)]
+    log = tmp_path / log_name(spec, 5.0)
+    log.write_text(ompl_log(spec, 5.0, rows, total_s=12.0, date=datetime(2024, 1, 2, 3, 4, 5)))
+    runs = parse_log_into_sqlite(log, tmp_path / "many.db")
+    expected = sorted((log_planner_name(m), k, int(k != 2)) for m in spec.methods for k in (1, 2, 3))
+    assert sorted(runs) == expected
+    with sqlite3.connect(tmp_path / "many.db") as conn:
+        assert conn.execute("SELECT name, timelimit, runcount FROM experiments").fetchall() == [("lhole_r5", 60.0, 3)]
+
+
+def test_tasks_alternate_methods_and_seed_each_run() -> None:
+    spec = make_spec(radii=[7], runs=3, planners=["rrtconnect", "prm"])
+    tasks = make_tasks(spec)
+    assert [t.method for t in tasks] == [
+        BASIC, INTERACTIVE, "prm", INTERACTIVE, "prm", BASIC, "prm", BASIC, INTERACTIVE,
+    ]  # fmt: skip
+    assert {(t.run, t.seed) for t in tasks} == {(1, 1), (2, 2), (3, 3)}
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("--radii", "0"), "radius"),
+        (("--radii", "45"), "radius"),
+        (("--runs", "0"), "--runs"),
+        (("--baseline-timeout", "0"), "--baseline-timeout"),
+        (("--baseline-timeout", "-3"), "--baseline-timeout"),
+        (("--planners", "rrtconnect,nosuch"), "nosuch"),
+        (("--backend", "cloud"), "backend"),
+        (("--workers", "0"), "--workers"),
+        (("--scene", "nosuchscene"), "nosuchscene"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path: Path, args: tuple[str, ...], needle: str) -> None:
+    out = tmp_path / "out"
+    proc = run_passage("bench", "--radii", "8", "--runs", "1", "--out", str(out), *args, timeout=30)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], proc.stderr
+    assert not out.exists()
+
+
+def test_make_spec_raises_typed_errors_naming_the_field() -> None:
+    with pytest.raises(SceneError, match="radius"):
+        make_spec(radii=[-1])
+    with pytest.raises(ParameterError, match="valid: rrtconnect"):
+        make_spec(planners=["astar"])
+    with pytest.raises(ParameterError, match="--runs"):
+        make_spec(runs=0)

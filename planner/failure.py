@@ -43,11 +43,12 @@ def analyze_failure(
     needed = max(sample_penetration[i0 : i1 + 1], default=0.0)
     blockers = sorted({i.obstacle for i in interference})
     names = " and ".join(blockers) if blockers else "no obstacle within reach"
+    opening = f"the opening between {names}" if len(blockers) > 1 else f"the clearance at {names}"
     if needed > 0:
         suggestion = (
             f"Segment {seg} is blocked by {names}: your path went up to {needed:.3g} deep there. "
-            f"Widen the opening between {names} or shrink the part by at least about {needed:.3g} "
-            f"(in that direction), or re-record from seed {seg} through another way."
+            f"Widen {opening} or make the part smaller there (by up to {needed:.3g}), "
+            f"or re-record from seed {seg} through another way."
         )
     else:
         suggestion = (

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -17,9 +17,9 @@ from planner.connect import Connection, ConnectParams, connect
 from planner.failure import analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
 from planner.report import Failure, PlanReport, Times
-from planner.retraction import RetractionParams
-from planner.seeds import Seed, SeedParams, make_seeds
-from planner.smoothing import deviation, smooth_within
+from planner.retraction import Retraction, RetractionParams
+from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
+from planner.smoothing import RoughPath, smooth_within
 from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
 from sim.recording import Recording, Sample
@@ -34,7 +34,8 @@ class PipelineParams:
         seeds: How samples become seeds.
         retraction: The random retraction.
         connect: The seed connection.
-        smoothing_time: Time for OMPL's simplifier over the whole path [s].
+        smoothing_window: Path vertices per smoothing window; larger windows
+            shortcut more but are rejected more often by the deviation limit.
         deviation_limit: Largest deviation from the rough path a shortcut may
             add [scene units]; None means the recording's max penetration
             (at least 0.5).
@@ -45,15 +46,15 @@ class PipelineParams:
     seeds: SeedParams = field(default_factory=SeedParams)
     retraction: RetractionParams = field(default_factory=RetractionParams)
     connect: ConnectParams = field(default_factory=ConnectParams)
-    smoothing_time: float = 0.3
+    smoothing_window: int = 20
     deviation_limit: float | None = None
     time_budget: float = 60.0
 
     def __post_init__(self) -> None:
         if not self.time_budget > 0:
             raise ParameterError(f"time budget must be > 0 s, got {self.time_budget}")
-        if self.smoothing_time < 0:
-            raise ParameterError("smoothing time must be >= 0 s")
+        if self.smoothing_window < 2:
+            raise ParameterError("smoothing window must be >= 2 vertices")
 
 
 @dataclass(frozen=True)
@@ -94,7 +95,26 @@ class InteractivePlanner:
         self.logger: StageLogger = logger or NullLogger()
         self.seed = seed
         self.rng = np.random.default_rng(seed)
+        self.extra_retractions = 0
         seed_ompl(seed)
+
+    def _reseed(self, a: Seed, b: Seed, configs: Sequence[ConfigLike], done: set[int]) -> list[Seed]:
+        """Every valid, retracted rough-path sample strictly between two seeds (once per pair)."""
+        lo, hi = a.sample_index, b.sample_index
+        if hi - lo < 2 or lo in done:
+            return []
+        done.add(lo)
+        world = self.world
+        picked = []
+        for j in range(lo + 1, hi):
+            d = world.signed_distance(configs[j])
+            picked.append((j, d, max(0.0, -d)))
+        found: list[tuple[int, Retraction]] = []
+        extra = seeds_from(world, configs, picked, self.params.retraction, self.rng, found)
+        for index, r in found:
+            self.logger.log_retraction(index, r)
+        self.extra_retractions += len(found)
+        return [s for s in extra if s.valid]
 
     def plan(self, samples: Sequence[Sample], *, max_penetration: float = 0.0) -> PipelineResult:
         """Plan from a rough path (its first and last samples are start and goal)."""
@@ -129,23 +149,35 @@ class InteractivePlanner:
         failure: Failure | None = None
         path: list[tuple[float, ...]] = []
         with OmplContext(world) as ctx:
-            for i in range(len(seeds) - 1):
+            i = 0
+            densified: set[int] = set()
+            while i < len(seeds) - 1:
                 if time.perf_counter() >= deadline:
-                    conn = Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0)
-                    connections.append(conn)
+                    connections.append(Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0))
                     break
                 conn = connect(
                     ctx, i, seeds[i].q, seeds[i + 1].q, params.connect, self.rng,
                     retraction=params.retraction, deadline=deadline,
                 )  # fmt: skip
+                if not conn.success:
+                    extra = self._reseed(seeds[i], seeds[i + 1], configs, densified)
+                    if extra:
+                        log.log_text(f"segment {i}: re-seeded from {len(extra)} rough-path samples between its seeds")
+                        seeds[i + 1 : i + 1] = extra
+                        connections.append(conn)
+                        continue
                 connections.append(conn)
                 log.log_connection(conn)
                 if not conn.success:
                     break
                 path.extend(conn.path if not path else conn.path[1:])
+                i += 1
+            connections = [c for c in connections if c.success] + [c for c in connections[-1:] if not c.success]
             t_c = time.perf_counter() - tc
             last = connections[-1] if connections else None
             ok = bool(connections) and all(c.success for c in connections) and len(connections) == len(seeds) - 1
+            if ok:
+                connections = [replace(c, segment=k) for k, c in enumerate(connections)]
 
             # T_S: smoothing within the deviation limit, then the dense re-check
             ts = time.perf_counter()
@@ -155,7 +187,8 @@ class InteractivePlanner:
                 limit = params.deviation_limit
                 if limit is None:
                     limit = max(0.5, max_penetration)
-                smoothed = smooth_within(ctx, path, configs, limit=limit, max_time=params.smoothing_time)
+                rough = RoughPath(world, configs)
+                smoothed = smooth_within(ctx, path, rough, limit=limit, window=params.smoothing_window)
                 check = world.check_path(smoothed)
                 final = list(smoothed)
                 if not check.valid:  # never trade validity for smoothness
@@ -173,13 +206,13 @@ class InteractivePlanner:
             t_s = time.perf_counter() - ts
 
         total = time.perf_counter() - t0
-        dev = deviation(world, final, configs) if final else {"mean": 0.0, "max": 0.0}
+        dev = RoughPath(world, configs).deviation(final) if final else {"mean": 0.0, "max": 0.0}
         report = PlanReport(
             success=ok and verified,
             scene=world.scene.describe(),
             times_s=Times(total=total, retraction=t_r, connection=t_c, smoothing=t_s),
             num_nodes=sum(c.num_nodes for c in connections),
-            num_retractions=len(retractions),
+            num_retractions=len(retractions) + self.extra_retractions,
             num_seeds=len(seeds),
             collision_checks=world.collision_checks - checks0,
             path=tuple(tuple(float(v) for v in q) for q in final),

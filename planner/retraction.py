@@ -117,7 +117,14 @@ def _move(space: str, q: Vec, d_t: Vec, d_r: Vec) -> Vec:
     return normalize_config(space, out)
 
 
-def retract(world: World, q: ConfigLike, params: RetractionParams, rng: np.random.Generator) -> Retraction:
+def retract(
+    world: World,
+    q: ConfigLike,
+    params: RetractionParams,
+    rng: np.random.Generator,
+    *,
+    hint: ConfigLike | None = None,
+) -> Retraction:
     """Push ``q`` out of collision onto the contact surface by random descent.
 
     Args:
@@ -125,6 +132,10 @@ def retract(world: World, q: ConfigLike, params: RetractionParams, rng: np.rando
         q: The configuration to retract.
         params: Step lengths and caps.
         rng: Random directions come from here (seeded by the caller).
+        hint: A configuration to start from instead, taken only if it
+            penetrates less than ``q`` (e.g. ``q`` moved by the previous
+            sample's retraction, which keeps neighbouring seeds on the same
+            side of an obstacle).
 
     Returns:
         The retraction; ``success`` is False ("could not retract") when the
@@ -150,10 +161,20 @@ def retract(world: World, q: ConfigLike, params: RetractionParams, rng: np.rando
     init_pd = cur_pd
     sl_t = params.step
     trace = [RetractionStep(0, tuple(cur.tolist()), cur_pd, sl_t, sl_t / radius)]
+    # aim a little inside the valid set, so another query of the seed reads it valid too
+    goal = 0.5 * thr
+    if hint is not None and cur_pd > thr:
+        h = normalize_config(space, hint)
+        h_pd = pd(h)
+        if h_pd < cur_pd:
+            if h_pd <= thr and params.land_on_contact:
+                h, h_pd = _land(world, cur, h, pd, goal)
+            cur, cur_pd = h, h_pd
+            trace.append(RetractionStep(0, tuple(cur.tolist()), cur_pd, sl_t, sl_t / radius))
     it = 0
     restarts = 0
     fails = 0
-    while cur_pd > thr and it < params.max_iterations:
+    while cur_pd > goal and it < params.max_iterations:
         it += 1
         sl_r = sl_t / radius
         # a random unit direction in the joint (translation, rotation * radius) space
@@ -170,8 +191,8 @@ def retract(world: World, q: ConfigLike, params: RetractionParams, rng: np.rando
                 accepted, new_pd = cand, cand_pd
                 break
         if accepted is not None:
-            if new_pd <= thr and params.land_on_contact:
-                accepted, new_pd = _land(world, cur, accepted, pd, thr)
+            if new_pd <= goal and params.land_on_contact:
+                accepted, new_pd = _land(world, cur, accepted, pd, goal)
             cur, cur_pd = accepted, new_pd
             trace.append(RetractionStep(it, tuple(cur.tolist()), cur_pd, sl_t, sl_r))
             sl_t = min(2.0 * sl_t, params.max_step)

@@ -11,6 +11,10 @@ from planner.retraction import Retraction, RetractionParams, retract
 from sim import ParameterError, World
 from sim.space import ConfigLike
 
+#: A retracted seed may move at most FAR_FACTOR x its penetration + FAR_SLACK [scene units] (part travel).
+FAR_FACTOR = 3.0
+FAR_SLACK = 2.0
+
 
 @dataclass(frozen=True)
 class SeedParams:
@@ -92,20 +96,55 @@ def make_seeds(
     Free samples are kept; samples in collision are retracted; duplicates
     (consecutive seeds closer than ``duplicate_distance``) are dropped.
     """
-    tol = world.scene.tolerance
     seeds: list[Seed] = []
     retractions: list[tuple[int, Retraction]] = []
-    for i, d, pen in select_samples(world, configs, seed_params):
-        q = tuple(float(v) for v in world.normalize(configs[i]))
-        if d >= -tol and world.in_bounds(q):
-            seed = Seed(q=q, sample_index=i, kind="free", valid=True, original_penetration=0.0)
-        else:
-            r = retract(world, q, retraction_params, rng)
-            retractions.append((i, r))
-            seed = Seed(q=r.q, sample_index=i, kind="contact", valid=r.success, original_penetration=pen, retraction=r)
+    picked = select_samples(world, configs, seed_params)
+    for seed in seeds_from(world, configs, picked, retraction_params, rng, retractions):
         if seeds and world.distance_bound(seeds[-1].q, seed.q) <= seed_params.duplicate_distance:
             if seed.sample_index == len(configs) - 1:
                 seeds[-1] = seed  # keep the goal itself
             continue
         seeds.append(seed)
     return seeds, retractions
+
+
+def seeds_from(
+    world: World,
+    configs: Sequence[ConfigLike],
+    picked: Sequence[tuple[int, float, float]],
+    retraction_params: RetractionParams,
+    rng: np.random.Generator,
+    retractions: list[tuple[int, Retraction]],
+) -> list[Seed]:
+    """Seeds of the picked samples: free ones as they are, in-collision ones retracted.
+
+    Each retraction is hinted with the previous one's correction, so
+    neighbouring seeds land on the same side of an obstacle (one coherent
+    corridor instead of seeds scattered to both sides). Retractions made are
+    appended to ``retractions``.
+    """
+    out: list[Seed] = []
+    delta: np.ndarray | None = None
+    for i, d, pen in picked:
+        q = world.normalize(configs[i])
+        # only clearly free samples are kept as they are: one touching within the
+        # tolerance may read just outside it in another query, so it is retracted too
+        if d >= 0.0 and world.in_bounds(q):
+            out.append(Seed(q=tuple(q.tolist()), sample_index=i, kind="free", valid=True, original_penetration=0.0))
+            delta = None
+            continue
+        hint = None if delta is None else world.normalize(q + delta)
+        r = retract(world, q, retraction_params, rng, hint=hint)
+        retractions.append((i, r))
+        # a seed thrown far from the user's path guides nothing: it would only
+        # pull the connection out of the passage the user found
+        near = world.distance_bound(q, r.q) <= FAR_FACTOR * pen + FAR_SLACK
+        if r.success and not near:
+            out.append(Seed(q=r.q, sample_index=i, kind="contact", valid=False, original_penetration=pen, retraction=r))
+            continue
+        if r.success:
+            delta = np.asarray(r.q) - q
+            if world.space == "se3":
+                delta[3:] = 0.0  # only the translation carries over in 3D
+        out.append(Seed(q=r.q, sample_index=i, kind="contact", valid=r.success, original_penetration=pen, retraction=r))
+    return out

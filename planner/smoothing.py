@@ -11,11 +11,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import ompl.geometric as og
 
 from planner.ompl_setup import OmplContext
-from planner.verify import simplify_path
 from sim import World
 from sim.space import ConfigLike, interpolate, transform_points
+
+#: Part travel [scene units] between the configurations compared for deviation.
+DEVIATION_STEP = 1.0
 
 
 def _densify(world: World, path: Sequence[ConfigLike], step: float) -> list[np.ndarray]:
@@ -40,61 +43,87 @@ def placements(world: World, configs: Sequence[ConfigLike]) -> np.ndarray:
     return np.stack([transform_points(world.space, q, pts) for q in configs])
 
 
-def deviation(
-    world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLike], step: float = 0.5
-) -> dict[str, float]:
-    """Workspace distance from ``path`` to ``rough``: ``{mean, max}`` [scene units].
+class RoughPath:
+    """The rough path's placements, computed once, for fast deviation queries.
 
-    For each configuration along ``path`` (every ``step`` of part travel), the
-    distance to the closest rough-path configuration, where the distance of
-    two placements is the largest displacement of any of the part's corners.
+    Args:
+        world: The world (its part and space).
+        rough: The rough path's configurations.
+        step: Part travel between compared configurations [scene units].
     """
-    if len(path) == 0 or len(rough) == 0:
-        return {"mean": 0.0, "max": 0.0}
-    p = placements(world, _densify(world, path, step))
-    r = placements(world, _densify(world, rough, step))
-    best = np.full(len(p), np.inf)
-    for i0 in range(0, len(r), 256):  # bounded memory: P x 256 x C at a time
-        chunk = r[i0 : i0 + 256]
-        d = np.linalg.norm(p[:, None, :, :] - chunk[None, :, :, :], axis=3).max(axis=2)
-        best = np.minimum(best, d.min(axis=1))
-    return {"mean": float(best.mean()), "max": float(best.max())}
+
+    def __init__(self, world: World, rough: Sequence[ConfigLike], step: float = DEVIATION_STEP) -> None:
+        self.world = world
+        self.step = step
+        self._placed = placements(world, _densify(world, rough, step)) if len(rough) else np.zeros((0, 1, 3))
+
+    def deviation(self, path: Sequence[ConfigLike]) -> dict[str, float]:
+        """Workspace distance from ``path`` to the rough path: ``{mean, max}`` [scene units].
+
+        For each configuration along ``path`` (every ``step`` of part travel),
+        the distance to the closest rough-path configuration, where the
+        distance of two placements is the largest displacement of any of the
+        part's corners.
+        """
+        if len(path) == 0 or len(self._placed) == 0:
+            return {"mean": 0.0, "max": 0.0}
+        p = placements(self.world, _densify(self.world, path, self.step))
+        best = np.full(len(p), np.inf)
+        r = self._placed
+        for i0 in range(0, len(r), 256):  # bounded memory: P x 256 x C at a time
+            chunk = r[i0 : i0 + 256]
+            d = np.linalg.norm(p[:, None, :, :] - chunk[None, :, :, :], axis=3).max(axis=2)
+            best = np.minimum(best, d.min(axis=1))
+        return {"mean": float(best.mean()), "max": float(best.max())}
+
+
+def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLike]) -> dict[str, float]:
+    """Workspace distance from ``path`` to ``rough`` (see `RoughPath.deviation`)."""
+    return RoughPath(world, rough).deviation(path)
+
+
+def _shortcut(ctx: OmplContext, chunk: Sequence[ConfigLike]) -> list[np.ndarray]:
+    path = ctx.make_path(chunk)
+    simplifier = og.PathSimplifier(ctx.si)
+    simplifier.reduceVertices(path)
+    simplifier.collapseCloseVertices(path)
+    return [np.asarray(q) for q in ctx.path_configs(path)]
 
 
 def smooth_within(
     ctx: OmplContext,
     path: Sequence[ConfigLike],
-    rough: Sequence[ConfigLike],
+    rough: RoughPath,
     *,
     limit: float,
     window: int = 12,
-    max_time: float = 0.5,
 ) -> list[np.ndarray]:
-    """Simplify ``path`` with OMPL window by window, keeping each window within ``limit`` of ``rough``.
+    """Shortcut ``path`` with OMPL window by window, keeping each window within ``limit`` of ``rough``.
+
+    Each window gets OMPL's vertex reduction and close-vertex collapse (both
+    only ever replace a piece by a valid straight motion); a window's result
+    is kept only if its deviation from the rough path stays within
+    ``max(limit, deviation before)``.
 
     Args:
         ctx: OMPL bound to the world.
         path: A valid path.
         rough: The user's rough path.
-        limit: Largest deviation [scene units] a shortcut may introduce
-            (a window already further than that may not get worse).
+        limit: Largest deviation [scene units] a shortcut may reach.
         window: Path vertices per window.
-        max_time: Total simplifier time [s], shared by the windows.
     """
-    world = ctx.world
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     if len(cfgs) < 3:
         return cfgs
     out: list[np.ndarray] = [cfgs[0]]
-    starts = list(range(0, len(cfgs) - 1, window))
-    per_window = max_time / max(1, len(starts))
-    for s in starts:
+    for s in range(0, len(cfgs) - 1, window):
         chunk = cfgs[s : min(len(cfgs), s + window + 1)]
         if len(chunk) >= 3:
-            simplified = simplify_path(ctx, chunk, max_time=per_window)
-            before = deviation(world, chunk, rough)["max"]
-            after = deviation(world, simplified, rough)["max"]
-            if after <= max(limit, before) + 1e-9 and world.check_path(simplified).valid:
-                chunk = simplified
-        out.extend(np.asarray(q, dtype=np.float64) for q in chunk[1:])
+            simplified = _shortcut(ctx, chunk)
+            if len(simplified) < len(chunk):
+                before = rough.deviation(chunk)["max"]
+                after = rough.deviation(simplified)["max"]
+                if after <= max(limit, before) + 1e-9:
+                    chunk = simplified
+        out.extend(chunk[1:])
     return out

@@ -37,7 +37,9 @@ class VirtualUserParams:
         free_rate: Capture rate in free space [Hz].
         contact_rate: Capture rate near obstacles [Hz].
         contact_margin: "Near" means a signed distance below this [scene units].
-        plan_timeout: Time the user may take to find its way in the loosened scene [s].
+        plan_timeout: Time the user may take to find its way, over all loosenings [s].
+        escalations: When stuck, loosen again this many times (hole margin
+            doubled each time; the part scaled once more on the last).
     """
 
     part_scale: float = 0.8
@@ -48,6 +50,7 @@ class VirtualUserParams:
     contact_rate: float = 60.0
     contact_margin: float = 1.0
     plan_timeout: float = 30.0
+    escalations: int = 2
 
     def __post_init__(self) -> None:
         if not (0 < self.part_scale <= 0.8 and self.hole_margin >= 1.0):
@@ -118,14 +121,25 @@ def capture(
     """
     params = params or VirtualUserParams()
     rng = np.random.default_rng(seed)
-    loose = loosen(scene, params)
     t0 = time.perf_counter()
-    with World(loose) as lw:
-        plan = plan_baseline(lw, timeout=params.plan_timeout, seed=seed, simplify_time=0.5)
+    # like a person who relaxes more when stuck: widen the loosening until a way is found
+    plan = None
+    for attempt in range(params.escalations + 1):
+        f = 2.0**attempt
+        tried = replace(
+            params, hole_margin=params.hole_margin * f, part_scale=params.part_scale ** (1 if attempt < 2 else 2)
+        )
+        loose = loosen(scene, tried)
+        with World(loose) as lw:
+            plan = plan_baseline(
+                lw, timeout=params.plan_timeout / (params.escalations + 1), seed=seed, simplify_time=0.5
+            )
+        if plan.success:
+            break
     user_s = time.perf_counter() - t0
-    if not plan.success:
+    if plan is None or not plan.success:
         raise ParameterError(
-            f"the virtual user found no way through {loose.name} within {params.plan_timeout:g} s; loosen it more"
+            f"the virtual user found no way through {scene.name} even loosened within {params.plan_timeout:g} s"
         )
     route = [np.asarray(q) for q in plan.path]
     samples: list[Sample] = []

@@ -1,0 +1,82 @@
+"""The Random Retraction Method: penetration never increases, results are valid, free input is untouched."""
+
+from __future__ import annotations
+
+import gc
+import math
+from collections.abc import Iterator
+
+import numpy as np
+import pybullet as p
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from planner.retraction import RetractionParams, retract
+from sim import ParameterError, World, load_scene
+from tests.geometry_model import penetration as model_penetration
+
+
+@pytest.fixture(scope="module")
+def world() -> Iterator[World]:
+    w = World(load_scene("lhole", {"radius": 5.0}))
+    cid = w.client
+    yield w
+    w.close()
+    gc.collect()
+    assert not p.isConnected(physicsClientId=cid)
+
+
+near_wall = st.tuples(
+    st.floats(-16.0, 16.0), st.floats(-12.0, 12.0), st.floats(-math.pi, math.pi), st.integers(0, 2**31 - 1)
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(near_wall)
+def test_penetration_never_increases_along_the_trace(world: World, case: tuple[float, float, float, int]) -> None:
+    x, y, yaw, seed = case
+    r = retract(world, [x, y, yaw], RetractionParams(), np.random.default_rng(seed))
+    depths = [s.penetration for s in r.trace]
+    assert all(b <= a + 1e-12 for a, b in zip(depths, depths[1:]))
+    assert r.penetration <= r.initial_penetration
+
+
+@settings(max_examples=40, deadline=None)
+@given(near_wall)
+def test_a_retracted_configuration_is_valid(world: World, case: tuple[float, float, float, int]) -> None:
+    x, y, yaw, seed = case
+    r = retract(world, [x, y, yaw], RetractionParams(), np.random.default_rng(seed))
+    assert r.success, f"could not retract from {case}: left {r.penetration}"
+    assert world.is_valid(r.q)
+    # and an independent model agrees it is out (within the tolerance)
+    assert model_penetration(r.q, 5.0) <= world.scene.tolerance + 1e-6
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(-44.0, -18.0), st.floats(-2.0, 2.0), st.floats(-0.1, 0.1))
+def test_a_valid_input_comes_back_unchanged(world: World, x: float, y: float, yaw: float) -> None:
+    q = [x, y, yaw]
+    assert world.is_valid(q)
+    r = retract(world, q, RetractionParams(), np.random.default_rng(0))
+    assert r.success and r.iterations == 0
+    assert np.allclose(r.q, world.normalize(q))
+
+
+def test_deep_penetration_lands_on_the_contact_surface(world: World) -> None:
+    r = retract(world, [0.0, 0.0, math.pi / 2], RetractionParams(), np.random.default_rng(7))
+    assert r.initial_penetration == pytest.approx(5.75, abs=1e-3)
+    assert r.success
+    # bisection puts it just outside: touching, not somewhere in free space
+    assert -world.scene.tolerance <= world.signed_distance(r.q) <= 0.05
+
+
+def test_caps_give_a_clear_could_not_retract(world: World) -> None:
+    r = retract(world, [0.0, 0.0, math.pi / 2], RetractionParams(max_iterations=2), np.random.default_rng(1))
+    assert not r.success and r.iterations <= 2
+    assert r.penetration > world.scene.tolerance
+
+
+def test_throws_error_if_steps_invalid() -> None:
+    with pytest.raises(ParameterError, match="step"):
+        RetractionParams(step=0.0)

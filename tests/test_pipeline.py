@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from planner.pipeline import InteractivePlanner
-from planner.seeds import SeedParams, make_seeds
 from planner.retraction import RetractionParams
+from planner.seeds import SeedParams, make_seeds
 from planner.virtual_user import capture
-from sim import World, load_scene
+from sim import World
 from sim.recording import load_recording
 from tests.geometry_model import path_penetration, penetration
 from tests.test_baseline import run_passage

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
@@ -120,10 +121,8 @@ def test_any_bytes_give_a_recording_or_a_recording_error(data: bytes) -> None:
 @settings(max_examples=100, deadline=None)
 @given(st.lists(st.text(max_size=60), max_size=5))
 def test_header_then_garbage_lines_give_a_recording_or_a_recording_error(lines: list[str]) -> None:
-    try:
+    with contextlib.suppress(RecordingError):
         parse_recording("\n".join([HEADER.to_json(), *lines]))
-    except RecordingError:
-        pass
 
 
 @pytest.mark.parametrize("content", ["", "garbage\n", HEADER.to_json() + "\n"])

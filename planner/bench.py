@@ -367,9 +367,7 @@ def _run_interactive(task: BenchTask, scene: SceneSpec) -> BenchRow:
     try:
         user = capture(scene, seed=task.seed)
     except PassageError as e:  # the virtual user found no way: a failed run, not a crash
-        return BenchRow(
-            task.radius, task.method, task.run, False, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, 0.0, task.seed, error=str(e)
-        )
+        return _failed_row(task, str(e))
     with World(scene) as world:
         planner = InteractivePlanner(world, PipelineParams(time_budget=task.timeout), seed=task.seed)
         result = planner.plan(user.samples, max_penetration=user.header.max_penetration)
@@ -379,7 +377,11 @@ def _run_interactive(task: BenchTask, scene: SceneSpec) -> BenchRow:
 
 
 def run_task(task: BenchTask) -> BenchRow:
-    """Run one task here; call it in a fresh process so the seed reaches OMPL."""
+    """Run one task here; call it in a fresh process so the seed reaches OMPL.
+
+    A method that raises gives a failed row carrying the error, so one broken
+    run does not cost the rest of a long sweep.
+    """
     quiet_ompl()
     scene = load_scene(task.scene, dict(task.scene_params))
     try:
@@ -391,8 +393,16 @@ def run_task(task: BenchTask) -> BenchRow:
             else:
                 report = plan_first_solution(world, planner=task.method, timeout=task.timeout, seed=task.seed)
             return _row(task, report, world)
+    except Exception as e:  # noqa: BLE001 - recorded in the row, the sweep goes on
+        return _failed_row(task, f"{type(e).__name__}: {e}")
     finally:
         gc.collect()
+
+
+def _failed_row(task: BenchTask, error: str, user_s: float = 0.0) -> BenchRow:
+    return BenchRow(
+        task.radius, task.method, task.run, False, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, user_s, task.seed, error=error
+    )
 
 
 def measure_check_rate(scene: str, scene_params: tuple[tuple[str, float], ...], samples: int = 20000) -> CheckRate:

@@ -1,0 +1,203 @@
+"""A picture of a plan without the viewer: a PNG of the scene seen from above.
+
+The scene's footprint (obstacles filled, the bounds framed), the rough path
+coloured by penetration, the seeds (free and contact in two colours), the
+final path with the part's outline at intervals along it, and on failure the
+nearest pair in red with the interference normals. SE(3) scenes are drawn as
+their x-y projection. Matplotlib's Agg canvas is used directly (no pyplot, no
+global backend), and the file is written through a temporary file and a
+rename, so a crash never leaves half a PNG.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import PolyCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon, Rectangle
+from numpy.typing import NDArray
+
+from planner.report import Failure
+from planner.seeds import Seed
+from sim.space import displacement_bound, interpolate, transform_points
+from sim.spec import BoxShape, SceneSpec, Shape
+
+__all__ = ["footprint", "save_picture"]
+
+#: Part outlines drawn along the final path (at most).
+OUTLINES = 14
+
+
+def _hull(points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Convex hull (counter-clockwise, M x 2) of 2D points, by Andrew's monotone chain."""
+    pts = sorted({(float(x), float(y)) for x, y in points})
+    if len(pts) <= 2:
+        return np.array(pts, dtype=np.float64).reshape(-1, 2)
+
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    upper: list[tuple[float, float]] = []
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1], dtype=np.float64)
+
+
+def footprint(shape: Shape, to_world: NDArray[np.float64] | None = None) -> list[NDArray[np.float64]]:
+    """The x-y footprint of a shape as polygons (each K x 2).
+
+    A box gives one polygon (the hull of its projected corners); a mesh gives
+    one triangle per face, whose union is its exact projection, concave or not.
+
+    Args:
+        shape: The shape, in its owner's frame.
+        to_world: The shape's corners or vertices already placed in the world
+            (N x 3); None means the owner's frame is the world.
+    """
+    pts = shape.corners() if to_world is None else to_world
+    if isinstance(shape, BoxShape):
+        return [_hull(pts[:, :2])]
+    faces = np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)
+    if len(faces) == 0:
+        return [_hull(pts[:, :2])] if len(pts) else []
+    return list(pts[faces][:, :, :2])
+
+
+def _part_outline(scene: SceneSpec, q: Sequence[float]) -> list[NDArray[np.float64]]:
+    polys: list[NDArray[np.float64]] = []
+    for shape in scene.part.shapes:
+        placed = transform_points(scene.space, q, shape.corners())
+        polys.extend(footprint(shape, placed))
+    return polys
+
+
+def _along(scene: SceneSpec, path: Sequence[Sequence[float]], n: int) -> list[Sequence[float]]:
+    """About ``n`` configurations evenly spaced (in part displacement) along ``path``, ends included."""
+    if len(path) <= 1:
+        return list(path)
+    radius = scene.part.radius(scene.space)
+    lengths = [displacement_bound(scene.space, a, b, radius) for a, b in zip(path[:-1], path[1:])]
+    total = sum(lengths)
+    if total <= 0:
+        return [path[0]]
+    out: list[Sequence[float]] = []
+    seg, done = 0, 0.0
+    for k in range(n):
+        s = total * k / (n - 1)
+        while seg < len(lengths) - 1 and done + lengths[seg] < s:
+            done += lengths[seg]
+            seg += 1
+        t = 0.0 if lengths[seg] <= 0 else min(1.0, (s - done) / lengths[seg])
+        out.append(list(interpolate(scene.space, path[seg], path[seg + 1], t)))
+    return out
+
+
+def save_picture(
+    path: str | os.PathLike[str],
+    scene: SceneSpec,
+    *,
+    rough: Sequence[Sequence[float]],
+    seeds: Sequence[Seed],
+    path_configs: Sequence[Sequence[float]],
+    failure: Failure | None = None,
+) -> None:
+    """Write a PNG of the scene from above with the rough path, the seeds and the final path.
+
+    Args:
+        path: The PNG file to write (atomically).
+        scene: The scene.
+        rough: The rough path's configurations (captured samples).
+        seeds: The seeds (free and contact).
+        path_configs: The final path (may be empty, e.g. on failure).
+        failure: The failure, drawn in red when given.
+    """
+    fig = Figure(figsize=(10.0, 7.0), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    lo, hi = scene.bounds_low, scene.bounds_high
+    ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fill=False, ec="0.6", lw=1.0, ls="--"))
+
+    for ob in scene.obstacles:
+        polys = [p for s in ob.shapes for p in footprint(s)]
+        ax.add_collection(PolyCollection(polys, facecolors=[ob.color], edgecolors="none", zorder=1))
+
+    part_color = scene.part.color[:3]
+    start_goal = [scene.start, scene.goal]
+    for q, alpha in zip(start_goal, (0.9, 0.35)):
+        for poly in _part_outline(scene, q):
+            ax.add_patch(Polygon(poly, closed=True, fc=part_color, alpha=alpha, ec="none", zorder=2))
+
+    if len(rough) >= 2:
+        xy = np.array([[q[0], q[1]] for q in rough], dtype=np.float64)
+        ax.plot(xy[:, 0], xy[:, 1], color="tab:blue", lw=1.2, alpha=0.8, zorder=3, label="rough path")
+
+    for kind, color, marker in (("free", "tab:green", "o"), ("contact", "tab:orange", "D")):
+        group = [s for s in seeds if s.kind == kind]
+        if group:
+            ax.scatter(
+                [s.q[0] for s in group],
+                [s.q[1] for s in group],
+                s=18,
+                c=color,
+                marker=marker,
+                edgecolors=["k" if s.valid else "red" for s in group],
+                linewidths=0.5,
+                zorder=5,
+                label=f"{kind} seeds ({len(group)})",
+            )
+
+    if path_configs:
+        for q_along in _along(scene, path_configs, OUTLINES):
+            for poly in _part_outline(scene, q_along):
+                ax.add_patch(Polygon(poly, closed=True, fill=False, ec="0.15", lw=0.8, alpha=0.7, zorder=4))
+        xy = np.array([[q[0], q[1]] for q in path_configs], dtype=np.float64)
+        ax.plot(xy[:, 0], xy[:, 1], color="k", lw=2.0, zorder=6, label="final path")
+
+    if failure is not None:
+        for q_pair in failure.nearest_pair:
+            for poly in _part_outline(scene, q_pair):
+                ax.add_patch(Polygon(poly, closed=True, fc="red", alpha=0.3, ec="red", lw=1.0, zorder=7))
+        if failure.interference:
+            p = np.array([i.point for i in failure.interference], dtype=np.float64)
+            n = np.array([i.normal for i in failure.interference], dtype=np.float64)
+            ax.quiver(p[:, 0], p[:, 1], n[:, 0], n[:, 1], color="red", zorder=8, width=0.004, label="interference")
+        ax.plot([], [], color="red", lw=6, alpha=0.3, label=f"nearest pair (segment {failure.segment})")
+
+    params = ", ".join(f"{k}={v:g}" for k, v in scene.params.items())
+    verdict = "path found" if path_configs else ("no path" if failure is not None else "")
+    proj = " (x-y projection)" if scene.space == "se3" else ""
+    ax.set_title(f"{scene.name} {params}{proj}: {verdict}".strip().rstrip(":"))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
+    fig.tight_layout()
+
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            fig.savefig(f, format="png")
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -17,6 +17,7 @@ from passage.quiet import import_pybullet_quietly
 import_pybullet_quietly()
 
 from passage import bench as bench_cmd  # noqa: E402
+from passage import review as review_cmd  # noqa: E402
 from passage import teleop  # noqa: E402
 from planner import PLANNERS, PlanReport, plan_baseline, quiet_ompl, write_report  # noqa: E402
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene, parse_params  # noqa: E402
@@ -97,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
     bench_cmd.add_parser(sub)
     teleop.add_parser(sub)
+    review_cmd.add_parser(sub)
     return parser
 
 
@@ -105,6 +107,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "plan": cmd_plan,
     "bench": bench_cmd.cmd_bench,
     "teleop": teleop.cmd_teleop,
+    "review": review_cmd.cmd_review,
 }
 
 

@@ -34,6 +34,7 @@ import math
 import os
 import tempfile
 import uuid
+import weakref
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -239,6 +240,8 @@ class RerunLogger:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
         os.close(fd)
         self._tmp: Path | None = Path(tmp)
+        # a logger dropped without close() (or a crash past the context manager) leaves no stray file
+        self._discard = weakref.finalize(self, _unlink, tmp)
         self._rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
@@ -269,6 +272,7 @@ class RerunLogger:
             self._rec.disconnect()  # closes the file sink
         finally:
             if tmp is not None:
+                self._discard.detach()
                 if commit:
                     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; an .rrd is an ordinary file
                     os.replace(tmp, self.path)
@@ -374,8 +378,9 @@ class RerunLogger:
     def log_scene(self, scene: SceneSpec) -> None:
         """The obstacles, the part at start and goal, and the bounds (``scene/``), static."""
         g = self._geometry(scene)
-        self._rec.send_blueprint(default_blueprint(scene), make_active=True, make_default=True)
-        self._blueprint_sent = True
+        if not self._blueprint_sent:  # once: the teleop and then the pipeline both log the scene
+            self._rec.send_blueprint(default_blueprint(scene), make_active=True, make_default=True)
+            self._blueprint_sent = True
         self._rec.log("scene", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for ob in scene.obstacles:
             color = _rgba(ob.color)
@@ -635,6 +640,10 @@ class RerunLogger:
         if self._stage == 0:
             self._next_stage()
         self._rec.log("log", rr.TextLog(text, level=level))
+
+
+def _unlink(path: str) -> None:
+    Path(path).unlink(missing_ok=True)
 
 
 def _umask() -> int:

@@ -343,3 +343,14 @@ def test_review_runs_the_venv_viewer(success_run: Run, monkeypatch: pytest.Monke
     assert native == [str(RERUN), str(success_run.rrd_path.resolve())]
     assert web[:2] == native and "--serve-web" in web
     assert web[web.index("--bind") + 1] == "127.0.0.1" and web[web.index("--web-viewer-port") + 1] == "9123"
+
+
+def test_a_logger_dropped_unclosed_leaves_no_temporary_file(tmp_path: Path) -> None:
+    import gc
+
+    log = RerunLogger(tmp_path / "x.rrd")
+    log.log_scene(load_scene("lhole", {"radius": 5}))
+    assert len(list(tmp_path.iterdir())) == 1  # the temporary file, beside the target
+    del log
+    gc.collect()
+    assert list(tmp_path.iterdir()) == []

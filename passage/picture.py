@@ -16,6 +16,7 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import PolyCollection
@@ -160,9 +161,12 @@ def save_picture(
             )
 
     if path_configs:
-        for q_along in _along(scene, path_configs, OUTLINES):
+        along = _along(scene, path_configs, OUTLINES)
+        cmap = matplotlib.colormaps["viridis"]
+        for k, q_along in enumerate(along):
+            edge = cmap(k / max(1, len(along) - 1))  # dark at the start, yellow at the goal
             for poly in _part_outline(scene, q_along):
-                ax.add_patch(Polygon(poly, closed=True, fill=False, ec="0.15", lw=0.8, alpha=0.7, zorder=4))
+                ax.add_patch(Polygon(poly, closed=True, fill=False, ec=edge, lw=0.9, alpha=0.85, zorder=4))
         xy = np.array([[q[0], q[1]] for q in path_configs], dtype=np.float64)
         ax.plot(xy[:, 0], xy[:, 1], color="k", lw=2.0, zorder=6, label="final path")
 

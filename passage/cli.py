@@ -11,6 +11,7 @@ import gc
 import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 from passage.quiet import import_pybullet_quietly
 
@@ -20,7 +21,9 @@ from passage import bench as bench_cmd  # noqa: E402
 from passage import review as review_cmd  # noqa: E402
 from passage import teleop  # noqa: E402
 from planner import PLANNERS, PlanReport, plan_baseline, quiet_ompl, write_report  # noqa: E402
+from planner.pipeline import PipelineParams  # noqa: E402
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene, parse_params  # noqa: E402
+from sim.recording import load_recording  # noqa: E402
 
 EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -63,6 +66,80 @@ def format_table(report: PlanReport, label: str) -> str:
     return head + "\n" + row
 
 
+def _path(value: str | None) -> Path | None:
+    return None if value is None else Path(value)
+
+
+def _print_result(report: PlanReport, warnings: Sequence[str] = ()) -> None:
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    print(format_table(report, "M-interactive"))
+    if report.failure is not None:
+        f = report.failure
+        print(f"failed at segment {f.segment}: gap {f.gap['workspace']:.3g}; {f.suggestion}")
+    else:
+        dev = report.user_deviation
+        print(
+            f"path: {len(report.path)} configurations, min distance {report.path_min_distance:.4f}, "
+            f"deviation from the rough path mean {dev['mean']:.3g} max {dev['max']:.3g}"
+        )
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    """``passage play``: plays a recording through the pipeline."""
+    from passage.run import Outputs, run_pipeline
+
+    params = _pipeline_params(args)
+    outputs = Outputs(report=_path(args.report), rrd=_path(args.rrd), picture=_path(args.picture))
+    outputs.check_writable()
+    recording = load_recording(args.recording)
+    result = run_pipeline(recording, outputs, seed=args.seed, params=params)
+    _print_result(result.report, recording.warnings)
+    return EXIT_OK if result.report.success else EXIT_NO_PATH
+
+
+def _pipeline_params(args: argparse.Namespace) -> PipelineParams:
+    budget = _positive("--time-budget", args.time_budget)
+    return PipelineParams(time_budget=budget)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """``passage demo``: the virtual user drives a capture, the pipeline plans, outputs go to --out."""
+    from haptics.devices.scripted import ScriptedDevice
+    from haptics.session import run_session
+    from passage.run import Outputs, run_pipeline
+    from planner.virtual_user import capture
+    from sim.recording import write_recording
+
+    scene = _scene_from_args(args)
+    params = _pipeline_params(args)
+    out = Path(args.out)
+    outputs = Outputs(report=out / "report.json", rrd=out / "run.rrd", picture=out / "path.png")
+    outputs.check_writable()
+    print(f"virtual user: finding a rough path through {scene.name} {scene.params} (relaxed collisions) ...")
+    vu = capture(scene, seed=args.seed)
+    script = out / "script.jsonl"
+    write_recording(script, vu.header, vu.samples, overwrite=True)
+    print(f"virtual user found its way in {vu.user_s:.2f} s; driving the teleop loop headless ...")
+    rough = out / "rough.jsonl"
+    if rough.exists():
+        rough.unlink()  # the demo's own capture of the previous run
+    max_pen = max(1.0, vu.header.max_penetration)
+    with World(scene) as world:
+        device = ScriptedDevice(scene.space, [s.q for s in vu.samples])
+        session = run_session(world, device, max_penetration=max_pen, out=rough, headless=True)
+    recording = load_recording(session.recording or rough)
+    in_contact = sum(s.penetration > 0 for s in recording.samples)
+    print(
+        f"captured {len(recording.samples)} samples ({in_contact} in contact, max penetration "
+        f"{session.max_penetration_seen:.3g} of {max_pen:.3g}) at {session.physics_hz:.0f} Hz physics -> {rough}"
+    )
+    result = run_pipeline(recording, outputs, seed=args.seed, params=params)
+    _print_result(result.report)
+    print(f"wrote {outputs.report}, {outputs.rrd}, {outputs.picture}")
+    return EXIT_OK if result.report.success else EXIT_NO_PATH
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     """``passage plan``: a plain OMPL planner from start to goal (the baseline)."""
     scene = _scene_from_args(args)
@@ -96,8 +173,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--report", default=None, help="write the report JSON here")
     p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
-    bench_cmd.add_parser(sub)
+
+    p = sub.add_parser("play", help="plays a recording through the pipeline")
+    p.add_argument("recording", help="a rough-path recording (.jsonl)")
+    p.add_argument("--report", default=None, help="write the report JSON here")
+    p.add_argument("--rrd", default=None, help="write the Rerun recording here")
+    p.add_argument("--picture", default=None, help="write a PNG of the result here")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--time-budget", type=float, default=60.0, help="overall limit on connection [s]")
+    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
+
+    p = sub.add_parser("demo", help="the main job: a virtual user, the pipeline, report + .rrd")
+    _add_scene_args(p)
+    p.add_argument("--out", default="runs/demo", help="output directory")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--time-budget", type=float, default=60.0, help="overall limit on connection [s]")
+    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
     teleop.add_parser(sub)
+    bench_cmd.add_parser(sub)
     review_cmd.add_parser(sub)
     return parser
 
@@ -106,13 +199,11 @@ def build_parser() -> argparse.ArgumentParser:
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "plan": cmd_plan,
     "bench": bench_cmd.cmd_bench,
+    "play": cmd_play,
+    "demo": cmd_demo,
     "teleop": teleop.cmd_teleop,
     "review": review_cmd.cmd_review,
 }
-
-
-class _Parser(argparse.ArgumentParser):
-    pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -674,6 +674,10 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "") -> st
     user = [row.user_s for row in rows if row.method == INTERACTIVE and row.radius == r1]
     if user:
         lines += ["", f"The virtual user's own time (not in T_all): mean {statistics.fmean(user):.3f} s."]
+    errors = [row for row in rows if row.error]
+    if errors:
+        lines += ["", "Runs that could not plan at all (counted as failures):", ""]
+        lines += [f"- r={_fmt_r(e.radius)} {label(e.method)} run {e.run}: {e.error}" for e in errors]
     return "\n".join(lines) + "\n"
 
 
@@ -898,6 +902,33 @@ def _json_default(o: object) -> object:  # pragma: no cover - only odd numpy typ
     if isinstance(o, np.generic):
         return o.item()
     raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
+
+
+def load_results(path: str | os.PathLike[str]) -> tuple[BenchSpec, list[BenchRow], dict[str, Any]]:
+    """The spec, the rows and the whole document of a ``results.json`` (to re-make the other outputs)."""
+    doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    sp = dict(doc["spec"])
+    sp.pop("methods", None)
+    spec = BenchSpec(
+        **{
+            **sp,
+            "scene_params": tuple((k, float(v)) for k, v in sp["scene_params"]),
+            "radii": tuple(float(r) for r in sp["radii"]),
+            "planners": tuple(sp["planners"]),
+        }
+    )
+    rows = []
+    for d in doc["rows"]:
+        d = dict(d)
+        d["path_length"] = math.nan if d.get("path_length") is None else d["path_length"]
+        rows.append(BenchRow(**d))
+    return spec, rows, doc
+
+
+def check_rate_of(doc: Mapping[str, Any]) -> CheckRate | None:
+    """The raw check rate stored in a ``results.json`` document, if any."""
+    raw = (doc.get("check_rate") or {}).get("raw")
+    return CheckRate(**raw) if raw else None
 
 
 def row_fields() -> tuple[str, ...]:

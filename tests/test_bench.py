@@ -19,6 +19,7 @@ from planner.bench import (
     CSV_COLUMNS,
     INTERACTIVE,
     BenchRow,
+    load_results,
     log_name,
     log_planner_name,
     make_spec,
@@ -98,6 +99,13 @@ def test_results_json_has_the_ratio_and_check_rates(tiny_sweep: Path) -> None:
     assert ratio["ratio"] > 0 and isinstance(ratio["lower_bound"], bool)
     assert doc["check_rate"]["raw"]["raw_per_s"] > 0 and doc["check_rate"]["pipeline_per_s"] > 0
     assert {r["seed"] for r in doc["rows"]} == {3}  # base seed 2, run 1
+
+
+def test_results_json_reads_back_into_the_same_rows(tiny_sweep: Path) -> None:
+    spec, rows, _ = load_results(tiny_sweep / "results.json")
+    assert spec.radii == (8.0,) and spec.runs == 1 and spec.methods == (BASIC, INTERACTIVE)
+    with open(tiny_sweep / "results.csv", newline="") as f:
+        assert [r["method"] for r in csv.DictReader(f)] == [row.method for row in rows]
 
 
 def test_ompl_statistics_script_finds_every_planner_and_run_of_the_sweep(tiny_sweep: Path, tmp_path: Path) -> None:

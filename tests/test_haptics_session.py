@@ -1,0 +1,237 @@
+"""The teleop loop end to end, headless: physics proxy, relaxed rules, force cues, capture, window."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from haptics import FORCE_COLOR, Frame, GamepadDevice, KeyboardDevice, ScriptedDevice, TopView, run_session
+from haptics._pygame import pygame
+from haptics.proxy import PhysicsProxy, penetration_limit
+from passage.cli import main
+from sim import ParameterError, World
+from sim.recording import RecordingHeader, load_recording, samples_from_configs, write_recording
+
+REPO = Path(__file__).resolve().parents[1]
+
+# The L's long arm ends 13.5 ahead of its origin: at y = 15 its tip meets wall_top's face
+# (x = -3.5) when the origin is at x = -17. Driving the origin to -12 pushes 5 deep.
+PUSH = [(-25.0, 15.0, 0.0), (-12.0, 15.0, 0.0)]
+
+
+def _pixels(surface: pygame.Surface, color: tuple[int, int, int]) -> int:
+    rgb = pygame.surfarray.array3d(surface)
+    return int(np.sum(np.all(rgb == np.asarray(color), axis=2)))
+
+
+def _push_session(world: World, tmp_path: Path, max_pen: float, hook=None, seconds: float = 3.0):  # noqa: ANN001, ANN202
+    vu = ScriptedDevice("se2", PUSH, stall_s=10.0)
+    return run_session(
+        world, vu, max_penetration=max_pen, out=tmp_path / "push.jsonl", max_seconds=seconds, on_frame=hook
+    )
+
+
+def test_scripted_push_into_the_wall_stays_under_the_max(lhole5: World, tmp_path: Path) -> None:
+    result = _push_session(lhole5, tmp_path, max_pen=0.5)
+    rec = load_recording(result.recording)
+    pens = np.array([s.penetration for s in rec.samples])
+    assert result.max_penetration_seen <= 0.5
+    assert pens.max() <= 0.5 and pens.max() > 0.3  # it did push in, and was held at the limit
+    # independent re-check of every sample against the world's own penetration query
+    assert max(lhole5.penetration(s.q) for s in rec.samples) <= 0.5 + 1e-9
+    assert rec.samples[-1].q[0] < -12.0 + 5.0  # the part never passed through
+
+
+def test_force_is_zero_in_free_space_and_grows_with_depth(lhole5: World, tmp_path: Path) -> None:
+    rec = load_recording(_push_session(lhole5, tmp_path, max_pen=1.0).recording)
+    free = [s for s in rec.samples if s.penetration == 0.0]
+    contact = sorted((s for s in rec.samples if s.penetration > 0.0), key=lambda s: s.penetration)
+    assert free and len(contact) >= 5
+    assert all(s.force == (0.0, 0.0, 0.0) for s in free)
+    mags = [float(np.linalg.norm(s.force)) for s in contact]
+    assert all(m > 0 for m in mags)  # a force cue in every contact sample
+    assert all(b >= a - 1e-9 for a, b in zip(mags, mags[1:]))  # monotone in depth
+    assert all(s.force[0] < 0 for s in contact)  # the wall pushes back along -x
+
+
+def test_capture_is_denser_in_contact_than_in_free_space(lhole5: World, tmp_path: Path) -> None:
+    rec = load_recording(_push_session(lhole5, tmp_path, max_pen=1.0).recording)
+    s = rec.samples
+    gaps_free = [b.t - a.t for a, b in zip(s, s[1:]) if a.penetration == 0 and b.penetration == 0 and b.q[0] < -18]
+    gaps_contact = [b.t - a.t for a, b in zip(s[:-1], s[1:-1]) if a.penetration > 0 and b.penetration > 0]
+    assert np.median(gaps_free) == pytest.approx(0.1, abs=0.01)
+    assert np.median(gaps_contact) == pytest.approx(1 / 60, abs=0.005)
+
+
+def test_the_recording_is_flushed_line_by_line(lhole5: World, tmp_path: Path) -> None:
+    seen: list[tuple[int, int]] = []
+    out = tmp_path / "push.jsonl"
+
+    def hook(frame: Frame, view: TopView) -> None:
+        lines = out.read_text().splitlines()  # read by another handle while the writer is open
+        for line in lines:
+            json.loads(line)
+        seen.append((len(lines), frame.samples))
+
+    _push_session(lhole5, tmp_path, max_pen=1.0, hook=hook, seconds=1.0)
+    assert len(seen) == 60
+    assert all(n == 1 + k for n, k in seen)  # header + every sample taken so far
+    assert seen[-1][1] > 10
+
+
+def test_screenshot_shows_the_part_and_the_force_arrow_only_in_contact(lhole5: World, tmp_path: Path) -> None:
+    shots: dict[str, Path] = {}
+
+    def hook(frame: Frame, view: TopView) -> None:
+        key = "contact" if frame.state.force_norm > 0 else "free"
+        if key not in shots:
+            shots[key] = tmp_path / f"{key}.png"
+            view.save(shots[key])
+
+    _push_session(lhole5, tmp_path, max_pen=1.0, hook=hook, seconds=2.5)
+    assert set(shots) == {"free", "contact"}
+    part = (242, 140, 38)  # the scene's part colour (0.95, 0.55, 0.15)
+    free, contact = (pygame.image.load(str(shots[k])) for k in ("free", "contact"))
+    assert _pixels(free, part) > 2000 and _pixels(contact, part) > 2000
+    assert _pixels(free, FORCE_COLOR) == 0
+    assert _pixels(contact, FORCE_COLOR) > 30
+
+
+def test_the_part_never_touches_two_obstacles_at_once(lhole5: World, tmp_path: Path) -> None:
+    # Turned 90 degrees, the long arm (27) spans the hole (10): it would meet both walls together.
+    vu = ScriptedDevice("se2", [(-20.0, 0.0, np.pi / 2), (0.0, 0.0, np.pi / 2)], stall_s=10.0)
+    result = run_session(lhole5, vu, max_penetration=1.0, out=tmp_path / "two.jsonl", max_seconds=2.5)
+    rec = load_recording(result.recording)
+    tol = lhole5.scene.tolerance
+    assert result.blocked_steps > 0
+    # held at both walls' faces (x = -3.5, the arm 2.25 half thick) instead of sinking into two at once
+    assert -5.75 - 0.5 < rec.samples[-1].q[0] < -5.75 + 0.05
+    for s in rec.samples:
+        touched = {c.obstacle for c in lhole5.contacts(s.q) if c.depth > tol}
+        assert len(touched) <= 1
+
+
+def test_gamepad_session_through_the_event_path(lhole5: World, tmp_path: Path) -> None:
+    """Record on A, push the left stick right, unplug: the keyboard carries on and Esc quits."""
+    pad = GamepadDevice("se2")
+    script = {
+        1: [pygame.event.Event(pygame.JOYBUTTONDOWN, instance_id=0, joy=0, button=0)],
+        2: [pygame.event.Event(pygame.JOYAXISMOTION, instance_id=0, joy=0, axis=0, value=1.0)],
+        40: [pygame.event.Event(pygame.JOYDEVICEREMOVED, instance_id=0)],
+        50: [pygame.event.Event(pygame.KEYDOWN, key=pygame.K_w, mod=0, unicode="w", scancode=0)],
+        70: [pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0, unicode="", scancode=0)],
+    }
+    statuses: list[str | None] = []
+    xs: list[float] = []
+
+    def hook(frame: Frame, view: TopView) -> None:
+        n = len(statuses)
+        statuses.append(frame.status)
+        xs.append(float(frame.state.q[0]))
+        for e in script.get(n, []):
+            pygame.event.post(e)
+        if n == 45:
+            view.save(tmp_path / "unplugged.png")
+
+    result = run_session(lhole5, pad, max_penetration=1.0, out=tmp_path / "pad.jsonl", on_frame=hook, max_seconds=5)
+    assert result.ended_by == "quit" and result.frames == 71
+    rec = load_recording(result.recording)
+    assert rec.header.device == "gamepad"
+    assert xs[40] - xs[3] > 3.0  # ~37 frames of full stick at 12 units/s
+    assert abs(xs[60] - xs[42]) < 0.05  # unplugged: the stick no longer drives
+    assert rec.samples[-1].q[1] > 1.0  # ... but W on the keyboard does
+    assert statuses[41].startswith("gamepad unplugged")
+    assert _pixels(pygame.image.load(str(tmp_path / "unplugged.png")), (170, 60, 20)) > 20  # the status text
+
+
+def test_max_penetration_is_adjustable_live(lhole5: World, tmp_path: Path) -> None:
+    kb = KeyboardDevice("se2")
+
+    def hook(frame: Frame, view: TopView) -> None:
+        if frame.t < 0.02:
+            pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_EQUALS, mod=0, unicode="=", scancode=0))
+
+    result = run_session(lhole5, kb, max_penetration=0.8, out=tmp_path / "k.jsonl", on_frame=hook, max_seconds=0.2)
+    assert result.max_penetration == pytest.approx(1.0)
+    assert result.recording is None  # the keyboard records only on Space
+
+
+def test_max_penetration_beyond_half_the_thinnest_child_is_rejected(lhole5: World) -> None:
+    limit = penetration_limit(lhole5.scene)
+    assert limit == pytest.approx(0.9 * 2.25)  # the L's arms are 4.5 thick
+    with pytest.raises(ParameterError, match=r"max penetration must be in \(0, 2.02\]"):
+        PhysicsProxy(lhole5, max_penetration=3.0)
+
+
+def test_virtual_user_replays_a_shipped_recording_within_the_rules(lhole5: World, tmp_path: Path) -> None:
+    src = REPO / "recordings" / "lhole_r5.jsonl"
+    if not src.exists():
+        pytest.skip("recordings/lhole_r5.jsonl is not shipped")
+    vu = ScriptedDevice.from_file(src, lhole5.scene)
+    result = run_session(lhole5, vu, max_penetration=1.0, out=tmp_path / "replay.jsonl", max_seconds=30)
+    rec = load_recording(result.recording, scene=lhole5.scene)
+    assert result.ended_by == "quit" and vu.skipped == 0
+    assert np.allclose(rec.samples[-1].q, lhole5.scene.goal, atol=0.1)
+    assert max(s.penetration for s in rec.samples) <= 1.0
+    assert all(np.linalg.norm(s.force) > 0 for s in rec.samples if s.penetration > 0)
+    assert result.physics_hz > 240 and result.fps > 60  # headless runs faster than real time
+
+
+def test_teleop_command_records_a_script_headless(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    script = tmp_path / "script.jsonl"
+    header = RecordingHeader(
+        scene={"name": "lhole", "params": {"radius": 5.0}}, space="se2", device="test", max_penetration=1.0
+    )
+    write_recording(script, header, samples_from_configs([(-25.0, 0.0, 0.0), (-20.0, 5.0, 0.3)], [0.0, 1.0]))
+    out = tmp_path / "cap.jsonl"
+    args = ["teleop", "--device", f"script:{script}", "--headless", "--no-plan", "--out", str(out)]
+    assert main(args) == 0
+    rec = load_recording(out)
+    assert rec.header.device == f"script:{script}"
+    assert np.allclose(rec.samples[-1].q, (-20.0, 5.0, 0.3), atol=0.05)
+    assert "physics" in capsys.readouterr().out
+    assert main(args) == 2  # the capture exists: not overwritten
+    assert "exists" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "teleop",
+                "--device",
+                "keyboard",
+                "--headless",
+                "--max-penetration",
+                "9",
+                "--out",
+                str(tmp_path / "x.jsonl"),
+            ]
+        )
+        == 2
+    )
+
+
+def test_realtime_paces_the_loop_to_the_wall_clock(lhole5: World, tmp_path: Path) -> None:
+    kb = KeyboardDevice("se2")
+    result = run_session(lhole5, kb, max_penetration=1.0, out=tmp_path / "rt.jsonl", realtime=True, max_seconds=0.5)
+    assert result.wall_seconds >= 0.48
+    assert result.fps == pytest.approx(60.0, rel=0.15)
+    assert result.physics_hz == pytest.approx(240.0, rel=0.15)
+
+
+def test_se3_scene_runs_the_same_loop(tmp_path: Path) -> None:
+    from sim import load_scene
+
+    with World(load_scene("lhole3d", {"radius": 6})) as world:
+        kb = KeyboardDevice("se3")
+
+        def hook(frame: Frame, view: TopView) -> None:
+            if frame.t < 0.02:
+                for key in (pygame.K_r, pygame.K_SPACE):
+                    pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=key, mod=0, unicode="", scancode=0))
+
+        result = run_session(world, kb, max_penetration=1.0, out=tmp_path / "3d.jsonl", on_frame=hook, max_seconds=0.5)
+        rec = load_recording(result.recording)
+    assert rec.header.space == "se3" and len(rec.samples[-1].q) == 7
+    assert rec.samples[-1].q[2] > 3.0  # R held: up along z at 12 units/s

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,15 +50,23 @@ class Capture:
         out: Path of the first take; later takes get ``-2``, ``-3``... suffixes.
         device: Device name for the header.
         rates: Sampling rates.
+        on_sample: Called with each sample once it is written (e.g. a live Rerun logger).
     """
 
     def __init__(
-        self, scene: SceneSpec, out: str | os.PathLike[str], *, device: str, rates: CaptureRates | None = None
-    ):
+        self,
+        scene: SceneSpec,
+        out: str | os.PathLike[str],
+        *,
+        device: str,
+        rates: CaptureRates | None = None,
+        on_sample: Callable[[Sample], None] | None = None,
+    ) -> None:
         self.scene = scene
         self.out = Path(out)
         self.device = device
         self.rates = rates or CaptureRates()
+        self.on_sample = on_sample
         self.paths: list[Path] = []
         self.samples = 0
         self._writer: RecordingWriter | None = None
@@ -98,16 +107,17 @@ class Capture:
         k = len(self._low)
         q[:k] = np.clip(q[:k], self._low, self._high)  # a recording stays in bounds
         rel = round(t - self._t0, 6)
-        self._writer.append(
-            Sample(
-                t=rel,
-                q=tuple(float(v) for v in q),
-                penetration=float(state.penetration),
-                force=(float(state.force[0]), float(state.force[1]), float(state.force[2])),
-            )
+        sample = Sample(
+            t=rel,
+            q=tuple(float(v) for v in q),
+            penetration=float(state.penetration),
+            force=(float(state.force[0]), float(state.force[1]), float(state.force[2])),
         )
+        self._writer.append(sample)
         self._last_t = rel
         self.samples += 1
+        if self.on_sample is not None:
+            self.on_sample(sample)
 
     def offer(self, t: float, state: ProxyState) -> bool:
         """Record ``state`` at session time ``t`` [s] if it is time for a sample; True if written."""

@@ -25,6 +25,7 @@ from haptics.devices.base import Button, DeviceView, InputDevice
 from haptics.proxy import PhysicsProxy, ProxyParams, ProxyState
 from haptics.window import Frame, TopView
 from sim.errors import ParameterError, RecordingError
+from sim.recording import Sample
 from sim.world import World
 
 #: Factor applied to the max penetration by one RAISE_MAX / LOWER_MAX press.
@@ -68,6 +69,8 @@ class SessionResult:
 
 #: Called after each drawn frame with the frame and the window (tests post events and take screenshots).
 FrameHook = Callable[[Frame, TopView], None]
+#: Called with each captured sample and the commanded (ghost) configuration at that moment.
+SampleHook = Callable[[Sample, np.ndarray], None]
 
 
 class _Loop:
@@ -150,6 +153,7 @@ def run_session(
     rates: CaptureRates | None = None,
     view: TopView | None = None,
     on_frame: FrameHook | None = None,
+    on_sample: SampleHook | None = None,
 ) -> SessionResult:
     """Run one teleop session until the device quits, the window closes, or ``max_seconds``.
 
@@ -166,6 +170,8 @@ def run_session(
         rates: Capture rates in free space and in contact.
         view: A window to draw in (kept open); default a new one, closed at the end.
         on_frame: Called after each frame with the frame and the window.
+        on_sample: Called with each captured sample and the ghost's configuration
+            (e.g. ``RerunLogger.log_capture_sample`` for a live timeline).
 
     Returns:
         The takes written and the rates achieved.
@@ -188,7 +194,8 @@ def run_session(
     own_view = view is None
     window = view if view is not None else TopView(world.scene, headless=headless)
     proxy = PhysicsProxy(world, max_penetration=max_penetration, params=params, start=start_q)
-    capture = Capture(world.scene, out, device=device.name, rates=rates)
+    sample_hook = None if on_sample is None else (lambda s: on_sample(s, proxy.commanded.copy()))
+    capture = Capture(world.scene, out, device=device.name, rates=rates, on_sample=sample_hook)
     loop = _Loop(world, device, proxy, capture, window, start_q)
     substeps = max(1, int(round(params.physics_hz / fps)))
     h = proxy.h

@@ -235,3 +235,19 @@ def test_se3_scene_runs_the_same_loop(tmp_path: Path) -> None:
         rec = load_recording(result.recording)
     assert rec.header.space == "se3" and len(rec.samples[-1].q) == 7
     assert rec.samples[-1].q[2] > 3.0  # R held: up along z at 12 units/s
+
+
+def test_every_captured_sample_reaches_the_sample_hook_with_the_ghost(lhole5: World, tmp_path: Path) -> None:
+    got: list[tuple[float, tuple[float, ...], np.ndarray]] = []
+    vu = ScriptedDevice("se2", PUSH, stall_s=10.0)
+    result = run_session(
+        lhole5,
+        vu,
+        max_penetration=1.0,
+        out=tmp_path / "hook.jsonl",
+        max_seconds=0.6,
+        on_sample=lambda s, ghost: got.append((s.t, s.q, ghost)),
+    )
+    rec = load_recording(result.recording)
+    assert [(t, q) for t, q, _ in got] == [(s.t, s.q) for s in rec.samples]
+    assert all(g.shape == (3,) for _, _, g in got)

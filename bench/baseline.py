@@ -22,7 +22,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=60.0)
     args = ap.parse_args()
-    print(f"| radius | median T (s) | found | runs (s) |\n|---|---|---|---|")
+    print("| radius | median T (s) | found | runs (s) |\n|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for r in args.radii:
             times, found = [], 0

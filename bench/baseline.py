@@ -28,7 +28,16 @@ def main() -> int:
             times, found = [], 0
             for seed in range(1, args.seeds + 1):
                 out = Path(tmp) / f"r{r}_{seed}.json"
-                cmd = [sys.executable, "-m", "passage", "plan", "--param", f"radius={r}", "--timeout", str(args.timeout)]
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    "passage",
+                    "plan",
+                    "--param",
+                    f"radius={r}",
+                    "--timeout",
+                    str(args.timeout),
+                ]
                 subprocess.run([*cmd, "--seed", str(seed), "--report", str(out)], capture_output=True, check=False)
                 rep = json.loads(out.read_text())
                 times.append(rep["times_s"]["total"])

@@ -162,8 +162,5 @@ def cmd_bench(args: argparse.Namespace) -> int:
     written = write_outputs(args.out, spec, rows, command=command, wall_s=wall, started=started, check_rate=rate)
     with open(os.path.join(args.out, "table.md"), encoding="utf-8") as f:
         print(f.read())
-    print(
-        f"raw PyBullet queries: {rate.raw_per_s:,.0f}/s; World.is_valid: {rate.world_per_s:,.0f}/s (radius {rate.radius:g})"
-    )
     print(f"wrote {', '.join(p.name for p in written)} to {args.out} in {wall:.0f} s")
     return 0

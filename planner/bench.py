@@ -188,15 +188,21 @@ class CheckRate:
 
     Attributes:
         radius: Hole half-width of the scene measured [scene units].
-        raw_per_s: ``resetBasePositionAndOrientation`` + ``getClosestPoints`` per obstacle, per second.
-        world_per_s: `World.is_valid` calls per second.
+        raw_per_s: ``resetBasePositionAndOrientation`` + ``getClosestPoints`` per obstacle, per second,
+            at configurations uniform over the bounds (mostly free space: the broad phase culls them).
+        world_per_s: `World.is_valid` calls per second at the same configurations.
         samples: Configurations queried.
+        raw_near_per_s: The raw rate at configurations within one part radius of the obstacles'
+            x range (where the pipeline works: contacts, deep overlaps); NaN if not measured.
+        world_near_per_s: `World.is_valid` at those near configurations; NaN if not measured.
     """
 
     radius: float
     raw_per_s: float
     world_per_s: float
     samples: int
+    raw_near_per_s: float = math.nan
+    world_near_per_s: float = math.nan
 
 
 # -- the spec -----------------------------------------------------------------------
@@ -406,31 +412,41 @@ def _failed_row(task: BenchTask, error: str, user_s: float = 0.0) -> BenchRow:
 
 
 def measure_check_rate(scene: str, scene_params: tuple[tuple[str, float], ...], samples: int = 20000) -> CheckRate:
-    """The raw PyBullet query rate and `World.is_valid`'s rate at random in-bounds configurations."""
-    import pybullet as p
-
+    """The raw PyBullet query rate and `World.is_valid`'s rate, in free space and near the obstacles."""
     spec = load_scene(scene, dict(scene_params))
     rng = np.random.default_rng(0)
-    low = np.asarray(spec.bounds_low)
-    high = np.asarray(spec.bounds_high)
+    low = np.asarray(spec.bounds_low, dtype=np.float64)
+    high = np.asarray(spec.bounds_high, dtype=np.float64)
     with World(spec) as world:
-        qs = [world.normalize(q) for q in _random_configs(rng, spec, low, high, samples)]
-        from sim.space import config_to_pose
-
-        poses = [config_to_pose(spec.space, q) for q in qs]
-        cid, part, obstacles = world.client, world.part, world.obstacle_ids
-        t0 = time.perf_counter()
-        for pos, orn in poses:
-            p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
-            for body in obstacles:
-                p.getClosestPoints(part, body, 0.0, physicsClientId=cid)
-        raw = samples / (time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        for q in qs:
-            world.is_valid(q)
-        wrapped = samples / (time.perf_counter() - t0)
+        raw, wrapped = _rates(world, list(_random_configs(rng, spec, low, high, samples)))
+        # near: the part origin within one part radius of the obstacles along x (the wall for lhole)
+        near_low, near_high = low.copy(), high.copy()
+        near_low[0] = max(low[0], -world.part_radius)
+        near_high[0] = min(high[0], world.part_radius)
+        raw_near, wrapped_near = _rates(world, list(_random_configs(rng, spec, near_low, near_high, samples)))
     radius = float(dict(scene_params).get("radius", math.nan))
-    return CheckRate(radius=radius, raw_per_s=raw, world_per_s=wrapped, samples=samples)
+    return CheckRate(radius, raw, wrapped, samples, raw_near, wrapped_near)
+
+
+def _rates(world: World, configs: Sequence[np.ndarray]) -> tuple[float, float]:
+    """(raw PyBullet queries per second, `World.is_valid` calls per second) over ``configs``."""
+    import pybullet as p
+
+    from sim.space import config_to_pose
+
+    qs = [world.normalize(q) for q in configs]
+    poses = [config_to_pose(world.space, q) for q in qs]
+    cid, part, obstacles = world.client, world.part, world.obstacle_ids
+    t0 = time.perf_counter()
+    for pos, orn in poses:
+        p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
+        for body in obstacles:
+            p.getClosestPoints(part, body, 0.0, physicsClientId=cid)
+    raw = len(qs) / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    for q in qs:
+        world.is_valid(q)
+    return raw, len(qs) / (time.perf_counter() - t0)
 
 
 def _random_configs(
@@ -600,8 +616,8 @@ def results_csv(rows: Sequence[BenchRow]) -> str:
     return buf.getvalue()
 
 
-def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "") -> str:
-    """``table.md``: Table 2 (mean T per radius), success rates, the ratio, medians, and Table 1."""
+def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check_rate: CheckRate | None = None) -> str:
+    """``table.md``: Table 2 (mean T per radius), success rates, the ratio, medians, Table 1, query rates."""
     stats = summarize(spec, rows)
     radii = spec.radii
     head = "| Hole radius | " + " | ".join(_fmt_r(r) for r in radii) + " |\n|---|" + "---:|" * len(radii) + "\n"
@@ -674,6 +690,18 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "") -> st
     user = [row.user_s for row in rows if row.method == INTERACTIVE and row.radius == r1]
     if user:
         lines += ["", f"The virtual user's own time (not in T_all): mean {statistics.fmean(user):.3f} s."]
+    inter = [row for row in rows if row.method == INTERACTIVE]
+    busy = sum(row.total_s for row in inter)
+    if check_rate is not None and busy > 0:
+        rate = sum(row.collision_checks for row in inter) / busy
+        lines += [
+            "",
+            f"Collision queries (radius {_fmt_r(check_rate.radius)}, one process): raw PyBullet "
+            f"{check_rate.raw_per_s:,.0f}/s uniform over the bounds, {check_rate.raw_near_per_s:,.0f}/s near the wall; "
+            f"`World.is_valid` {check_rate.world_per_s:,.0f}/s and {check_rate.world_near_per_s:,.0f}/s. "
+            f"The pipeline made {rate:,.0f} checks per second of T_all over all its runs "
+            f"({rate / check_rate.raw_per_s:.0%} of the raw rate, {rate / check_rate.raw_near_per_s:.0%} of the raw rate near the wall).",
+        ]
     errors = [row for row in rows if row.error]
     if errors:
         lines += ["", "Runs that could not plan at all (counted as failures):", ""]
@@ -850,6 +878,9 @@ def results_json(
             "raw": asdict(check_rate) if check_rate else None,
             "pipeline_per_s": pipeline_rate,
             "pipeline_over_raw": (pipeline_rate / check_rate.raw_per_s) if (check_rate and pipeline_rate) else None,
+            "pipeline_over_raw_near": (pipeline_rate / check_rate.raw_near_per_s)
+            if (check_rate and pipeline_rate)
+            else None,
         },
         "rows": [asdict(r) for r in rows],
     }
@@ -875,7 +906,7 @@ def write_outputs(
         written.append(out / name)
 
     put("results.csv", results_csv(rows))
-    put("table.md", table_md(spec, rows, command))
+    put("table.md", table_md(spec, rows, command, check_rate))
     date = started or datetime.now()
     for r in spec.radii:
         cell_time = sum(row.total_s + row.user_s for row in rows if row.radius == r)
@@ -928,7 +959,9 @@ def load_results(path: str | os.PathLike[str]) -> tuple[BenchSpec, list[BenchRow
 def check_rate_of(doc: Mapping[str, Any]) -> CheckRate | None:
     """The raw check rate stored in a ``results.json`` document, if any."""
     raw = (doc.get("check_rate") or {}).get("raw")
-    return CheckRate(**raw) if raw else None
+    if not raw:
+        return None
+    return CheckRate(**{k: (math.nan if v is None else v) for k, v in raw.items()})
 
 
 def row_fields() -> tuple[str, ...]:

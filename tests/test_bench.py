@@ -89,7 +89,7 @@ def test_results_csv_has_exactly_the_contract_columns_and_one_row_per_task(tiny_
 def test_table_md_has_table_2_success_ratio_and_table_1(tiny_sweep: Path) -> None:
     text = (tiny_sweep / "table.md").read_text()
     for needle in ("Table 2", "| Hole radius | 8 |", "Basic BiRRT: T(s)", "M-interactive: T(s)", "Success rate",
-                   "basic / interactive", "Table 1", "T_all(s)", "Num_R"):  # fmt: skip
+                   "basic / interactive", "Table 1", "T_all(s)", "Num_R", "Collision queries"):  # fmt: skip
         assert needle in text, needle
 
 
@@ -97,7 +97,9 @@ def test_results_json_has_the_ratio_and_check_rates(tiny_sweep: Path) -> None:
     doc = json.loads((tiny_sweep / "results.json").read_text())
     ratio = doc["ratios"]["8"]
     assert ratio["ratio"] > 0 and isinstance(ratio["lower_bound"], bool)
-    assert doc["check_rate"]["raw"]["raw_per_s"] > 0 and doc["check_rate"]["pipeline_per_s"] > 0
+    raw = doc["check_rate"]["raw"]
+    assert raw["raw_per_s"] > 0 and raw["raw_near_per_s"] > 0 and doc["check_rate"]["pipeline_per_s"] > 0
+    assert 0 < doc["check_rate"]["pipeline_over_raw_near"] < 10
     assert {r["seed"] for r in doc["rows"]} == {3}  # base seed 2, run 1
 
 

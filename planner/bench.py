@@ -690,10 +690,10 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check
     user = [row.user_s for row in rows if row.method == INTERACTIVE and row.radius == r1]
     if user:
         lines += ["", f"The virtual user's own time (not in T_all): mean {statistics.fmean(user):.3f} s."]
-    inter = [row for row in rows if row.method == INTERACTIVE]
-    busy = sum(row.total_s for row in inter)
+    inter_rows = [row for row in rows if row.method == INTERACTIVE]
+    busy = sum(row.total_s for row in inter_rows)
     if check_rate is not None and busy > 0:
-        rate = sum(row.collision_checks for row in inter) / busy
+        rate = sum(row.collision_checks for row in inter_rows) / busy
         lines += [
             "",
             f"Collision queries (radius {_fmt_r(check_rate.radius)}, one process): raw PyBullet "
@@ -729,6 +729,11 @@ def write_plot(path: str | os.PathLike[str], spec: BenchSpec, rows: Sequence[Ben
         hi = [max(cells[r].high, 1e-4) for r in rs]
         (line,) = ax.plot(rs, mean, marker=markers[k % len(markers)], label=label(m), lw=2 if m == INTERACTIVE else 1.3)
         ax.fill_between(rs, lo, hi, color=line.get_color(), alpha=0.15)
+        capped = [(r, max(cells[r].mean, 1e-4)) for r in rs if cells[r].capped]
+        if capped:  # a ring: some run failed, the mean is a lower bound
+            ax.scatter(
+                [x for x, _ in capped], [y for _, y in capped], s=160, facecolors="none", edgecolors=line.get_color()
+            )
         pts = [(row.radius, max(row.total_s, 1e-4)) for row in rows if row.method == m]
         ax.scatter([x for x, _ in pts], [y for _, y in pts], s=8, color=line.get_color(), alpha=0.5)
     ax.axhline(spec.timeout, color="grey", ls="--", lw=1)
@@ -742,6 +747,7 @@ def write_plot(path: str | os.PathLike[str], spec: BenchSpec, rows: Sequence[Ben
     ax.set_yscale("log")
     ax.set_xlabel("hole radius [scene units]")
     ax.set_ylabel("planning time T [s] (mean, min–max band)")
+    ax.text(0.99, 0.01, "ring: a run failed (mean is a lower bound)", transform=ax.transAxes, ha="right", fontsize=7)
     ax.set_title(f"{spec.scene}: basic BiRRT vs interactive vs OMPL peers ({spec.runs} runs)")
     ax.set_xticks(list(spec.radii))
     ax.grid(True, which="both", alpha=0.3)
@@ -961,7 +967,8 @@ def check_rate_of(doc: Mapping[str, Any]) -> CheckRate | None:
     raw = (doc.get("check_rate") or {}).get("raw")
     if not raw:
         return None
-    return CheckRate(**{k: (math.nan if v is None else v) for k, v in raw.items()})
+    values: dict[str, Any] = {k: (math.nan if v is None else v) for k, v in raw.items()}
+    return CheckRate(**values)
 
 
 def row_fields() -> tuple[str, ...]:

@@ -8,7 +8,6 @@ distance is then at most one scene unit of travel for any point of the part.
 
 from __future__ import annotations
 
-import gc
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -167,11 +166,15 @@ class OmplContext:
         return planner
 
     def close(self) -> None:
-        """Drop every OMPL object this context holds and collect them."""
+        """Drop every OMPL object this context holds.
+
+        The validator and the space information refer to each other, so they
+        go at the next garbage collection; the CLI and the test fixtures
+        collect before exit (a full collection per plan would cost ~7 ms).
+        """
         for attr in ("validator", "setup", "si", "space"):
             if hasattr(self, attr):
                 delattr(self, attr)
-        gc.collect()
 
     def __enter__(self) -> OmplContext:
         return self

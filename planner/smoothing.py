@@ -8,6 +8,7 @@ rough path (or is no worse than before); otherwise the window stays as it was.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -15,18 +16,29 @@ import ompl.geometric as og
 
 from planner.ompl_setup import OmplContext
 from sim import World
-from sim.space import ConfigLike, interpolate, transform_points
+from sim.space import ConfigLike, interpolate, place_points
 
 #: Part travel [scene units] between the configurations compared for deviation.
 DEVIATION_STEP = 1.0
 
 
-def _densify(world: World, path: Sequence[ConfigLike], step: float) -> list[np.ndarray]:
+def _densify(world: World, path: Sequence[ConfigLike], step: float) -> np.ndarray:
+    """Configurations along ``path`` at most ``step`` of part travel apart."""
+    if world.space == "se2":  # vectorised: linear in x, y and along the short way in yaw
+        q = np.asarray(path, dtype=np.float64).reshape(len(path), 3)
+        parts = [q[:1]]
+        for a, b in zip(q[:-1], q[1:]):
+            n = max(1, int(math.ceil(world.distance_bound(a, b) / step)))
+            t = np.arange(1, n + 1)[:, None] / n
+            d = b - a
+            d[2] = (d[2] + math.pi) % (2 * math.pi) - math.pi
+            parts.append(a + t * d)
+        return np.vstack(parts)
     out: list[np.ndarray] = [np.asarray(path[0], dtype=np.float64)]
     for a, b in zip(path[:-1], path[1:]):
-        n = max(1, int(np.ceil(world.distance_bound(a, b) / step)))
+        n = max(1, int(math.ceil(world.distance_bound(a, b) / step)))
         out.extend(interpolate(world.space, a, b, i / n) for i in range(1, n + 1))
-    return out
+    return np.asarray(out)
 
 
 def _part_points(world: World) -> np.ndarray:
@@ -37,10 +49,9 @@ def _part_points(world: World) -> np.ndarray:
     return np.unique(np.round(pts, 9), axis=0)
 
 
-def placements(world: World, configs: Sequence[ConfigLike]) -> np.ndarray:
+def placements(world: World, configs: Sequence[ConfigLike] | np.ndarray, pts: np.ndarray | None = None) -> np.ndarray:
     """The part's corner points placed at each configuration (N x C x 3)."""
-    pts = _part_points(world)
-    return np.stack([transform_points(world.space, q, pts) for q in configs])
+    return place_points(world.space, configs, _part_points(world) if pts is None else pts)
 
 
 class RoughPath:
@@ -55,7 +66,8 @@ class RoughPath:
     def __init__(self, world: World, rough: Sequence[ConfigLike], step: float = DEVIATION_STEP) -> None:
         self.world = world
         self.step = step
-        self._placed = placements(world, _densify(world, rough, step)) if len(rough) else np.zeros((0, 1, 3))
+        self._pts = _part_points(world)
+        self._placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
 
     def deviation(self, path: Sequence[ConfigLike]) -> dict[str, float]:
         """Workspace distance from ``path`` to the rough path: ``{mean, max}`` [scene units].
@@ -67,7 +79,7 @@ class RoughPath:
         """
         if len(path) == 0 or len(self._placed) == 0:
             return {"mean": 0.0, "max": 0.0}
-        p = placements(self.world, _densify(self.world, path, self.step))
+        p = placements(self.world, _densify(self.world, path, self.step), self._pts)
         best = np.full(len(p), np.inf)
         r = self._placed
         for i0 in range(0, len(r), 256):  # bounded memory: P x 256 x C at a time

@@ -86,7 +86,7 @@ def pose_to_config(space: str, position: ConfigLike, quaternion: ConfigLike) -> 
 
 def quat_angle(qa: ConfigLike, qb: ConfigLike) -> float:
     """Rotation angle [rad] between two unit xyzw quaternions."""
-    d = abs(float(np.dot(qa, qb)))
+    d = abs(sum(float(qa[i]) * float(qb[i]) for i in range(4)))
     return 2.0 * math.acos(min(1.0, d))
 
 
@@ -99,8 +99,9 @@ def rotation_angle(space: str, q_a: ConfigLike, q_b: ConfigLike) -> float:
 
 def translation(space: str, q_a: ConfigLike, q_b: ConfigLike) -> float:
     """Euclidean distance [scene units] between the origins of ``q_a`` and ``q_b``."""
-    k = POSITION_DIM[space]
-    return float(np.linalg.norm(np.subtract(q_b[:k], q_a[:k])))
+    if space == "se2":
+        return math.hypot(float(q_b[0]) - float(q_a[0]), float(q_b[1]) - float(q_a[1]))
+    return math.sqrt(sum((float(q_b[i]) - float(q_a[i])) ** 2 for i in range(3)))
 
 
 def displacement_bound(space: str, q_a: ConfigLike, q_b: ConfigLike, radius: float) -> float:
@@ -132,13 +133,12 @@ def slerp(qa: Vec, qb: Vec, t: float) -> Vec:
 
 def interpolate(space: str, q_a: ConfigLike, q_b: ConfigLike, t: float) -> Vec:
     """The configuration a fraction ``t`` in [0, 1] of the way from q_a to q_b (shortest rotation)."""
+    if space == "se2":
+        ax, ay, ayaw = float(q_a[0]), float(q_a[1]), float(q_a[2])
+        dyaw = wrap_angle(float(q_b[2]) - ayaw)
+        return np.array([ax + t * (float(q_b[0]) - ax), ay + t * (float(q_b[1]) - ay), wrap_angle(ayaw + t * dyaw)])
     a = np.asarray(q_a, dtype=np.float64)
     b = np.asarray(q_b, dtype=np.float64)
-    if space == "se2":
-        dyaw = wrap_angle(float(b[2] - a[2]))
-        out = a + t * (b - a)
-        out[2] = wrap_angle(float(a[2]) + t * dyaw)
-        return out
     out = np.empty(7)
     out[:3] = a[:3] + t * (b[:3] - a[:3])
     out[3:] = slerp(a[3:], b[3:], t)
@@ -185,3 +185,39 @@ def transform_points(space: str, q: ConfigLike, points: NDArray[np.float64]) -> 
     u = np.array([x, y, z])
     t = 2.0 * np.cross(np.broadcast_to(u, pts.shape), pts)
     return pts + w * t + np.cross(np.broadcast_to(u, pts.shape), t) + np.asarray(pos)
+
+
+def quaternions_to_matrices(quats: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation matrices (N x 3 x 3) of unit xyzw quaternions (N x 4)."""
+    x, y, z, w = quats[:, 0], quats[:, 1], quats[:, 2], quats[:, 3]
+    out = np.empty((len(quats), 3, 3))
+    out[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    out[:, 0, 1] = 2 * (x * y - z * w)
+    out[:, 0, 2] = 2 * (x * z + y * w)
+    out[:, 1, 0] = 2 * (x * y + z * w)
+    out[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    out[:, 1, 2] = 2 * (y * z - x * w)
+    out[:, 2, 0] = 2 * (x * z - y * w)
+    out[:, 2, 1] = 2 * (y * z + x * w)
+    out[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return out
+
+
+def place_points(
+    space: str, configs: Sequence[ConfigLike] | NDArray[np.float64], points: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Part-frame points (C x 3) placed at every configuration: N x C x 3, vectorised.
+
+    The batch form of `transform_points`, for deviation measures over whole paths.
+    """
+    q = np.asarray(configs, dtype=np.float64).reshape(len(configs), -1)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if space == "se2":
+        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+        out = np.empty((len(q), len(pts), 3))
+        out[:, :, 0] = c[:, None] * pts[None, :, 0] - s[:, None] * pts[None, :, 1] + q[:, 0, None]
+        out[:, :, 1] = s[:, None] * pts[None, :, 0] + c[:, None] * pts[None, :, 1] + q[:, 1, None]
+        out[:, :, 2] = pts[None, :, 2]
+        return out
+    rot = quaternions_to_matrices(q[:, 3:7])
+    return np.einsum("nij,cj->nci", rot, pts) + q[:, None, :3]

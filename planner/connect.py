@@ -32,7 +32,7 @@ class ConnectParams:
         keep_trees: Keep both trees of every attempt (for the review log).
     """
 
-    time_limit: float = 0.5
+    time_limit: float = 0.3
     retries: int = 2
     range_factor: float = 1.0
     min_range: float = 2.0

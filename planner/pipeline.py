@@ -98,10 +98,15 @@ class InteractivePlanner:
         self.extra_retractions = 0
         seed_ompl(seed)
 
+    @staticmethod
+    def _can_reseed(a: Seed, b: Seed, done: set[int]) -> bool:
+        """Whether rough samples lie strictly between two seeds and were not used yet."""
+        return b.sample_index - a.sample_index >= 2 and a.sample_index not in done
+
     def _reseed(self, a: Seed, b: Seed, configs: Sequence[ConfigLike], done: set[int]) -> list[Seed]:
         """Every valid, retracted rough-path sample strictly between two seeds (once per pair)."""
         lo, hi = a.sample_index, b.sample_index
-        if hi - lo < 2 or lo in done:
+        if not self._can_reseed(a, b, done):
             return []
         done.add(lo)
         world = self.world
@@ -151,28 +156,38 @@ class InteractivePlanner:
         with OmplContext(world) as ctx:
             i = 0
             densified: set[int] = set()
+            quick = replace(params.connect, retries=0)
+            spent_nodes = 0
             while i < len(seeds) - 1:
                 if time.perf_counter() >= deadline:
-                    connections.append(Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0))
+                    timed_out = Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0)
+                    connections.append(timed_out)
+                    log.log_connection(timed_out)
                     break
+                # one quick attempt; if the user's path holds samples between the two
+                # seeds, their guidance beats blind retries: re-seed from them first
+                can_reseed = self._can_reseed(seeds[i], seeds[i + 1], densified)
                 conn = connect(
-                    ctx, i, seeds[i].q, seeds[i + 1].q, params.connect, self.rng,
+                    ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else params.connect, self.rng,
                     retraction=params.retraction, deadline=deadline,
                 )  # fmt: skip
-                if not conn.success:
+                if not conn.success and can_reseed:
                     extra = self._reseed(seeds[i], seeds[i + 1], configs, densified)
                     if extra:
                         log.log_text(f"segment {i}: re-seeded from {len(extra)} rough-path samples between its seeds")
                         seeds[i + 1 : i + 1] = extra
-                        connections.append(conn)
+                        spent_nodes += conn.num_nodes  # counted, not logged: the segment is re-made
                         continue
+                    conn = connect(
+                        ctx, i, seeds[i].q, seeds[i + 1].q, params.connect, self.rng,
+                        retraction=params.retraction, deadline=deadline,
+                    )  # fmt: skip
                 connections.append(conn)
                 log.log_connection(conn)
                 if not conn.success:
                     break
                 path.extend(conn.path if not path else conn.path[1:])
                 i += 1
-            connections = [c for c in connections if c.success] + [c for c in connections[-1:] if not c.success]
             t_c = time.perf_counter() - tc
             last = connections[-1] if connections else None
             ok = bool(connections) and all(c.success for c in connections) and len(connections) == len(seeds) - 1
@@ -211,7 +226,7 @@ class InteractivePlanner:
             success=ok and verified,
             scene=world.scene.describe(),
             times_s=Times(total=total, retraction=t_r, connection=t_c, smoothing=t_s),
-            num_nodes=sum(c.num_nodes for c in connections),
+            num_nodes=spent_nodes + sum(c.num_nodes for c in connections),
             num_retractions=len(retractions) + self.extra_retractions,
             num_seeds=len(seeds),
             collision_checks=world.collision_checks - checks0,

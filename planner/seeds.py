@@ -14,6 +14,10 @@ from sim.space import ConfigLike
 #: A retracted seed may move at most FAR_FACTOR x its penetration + FAR_SLACK [scene units] (part travel).
 FAR_FACTOR = 3.0
 FAR_SLACK = 2.0
+#: A retraction that moved the part more than CLOSE_FACTOR x depth + CLOSE_SLACK is retried EXTRA_TRIES times.
+CLOSE_FACTOR = 1.5
+CLOSE_SLACK = 0.5
+EXTRA_TRIES = 2
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,13 @@ def seeds_from(
             continue
         hint = None if delta is None else world.normalize(q + delta)
         r = retract(world, q, retraction_params, rng, hint=hint)
+        if not r.success or world.distance_bound(q, r.q) > CLOSE_FACTOR * pen + CLOSE_SLACK:
+            # it went far: a couple of fresh descents, keep the one that moved the part least
+            # (the paper's aim is the nearest configuration on the contact surface)
+            for _ in range(EXTRA_TRIES):
+                alt = retract(world, q, retraction_params, rng)
+                if alt.success and (not r.success or world.distance_bound(q, alt.q) < world.distance_bound(q, r.q)):
+                    r = alt
         retractions.append((i, r))
         # a seed thrown far from the user's path guides nothing: it would only
         # pull the connection out of the passage the user found

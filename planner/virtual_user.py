@@ -20,6 +20,7 @@ import numpy as np
 
 from planner.baseline import plan_baseline
 from sim import BoxShape, MeshShape, ParameterError, PartSpec, SceneSpec, World, load_scene
+from sim.planar import planar_slice
 from sim.recording import RecordingHeader, Sample
 from sim.scenes import BUILTIN_SCENES
 from sim.space import interpolate
@@ -124,24 +125,33 @@ def capture(
     t0 = time.perf_counter()
     # like a person who relaxes more when stuck: widen the loosening until a way is found
     plan = None
+    lifted: list[np.ndarray] = []
     for attempt in range(params.escalations + 1):
         f = 2.0**attempt
         tried = replace(
             params, hole_margin=params.hole_margin * f, part_scale=params.part_scale ** (1 if attempt < 2 else 2)
         )
         loose = loosen(scene, tried)
+        budget = params.plan_timeout / (params.escalations + 1)
+        # like a person, first keep an SE(3) part flat and turn it about the vertical only
+        flat = planar_slice(loose)
+        if flat is not None:
+            with World(flat.scene) as fw:
+                plan = plan_baseline(fw, timeout=budget / 2, seed=seed, simplify_time=0.5)
+            if plan.success:
+                lifted = [flat.lift(q) for q in plan.path]
+                break
         with World(loose) as lw:
-            plan = plan_baseline(
-                lw, timeout=params.plan_timeout / (params.escalations + 1), seed=seed, simplify_time=0.5
-            )
+            plan = plan_baseline(lw, timeout=budget, seed=seed, simplify_time=0.5)
         if plan.success:
+            lifted = [np.asarray(q) for q in plan.path]
             break
     user_s = time.perf_counter() - t0
     if plan is None or not plan.success:
         raise ParameterError(
             f"the virtual user found no way through {scene.name} even loosened within {params.plan_timeout:g} s"
         )
-    route = [np.asarray(q) for q in plan.path]
+    route = lifted
     samples: list[Sample] = []
     with World(scene) as world:
         k = len(scene.bounds_low)

@@ -1,0 +1,103 @@
+"""The planar slice of an SE(3) scene: the part kept flat, turning only about the vertical.
+
+A person moving a part through an assembly first tries to keep it flat and
+turn it in the plane; a sampling planner in six dimensions does not know that
+and, in a narrow passage such as `lhole3d`'s square hole, rarely finds the
+planar screw motion. `planar_slice` turns an SE(3) scene whose start and goal
+lie in one horizontal plane, with orientations that differ by a turn about +z,
+into an SE(2) scene with the same (3D) geometry: the obstacles shifted so the
+plane is z = 0, the start orientation baked into the part. `PlanarSlice.lift`
+maps its configurations back to the SE(3) scene.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sim.space import ConfigLike, Vec, normalize_config, quat_multiply, rotate_vector, yaw_quaternion
+from sim.spec import BoxShape, MeshShape, ObstacleSpec, PartSpec, Quat, SceneSpec, Shape, Vec3
+
+#: Start and goal must share z within this [scene units], and their relative
+#: rotation must be about +z within this [rad], for a planar slice to exist.
+PLANE_TOLERANCE = 1e-6
+
+
+@dataclass(frozen=True)
+class PlanarSlice:
+    """An SE(2) scene that is a slice of an SE(3) scene.
+
+    Attributes:
+        scene: The SE(2) scene (same shapes; obstacles shifted by ``-z``; the
+            part rotated by ``base``).
+        z: Height of the slice's plane in the SE(3) scene [scene units].
+        base: The start orientation, xyzw, baked into the slice's part.
+    """
+
+    scene: SceneSpec
+    z: float
+    base: Quat
+
+    def lift(self, q: ConfigLike) -> Vec:
+        """The SE(3) configuration ``[x, y, z, qx, qy, qz, qw]`` of slice configuration ``[x, y, yaw]``."""
+        quat = quat_multiply(yaw_quaternion(float(q[2])), self.base)
+        return normalize_config("se3", [float(q[0]), float(q[1]), self.z, *quat])
+
+
+def _moved(shape: Shape, rotation: Quat, offset: Vec3) -> Shape:
+    """``shape`` rotated by ``rotation`` about its owner's origin, then shifted by ``offset``."""
+    pos = rotate_vector(rotation, shape.position) + np.asarray(offset)
+    orn = quat_multiply(rotation, shape.orientation)
+    new_pos = (float(pos[0]), float(pos[1]), float(pos[2]))
+    new_orn = (float(orn[0]), float(orn[1]), float(orn[2]), float(orn[3]))
+    if isinstance(shape, BoxShape):
+        return BoxShape(shape.half_extents, new_pos, new_orn)
+    assert isinstance(shape, MeshShape)
+    return replace(shape, position=new_pos, orientation=new_orn)
+
+
+def relative_yaw(base: ConfigLike, quat: ConfigLike) -> float | None:
+    """The yaw [rad] with ``quat = Rz(yaw) * base``, or None when the relative rotation is not about +z."""
+    b = np.asarray(base, dtype=np.float64)
+    conj = np.array([-b[0], -b[1], -b[2], b[3]])
+    r = quat_multiply(quat, conj)
+    if math.hypot(float(r[0]), float(r[1])) > PLANE_TOLERANCE:
+        return None
+    return 2.0 * math.atan2(float(r[2]), float(r[3]))
+
+
+def planar_slice(scene: SceneSpec) -> PlanarSlice | None:
+    """The planar SE(2) slice of an SE(3) scene through its start, or None when the goal is not in it."""
+    if scene.space != "se3":
+        return None
+    start = normalize_config("se3", scene.start)
+    goal = normalize_config("se3", scene.goal)
+    z = float(start[2])
+    if abs(float(goal[2]) - z) > PLANE_TOLERANCE or not (scene.bounds_low[2] <= z <= scene.bounds_high[2]):
+        return None
+    base: Quat = (float(start[3]), float(start[4]), float(start[5]), float(start[6]))
+    yaw = relative_yaw(base, goal[3:])
+    if yaw is None:
+        return None
+    identity: Quat = (0.0, 0.0, 0.0, 1.0)
+    part = PartSpec(
+        scene.part.name, tuple(_moved(s, base, (0.0, 0.0, 0.0)) for s in scene.part.shapes), scene.part.color
+    )
+    obstacles = tuple(
+        ObstacleSpec(o.name, tuple(_moved(s, identity, (0.0, 0.0, -z)) for s in o.shapes), o.color)
+        for o in scene.obstacles
+    )
+    flat = replace(
+        scene,
+        name=f"{scene.name}-planar",
+        space="se2",
+        bounds_low=tuple(scene.bounds_low[:2]),
+        bounds_high=tuple(scene.bounds_high[:2]),
+        start=(float(start[0]), float(start[1]), 0.0),
+        goal=(float(goal[0]), float(goal[1]), yaw),
+        part=part,
+        obstacles=obstacles,
+    )
+    return PlanarSlice(scene=flat, z=z, base=base)

@@ -16,27 +16,34 @@ from haptics.devices import (
     open_device,
 )
 from haptics.proxy import PhysicsProxy, ProxyParams, ProxyState, penetration_limit
+from haptics.screens import Choice, animate_path, choose_after_failure
 from haptics.session import SessionResult, run_session
-from haptics.window import FORCE_COLOR, Frame, TopView
+from haptics.window import FORCE_COLOR, NEAREST_COLOR, Frame, OverlayContact, PlanOverlay, TopView
 
 __all__ = [
     "FORCE_COLOR",
+    "NEAREST_COLOR",
     "Button",
     "Capture",
     "CaptureRates",
+    "Choice",
     "Command",
     "DeviceView",
     "Frame",
     "GamepadDevice",
     "InputDevice",
     "KeyboardDevice",
+    "OverlayContact",
     "PhysicsProxy",
+    "PlanOverlay",
     "ProxyParams",
     "ProxyState",
     "ScriptedDevice",
     "SessionResult",
     "Speeds",
     "TopView",
+    "animate_path",
+    "choose_after_failure",
     "open_device",
     "penetration_limit",
     "run_session",

@@ -26,6 +26,7 @@ from haptics.proxy import PhysicsProxy, ProxyParams, ProxyState
 from haptics.window import Frame, TopView
 from sim.errors import ParameterError, RecordingError
 from sim.recording import Sample
+from sim.space import ConfigLike
 from sim.world import World
 
 #: Factor applied to the max penetration by one RAISE_MAX / LOWER_MAX press.
@@ -154,6 +155,8 @@ def run_session(
     view: TopView | None = None,
     on_frame: FrameHook | None = None,
     on_sample: SampleHook | None = None,
+    start: ConfigLike | None = None,
+    auto_record: bool = False,
 ) -> SessionResult:
     """Run one teleop session until the device quits, the window closes, or ``max_seconds``.
 
@@ -172,6 +175,11 @@ def run_session(
         on_frame: Called after each frame with the frame and the window.
         on_sample: Called with each captured sample and the ghost's configuration
             (e.g. ``RerunLogger.log_capture_sample`` for a live timeline).
+        start: Where part and ghost start, and where a reset puts them (None: the
+            device's start, else the scene's). A re-recorded take starts at the
+            last good seed of a failed plan.
+        auto_record: Open the first take on the first frame (a re-recorded take
+            must start exactly at ``start``); the device may still stop it.
 
     Returns:
         The takes written and the rates achieved.
@@ -188,7 +196,8 @@ def run_session(
     params = proxy_params or ProxyParams()
     if Path(out).exists():
         raise RecordingError(f"{out}: exists; choose another --out or remove it")
-    start = device.start_config()
+    if start is None:
+        start = device.start_config()
     start_q = world.normalize(start if start is not None else world.scene.start)
     device.set_part_radius(world.part_radius)
     own_view = view is None
@@ -205,7 +214,7 @@ def run_session(
     state: ProxyState = proxy.state
     wall0 = time.perf_counter()
     try:
-        if device.records_everything:
+        if device.records_everything or auto_record:
             capture.start(0.0, state, proxy.max_penetration)
         while loop.ended_by is None:
             loop.pump()

@@ -24,6 +24,14 @@ RECORDING = (215, 30, 30)
 GAUGE_OK = (60, 170, 90)
 GAUGE_HIGH = (230, 140, 30)
 STATUS = (170, 60, 20)
+#: The nearest pair of a failed plan: red part outlines (nothing else on screen uses it; tests look for it).
+NEAREST_COLOR = (230, 20, 40)
+#: Interference contact points and their normals.
+INTERFERENCE_COLOR = (120, 30, 200)
+#: The connected prefix of a failed plan, and the final path of a successful one.
+PATH_COLOR = (20, 150, 70)
+#: Pixel length of an interference normal arrow.
+NORMAL_PX = 36.0
 
 
 def rgb(color: tuple[float, ...]) -> tuple[int, int, int]:
@@ -84,6 +92,64 @@ class Frame:
     message: str | None = None
 
 
+@dataclass(frozen=True)
+class OverlayContact:
+    """One interference contact of a failed plan, as the window draws it.
+
+    Attributes:
+        obstacle: Obstacle name.
+        point: Contact point, world frame [scene units].
+        normal: Direction the part would have to move to get out, world frame.
+        depth: How deep the part is in (negative: how far apart) [scene units].
+        side: "a" (start side of the nearest pair) or "b" (goal side).
+    """
+
+    obstacle: str
+    point: tuple[float, ...]
+    normal: tuple[float, ...]
+    depth: float
+    side: str
+
+
+@dataclass(frozen=True)
+class PlanOverlay:
+    """What a failed plan leaves on screen (the paper's Fig. 2 re-planning step).
+
+    Plain values only: `haptics` never imports `planner`; the application
+    layer converts the planner's failure record into this.
+
+    Attributes:
+        nearest_pair: The closest configurations of the two trees (start side, goal side).
+        contacts: The interference at both configurations of the pair.
+        suggestion: The designer's advice, in plain words.
+        prefix: The path connected so far, from the scene's start to ``seed``.
+        seed: The last good seed: where a re-recorded take starts.
+        segment: Index of the segment that failed.
+    """
+
+    nearest_pair: tuple[tuple[float, ...], tuple[float, ...]]
+    contacts: tuple[OverlayContact, ...]
+    suggestion: str
+    prefix: tuple[tuple[float, ...], ...]
+    seed: tuple[float, ...]
+    segment: int
+
+
+def wrap_text(text: str, width: int) -> list[str]:
+    """``text`` broken into lines of at most ``width`` characters, at spaces."""
+    lines: list[str] = []
+    line = ""
+    for word in text.split():
+        if line and len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}" if line else word
+    if line:
+        lines.append(line)
+    return lines
+
+
 class TopView:
     """A pygame window showing the scene from above (+z toward the viewer).
 
@@ -132,6 +198,8 @@ class TopView:
         ]
         self._part_color = rgb(scene.part.color)
         self._part_shapes = [s.corners() for s in scene.part.shapes]
+        #: A failed plan drawn under every teleop frame while the user re-records (None: nothing).
+        self.overlay: PlanOverlay | None = None
 
     # -- geometry ---------------------------------------------------------------------
     def to_screen(self, xy: np.ndarray) -> list[tuple[float, float]]:
@@ -156,14 +224,75 @@ class TopView:
         return surf
 
     # -- drawing ----------------------------------------------------------------------
+    def _draw_scene(self) -> None:
+        """Background and obstacles."""
+        self.surface.fill(BACKGROUND)
+        for color, polys in self._obstacles:
+            for poly in polys:
+                pygame.draw.polygon(self.surface, color, poly)
+
+    def _draw_polyline(
+        self, configs: tuple[tuple[float, ...], ...] | list[tuple[float, ...]], color: tuple[int, int, int]
+    ) -> None:
+        if len(configs) >= 2:
+            pts = self.to_screen(np.array([q[:2] for q in configs]))
+            pygame.draw.lines(self.surface, color, False, pts, width=2)
+
+    def _draw_overlay(self, overlay: PlanOverlay) -> None:
+        """The connected prefix, the last good seed, the nearest pair (red outlines) and the interference."""
+        surf = self.surface
+        self._draw_polyline(overlay.prefix, PATH_COLOR)
+        for poly in self.part_polygons(overlay.seed):
+            pygame.draw.polygon(surf, PATH_COLOR, poly, width=1)
+        for q in overlay.nearest_pair:
+            for poly in self.part_polygons(q):
+                pygame.draw.polygon(surf, NEAREST_COLOR, poly, width=3)
+        for c in overlay.contacts:
+            (px, py) = self.to_screen(np.array([c.point[:2]]))[0]
+            n = np.array([c.normal[0], -c.normal[1]])  # screen y grows downward
+            norm = float(np.linalg.norm(n))
+            pygame.draw.circle(surf, INTERFERENCE_COLOR, (px, py), 5)
+            if norm > 1e-9:
+                d = n / norm
+                tip = (px + d[0] * NORMAL_PX, py + d[1] * NORMAL_PX)
+                pygame.draw.line(surf, INTERFERENCE_COLOR, (px, py), tip, width=2)
+                pygame.draw.circle(surf, INTERFERENCE_COLOR, tip, 3)
+            label = f"{c.obstacle} {c.side}: depth {c.depth:.3f}"
+            surf.blit(self._text(label, INTERFERENCE_COLOR), (px + 8, py + 4))
+
+    def draw_failure(self, overlay: PlanOverlay, lines: list[str]) -> None:
+        """The failed plan over the scene, with the suggestion and ``lines`` (the keys) below the title."""
+        self._draw_scene()
+        self._draw_overlay(overlay)
+        text = [f"no path: segment {overlay.segment} could not be connected (nearest pair in red)"]
+        text += wrap_text(overlay.suggestion, 110)
+        for i, line in enumerate(text + lines):
+            color = NEAREST_COLOR if i == 0 else TEXT
+            self.surface.blit(self._text(line, color), (10, 6 + 18 * i))
+        pygame.display.flip()
+
+    def draw_path(
+        self, path: tuple[tuple[float, ...], ...] | list[tuple[float, ...]], q: ConfigLike, lines: list[str]
+    ) -> None:
+        """A planned path (green) with the part at ``q`` on it, and ``lines`` of text at the top."""
+        self._draw_scene()
+        self._draw_polyline(path, PATH_COLOR)
+        if path:
+            for poly in self.part_polygons(path[-1]):
+                pygame.draw.polygon(self.surface, PATH_COLOR, poly, width=1)
+        for poly in self.part_polygons(q):
+            pygame.draw.polygon(self.surface, self._part_color, poly)
+        for i, line in enumerate(lines):
+            self.surface.blit(self._text(line), (10, 6 + 18 * i))
+        pygame.display.flip()
+
     def draw(self, frame: Frame) -> None:
         """Draw one frame and flip it to the screen."""
         surf = self.surface
-        surf.fill(BACKGROUND)
+        self._draw_scene()
         w, h = self.size
-        for color, polys in self._obstacles:
-            for poly in polys:
-                pygame.draw.polygon(surf, color, poly)
+        if self.overlay is not None:
+            self._draw_overlay(self.overlay)
         st = frame.state
         for poly in self.part_polygons(st.q):
             pygame.draw.polygon(surf, self._part_color, poly)

@@ -1,28 +1,46 @@
-"""``passage teleop``: the live session in a pygame window, then the pipeline on the capture.
+"""``passage teleop``: the live session in a pygame window, the pipeline on the capture, and re-planning.
 
 The pipeline runs in a separate process (spawned, with its own World): OMPL
-holds the GIL while solving, and the window must stay live meanwhile.
+holds the GIL while solving, and the window must stay live meanwhile; it
+streams its progress back on a queue. After a failure the window shows the
+nearest pair and the interference, and the user re-records from the last
+good seed; only that take is planned and spliced after the connected prefix
+(`passage.replan`, the paper's Fig. 2).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as _dt
 import importlib.util
 import multiprocessing as mp
 import os
 import queue as _queue
 import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene, parse_params
 from sim.errors import RecordingError
-from sim.recording import load_recording
+from sim.recording import Sample, load_recording
+
+if TYPE_CHECKING:
+    from haptics import InputDevice, SessionResult, TopView
+    from haptics.screens import ScreenHook
+    from haptics.session import FrameHook
+    from passage.replan import PlanJob, PlanOutcome, Prefix, Progress
+    from planner.pipeline import PipelineParams
 
 EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: Modules the planning after a capture needs.
-PIPELINE_MODULES = ("planner.pipeline", "passage.run")
+PIPELINE_MODULES = ("planner.pipeline", "passage.run", "passage.replan")
+#: Progress events the planning screen lists.
+PROGRESS_LINES = 12
+#: Frames a virtual user's failure screen stays up (nobody is there to choose).
+SCRIPT_CHOICE_FRAMES = 45
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -44,6 +62,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-plan", action="store_true", help="only capture; do not run the pipeline")
     p.add_argument("--max-seconds", type=float, default=None, help="stop after this much session time [s]")
     p.add_argument("--seed", type=int, default=None, help="seed of the pipeline")
+    p.add_argument(
+        "--rrd",
+        default=None,
+        help="stream the capture live to this Rerun recording (the plan's own STEM.rrd is still written beside --out)",
+    )
     return p
 
 
@@ -87,76 +110,116 @@ def plan_outputs(recording: str | os.PathLike[str]) -> tuple[Path, Path]:
     return r.with_name(f"{r.stem}.report.json"), r.with_name(f"{r.stem}.rrd")
 
 
-def plan_worker(recording: str, report: str, rrd: str, seed: int | None, results: Any) -> None:
-    """Plan ``recording`` in this (spawned) process; put ``(status, message)`` on ``results``.
+class CaptureLogger(Protocol):
+    """What the live teleop logging needs (`passage.rerun_log.RerunLogger` is one)."""
 
-    Status is "ok" (path found), "no_path" (the report holds the failure) or "error".
+    def log_capture_sample(self, sample: Sample, *, commanded: Sequence[float] | None = None) -> None:
+        """One captured sample on the ``capture_time`` timeline."""
+
+    def log_text(self, text: str, level: str = "INFO") -> None:
+        """A line for the text log."""
+
+
+class LiveCapture:
+    """The session's ``on_sample`` hook streaming samples to a logger; takes follow each other in time.
+
+    Each take's samples restart at t = 0; later sessions are shifted by the
+    session time before them, so re-recorded takes come after the first on
+    one ``capture_time`` timeline.
     """
-    try:
-        try:
-            from passage.run import Outputs, run_pipeline
-        except ImportError as e:
-            results.put(("error", f"the pipeline is not available ({e})"))
-            return
-        from planner import quiet_ompl
 
-        quiet_ompl()  # a spawned process starts with OMPL's info lines on
-        rec = load_recording(recording)
-        # The .rrd needs the Rerun logger; without it the report is still written.
-        rrd_path = Path(rrd) if importlib.util.find_spec("passage.rerun_log") is not None else None
-        result = run_pipeline(rec, Outputs(report=Path(report), rrd=rrd_path), seed=seed)
-        rep = result.report
-        if rep.success:
-            results.put(("ok", f"path found and verified: {len(rep.path)} configurations, {rep.times_s.total:.2f} s"))
-        else:
-            why = rep.failure.suggestion if rep.failure is not None else "no path"
-            results.put(("no_path", f"no path: {why}"))
-    except PassageError as e:
-        results.put(("error", str(e)))
-    except Exception as e:  # noqa: BLE001 - reported to the parent, which owns the exit status
-        results.put(("error", f"the pipeline crashed: {type(e).__name__}: {e}"))
+    def __init__(self, logger: CaptureLogger) -> None:
+        self.logger = logger
+        self.offset = 0.0
+        self.samples = 0
+
+    def __call__(self, sample: Sample, commanded: Any) -> None:
+        """Log ``sample`` (shifted by `offset`) with the ghost's configuration."""
+        shifted = sample if self.offset == 0.0 else replace(sample, t=round(sample.t + self.offset, 6))
+        self.logger.log_capture_sample(shifted, commanded=[float(v) for v in commanded])
+        self.samples += 1
+
+    def session_ended(self, sim_seconds: float) -> None:
+        """Shift the next session's samples after this one's ``sim_seconds`` [s]."""
+        self.offset += sim_seconds
 
 
-def run_planning(recording: str, *, seed: int | None, view: Any | None) -> tuple[str, str]:
-    """Run `plan_worker` in a spawned process, keeping ``view`` (a `haptics.TopView`) live meanwhile.
+def progress_lines(job: PlanJob, latest: Progress | None, history: Sequence[Progress], elapsed: float) -> list[str]:
+    """The planning screen: which take, the stage running, the time, and the last events."""
+    take = job.prefix.takes + 1
+    where = "from the start" if not job.prefix.takes else f"from seed {job.prefix.segments}"
+    lines = [
+        f"planning take {take} ({where}): {job.recording}",
+        f"stage: {latest.stage}" if latest is not None else "stage: starting the planning process",
+        f"{elapsed:.1f} s (the pipeline runs in its own process)   Esc cancels",
+        "",
+    ]
+    lines += [f"{p.t:6.2f} s  {p.text}" for p in history[-PROGRESS_LINES:]]
+    return lines
+
+
+def run_planning(
+    job: PlanJob,
+    *,
+    view: TopView | None,
+    on_progress: Callable[[Progress], None] | None = None,
+    timeout: float | None = None,
+) -> PlanOutcome:
+    """Run `passage.replan.plan_worker` on ``job`` in a spawned process, showing its progress in ``view``.
+
+    Args:
+        job: The take to plan after its prefix.
+        view: The window kept live meanwhile (None: no window).
+        on_progress: Called with each progress event from the planning process.
+        timeout: Give up after this long [s] (None: no limit).
 
     Returns:
-        ``(status, message)``: "ok", "no_path", "error" or "cancelled" (Esc or
-        the window closed while planning).
+        The outcome: "ok", "no_path", "error", or "cancelled" (Esc or the
+        window closed while planning).
     """
     from haptics._pygame import pygame
+    from passage.replan import PlanOutcome, plan_worker
 
-    report, rrd = plan_outputs(recording)
     ctx = mp.get_context("spawn")
     results = ctx.Queue()
-    proc = ctx.Process(target=plan_worker, args=(recording, str(report), str(rrd), seed, results), daemon=True)
+    proc = ctx.Process(target=plan_worker, args=(job, results), daemon=True)
     proc.start()
     t0 = time.perf_counter()
-    outcome: tuple[str, str] | None = None
+    outcome: PlanOutcome | None = None
+    history: list[Progress] = []
     try:
         while outcome is None:
             try:
-                outcome = results.get(timeout=1.0 / 30.0)
-                break
+                kind, item = results.get(timeout=1.0 / 30.0)
+                while True:
+                    if kind == "done":
+                        outcome = item
+                        break
+                    history.append(item)
+                    if on_progress is not None:
+                        on_progress(item)
+                    kind, item = results.get_nowait()
             except _queue.Empty:
                 pass
+            if outcome is not None:
+                break
             if not proc.is_alive() and results.empty():
-                outcome = ("error", f"the planning process ended without a result (exit code {proc.exitcode})")
+                outcome = PlanOutcome(
+                    "error", f"the planning process ended without a result (exit code {proc.exitcode})"
+                )
+                break
+            elapsed = time.perf_counter() - t0
+            if timeout is not None and elapsed > timeout:
+                outcome = PlanOutcome("cancelled", f"planning gave up after {timeout:g} s")
                 break
             if view is not None:
                 for event in pygame.event.get():
                     quits = event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE)
                     if quits:
-                        outcome = ("cancelled", "planning cancelled")
-                view.show_message(
-                    [
-                        f"planning {recording} ...",
-                        f"{time.perf_counter() - t0:.1f} s (the pipeline runs in its own process)",
-                        "Esc cancels",
-                    ]
-                )
+                        outcome = PlanOutcome("cancelled", "planning cancelled")
+                view.show_message(progress_lines(job, history[-1] if history else None, history, elapsed))
     finally:
-        if proc.is_alive() and outcome is not None and outcome[0] == "cancelled":
+        if proc.is_alive() and outcome is not None and outcome.status == "cancelled":
             proc.terminate()
         proc.join(timeout=30.0)
         if proc.is_alive():
@@ -165,13 +228,205 @@ def run_planning(recording: str, *, seed: int | None, view: Any | None) -> tuple
     return outcome
 
 
+@dataclass(frozen=True)
+class TeleopOutcome:
+    """What a teleop session with its re-planning loop did.
+
+    Attributes:
+        status: "ok" (a verified path), "no_path", "error", "cancelled", or
+            "recorded" (capture only, or nothing recorded).
+        message: One line about the end.
+        sessions: Each teleop session (the first take, then every re-recorded one).
+        takes: The takes planned, in order.
+        report: The last report written (it covers the whole spliced plan), or None.
+        plan: The last planning outcome, or None.
+    """
+
+    status: str
+    message: str
+    sessions: tuple[SessionResult, ...]
+    takes: tuple[str, ...] = ()
+    report: str | None = None
+    plan: PlanOutcome | None = None
+
+
+def next_take_path(out: Path, taken: Sequence[str]) -> Path:
+    """A free path for a re-recorded take beside ``out``: ``STEM-K.jsonl`` whose plan outputs are free too."""
+    from haptics.capture import take_path
+
+    k = 2
+    while True:
+        path = take_path(out, k)
+        if str(path) not in taken and not path.exists() and not any(p.exists() for p in plan_outputs(path)):
+            return path
+        k += 1
+
+
+def teleop_loop(
+    scene: SceneSpec,
+    device: InputDevice,
+    view: TopView,
+    *,
+    out: Path,
+    max_penetration: float,
+    plan: bool = True,
+    seed: int | None = None,
+    params: PipelineParams | None = None,
+    realtime: bool = False,
+    max_seconds: float | None = None,
+    next_device: Callable[[Prefix], InputDevice] | None = None,
+    choice_frames: int | None = None,
+    animation_passes: int | None = None,
+    live: LiveCapture | None = None,
+    on_frame: FrameHook | None = None,
+    on_screen: ScreenHook | None = None,
+    on_progress: Callable[[Progress], None] | None = None,
+    say: Callable[[str], None] = print,
+) -> TeleopOutcome:
+    """The live session and the paper's Fig. 2 re-planning loop, until a path is found or the user stops.
+
+    Capture a take; plan it in its own process, the window showing the
+    progress; on success animate the part along the final path; on failure
+    show the nearest pair, the interference and the suggestion, and on the
+    user's word re-record from the last good seed (the part is put there and
+    the take starts at once), plan only that take to the goal and splice it
+    after the connected prefix.
+
+    Args:
+        scene: The scene.
+        device: The input device of the first take (kept for the next ones unless ``next_device``).
+        view: The window (kept open; the caller closes it).
+        out: The first take's recording.
+        max_penetration: The user's initial max penetration [scene units].
+        plan: Plan the takes (else capture only).
+        seed: The pipeline's seed.
+        params: Pipeline parameters.
+        realtime: Pace the session and the screens to the wall clock.
+        max_seconds: Session time limit of each take [s].
+        next_device: Makes the device of a re-recorded take from the prefix (virtual users in tests).
+        choice_frames: Frames the failure screen waits for a choice (None: until one).
+        animation_passes: Passes of the success animation (None: until the user quits).
+        live: Streams captured samples to a live log.
+        on_frame: Called after each teleop frame.
+        on_screen: Called after each frame of the failure and success screens.
+        on_progress: Called with each progress event of the planning.
+        say: Receives the lines to print.
+    """
+    from haptics import Choice, animate_path, choose_after_failure, run_session
+    from passage.replan import PlanJob, Prefix, overlay_of
+
+    sessions: list[SessionResult] = []
+    takes: list[str] = []
+    prefix = Prefix.at(scene.start)
+    take_out = out
+    start: tuple[float, ...] | None = None
+    outcome: PlanOutcome | None = None
+    own: list[InputDevice] = []
+    try:
+        with World(scene) as world:
+            while True:
+                result = run_session(
+                    world,
+                    device,
+                    max_penetration=max_penetration,
+                    out=take_out,
+                    realtime=realtime,
+                    max_seconds=max_seconds,
+                    view=view,
+                    on_frame=on_frame,
+                    on_sample=live,
+                    start=start,
+                    auto_record=start is not None,
+                )
+                sessions.append(result)
+                if live is not None:
+                    live.session_ended(result.sim_seconds)
+                say(
+                    f"teleop: {result.samples} samples in {len(result.recordings)} take(s), "
+                    f"{result.sim_seconds:.2f} s session time; physics {result.physics_hz:.0f} Hz, {result.fps:.0f} fps; "
+                    f"max penetration {result.max_penetration_seen:.3f} (limit {result.max_penetration:.3g})"
+                )
+                for take in result.recordings:
+                    say(f"recording: {take}")
+                if result.recording is None:
+                    msg = "nothing was recorded (press Space or the pad's A to record)"
+                    return TeleopOutcome("recorded", msg, tuple(sessions), tuple(takes), None, outcome)
+                if not plan:
+                    return TeleopOutcome("recorded", "captured", tuple(sessions), tuple(takes), None, outcome)
+                report, rrd = plan_outputs(result.recording)
+                rrd_arg = str(rrd) if importlib.util.find_spec("passage.rerun_log") is not None else None
+                job = PlanJob(result.recording, str(report), rrd_arg, prefix, seed=seed, params=params)
+                takes.append(result.recording)
+                outcome = run_planning(job, view=view, on_progress=on_progress)
+                say(f"plan: {outcome.message}")
+                if outcome.status == "ok" and outcome.report is not None:
+                    view.overlay = None
+                    animate_path(
+                        view,
+                        device,
+                        outcome.report.path,
+                        radius=world.part_radius,
+                        title=outcome.message,
+                        passes=animation_passes,
+                        realtime=realtime,
+                        on_frame=on_screen,
+                    )
+                    return TeleopOutcome("ok", outcome.message, tuple(sessions), tuple(takes), str(report), outcome)
+                failure = outcome.report.failure if outcome.report is not None else None
+                if outcome.status != "no_path" or failure is None or outcome.prefix is None:
+                    rep = str(report) if outcome.report is not None else None
+                    return TeleopOutcome(outcome.status, outcome.message, tuple(sessions), tuple(takes), rep, outcome)
+                overlay = overlay_of(failure, outcome.prefix)
+                choice = choose_after_failure(
+                    view, device, overlay, max_frames=choice_frames, realtime=realtime, on_frame=on_screen
+                )
+                if choice is not Choice.REPLAN:
+                    return TeleopOutcome(
+                        "no_path", outcome.message, tuple(sessions), tuple(takes), str(report), outcome
+                    )
+                prefix = outcome.prefix
+                start = prefix.seed
+                view.overlay = overlay  # the failure stays in view while the user re-records
+                if next_device is not None:
+                    device = next_device(prefix)
+                    own.append(device)
+                take_out = next_take_path(out, takes)
+                say(f"re-recording from seed {prefix.segments} ({len(prefix.path)} configurations kept) -> {take_out}")
+                if live is not None:
+                    live.logger.log_text(f"re-recording from seed {prefix.segments}")
+    finally:
+        view.overlay = None
+        for d in own:
+            d.close()
+
+
+def _check_rrd(value: str | None, out: Path) -> Path | None:
+    if value is None:
+        return None
+    rrd = Path(value)
+    if rrd.suffix != ".rrd":
+        raise ParameterError(f"--rrd must be an .rrd file, got {value!r}")
+    if rrd.is_dir():
+        raise ParameterError(f"--rrd {value!r} is a directory")
+    if rrd.resolve() in {p.resolve() for p in plan_outputs(out)}:
+        raise ParameterError(f"--rrd {value!r} is the plan's own recording; choose another file")
+    probe = rrd.parent.resolve()
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK):
+        raise ParameterError(f"cannot write --rrd {value!r}: {str(probe)!r} is not writable")
+    if importlib.util.find_spec("passage.rerun_log") is None:
+        raise PassageError("--rrd needs the Rerun logger (passage.rerun_log)")
+    return rrd
+
+
 def cmd_teleop(args: argparse.Namespace) -> int:
-    """``passage teleop``: the live session, then (without ``--no-plan``) the pipeline on the capture."""
+    """``passage teleop``: the live session, then (without ``--no-plan``) the pipeline and the re-planning loop."""
     if args.headless:
         from haptics._pygame import use_dummy_video
 
         use_dummy_video()  # before pygame starts any subsystem
-    from haptics import TopView, open_device, penetration_limit, run_session
+    from haptics import TopView, open_device, penetration_limit
 
     scene = _scene(args)
     limit = penetration_limit(scene)
@@ -181,6 +436,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
     if args.max_seconds is not None and not args.max_seconds > 0:
         raise ParameterError(f"--max-seconds must be > 0, got {args.max_seconds:g}")
     out = _out_path(args)
+    live_rrd = _check_rrd(args.rrd, out)
     if not args.no_plan:
         report, rrd = plan_outputs(out)
         if not pipeline_available():
@@ -190,43 +446,45 @@ def cmd_teleop(args: argparse.Namespace) -> int:
                 raise ParameterError(f"{path} exists (the plan outputs go beside --out); choose another --out")
     device = open_device(args.device, scene)
     view = TopView(scene, headless=args.headless)
-    try:
-        with World(scene) as world:
-            result = run_session(
-                world,
-                device,
-                max_penetration=max_pen,
-                out=out,
-                realtime=args.realtime,
-                max_seconds=args.max_seconds,
-                view=view,
-            )
-        print(
-            f"teleop: {result.samples} samples in {len(result.recordings)} take(s), "
-            f"{result.sim_seconds:.2f} s session time; physics {result.physics_hz:.0f} Hz, {result.fps:.0f} fps; "
-            f"max penetration {result.max_penetration_seen:.3f} (limit {result.max_penetration:.3g})"
+    scripted = device.records_everything
+    with contextlib.ExitStack() as stack:
+        live: LiveCapture | None = None
+        if live_rrd is not None:
+            from passage.rerun_log import RerunLogger
+
+            logger = stack.enter_context(RerunLogger(live_rrd))
+            logger.log_scene(scene)
+            live = LiveCapture(logger)
+        stack.callback(view.close)
+        stack.callback(device.close)
+        outcome = teleop_loop(
+            scene,
+            device,
+            view,
+            out=out,
+            max_penetration=max_pen,
+            plan=not args.no_plan,
+            seed=args.seed,
+            realtime=args.realtime,
+            max_seconds=args.max_seconds,
+            # a virtual user chooses nothing: show the outcome briefly, then end
+            choice_frames=SCRIPT_CHOICE_FRAMES if scripted else None,
+            animation_passes=1 if scripted else None,
+            live=live,
         )
-        for take in result.recordings:
-            print(f"recording: {take}")
-        if result.recording is None:
-            print("nothing was recorded (press Space or the pad's A to record)")
-            return EXIT_OK
-        if args.no_plan:
-            return EXIT_OK
-        status, message = run_planning(result.recording, seed=args.seed, view=view)
-    finally:
-        device.close()
-        view.close()
-    print(f"plan: {message}")
-    if status == "ok":
-        report_path, rrd_path = plan_outputs(result.recording)
-        print(f"report: {report_path}")
+    if live is not None:
+        print(f"live capture: {live.samples} samples -> {live_rrd}")
+    if outcome.status == "recorded":
+        return EXIT_OK
+    if outcome.report is not None:
+        print(f"report: {outcome.report}")
+        rrd_path = plan_outputs(outcome.takes[-1])[1]
         if rrd_path.exists():
             print(f"rerun: {rrd_path}")
+    if outcome.status == "ok":
         return EXIT_OK
-    if status == "no_path":
-        print(f"report: {plan_outputs(result.recording)[0]}")
+    if outcome.status == "no_path":
         return EXIT_NO_PATH
-    if status == "cancelled":
+    if outcome.status == "cancelled":
         return EXIT_INTERRUPTED
-    raise PassageError(message)
+    raise PassageError(outcome.message)

@@ -196,13 +196,13 @@ class InteractivePlanner:
 
             # T_S: smoothing within the deviation limit, then the dense re-check
             ts = time.perf_counter()
+            rough = RoughPath(world, configs)
             verified, min_d = False, math.nan
             final: list[ConfigLike] = []
             if ok:
                 limit = params.deviation_limit
                 if limit is None:
                     limit = max(0.5, max_penetration)
-                rough = RoughPath(world, configs)
                 smoothed = smooth_within(ctx, path, rough, limit=limit, window=params.smoothing_window)
                 check = world.check_path(smoothed)
                 final = list(smoothed)
@@ -221,7 +221,7 @@ class InteractivePlanner:
             t_s = time.perf_counter() - ts
 
         total = time.perf_counter() - t0
-        dev = RoughPath(world, configs).deviation(final) if final else {"mean": 0.0, "max": 0.0}
+        dev = rough.deviation(final) if final else {"mean": 0.0, "max": 0.0}
         report = PlanReport(
             success=ok and verified,
             scene=world.scene.describe(),

@@ -8,6 +8,7 @@ rough path (or is no worse than before); otherwise the window stays as it was.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -15,7 +16,7 @@ import numpy as np
 import ompl.geometric as og
 
 from planner.ompl_setup import OmplContext
-from sim import World
+from sim import PartSpec, World
 from sim.space import ConfigLike, interpolate, place_points
 
 #: Part travel [scene units] between the configurations compared for deviation.
@@ -41,12 +42,18 @@ def _densify(world: World, path: Sequence[ConfigLike], step: float) -> np.ndarra
     return np.asarray(out)
 
 
-def _part_points(world: World) -> np.ndarray:
-    pts = world.scene.part.points()
-    if world.space == "se2":
+@functools.lru_cache(maxsize=16)
+def _part_corners(part: PartSpec, space: str) -> np.ndarray:
+    pts = part.points()
+    if space == "se2":
         pts = pts.copy()
         pts[:, 2] = 0.0
     return np.unique(np.round(pts, 9), axis=0)
+
+
+def _part_points(world: World) -> np.ndarray:
+    """The part's distinct corners in its frame (z dropped for se2), cached per part."""
+    return _part_corners(world.scene.part, world.space)
 
 
 def placements(world: World, configs: Sequence[ConfigLike] | np.ndarray, pts: np.ndarray | None = None) -> np.ndarray:

@@ -29,6 +29,7 @@ import statistics
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, fields
 from datetime import datetime
 from pathlib import Path
@@ -464,6 +465,10 @@ def _random_configs(
 # -- backends ---------------------------------------------------------------------------
 
 
+#: How often a task whose worker process died is started again, and the pauses between [s].
+RETRY_PAUSES_S: tuple[float, ...] = (2.0, 10.0)
+
+
 def run_local(
     tasks: Sequence[BenchTask],
     workers: int,
@@ -474,22 +479,51 @@ def run_local(
 
     Each worker builds its own World (its own PyBullet client) and seeds
     OMPL once. Rows come back in task order whatever order they finish in.
+    A worker that dies (a crash, or a source file that did not import while
+    someone was editing it) breaks the pool: the pool is made anew and the
+    task retried after each pause of `RETRY_PAUSES_S`; after the last, the
+    task becomes a failed row with the error, and the sweep goes on.
     """
     ctx = multiprocessing.get_context("spawn")
     rows: dict[int, BenchRow] = {}
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=1, initializer=initializer) as ex:
+    attempts: dict[int, int] = {}
+    queue = list(enumerate(tasks))
+
+    def pool() -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, max_tasks_per_child=1, initializer=initializer)
+
+    ex = pool()
+    try:
         # submit lazily, so a task's clock starts when it starts, not while it queues
         pending: dict[Future[BenchRow], int] = {}
-        queue = list(enumerate(tasks))
         while queue or pending:
             while queue and len(pending) < workers:
                 i, task = queue.pop(0)
                 pending[ex.submit(run_task, task)] = i
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            broken: list[int] = []
             for fut in done:
                 i = pending.pop(fut)
-                rows[i] = fut.result()
+                try:
+                    rows[i] = fut.result()
+                except BrokenProcessPool as e:
+                    n = attempts.get(i, 0)
+                    if n < len(RETRY_PAUSES_S):
+                        attempts[i] = n + 1
+                        broken.append(i)
+                        continue
+                    rows[i] = _failed_row(tasks[i], f"worker process died {n + 1} times: {e}")
                 on_row(rows[i])
+            if broken:
+                # every future of a broken pool fails: run those tasks again too
+                broken += list(pending.values())
+                pending.clear()
+                ex.shutdown(wait=True, cancel_futures=True)
+                time.sleep(RETRY_PAUSES_S[max(attempts.get(i, 1) for i in broken) - 1])
+                queue = [(i, tasks[i]) for i in sorted(set(broken))] + queue
+                ex = pool()
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
     return [rows[i] for i in range(len(tasks))]
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 import ompl
 import pytest
 
+import planner.bench as bench_module
 from planner.bench import (
     BASIC,
     CSV_COLUMNS,
@@ -25,6 +26,7 @@ from planner.bench import (
     make_spec,
     make_tasks,
     ompl_log,
+    run_local,
 )
 from sim import ParameterError, SceneError
 
@@ -170,3 +172,35 @@ def test_make_spec_raises_typed_errors_naming_the_field() -> None:
         make_spec(planners=["astar"])
     with pytest.raises(ParameterError, match="--runs"):
         make_spec(runs=0)
+
+
+def die_once_initializer() -> None:
+    """A worker start that kills the first worker (marker file absent), as a bad import would."""
+    marker = Path(os.environ["PASSAGE_TEST_DIE_ONCE"])
+    if not marker.exists():
+        marker.write_text("died")
+        os._exit(3)
+
+
+def die_always_initializer() -> None:
+    """A worker start that always kills the worker."""
+    os._exit(3)
+
+
+def test_a_worker_that_dies_is_retried_in_a_new_pool(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(bench_module, "RETRY_PAUSES_S", (0.1, 0.1))
+    monkeypatch.setenv("PASSAGE_TEST_DIE_ONCE", str(tmp_path / "marker"))
+    spec = make_spec(radii=[10], runs=1, timeout=5, planners=["rrtconnect"])
+    tasks = [t for t in make_tasks(spec) if t.method == BASIC]
+    rows = run_local(tasks, 1, lambda row: None, die_once_initializer)
+    assert (tmp_path / "marker").exists()
+    assert [r.success for r in rows] == [True] and rows[0].error == ""
+
+
+def test_a_worker_that_always_dies_gives_a_failed_row_not_a_crash(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(bench_module, "RETRY_PAUSES_S", (0.1,))
+    spec = make_spec(radii=[10], runs=1, timeout=5, planners=["rrtconnect"])
+    tasks = [t for t in make_tasks(spec) if t.method == BASIC]
+    seen: list[BenchRow] = []
+    rows = run_local(tasks, 1, seen.append, die_always_initializer)
+    assert seen == rows and not rows[0].success and "died 2 times" in rows[0].error

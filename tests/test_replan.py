@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from passage.replan import (
@@ -33,16 +32,16 @@ TIGHT = PipelineParams(time_budget=1.0, connect=ConnectParams(time_limit=0.1, re
 
 
 def failing_take(rec: Recording) -> list[Sample]:
-    """The r5 rough path up to the wall, then straight to the goal: the user never found the hole."""
-    before = [s for s in rec.samples if s.q[0] < -12.0]
+    """The r5 rough path's first stretch in free space, then straight to the goal: the user never found the hole."""
+    before = [s for s in rec.samples if s.q[0] < -20.0]
     return [*before, rec.samples[-1]]
 
 
 def retake_from(rec: Recording, seed: tuple[float, ...]) -> list[Sample]:
-    """A re-recorded take: from the seed, along the r5 rough path from its sample nearest the seed."""
-    k = int(np.argmin([np.linalg.norm(np.subtract(s.q[:2], seed[:2])) for s in rec.samples]))
-    t0 = rec.samples[k].t - 0.1
-    rest = [Sample(s.t - t0, s.q, s.penetration, s.force) for s in rec.samples[k + 1 :]]
+    """A re-recorded take: from the seed, back to the r5 rough path clear of the wall, then along it to the goal."""
+    k = max(i for i, s in enumerate(rec.samples) if s.q[0] < -15.0)
+    t0 = rec.samples[k].t - 1.0
+    rest = [Sample(s.t - t0, s.q, s.penetration, s.force) for s in rec.samples[k:]]
     return [Sample(0.0, seed, 0.0, (0.0, 0.0, 0.0)), *rest]
 
 

@@ -1,0 +1,57 @@
+"""SE(3) end to end: lhole3d through the virtual user and the pipeline, the planar slice, the 3D retraction."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from planner.pipeline import InteractivePlanner
+from planner.retraction import RetractionParams, retract
+from planner.virtual_user import capture
+from sim import World, load_scene
+from sim.planar import planar_slice
+from sim.space import axis_angle_quaternion, quat_multiply
+
+
+def test_lhole3d_radius5_pipeline_from_a_virtual_user_path_is_verified() -> None:
+    scene = load_scene("lhole3d", {"radius": 5.0})
+    vu = capture(scene, seed=1)
+    assert vu.header.space == "se3" and len(vu.samples[0].q) == 7
+    assert any(s.penetration > 0 for s in vu.samples)  # the loosened path sinks into the real plate
+    with World(scene) as world:
+        result = InteractivePlanner(world, seed=1).plan(vu.samples, max_penetration=vu.header.max_penetration)
+        report = result.report
+        assert report.success and report.path_verified
+        assert np.allclose(report.path[0], scene.start) and np.allclose(report.path[-1], scene.goal, atol=1e-6)
+        assert world.check_path(report.path, resolution=0.02).valid  # re-checked densely here too
+
+
+def test_planar_slice_lifts_back_to_the_same_geometry() -> None:
+    scene = load_scene("lhole3d", {"radius": 6.0})
+    base = axis_angle_quaternion([1, 0, 0], 0.3)
+    goal = quat_multiply(axis_angle_quaternion([0, 0, 1], 0.7), base)
+    tilted = replace(scene, start=(-25.0, 0.0, 1.0, *base), goal=(25.0, 0.0, 1.0, *goal))
+    flat = planar_slice(tilted)
+    assert flat is not None and flat.scene.space == "se2"
+    assert math.isclose(flat.scene.goal[2], 0.7, abs_tol=1e-9)
+    assert np.allclose(flat.lift(flat.scene.goal), tilted.goal)
+    rng = np.random.default_rng(2)
+    with World(flat.scene) as w2, World(tilted) as w3:
+        for _ in range(50):
+            q = (rng.uniform(-12, 12), rng.uniform(-10, 10), rng.uniform(-math.pi, math.pi))
+            assert math.isclose(w2.signed_distance(q), w3.signed_distance(flat.lift(q)), abs_tol=1e-6)
+    off = replace(tilted, goal=(25.0, 0.0, 2.0, *tilted.goal[3:]))
+    assert planar_slice(off) is None  # goal not in the start's plane
+
+
+def test_se3_retraction_pushes_a_tilted_part_out_of_the_plate() -> None:
+    scene = load_scene("lhole3d", {"radius": 5.0})
+    with World(scene) as world:
+        q0 = np.array([0.0, 3.0, 1.0, *axis_angle_quaternion([0.3, 1.0, 0.2], 0.25)])
+        before = world.penetration(q0)
+        assert before > 0.5
+        r = retract(world, q0, RetractionParams(), np.random.default_rng(0))
+        assert r.success and r.penetration <= scene.tolerance
+        assert world.is_valid(r.q) and r.penetration < before

@@ -56,7 +56,7 @@ import numpy as np
 from sim.errors import SceneError
 from sim.mesh import Decomposition, DecompositionSettings, decompose, load_mesh
 from sim.scenes import FILE_LOADERS
-from sim.space import CONFIG_DIM, POSITION_DIM
+from sim.space import CONFIG_DIM, POSITION_DIM, SpaceName
 from sim.spec import BoxShape, MeshShape, ObstacleSpec, PartSpec, Quat, SceneSpec, Shape, Vec3
 
 TOP_KEYS = ("name", "space", "start", "goal", "tolerance", "resolution", "bounds", "decomposition", "part", "obstacles")
@@ -232,9 +232,10 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     for key in REQUIRED_TOP:
         if key not in data:
             raise SceneError(f"scene file: missing {key!r}; required: {', '.join(REQUIRED_TOP)}")
-    space = data["space"]
-    if space not in CONFIG_DIM:
-        raise SceneError(f"space: must be one of {', '.join(CONFIG_DIM)}, got {space!r}")
+    raw_space = data["space"]
+    if raw_space not in ("se2", "se3"):
+        raise SceneError(f"space: must be one of {', '.join(CONFIG_DIM)}, got {raw_space!r}")
+    space: SpaceName = "se2" if raw_space == "se2" else "se3"
     name = str(path.resolve())
     if "name" in data:
         _string(data["name"], "name")

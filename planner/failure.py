@@ -19,6 +19,8 @@ def analyze_failure(
     seeds: Sequence[Seed],
     sample_penetration: Sequence[float],
     ompl_distance: float,
+    *,
+    segment_offset: int = 0,
 ) -> Failure:
     """The failure record of a segment that could not be connected.
 
@@ -29,6 +31,8 @@ def analyze_failure(
         sample_penetration: Penetration of every rough-path sample, as
             measured in the world [scene units].
         ompl_distance: OMPL's C-space distance between the nearest pair.
+        segment_offset: Added to segment and seed numbers, for a re-planned
+            take spliced after ``segment_offset`` already connected segments.
     """
     pair = connection.nearest_pair or (connection.q_a, connection.q_b)
     q_a, q_b = pair
@@ -37,9 +41,10 @@ def analyze_failure(
     for side, q in (("a", q_a), ("b", q_b)):
         for c in world.contacts(q, max_distance=INTERFERENCE_MARGIN):
             interference.append(Interference(c.obstacle, c.point, c.normal, c.depth, side))
-    seg = connection.segment
-    i0 = seeds[seg].sample_index
-    i1 = seeds[min(seg + 1, len(seeds) - 1)].sample_index
+    local = connection.segment
+    i0 = seeds[local].sample_index
+    i1 = seeds[min(local + 1, len(seeds) - 1)].sample_index
+    seg = local + segment_offset
     needed = max(sample_penetration[i0 : i1 + 1], default=0.0)
     blockers = sorted({i.obstacle for i in interference})
     names = " and ".join(blockers) if blockers else "no obstacle within reach"

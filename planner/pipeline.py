@@ -39,8 +39,10 @@ class PipelineParams:
         deviation_limit: Largest deviation from the rough path a shortcut may
             add [scene units]; None means the recording's max penetration
             (at least 0.5).
-        time_budget: Overall limit on connection attempts [s]; past it the
-            plan ends with a failure report.
+        time_budget: Overall limit [s] from the start of the plan: no
+            connection attempt starts after it and each one is cut to it, so
+            the plan ends with a failure report soon after (smoothing and the
+            dense check of a found path are not cut).
     """
 
     seeds: SeedParams = field(default_factory=SeedParams)
@@ -149,7 +151,7 @@ class InteractivePlanner:
 
         # T_C: connect neighbouring seeds
         tc = time.perf_counter()
-        deadline = tc + params.time_budget
+        deadline = t0 + params.time_budget  # the budget bounds the whole plan, retraction included
         connections: list[Connection] = []
         failure: Failure | None = None
         path: list[tuple[float, ...]] = []

@@ -348,3 +348,45 @@ def coverage_error(
         "excess": float(np.sum(in_pieces & ~in_mesh) * per_point / vol),
         "missed": float(np.sum(in_mesh & ~in_pieces) * per_point / vol),
     }
+
+
+def inradius_bound(vertices: NDArray[np.float64]) -> float:
+    """Distance [scene units] from the vertex mean of a convex point set to its hull's nearest face.
+
+    A lower bound of the hull's inradius: eroding by less than it keeps the vertex mean inside.
+    """
+    from scipy.spatial import ConvexHull
+
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    try:
+        hull = ConvexHull(v)
+    except Exception as e:  # qhull: flat or degenerate input
+        raise SceneError(f"a convex piece is flat or degenerate (no convex hull): {e}") from None
+    centre = v[hull.vertices].mean(axis=0)
+    return float(-np.max(hull.equations[:, :3] @ centre + hull.equations[:, 3]))
+
+
+def erode_convex(vertices: NDArray[np.float64], depth: float) -> TriMesh:
+    """The convex hull of ``vertices`` with every face moved ``depth`` [scene units] inwards.
+
+    The eroded piece is the set of points at least ``depth`` inside the hull
+    (a Minkowski erosion), so a part made of eroded pieces that touches an
+    obstacle overlaps the original part by at most about ``depth``.
+
+    Raises:
+        SceneError: ``depth`` is negative or not below `inradius_bound` (nothing would be left).
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+    limit = inradius_bound(v)
+    if not (0.0 <= depth < limit):
+        raise SceneError(f"cannot erode a convex piece by {depth:g}: must be in [0, {limit:.4g})")
+    if depth == 0.0:
+        return convex_hull(TriMesh(v, np.zeros((0, 3), dtype=np.int64)))
+    hull = ConvexHull(v)
+    centre = v[hull.vertices].mean(axis=0)
+    halfspaces = hull.equations.copy()
+    halfspaces[:, 3] += depth  # n.x + b <= 0  ->  n.x + b + depth <= 0
+    inter = HalfspaceIntersection(halfspaces, centre)
+    return convex_hull(TriMesh(np.asarray(inter.intersections, dtype=np.float64), np.zeros((0, 3), dtype=np.int64)))

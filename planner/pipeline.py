@@ -17,7 +17,7 @@ from planner.connect import Connection, ConnectParams, connect
 from planner.failure import analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
 from planner.report import Failure, PlanReport, Times
-from planner.retraction import Retraction, RetractionParams
+from planner.retraction import Retraction, RetractionParams, retract
 from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
 from planner.smoothing import RoughPath, smooth_within
 from planner.stage_log import NullLogger, StageLogger
@@ -123,6 +123,27 @@ class InteractivePlanner:
         self.extra_retractions += len(found)
         return [s for s in extra if s.valid]
 
+    def _same_side(self, a: Seed, b: Seed, configs: Sequence[ConfigLike]) -> Seed | None:
+        """Retract ``b``'s sample again, starting from ``a``'s correction, if that brings it nearer ``a``.
+
+        Two neighbouring samples deep in a wall can be pushed out on opposite
+        faces; moving the second by the first one's correction keeps the pair
+        on one side, where a short motion joins them.
+        """
+        if b.kind != "contact":
+            return None
+        world = self.world
+        q_b = world.normalize(configs[b.sample_index])
+        delta = np.asarray(a.q) - world.normalize(configs[a.sample_index])
+        if world.space == "se3":
+            delta[3:] = 0.0
+        r = retract(world, q_b, self.params.retraction, self.rng, hint=world.normalize(q_b + delta))
+        self.logger.log_retraction(b.sample_index, r)
+        self.extra_retractions += 1
+        if not r.success or world.distance_bound(a.q, r.q) >= world.distance_bound(a.q, b.q):
+            return None
+        return replace(b, q=r.q, valid=True, retraction=r)
+
     def plan(self, samples: Sequence[Sample], *, max_penetration: float = 0.0) -> PipelineResult:
         """Plan from a rough path (its first and last samples are start and goal)."""
         if len(samples) < 2:
@@ -159,6 +180,7 @@ class InteractivePlanner:
             i = 0
             densified: set[int] = set()
             quick = replace(params.connect, retries=0)
+            same_sided: set[int] = set()
             spent_nodes = 0
             while i < len(seeds) - 1:
                 if time.perf_counter() >= deadline:
@@ -180,6 +202,15 @@ class InteractivePlanner:
                         seeds[i + 1 : i + 1] = extra
                         spent_nodes += conn.num_nodes  # counted, not logged: the segment is re-made
                         continue
+                if not conn.success and seeds[i + 1].sample_index not in same_sided:
+                    same_sided.add(seeds[i + 1].sample_index)
+                    moved = self._same_side(seeds[i], seeds[i + 1], configs)
+                    if moved is not None:
+                        log.log_text(f"segment {i}: seed {i + 1} retracted again on the side of seed {i}")
+                        seeds[i + 1] = moved
+                        spent_nodes += conn.num_nodes
+                        continue
+                if not conn.success and can_reseed:
                     conn = connect(
                         ctx, i, seeds[i].q, seeds[i + 1].q, params.connect, self.rng,
                         retraction=params.retraction, deadline=deadline,

@@ -1,0 +1,60 @@
+"""The interactive pipeline on fresh virtual-user rough paths: success and T_all over seeds.
+
+Usage: .venv/bin/python bench/pipeline_seeds.py [--radius 5] [--seeds 1 20] [--hole-margin 1]
+
+Per seed: the virtual user captures a rough path (its time is not counted, as
+the paper's T_all does not count the user's), then the pipeline plans in one
+World. Prints one row per seed and the success count and median T_all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import sys
+
+from passage.quiet import import_pybullet_quietly
+
+import_pybullet_quietly()
+
+from planner import quiet_ompl  # noqa: E402
+from planner.pipeline import InteractivePlanner  # noqa: E402
+from planner.virtual_user import VirtualUserParams, capture  # noqa: E402
+from sim import World, load_scene  # noqa: E402
+
+
+def main() -> int:
+    """Run the sweep; returns the exit status."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="lhole")
+    ap.add_argument("--radius", type=float, default=5.0)
+    ap.add_argument("--seeds", type=int, nargs=2, default=[1, 20], metavar=("FIRST", "LAST"))
+    ap.add_argument("--hole-margin", type=float, default=1.0, help="the virtual user's loosening")
+    args = ap.parse_args()
+    quiet_ompl()
+    scene = load_scene(args.scene, {"radius": args.radius})
+    vparams = VirtualUserParams(hole_margin=args.hole_margin)
+    times: list[float] = []
+    ok = 0
+    with World(scene) as world:
+        for seed in range(args.seeds[0], args.seeds[1] + 1):
+            vu = capture(scene, seed=seed, params=vparams)
+            result = InteractivePlanner(world, seed=seed).plan(vu.samples, max_penetration=vu.header.max_penetration)
+            rep = result.report
+            t = rep.times_s
+            times.append(t.total)
+            ok += rep.success
+            print(
+                f"seed {seed:3d}  {'ok  ' if rep.success else 'FAIL'}  T_all {t.total:6.3f}  T_R {t.retraction:.3f}  "
+                f"T_C {t.connection:.3f}  T_S {t.smoothing:.3f}  seeds {rep.num_seeds}  Num_R {rep.num_retractions}  "
+                f"user max depth {vu.header.max_penetration:.2f}",
+                flush=True,
+            )
+    print(f"{ok}/{len(times)} succeeded; median T_all {statistics.median(times):.3f} s")
+    gc.collect()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -128,6 +128,24 @@ def penetration_limit(scene: SceneSpec) -> float:
     return 0.9 * min(halves) if halves else 1.0
 
 
+def anchor_points(space: str, lever: float) -> tuple[tuple[float, float, float], ...]:
+    """Part-frame points [scene units] the proxy's point-to-point constraints pull on.
+
+    Two points ``lever`` either side of the origin along x in se2; four (along
+    x and y) in se3. Each carries an equal share of ``max_force``, so the pull
+    can exert ``max_force`` of force and about ``max_force * lever`` of torque.
+    """
+    if space == "se2":
+        return ((lever, 0.0, 0.0), (-lever, 0.0, 0.0))
+    return ((lever, 0.0, 0.0), (-lever, 0.0, 0.0), (0.0, lever, 0.0), (0.0, -lever, 0.0))
+
+
+def world_point(pos: Vec | tuple[float, ...], orn: Vec | tuple[float, ...], local: tuple[float, float, float]) -> Vec:
+    """``local`` (part frame) in the world frame for the part at ``pos``, ``orn`` (xyzw)."""
+    m = np.asarray(p.getMatrixFromQuaternion(list(orn)), dtype=np.float64).reshape(3, 3)
+    return np.asarray(pos, dtype=np.float64) + m @ np.asarray(local, dtype=np.float64)
+
+
 def integrate(space: str, q: Vec, twist: Vec, h: float) -> Vec:
     """``q`` moved by the world-frame ``twist`` for ``h`` seconds."""
     out = np.asarray(q, dtype=np.float64).copy()
@@ -178,18 +196,24 @@ class PhysicsProxy:
         )
         q0 = world.normalize(start if start is not None else world.scene.start)
         pos, orn = config_to_pose(self.space, q0)
-        self._constraint = p.createConstraint(
-            world.part,
-            -1,
-            -1,
-            -1,
-            p.JOINT_FIXED,
-            [0, 0, 0],
-            [0, 0, 0],
-            pos,
-            childFrameOrientation=orn,
-            physicsClientId=cid,
-        )
+        self._lever = max(float(world.part_radius), 1e-3)
+        self._anchors = anchor_points(self.space, self._lever)
+        share = self.params.max_force / len(self._anchors)
+        self._share = share
+        self._constraints = [
+            p.createConstraint(
+                world.part,
+                -1,
+                -1,
+                -1,
+                p.JOINT_POINT2POINT,
+                [0, 0, 0],
+                list(a),
+                list(world_point(pos, orn, a)),
+                physicsClientId=cid,
+            )
+            for a in self._anchors
+        ]
         self.max_penetration = 0.0
         self.set_max_penetration(max_penetration)
         self.reset(q0)
@@ -238,13 +262,8 @@ class PhysicsProxy:
 
     def _drive(self, q: Vec) -> None:
         pos, orn = config_to_pose(self.space, q)
-        p.changeConstraint(
-            self._constraint,
-            pos,
-            jointChildFrameOrientation=orn,
-            maxForce=self.params.max_force,
-            physicsClientId=self._cid,
-        )
+        for cid_, a in zip(self._constraints, self._anchors, strict=True):
+            p.changeConstraint(cid_, list(world_point(pos, orn, a)), maxForce=self._share, physicsClientId=self._cid)
 
     def _leash(self, q_cmd: Vec, q_part: Vec) -> Vec:
         """The ghost kept within the leash of the part and inside the bounds."""
@@ -368,7 +387,8 @@ class PhysicsProxy:
         return state
 
     def close(self) -> None:
-        """Remove the constraint (the world stays open)."""
-        if self.world.connected and self._constraint >= 0:
-            p.removeConstraint(self._constraint, physicsClientId=self._cid)
-        self._constraint = -1
+        """Remove the constraints (the world stays open)."""
+        if self.world.connected:
+            for c in self._constraints:
+                p.removeConstraint(c, physicsClientId=self._cid)
+        self._constraints = []

@@ -180,6 +180,42 @@ def test_virtual_user_replays_a_shipped_recording_within_the_rules(lhole5: World
     assert result.physics_hz > 240 and result.fps > 60  # headless runs faster than real time
 
 
+def test_virtual_user_follows_a_recording_past_the_wall_without_stalling(lhole8: World, tmp_path: Path) -> None:
+    # The defect: the contact's torque on the short arm beat the pull's (capped at max_force,
+    # like the force), the part stayed ~0.3 rad off the command near the wall, and the user
+    # stalled on every target (124 s of session time, 81 of 109 targets skipped).
+    src = REPO / "recordings" / "lhole_r8.jsonl"
+    vu = ScriptedDevice.from_file(src, lhole8.scene)
+    yaw_lag: list[float] = []
+
+    def hook(frame: Frame, view: TopView) -> None:
+        if frame.state.in_contact:
+            d = frame.state.q[2] - frame.state.commanded[2]
+            yaw_lag.append(abs((d + np.pi) % (2 * np.pi) - np.pi))
+
+    result = run_session(lhole8, vu, max_penetration=1.0, out=tmp_path / "r8.jsonl", max_seconds=60, on_frame=hook)
+    rec = load_recording(result.recording, scene=lhole8.scene)
+    assert result.ended_by == "quit" and vu.skipped <= 3
+    assert result.sim_seconds < 10.0  # the recording itself takes 4.9 s
+    assert np.allclose(rec.samples[-1].q, lhole8.scene.goal, atol=0.1)
+    assert yaw_lag and max(yaw_lag) < 0.1
+    assert max(s.penetration for s in rec.samples) <= 1.0
+
+
+def test_virtual_user_gives_up_what_the_rules_forbid_in_bounded_time(lhole22: World, tmp_path: Path) -> None:
+    # The Fig. 7 recording sinks 3.9 deep and touches both wall halves: at a max of 1.0
+    # those targets are unreachable; each stall costs stall_s, not 1.5 s apiece (was 424 s).
+    src = REPO / "recordings" / "lhole_r2.2.jsonl"
+    vu = ScriptedDevice.from_file(src, lhole22.scene)
+    result = run_session(lhole22, vu, max_penetration=1.0, out=tmp_path / "r22.jsonl", max_seconds=120)
+    rec = load_recording(result.recording, scene=lhole22.scene)
+    assert result.ended_by == "quit" and result.sim_seconds < 40.0
+    assert max(s.penetration for s in rec.samples) <= 1.0 + 1e-9
+    tol = lhole22.scene.tolerance
+    touched = [len({c.obstacle for c in lhole22.contacts(s.q, 0.0) if c.depth > tol}) for s in rec.samples]
+    assert max(touched) <= 1
+
+
 def test_teleop_command_records_a_script_headless(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     script = tmp_path / "script.jsonl"
     header = RecordingHeader(

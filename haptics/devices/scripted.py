@@ -14,6 +14,13 @@ from sim.recording import Recording, load_recording
 from sim.space import ConfigLike, Vec, displacement_bound, normalize_config, quat_multiply, wrap_angle
 from sim.spec import SceneSpec
 
+#: Getting nearer to a target counts as progress by at least this fraction of ``reach``...
+PROGRESS = 0.2
+#: ... and this fraction of the distance left (a ghost pinned by the rules creeps sideways).
+PROGRESS_FRACTION = 0.05
+#: A target is given up after this many ``stall_s`` even while the ghost still creeps nearer.
+STALL_CAP = 5.0
+
 
 def config_error(space: str, q_from: ConfigLike, q_to: ConfigLike) -> Vec:
     """The world-frame twist-times-time taking ``q_from`` to ``q_to``.
@@ -40,8 +47,11 @@ class ScriptedDevice(InputDevice):
 
     Each frame it commands the twist that takes the ghost to the next
     configuration, limited to ``speeds``; it moves on when the ghost is within
-    ``reach`` of it, or after ``stall_s`` without getting there (a person
-    pushes on when blocked). When the last configuration is reached and the
+    ``reach`` of it, or when ``stall_s`` pass without the ghost getting any
+    nearer to it (a person pushes on when blocked: a target the relaxed rules
+    forbid, deeper than the max or touching two obstacles, costs ``stall_s``,
+    not the whole time a slow approach takes). A target that keeps creeping
+    nearer is given up after ``STALL_CAP`` x ``stall_s`` all the same. When the last configuration is reached and the
     part has had ``settle_s`` to follow, it presses QUIT. The session records
     the whole script.
 
@@ -50,8 +60,10 @@ class ScriptedDevice(InputDevice):
         configs: The configurations to follow, in order (at least one).
         speeds: Speed limits of the virtual user.
         reach: Distance bound [scene units] at which a configuration counts as reached.
-        stall_s: Time [s] after which an unreachable configuration is skipped.
+        stall_s: Time [s] without progress toward a configuration after which it is skipped.
         settle_s: Time [s] to wait at the end before quitting.
+        skip_ahead: Distance bound [scene units] along the script within which the
+            configurations after a skipped one are skipped with it (the last is never).
         name: What the recording header calls this device.
     """
 
@@ -62,24 +74,31 @@ class ScriptedDevice(InputDevice):
         *,
         speeds: Speeds | None = None,
         reach: float = 0.05,
-        stall_s: float = 1.5,
+        stall_s: float = 0.3,
         settle_s: float = 0.25,
+        skip_ahead: float = 1.0,
         name: str = "virtual_user",
     ) -> None:
         super().__init__(space)
         if len(configs) == 0:
             raise DeviceError("a scripted device needs at least one configuration")
-        if not (reach > 0 and stall_s > 0 and settle_s >= 0):
-            raise DeviceError(f"reach and stall_s must be > 0 and settle_s >= 0, got {reach}, {stall_s}, {settle_s}")
+        if not (reach > 0 and stall_s > 0 and settle_s >= 0 and skip_ahead >= 0):
+            raise DeviceError(
+                f"reach and stall_s must be > 0, settle_s and skip_ahead >= 0, got {reach}, {stall_s}, {settle_s}, "
+                f"{skip_ahead}"
+            )
         self.configs = [normalize_config(space, q) for q in configs]
         self.speeds = speeds or Speeds(linear=10.0, angular=0.8)
         self.reach = reach
         self.stall_s = stall_s
         self.settle_s = settle_s
+        self.skip_ahead = skip_ahead
         self.name = name
         self.index = 1 if len(self.configs) > 1 else 0
         self.skipped = 0
         self._since: float | None = None  # time the current target became current
+        self._progress_at = 0.0  # last time the ghost got nearer to the current target
+        self._best = math.inf  # nearest the ghost has been to the current target [scene units]
         self._done_at: float | None = None
         self._radius = 1.0
 
@@ -114,19 +133,41 @@ class ScriptedDevice(InputDevice):
         """What the window shows instead of controls."""
         return f"virtual user: target {min(self.index + 1, len(self.configs))}/{len(self.configs)}  Esc quit"
 
+    def _next(self, t: float) -> None:
+        """Make the next configuration current at session time ``t`` [s] (the first on the first poll)."""
+        if self._since is not None:
+            self.index += 1
+        self._since = self._progress_at = t
+        self._best = math.inf
+
+    def _skip_from(self, target: Vec, t: float) -> None:
+        """Give up ``target`` and the ones after it within ``skip_ahead`` of it (blocked the same way)."""
+        self.skipped += 1
+        self._next(t)
+        while (
+            not self.finished
+            and self.index < len(self.configs) - 1
+            and displacement_bound(self.space, target, self.configs[self.index], self._radius) < self.skip_ahead
+        ):
+            self.skipped += 1
+            self.index += 1
+
     def poll(self, view: DeviceView) -> Command:
         """The bounded twist toward the current target; QUIT once the script is done."""
         if self._since is None:
-            self._since = view.t
+            self._next(view.t)
         while not self.finished:
             target = self.configs[self.index]
-            if displacement_bound(self.space, view.commanded, target, self._radius) <= self.reach:
-                self.index += 1
-                self._since = view.t
-            elif view.t - self._since > self.stall_s:
-                self.index += 1
-                self.skipped += 1
-                self._since = view.t
+            d = displacement_bound(self.space, view.commanded, target, self._radius)
+            if d <= self.reach:
+                self._next(view.t)
+                continue
+            if math.isinf(self._best) or d < self._best - max(PROGRESS * self.reach, PROGRESS_FRACTION * self._best):
+                self._best = d
+                self._progress_at = view.t
+            assert self._since is not None
+            if view.t - self._progress_at > self.stall_s or view.t - self._since > STALL_CAP * self.stall_s:
+                self._skip_from(target, view.t)
             else:
                 break
         if self.finished:

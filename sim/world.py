@@ -19,6 +19,7 @@ from sim.space import (
     displacement_bound,
     interpolate,
     normalize_config,
+    wrap_angle,
 )
 from sim.spec import SceneSpec
 
@@ -176,12 +177,18 @@ class World:
         of a part child and an obstacle child. Beyond ``max_distance`` (default
         the world's query distance) the answer is capped at ``max_distance``.
         """
+        pos, orn = config_to_pose(self.space, q)
+        return self._distance_at(pos, orn, self.query_distance if max_distance is None else float(max_distance))
+
+    def _distance_at(
+        self, pos: tuple[float, float, float], orn: tuple[float, float, float, float], cap: float
+    ) -> float:
+        """The counted query behind `signed_distance`, for a PyBullet pose."""
         self.collision_checks += 1
-        self.set_config(q)
-        cap = self.query_distance if max_distance is None else float(max_distance)
-        best = cap
         cid = self._client
         part = self.part
+        p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
+        best = cap
         for body in self._obstacles:
             for pt in p.getClosestPoints(part, body, cap, physicsClientId=cid):
                 if pt[8] < best:
@@ -236,6 +243,8 @@ class World:
         min_d = math.inf
         t = 0.0
         last_ok = 0.0
+        if self.space == "se2":
+            return self._check_motion_se2(q_a, q_b, res, tol, length)
         while True:
             q = q_b if t >= 1.0 else interpolate(self.space, q_a, q_b, t)
             d = self.signed_distance(q)
@@ -248,6 +257,31 @@ class World:
                 return MotionCheck(True, min_d, checks, 1.0)
             step = max(d + tol, res)
             t = min(1.0, t + step / length)
+
+    def _check_motion_se2(self, q_a: ConfigLike, q_b: ConfigLike, res: float, tol: float, length: float) -> MotionCheck:
+        """`check_motion` for SE(2) in plain floats: the hot path of planning and verification."""
+        ax, ay, ayaw = float(q_a[0]), float(q_a[1]), float(q_a[2])
+        dx, dy = float(q_b[0]) - ax, float(q_b[1]) - ay
+        dyaw = wrap_angle(float(q_b[2]) - ayaw)
+        cap = self.query_distance
+        checks = 0
+        min_d = math.inf
+        t = 0.0
+        last_ok = 0.0
+        while True:
+            yaw = ayaw + t * dyaw
+            d = self._distance_at(
+                (ax + t * dx, ay + t * dy, 0.0), (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)), cap
+            )
+            checks += 1
+            if d < min_d:
+                min_d = d
+            if d < -tol:
+                return MotionCheck(False, min_d, checks, last_ok)
+            last_ok = t
+            if t >= 1.0 or length <= 0.0:
+                return MotionCheck(True, min_d, checks, 1.0)
+            t = min(1.0, t + max(d + tol, res) / length)
 
     def check_path(self, path: Sequence[ConfigLike], *, resolution: float | None = None) -> MotionCheck:
         """Check a piecewise-straight path densely (see `check_motion`)."""

@@ -96,7 +96,11 @@ def _radius(text: str) -> float:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Add ``bench`` to the ``passage`` subcommands."""
     p = subparsers.add_parser("bench", help="basic BiRRT vs the interactive pipeline vs OMPL peers, per radius")
-    p.add_argument("--scene", default="lhole", help="built-in scene (lhole, lhole3d) or a scene file with a radius")
+    p.add_argument(
+        "--scene",
+        default="lhole",
+        help="built-in scene (lhole, lhole3d), a scene file or an OMPL.app .cfg (one problem, no radius sweep)",
+    )
     p.add_argument("--param", action="append", metavar="K=V", help="other scene parameters")
     p.add_argument("--radii", type=_radius, nargs="+", default=[5, 6, 7, 8, 9, 10], help="hole radii to sweep")
     p.add_argument("--runs", type=int, default=5, help="runs per radius and method")
@@ -108,6 +112,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--backend", default="local", help=f"task runner: {', '.join(BACKENDS)}")
     p.add_argument("--workers", type=int, default=1, help="tasks at once (1 keeps timings fair)")
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="with --backend ray: a running cluster (HOST:6379, auto, ray://HOST:10001); default a local instance",
+    )
     p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
     return p
 
@@ -115,6 +124,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 def spec_from_args(args: argparse.Namespace) -> BenchSpec:
     """The checked sweep of the command line (raises `PassageError` on bad input)."""
     planners = [s.strip() for s in str(args.planners).split(",") if s.strip()]
+    if getattr(args, "ray_address", None) and args.backend != "ray":
+        raise ParameterError(f"--ray-address needs --backend ray, got --backend {args.backend}")
     return make_spec(
         scene=args.scene,
         scene_params=parse_params(args.param or []),
@@ -153,11 +164,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     )
     progress = Progress(len(tasks))
     try:
-        rows = BACKENDS[spec.backend](tasks, spec.workers, progress.update, worker_init)
+        options = {"address": args.ray_address} if getattr(args, "ray_address", None) else {}
+        rows = BACKENDS[spec.backend](tasks, spec.workers, progress.update, worker_init, **options)
     finally:
         progress.close()
     wall = time.perf_counter() - t0
-    scene_params = (*spec.scene_params, ("radius", spec.radii[0]))
+    scene_params = (*spec.scene_params, ("radius", spec.radii[0])) if spec.sweeps_radius else spec.scene_params
     rate = measure_check_rate_in_process(spec.scene, scene_params, worker_init)
     written = write_outputs(args.out, spec, rows, command=command, wall_s=wall, started=started, check_rate=rate)
     with open(os.path.join(args.out, "table.md"), encoding="utf-8") as f:

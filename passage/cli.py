@@ -106,6 +106,7 @@ def _pipeline_params(args: argparse.Namespace) -> PipelineParams:
 def cmd_demo(args: argparse.Namespace) -> int:
     """``passage demo``: the virtual user drives a capture, the pipeline plans, outputs go to --out."""
     from haptics.devices.scripted import ScriptedDevice
+    from haptics.proxy import penetration_limit
     from haptics.session import run_session
     from passage.run import Outputs, run_pipeline
     from planner.virtual_user import capture
@@ -124,7 +125,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     rough = out / "rough.jsonl"
     if rough.exists():
         rough.unlink()  # the demo's own capture of the previous run
-    max_pen = max(1.0, vu.header.max_penetration)
+    # the user's own depth (at least 1, or the limit if thinner), within the proxy's limit for this scene
+    limit = penetration_limit(scene)
+    max_pen = min(max(min(1.0, limit), vu.header.max_penetration), limit)
+    if vu.header.max_penetration > limit:
+        print(f"the virtual user sank {vu.header.max_penetration:.3g} deep; the teleop proxy holds it to {limit:.3g}")
     with World(scene) as world:
         device = ScriptedDevice(scene.space, [s.q for s in vu.samples])
         session = run_session(world, device, max_penetration=max_pen, out=rough, headless=True)

@@ -95,6 +95,8 @@ class BenchSpec:
         planners: Extra OMPL planners run besides the two methods (``rrtconnect`` is basic_birrt).
         backend: Name of the backend of `BACKENDS` that runs the tasks.
         workers: Worker processes running at once, >= 1.
+        sweeps_radius: The scene takes a ``radius``; False for a scene file or OMPL.app
+            problem without one, which runs as it is (``radii`` is then ``(0.0,)``, a placeholder).
     """
 
     scene: str
@@ -106,6 +108,7 @@ class BenchSpec:
     planners: tuple[str, ...]
     backend: str = "local"
     workers: int = 1
+    sweeps_radius: bool = True
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -237,6 +240,10 @@ def make_spec(
         raise ParameterError(f"--workers must be >= 1, got {workers}")
     if backend not in BACKENDS:
         raise ParameterError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
+    if backend == "ray":
+        from planner.bench_ray import import_ray
+
+        import_ray()  # missing ray is bad input: fail before anything runs
     names: list[str] = []
     for name in planners:
         planner_class(name)  # raises, listing the valid names
@@ -246,6 +253,19 @@ def make_spec(
         raise ParameterError(f"--planners needs at least one planner; valid: {', '.join(PLANNERS)}")
     params = dict(scene_params or {})
     params.pop("radius", None)
+    if "radius" not in load_scene(scene, params).params:  # a fixed problem (a file without a radius)
+        return BenchSpec(
+            scene=scene,
+            scene_params=tuple(sorted(params.items())),
+            radii=(0.0,),
+            runs=int(runs),
+            timeout=float(timeout),
+            seed=int(seed),
+            planners=tuple(names),
+            backend=backend,
+            workers=int(workers),
+            sweeps_radius=False,
+        )
     rs: list[float] = []
     for r in radii:
         load_scene(scene, {**params, "radius": float(r)})  # the scene validates its radius
@@ -273,7 +293,7 @@ def make_tasks(spec: BenchSpec) -> list[BenchTask]:
     methods = spec.methods
     tasks: list[BenchTask] = []
     for r in spec.radii:
-        params = (*spec.scene_params, ("radius", r))
+        params = (*spec.scene_params, ("radius", r)) if spec.sweeps_radius else spec.scene_params
         for run in range(1, spec.runs + 1):
             k = (run - 1) % len(methods)
             for method in methods[k:] + methods[:k]:
@@ -536,8 +556,21 @@ def measure_check_rate_in_process(
         return ex.submit(measure_check_rate, scene, scene_params).result()
 
 
-#: Backend names -> runners. Issue 9 adds ``ray`` with the same signature.
-BACKENDS: dict[str, Callable[..., list[BenchRow]]] = {"local": run_local}
+def run_ray(
+    tasks: Sequence[BenchTask],
+    workers: int,
+    on_row: Callable[[BenchRow], None],
+    initializer: Callable[[], None] | None = None,
+    **options: Any,
+) -> list[BenchRow]:
+    """`planner.bench_ray.run_ray`, imported only when used (ray is an optional extra)."""
+    from planner.bench_ray import run_ray as run
+
+    return run(tasks, workers, on_row, initializer, **options)
+
+
+#: Backend names -> runners ``(tasks, workers, on_row, initializer, **options) -> rows in task order``.
+BACKENDS: dict[str, Callable[..., list[BenchRow]]] = {"local": run_local, "ray": run_ray}
 
 
 # -- statistics -----------------------------------------------------------------------------

@@ -2,12 +2,20 @@
 
 Like a person, it never sees the real scene's exact geometry. It plans in a
 loosened copy of the scene — for built-in hole scenes the hole widened (by
-default by 1 unit), for any other scene the part scaled down (by default to
-0.8) — then moves
-along that path with a person's hand: uneven speed, slow drifting jitter, and
+default by 1 unit), for any other scene (scene files, OMPL.app problems) the
+part shrunk: every convex piece eroded by a margin, the smallest of
+`VirtualUserParams.part_margins` whose plan is found within a short probe —
+then moves along that path, at full size, with a person's hand: uneven speed, slow drifting jitter, and
 capture that is denser in contact (60 Hz) than in free space (10 Hz). In the
 real scene the path sinks into the obstacles, so the pipeline does real work.
-Deterministic for a given seed.
+Deterministic for a given seed (up to the planners' time limits).
+
+Why erosion and not a scale: scaling a part about its origin moves its far
+ends by ``(1 - s)`` times its length, so a long part played back at full size
+sinks deeper than the teleop proxy allows (lhole3d's L at 0.64: 4.2 deep, the
+limit being 2.02). An eroded part touching an obstacle overlaps the full part
+by about the margin wherever it is, so the margin is set in units of the
+scene's penetration budget (0.9 x half its thinnest child, as the proxy's).
 """
 
 from __future__ import annotations
@@ -20,10 +28,11 @@ import numpy as np
 
 from planner.baseline import plan_baseline
 from sim import BoxShape, MeshShape, ParameterError, PartSpec, SceneSpec, World, load_scene
-from sim.planar import planar_slice
+from sim.mesh import erode_convex, inradius_bound
+from sim.planar import PlanarSlice, planar_slice, plane_slice
 from sim.recording import RecordingHeader, Sample
 from sim.scenes import BUILTIN_SCENES
-from sim.space import interpolate
+from sim.space import POSITION_DIM, axis_angle_quaternion, interpolate, quat_multiply
 
 
 @dataclass(frozen=True)
@@ -31,7 +40,8 @@ class VirtualUserParams:
     """How the virtual user loosens the scene and moves.
 
     Attributes:
-        part_scale: Scenes without a hole parameter get the part scaled by this (<= 0.8).
+        part_margins: Scenes without a hole parameter get every convex piece of the part
+            eroded by one of these fractions of `penetration_budget` (ascending; each in (0, 1)).
         hole_margin: Built-in hole scenes get their radius widened by this [scene units] (>= 1).
         speed: Mean part-point speed [scene units / s].
         jitter: Amplitude of the hand's drift [scene units].
@@ -39,11 +49,11 @@ class VirtualUserParams:
         contact_rate: Capture rate near obstacles [Hz].
         contact_margin: "Near" means a signed distance below this [scene units].
         plan_timeout: Time the user may take to find its way, over all loosenings [s].
-        escalations: When stuck, loosen again this many times (hole margin
-            doubled each time; the part scaled once more on the last).
+        probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s].
+        escalations: Built-in hole scenes: when stuck, widen again this many times (doubled each time).
     """
 
-    part_scale: float = 0.8
+    part_margins: tuple[float, ...] = (0.3, 0.5, 0.7)
     hole_margin: float = 1.0
     speed: float = 12.0
     jitter: float = 0.25
@@ -51,12 +61,18 @@ class VirtualUserParams:
     contact_rate: float = 60.0
     contact_margin: float = 1.0
     plan_timeout: float = 30.0
+    probe_timeout: float = 3.0
     escalations: int = 2
 
     def __post_init__(self) -> None:
-        if not (0 < self.part_scale <= 0.8 and self.hole_margin >= 1.0):
+        margins = self.part_margins
+        if not (margins and all(0 < m < 1 for m in margins) and list(margins) == sorted(margins)):
+            raise ParameterError(f"the virtual user needs part_margins ascending in (0, 1), got {margins}")
+        if not self.hole_margin >= 1.0:
+            raise ParameterError(f"the virtual user needs hole_margin >= 1 (a loosened scene), got {self.hole_margin}")
+        if not (self.plan_timeout > 0 and 0 < self.probe_timeout <= self.plan_timeout and self.escalations >= 0):
             raise ParameterError(
-                "the virtual user needs part_scale in (0, 0.8] and hole_margin >= 1 (a loosened scene)"
+                "virtual user plan_timeout and probe_timeout must be > 0, probe <= plan, escalations >= 0"
             )
         if not (self.speed > 0 and self.free_rate > 0 and self.contact_rate >= self.free_rate):
             raise ParameterError("virtual user speed and rates must be > 0, contact_rate >= free_rate")
@@ -79,26 +95,139 @@ class VirtualUserPath:
     loosened: SceneSpec
 
 
-def _scale_shape(shape: BoxShape | MeshShape, s: float) -> BoxShape | MeshShape:
+def penetration_budget(scene: SceneSpec) -> float:
+    """0.9 x half the thinnest child of the part or an obstacle [scene units] (in-plane for se2).
+
+    The same bound as the teleop proxy's limit: deeper, a child could be
+    crossed. Mesh children count by their vertices' box.
+    """
+    k = POSITION_DIM[scene.space]
+    halves: list[float] = []
+    for shape in [*scene.part.shapes, *(s for o in scene.obstacles for s in o.shapes)]:
+        if isinstance(shape, BoxShape):
+            halves.append(min(shape.half_extents[:k]))
+        elif shape.vertices:
+            v = np.asarray(shape.vertices, dtype=np.float64)
+            halves.append(float(np.min(v.max(axis=0)[:k] - v.min(axis=0)[:k])) / 2.0)
+    return 0.9 * min(halves) if halves else 1.0
+
+
+#: An eroded piece keeps at least this fraction of its inradius (thin slivers are not erased).
+KEEP_FRACTION = 0.2
+
+
+def _erode_shape(shape: BoxShape | MeshShape, depth: float, space: str) -> BoxShape | MeshShape:
+    """``shape`` with every face moved ``depth`` inwards (less for pieces thinner than that)."""
     if isinstance(shape, BoxShape):
-        h = shape.half_extents
-        p = shape.position
-        # keep 2D prisms tall: only the in-plane size matters there
-        return BoxShape((h[0] * s, h[1] * s, h[2]), (p[0] * s, p[1] * s, p[2] * s), shape.orientation)
-    verts = tuple((v[0] * s, v[1] * s, v[2] * s) for v in shape.vertices)
-    pos = (shape.position[0] * s, shape.position[1] * s, shape.position[2] * s)
-    return replace(shape, vertices=verts, position=pos)
-
-
-def loosen(scene: SceneSpec, params: VirtualUserParams) -> SceneSpec:
-    """The loosened copy of ``scene`` the virtual user plans in."""
-    if scene.source == "builtin" and scene.name in BUILTIN_SCENES and "radius" in scene.params:
-        wider = load_scene(scene.name, {**scene.params, "radius": scene.params["radius"] + params.hole_margin})
-        return replace(wider, name=f"{scene.name}-loosened")
-    part = PartSpec(
-        scene.part.name, tuple(_scale_shape(s, params.part_scale) for s in scene.part.shapes), scene.part.color
+        h = np.asarray(shape.half_extents, dtype=np.float64)
+        k = POSITION_DIM[space]  # se2 prisms stay tall: only the in-plane size matters there
+        d = min(depth, (1.0 - KEEP_FRACTION) * float(h[:k].min()))
+        h[:k] -= d
+        return BoxShape((float(h[0]), float(h[1]), float(h[2])), shape.position, shape.orientation)
+    verts = np.asarray(shape.vertices, dtype=np.float64)
+    d = min(depth, (1.0 - KEEP_FRACTION) * inradius_bound(verts))
+    piece = erode_convex(verts, d)
+    return replace(
+        shape,
+        vertices=tuple((float(x), float(y), float(z)) for x, y, z in piece.vertices),
+        faces=tuple((int(a), int(b), int(c)) for a, b, c in piece.faces),
     )
-    return replace(scene, part=part, name=f"{scene.name}-loosened")
+
+
+def shrink_part(scene: SceneSpec, depth: float) -> SceneSpec:
+    """``scene`` with its part's convex pieces eroded by ``depth`` [scene units] (the user's loosened part)."""
+    if not depth > 0:
+        raise ParameterError(f"a part is shrunk by a margin > 0, got {depth:g}")
+    shapes = tuple(_erode_shape(s, depth, scene.space) for s in scene.part.shapes)
+    part = PartSpec(scene.part.name, shapes, scene.part.color)
+    extra = {**scene.extra, "loosening": {"part_erosion": depth}}
+    return replace(scene, part=part, name=f"{scene.name}-loosened", extra=extra)
+
+
+def _has_hole(scene: SceneSpec) -> bool:
+    return scene.source == "builtin" and scene.name in BUILTIN_SCENES and "radius" in scene.params
+
+
+def loosen(scene: SceneSpec, params: VirtualUserParams, level: int = 0) -> SceneSpec:
+    """The loosened copy of ``scene`` the virtual user plans in, ``level`` steps looser than the first.
+
+    Built-in hole scenes: the hole widened by ``hole_margin * 2**level``.
+    Any other scene: the part eroded by ``part_margins[level]`` (the last one
+    past the end) times `penetration_budget`.
+    """
+    if _has_hole(scene):
+        margin = params.hole_margin * 2.0**level
+        wider = load_scene(scene.name, {**scene.params, "radius": scene.params["radius"] + margin})
+        return replace(
+            wider, name=f"{scene.name}-loosened", extra={**wider.extra, "loosening": {"hole_margin": margin}}
+        )
+    fraction = params.part_margins[min(level, len(params.part_margins) - 1)]
+    return shrink_part(scene, fraction * penetration_budget(scene))
+
+
+def _attempts(scene: SceneSpec, params: VirtualUserParams) -> list[tuple[int, float]]:
+    """(loosening level, time budget [s]) in the order the user tries them.
+
+    Hole scenes: every widening gets an equal share. Other scenes: the
+    smallest margins first with a short probe each, so the part stays as
+    large as a quick plan allows, then the largest with the rest of the time.
+    """
+    if _has_hole(scene):
+        n = params.escalations + 1
+        return [(k, params.plan_timeout / n) for k in range(n)]
+    n = len(params.part_margins)
+    probes = [(k, params.probe_timeout) for k in range(n - 1)]
+    return [*probes, (n - 1, max(params.probe_timeout, params.plan_timeout - params.probe_timeout * (n - 1)))]
+
+
+#: Quarter turns about x and y (and none): the slice planes the user tries and the ways it holds the part.
+QUARTER_TURNS: tuple[tuple[float, float, float, float], ...] = (
+    (0.0, 0.0, 0.0, 1.0),
+    (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)),
+    (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5)),
+)
+#: Time [s] for each slice but the first (the horizontal one, holding the part as at the start).
+SLICE_PROBE_S = 0.75
+
+
+def _slices(scene: SceneSpec) -> list[PlanarSlice]:
+    """The planar slices a person would try, the horizontal one with the start orientation first."""
+    first = planar_slice(scene)
+    out = [first] if first is not None else []
+    if scene.space != "se3":
+        return out
+    q_start = tuple(float(v) for v in np.asarray(scene.start[3:]) / np.linalg.norm(scene.start[3:]))
+    for frame in QUARTER_TURNS:
+        for turn in QUARTER_TURNS:
+            if frame == QUARTER_TURNS[0] and turn == QUARTER_TURNS[0]:
+                continue  # planar_slice's
+            hold = quat_multiply(turn, q_start)
+            cut = plane_slice(scene, frame, (float(hold[0]), float(hold[1]), float(hold[2]), float(hold[3])))
+            if cut is not None:
+                out.append(cut)
+    return out
+
+
+def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
+    """A path through ``scene`` within about ``budget`` seconds (more when slices are tried), or None.
+
+    Like a person, the user first keeps an SE(3) part in a plane: flat and
+    turning about the vertical, then held a quarter turn otherwise or slid in
+    an upright plane (a short try each); only then in all six dimensions.
+    """
+    for k, cut in enumerate(_slices(scene)):
+        with World(cut.scene) as fw:
+            if not (fw.is_valid(cut.scene.start) and fw.is_valid(cut.scene.goal)):
+                continue
+            plan = plan_baseline(fw, timeout=budget / 2 if k == 0 else SLICE_PROBE_S, seed=seed, simplify_time=0.5)
+        if plan.success:
+            # turn the part to the held orientation at the start, and to the goal's at the end
+            lifted = [cut.lift(q) for q in plan.path]
+            return [np.asarray(scene.start), *lifted, np.asarray(scene.goal)]
+    flat = scene.space == "se3"
+    with World(scene) as lw:
+        plan = plan_baseline(lw, timeout=budget / 2 if flat else budget, seed=seed, simplify_time=0.5)
+    return [np.asarray(q) for q in plan.path] if plan.success else None
 
 
 def _jitter_signal(rng: np.random.Generator, dims: int, amplitude: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -123,40 +252,26 @@ def capture(
     params = params or VirtualUserParams()
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    # like a person who relaxes more when stuck: widen the loosening until a way is found
-    plan = None
-    lifted: list[np.ndarray] = []
-    for attempt in range(params.escalations + 1):
-        f = 2.0**attempt
-        tried = replace(
-            params, hole_margin=params.hole_margin * f, part_scale=params.part_scale ** (1 if attempt < 2 else 2)
-        )
-        loose = loosen(scene, tried)
-        budget = params.plan_timeout / (params.escalations + 1)
-        # like a person, first keep an SE(3) part flat and turn it about the vertical only
-        flat = planar_slice(loose)
-        if flat is not None:
-            with World(flat.scene) as fw:
-                plan = plan_baseline(fw, timeout=budget / 2, seed=seed, simplify_time=0.5)
-            if plan.success:
-                lifted = [flat.lift(q) for q in plan.path]
-                break
-        with World(loose) as lw:
-            plan = plan_baseline(lw, timeout=budget, seed=seed, simplify_time=0.5)
-        if plan.success:
-            lifted = [np.asarray(q) for q in plan.path]
+    # like a person who relaxes more when stuck: loosen until a way is found
+    route: list[np.ndarray] | None = None
+    loose = scene
+    for level, budget in _attempts(scene, params):
+        loose = loosen(scene, params, level)
+        route = _find_way(loose, budget, seed)
+        if route is not None:
             break
     user_s = time.perf_counter() - t0
-    if plan is None or not plan.success:
+    if route is None:
         raise ParameterError(
             f"the virtual user found no way through {scene.name} even loosened within {params.plan_timeout:g} s"
         )
-    route = lifted
     samples: list[Sample] = []
     with World(scene) as world:
         k = len(scene.bounds_low)
         dims = len(route[0])
-        freqs, phases, amps = _jitter_signal(rng, k + (1 if scene.space == "se2" else 3), params.jitter)
+        # the hand's drift stays well inside the scene's penetration budget
+        jitter = min(params.jitter, 0.15 * penetration_budget(scene))
+        freqs, phases, amps = _jitter_signal(rng, k + (1 if scene.space == "se2" else 3), jitter)
         lengths = [world.distance_bound(a, b) for a, b in zip(route[:-1], route[1:])]
         total = float(sum(lengths))
         t, s_done = 0.0, 0.0
@@ -181,8 +296,6 @@ def capture(
                 if scene.space == "se2":
                     q[2] += wave[k] / max(world.part_radius, 1.0)
                 else:
-                    from sim.space import axis_angle_quaternion, quat_multiply
-
                     rot = wave[k:] / max(world.part_radius, 1.0)
                     q[3:] = quat_multiply(axis_angle_quaternion(rot, float(np.linalg.norm(rot))), q[3:])
                 q[:k] = np.clip(q[:k], scene.bounds_low, scene.bounds_high)

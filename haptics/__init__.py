@@ -17,7 +17,7 @@ from haptics.devices import (
 )
 from haptics.proxy import PhysicsProxy, ProxyParams, ProxyState, penetration_limit
 from haptics.screens import Choice, animate_path, choose_after_failure
-from haptics.session import SessionResult, run_session
+from haptics.session import SessionResult, StopSignals, run_session
 from haptics.window import FORCE_COLOR, NEAREST_COLOR, Frame, OverlayContact, PlanOverlay, TopView
 
 __all__ = [
@@ -41,6 +41,7 @@ __all__ = [
     "ScriptedDevice",
     "SessionResult",
     "Speeds",
+    "StopSignals",
     "TopView",
     "animate_path",
     "choose_after_failure",

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -50,7 +52,8 @@ class SessionResult:
         sim_seconds: Simulated session time [s].
         wall_seconds: Wall-clock time of the loop [s].
         blocked_steps: Steps the relaxed rules undid (too deep, or two obstacles).
-        ended_by: Why the loop stopped: "quit", "window closed" or "max_seconds".
+        ended_by: Why the loop stopped: "quit", "window closed", "max_seconds", or
+            "SIGINT" / "SIGTERM" (a `StopSignals` caught one).
     """
 
     recording: str | None
@@ -66,6 +69,50 @@ class SessionResult:
     wall_seconds: float
     blocked_steps: int
     ended_by: str
+
+
+class StopSignals:
+    """SIGINT and SIGTERM turned into a stop flag the teleop loop checks every frame.
+
+    As a context manager it installs its handlers on entry (in the main thread
+    only; elsewhere it stays inert) and puts the previous ones back on exit.
+    A caught signal ends the session at the end of the frame: the recording
+    is closed with the latest state as its last sample, then the caller
+    exits (``passage teleop``: 128 + the signal number, 130 or 143). A second
+    signal raises KeyboardInterrupt, for a screen that does not check the
+    flag (the ``finally`` blocks still close what is open).
+
+    Attributes:
+        signum: The signal caught, or None.
+    """
+
+    #: The signals caught.
+    SIGNALS: tuple[signal.Signals, ...] = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._previous: dict[signal.Signals, object] = {}
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def name(self) -> str | None:
+        """The caught signal's name ("SIGINT", "SIGTERM"), or None."""
+        return None if self.signum is None else signal.Signals(self.signum).name
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                self._previous[s] = signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, h in self._previous.items():
+            signal.signal(s, h)  # type: ignore[arg-type]
+        self._previous.clear()
 
 
 #: Called after each drawn frame with the frame and the window (tests post events and take screenshots).
@@ -157,6 +204,7 @@ def run_session(
     on_sample: SampleHook | None = None,
     start: ConfigLike | None = None,
     auto_record: bool = False,
+    stop: StopSignals | None = None,
 ) -> SessionResult:
     """Run one teleop session until the device quits, the window closes, or ``max_seconds``.
 
@@ -180,6 +228,7 @@ def run_session(
             last good seed of a failed plan.
         auto_record: Open the first take on the first frame (a re-recorded take
             must start exactly at ``start``); the device may still stop it.
+        stop: Ends the session cleanly (take closed) once it has caught SIGINT or SIGTERM.
 
     Returns:
         The takes written and the rates achieved.
@@ -217,6 +266,9 @@ def run_session(
         if device.records_everything or auto_record:
             capture.start(0.0, state, proxy.max_penetration)
         while loop.ended_by is None:
+            if stop is not None and stop.name is not None:
+                loop.ended_by = stop.name
+                break
             loop.pump()
             command = device.poll(
                 DeviceView(

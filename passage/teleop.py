@@ -17,6 +17,7 @@ import importlib.util
 import multiprocessing as mp
 import os
 import queue as _queue
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -28,7 +29,7 @@ from sim.errors import RecordingError
 from sim.recording import Sample, load_recording
 
 if TYPE_CHECKING:
-    from haptics import InputDevice, SessionResult, TopView
+    from haptics import InputDevice, SessionResult, StopSignals, TopView
     from haptics.screens import ScreenHook
     from haptics.session import FrameHook
     from passage.replan import PlanJob, PlanOutcome, Prefix, Progress
@@ -164,6 +165,7 @@ def run_planning(
     view: TopView | None,
     on_progress: Callable[[Progress], None] | None = None,
     timeout: float | None = None,
+    stop: StopSignals | None = None,
 ) -> PlanOutcome:
     """Run `passage.replan.plan_worker` on ``job`` in a spawned process, showing its progress in ``view``.
 
@@ -172,6 +174,7 @@ def run_planning(
         view: The window kept live meanwhile (None: no window).
         on_progress: Called with each progress event from the planning process.
         timeout: Give up after this long [s] (None: no limit).
+        stop: Cancel (the planning process is terminated) once it has caught SIGINT or SIGTERM.
 
     Returns:
         The outcome: "ok", "no_path", "error", or "cancelled" (Esc or the
@@ -209,6 +212,9 @@ def run_planning(
                 )
                 break
             elapsed = time.perf_counter() - t0
+            if stop is not None and stop.name is not None:
+                outcome = PlanOutcome("cancelled", f"planning stopped by {stop.name}")
+                break
             if timeout is not None and elapsed > timeout:
                 outcome = PlanOutcome("cancelled", f"planning gave up after {timeout:g} s")
                 break
@@ -233,8 +239,9 @@ class TeleopOutcome:
     """What a teleop session with its re-planning loop did.
 
     Attributes:
-        status: "ok" (a verified path), "no_path", "error", "cancelled", or
-            "recorded" (capture only, or nothing recorded).
+        status: "ok" (a verified path), "no_path", "error", "cancelled",
+            "interrupted" (SIGINT / SIGTERM during the session), or "recorded"
+            (capture only, or nothing recorded).
         message: One line about the end.
         sessions: Each teleop session (the first take, then every re-recorded one).
         takes: The takes planned, in order.
@@ -282,6 +289,7 @@ def teleop_loop(
     on_screen: ScreenHook | None = None,
     on_progress: Callable[[Progress], None] | None = None,
     say: Callable[[str], None] = print,
+    stop: StopSignals | None = None,
 ) -> TeleopOutcome:
     """The live session and the paper's Fig. 2 re-planning loop, until a path is found or the user stops.
 
@@ -311,6 +319,8 @@ def teleop_loop(
         on_screen: Called after each frame of the failure and success screens.
         on_progress: Called with each progress event of the planning.
         say: Receives the lines to print.
+        stop: SIGINT / SIGTERM caught here end the session with its take closed,
+            and nothing is planned (status "interrupted").
     """
     from haptics import Choice, animate_path, choose_after_failure, run_session
     from passage.replan import PlanJob, Prefix, overlay_of
@@ -337,6 +347,7 @@ def teleop_loop(
                     on_sample=live,
                     start=start,
                     auto_record=start is not None,
+                    stop=stop,
                 )
                 sessions.append(result)
                 if live is not None:
@@ -348,6 +359,9 @@ def teleop_loop(
                 )
                 for take in result.recordings:
                     say(f"recording: {take}")
+                if stop is not None and stop.name is not None:
+                    msg = f"stopped by {stop.name}; the recording is closed, nothing planned"
+                    return TeleopOutcome("interrupted", msg, tuple(sessions), tuple(takes), None, outcome)
                 if result.recording is None:
                     msg = "nothing was recorded (press Space or the pad's A to record)"
                     return TeleopOutcome("recorded", msg, tuple(sessions), tuple(takes), None, outcome)
@@ -357,7 +371,7 @@ def teleop_loop(
                 rrd_arg = str(rrd) if importlib.util.find_spec("passage.rerun_log") is not None else None
                 job = PlanJob(result.recording, str(report), rrd_arg, prefix, seed=seed, params=params)
                 takes.append(result.recording)
-                outcome = run_planning(job, view=view, on_progress=on_progress)
+                outcome = run_planning(job, view=view, on_progress=on_progress, stop=stop)
                 say(f"plan: {outcome.message}")
                 if outcome.status == "ok" and outcome.report is not None:
                     view.overlay = None
@@ -426,7 +440,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
         from haptics._pygame import use_dummy_video
 
         use_dummy_video()  # before pygame starts any subsystem
-    from haptics import TopView, open_device, penetration_limit
+    from haptics import StopSignals, TopView, open_device, penetration_limit
 
     scene = _scene(args)
     limit = penetration_limit(scene)
@@ -457,6 +471,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
             live = LiveCapture(logger)
         stack.callback(view.close)
         stack.callback(device.close)
+        stop = stack.enter_context(StopSignals())
         outcome = teleop_loop(
             scene,
             device,
@@ -471,9 +486,13 @@ def cmd_teleop(args: argparse.Namespace) -> int:
             choice_frames=SCRIPT_CHOICE_FRAMES if scripted else None,
             animation_passes=1 if scripted else None,
             live=live,
+            stop=stop,
         )
     if live is not None:
         print(f"live capture: {live.samples} samples -> {live_rrd}")
+    if outcome.status == "interrupted":
+        print(f"passage teleop: {outcome.message}", file=sys.stderr)
+        return 128 + (stop.signum or 2)  # 130 for SIGINT, 143 for SIGTERM
     if outcome.status == "recorded":
         return EXIT_OK
     if outcome.report is not None:

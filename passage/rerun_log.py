@@ -124,6 +124,11 @@ class _Geometry:
             lo, hi = (-FLAT_HALF, FLAT_HALF) if part else (-2 * FLAT_HALF, 0.0)
             pts[:, 2] = np.clip(pts[:, 2], lo, hi)
         faces = np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)
+        if len(faces) == 0 and len(pts) >= 4:  # a piece given by its vertices only: draw its hull
+            from sim.mesh import TriMesh, convex_hull
+
+            hull = convex_hull(TriMesh(pts, faces))
+            pts, faces = hull.vertices, hull.faces
         return pts, faces
 
     def obstacle_boxes(self, shapes: Sequence[Shape]) -> list[BoxShape]:

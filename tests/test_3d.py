@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from planner.pipeline import InteractivePlanner
 from planner.retraction import RetractionParams, retract
 from planner.virtual_user import capture
-from sim import World, load_scene
+from sim import MeshShape, World, load_scene
 from sim.planar import planar_slice
 from sim.space import axis_angle_quaternion, quat_multiply
 
@@ -55,3 +56,26 @@ def test_se3_retraction_pushes_a_tilted_part_out_of_the_plate() -> None:
         r = retract(world, q0, RetractionParams(), np.random.default_rng(0))
         assert r.success and r.penetration <= scene.tolerance
         assert world.is_valid(r.q) and r.penetration < before
+
+
+def test_rrd_of_a_mesh_scene_holds_the_pieces_as_mesh3d_and_the_part_pose_in_3d(tmp_path: Path) -> None:
+    from passage.rerun_log import RerunLogger
+    from sim.recording import Sample
+    from tests.test_rerun_log import read_rrd
+
+    scene = load_scene(str(Path(__file__).resolve().parent.parent / "scenes" / "lhole3d_mesh.toml"), {})
+    pieces = [s for s in scene.part.shapes if isinstance(s, MeshShape)]
+    assert len(pieces) >= 2  # the concave L, decomposed
+    path = tmp_path / "mesh.rrd"
+    tilted = (-10.0, 1.0, 2.0, *axis_angle_quaternion([0.3, 1.0, 0.2], 0.4))
+    with RerunLogger(path) as log:
+        log.log_scene(scene)
+        log.log_capture_sample(Sample(t=0.0, q=scene.start, penetration=0.0))
+        log.log_capture_sample(Sample(t=0.1, q=tilted, penetration=0.0))
+    rrd = read_rrd(path)
+    for k in range(len(pieces)):
+        cols = rrd.columns[f"/scene/part/mesh_{k}"]
+        assert {"Mesh3D:vertex_positions", "Mesh3D:triangle_indices"} <= cols
+    assert "Transform3D:quaternion" in rrd.columns["/scene/part"]
+    assert "Transform3D:quaternion" in rrd.columns["/user/part"] and "capture_time" in rrd.timelines["/user/part"]
+    assert rrd.rows["/user/part"] >= 1

@@ -14,6 +14,7 @@ import argparse
 import contextlib
 import datetime as _dt
 import importlib.util
+import math
 import multiprocessing as mp
 import os
 import queue as _queue
@@ -54,14 +55,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5")
     p.add_argument("--device", default="auto", help="auto, gamepad, keyboard or script:FILE.jsonl (the virtual user)")
-    p.add_argument(
-        "--max-penetration", type=float, default=None, help="the user's max penetration [scene units] (default 1.0)"
-    )
+    p.add_argument("--max-penetration", default=None, help="the user's max penetration [scene units] (default 1.0)")
     p.add_argument("--out", default=None, help="recording to write (default runs/teleop/teleop-TIME.jsonl)")
     p.add_argument("--headless", action="store_true", help="SDL's dummy video driver; runs as fast as it can")
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
     p.add_argument("--no-plan", action="store_true", help="only capture; do not run the pipeline")
-    p.add_argument("--max-seconds", type=float, default=None, help="stop after this much session time [s]")
+    p.add_argument("--max-seconds", default=None, help="stop after this much session time [s]")
     p.add_argument("--seed", type=int, default=None, help="seed of the pipeline")
     p.add_argument(
         "--rrd",
@@ -69,6 +68,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="stream the capture live to this Rerun recording (the plan's own STEM.rrd is still written beside --out)",
     )
     return p
+
+
+def _number(option: str, value: str | None) -> float | None:
+    """``value`` of ``option`` as a finite float (None stays None).
+
+    Parsed here rather than by argparse, whose usage block would make a bad
+    number several lines; this is one line and exit 2 like every bad input.
+    """
+    if value is None:
+        return None
+    try:
+        out = float(value)
+    except ValueError:
+        raise ParameterError(f"{option} must be a number, got {value!r}") from None
+    if not math.isfinite(out):
+        raise ParameterError(f"{option} must be a finite number, got {value!r}")
+    return out
 
 
 def _scene(args: argparse.Namespace) -> SceneSpec:
@@ -442,13 +458,16 @@ def cmd_teleop(args: argparse.Namespace) -> int:
         use_dummy_video()  # before pygame starts any subsystem
     from haptics import StopSignals, TopView, open_device, penetration_limit
 
+    # Every input is checked before anything is opened or written (issue 8).
+    given_pen = _number("--max-penetration", args.max_penetration)
+    max_seconds = _number("--max-seconds", args.max_seconds)
+    if max_seconds is not None and not max_seconds > 0:
+        raise ParameterError(f"--max-seconds must be > 0, got {max_seconds:g}")
     scene = _scene(args)
     limit = penetration_limit(scene)
-    max_pen = args.max_penetration if args.max_penetration is not None else min(1.0, limit)
+    max_pen = given_pen if given_pen is not None else min(1.0, limit)
     if not 0.0 < max_pen <= limit:
         raise ParameterError(f"--max-penetration must be in (0, {limit:.3g}] for scene {scene.name}, got {max_pen:g}")
-    if args.max_seconds is not None and not args.max_seconds > 0:
-        raise ParameterError(f"--max-seconds must be > 0, got {args.max_seconds:g}")
     out = _out_path(args)
     live_rrd = _check_rrd(args.rrd, out)
     if not args.no_plan:
@@ -481,7 +500,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
             plan=not args.no_plan,
             seed=args.seed,
             realtime=args.realtime,
-            max_seconds=args.max_seconds,
+            max_seconds=max_seconds,
             # a virtual user chooses nothing: show the outcome briefly, then end
             choice_frames=SCRIPT_CHOICE_FRAMES if scripted else None,
             animation_passes=1 if scripted else None,

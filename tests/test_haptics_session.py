@@ -147,6 +147,57 @@ def test_gamepad_session_through_the_event_path(lhole5: World, tmp_path: Path) -
     assert _pixels(pygame.image.load(str(tmp_path / "unplugged.png")), (170, 60, 20)) > 20  # the status text
 
 
+class _FakePad:
+    """What pygame.joystick.Joystick returns for a replugged pad (no hardware here)."""
+
+    def __init__(self, device_index: int) -> None:
+        self.device_index = device_index
+
+    def get_instance_id(self) -> int:
+        return 7  # SDL gives a replugged pad a new instance id
+
+    def get_name(self) -> str:
+        return "fake pad"
+
+    def rumble(self, low: float, high: float, duration: int) -> bool:
+        return False
+
+
+def test_a_replugged_pad_resumes_and_the_recording_runs_on(
+    lhole5: World, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pad = GamepadDevice("se2")
+    monkeypatch.setattr(pygame.joystick, "Joystick", _FakePad)
+    script = {
+        1: [pygame.event.Event(pygame.JOYBUTTONDOWN, instance_id=0, joy=0, button=0)],
+        2: [pygame.event.Event(pygame.JOYAXISMOTION, instance_id=0, joy=0, axis=0, value=1.0)],
+        20: [pygame.event.Event(pygame.JOYDEVICEREMOVED, instance_id=0)],
+        30: [pygame.event.Event(pygame.JOYDEVICEADDED, device_index=0)],
+        32: [pygame.event.Event(pygame.JOYAXISMOTION, instance_id=7, joy=0, axis=1, value=1.0)],
+        60: [pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0, unicode="", scancode=0)],
+    }
+    statuses: list[str | None] = []
+    ys: list[float] = []
+
+    def hook(frame: Frame, view: TopView) -> None:
+        n = len(statuses)
+        statuses.append(frame.status)
+        ys.append(float(frame.state.q[1]))
+        for e in script.get(n, []):
+            pygame.event.post(e)
+
+    result = run_session(lhole5, pad, max_penetration=1.0, out=tmp_path / "pad.jsonl", on_frame=hook, max_seconds=5)
+    assert result.ended_by == "quit" and len(result.recordings) == 1
+    assert statuses[25].startswith("gamepad unplugged")
+    assert statuses[35] == "gamepad connected: fake pad"
+    assert pad.connected and pad.instance_ids == (7,)
+    assert abs(ys[31] - ys[22]) < 0.05  # unplugged: nothing drives
+    assert abs(ys[58] - ys[34]) > 1.0  # the replugged pad's stick drives again
+    rec = load_recording(result.recording)
+    gaps = np.diff([s.t for s in rec.samples])
+    assert gaps.max() <= 0.1 + 1e-6  # one take, sampled throughout: unplugging did not interrupt it
+
+
 def test_max_penetration_is_adjustable_live(lhole5: World, tmp_path: Path) -> None:
     kb = KeyboardDevice("se2")
 
@@ -287,3 +338,30 @@ def test_every_captured_sample_reaches_the_sample_hook_with_the_ghost(lhole5: Wo
     rec = load_recording(result.recording)
     assert [(t, q) for t, q, _ in got] == [(s.t, s.q) for s in rec.samples]
     assert all(g.shape == (3,) for _, _, g in got)
+
+
+@pytest.mark.parametrize(
+    ("bad", "needle"),
+    [
+        (["--max-penetration", "-1"], "--max-penetration must be in"),
+        (["--max-penetration", "nan"], "--max-penetration must be a finite number"),
+        (["--max-penetration", "abc"], "--max-penetration must be a number"),
+        (["--max-penetration", "5"], "(0, 2.02]"),
+        (["--max-seconds", "0"], "--max-seconds must be > 0"),
+        (["--param", "radius=abc"], "'radius' must be a number"),
+        (["--param", "radius=-3"], "radius must be in"),
+        (["--param", "bogus=1"], "no parameter 'bogus'"),
+        (["--device", "script:missing.jsonl"], "no such file"),
+        (["--device", "bogus"], "unknown device"),
+        (["--rrd", "live.txt"], "--rrd must be an .rrd file"),
+    ],
+)
+def test_bad_teleop_input_is_one_line_exit_2_and_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], bad: list[str], needle: str
+) -> None:
+    args = ["teleop", "--device", f"script:{REPO / 'recordings' / 'lhole_r5.jsonl'}", "--headless", "--no-plan"]
+    out = tmp_path / "sub" / "o.jsonl"
+    assert main([*args, *bad, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # not even --out's folder

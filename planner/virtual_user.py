@@ -50,7 +50,8 @@ class VirtualUserParams:
         contact_margin: "Near" means a signed distance below this [scene units].
         plan_timeout: Time the user may take to find its way, over all loosenings [s].
         probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s].
-        escalations: Built-in hole scenes: when stuck, widen again this many times (doubled each time).
+        escalations: Built-in hole scenes: when stuck, widen again this many times (by half the
+            margin more each time).
     """
 
     part_margins: tuple[float, ...] = (0.3, 0.5, 0.7)
@@ -151,12 +152,12 @@ def _has_hole(scene: SceneSpec) -> bool:
 def loosen(scene: SceneSpec, params: VirtualUserParams, level: int = 0) -> SceneSpec:
     """The loosened copy of ``scene`` the virtual user plans in, ``level`` steps looser than the first.
 
-    Built-in hole scenes: the hole widened by ``hole_margin * 2**level``.
+    Built-in hole scenes: the hole widened by ``hole_margin * (1 + level / 2)``.
     Any other scene: the part eroded by ``part_margins[level]`` (the last one
     past the end) times `penetration_budget`.
     """
     if _has_hole(scene):
-        margin = params.hole_margin * 2.0**level
+        margin = params.hole_margin * (1.0 + 0.5 * level)
         wider = load_scene(scene.name, {**scene.params, "radius": scene.params["radius"] + margin})
         return replace(
             wider, name=f"{scene.name}-loosened", extra={**wider.extra, "loosening": {"hole_margin": margin}}
@@ -168,13 +169,17 @@ def loosen(scene: SceneSpec, params: VirtualUserParams, level: int = 0) -> Scene
 def _attempts(scene: SceneSpec, params: VirtualUserParams) -> list[tuple[int, float]]:
     """(loosening level, time budget [s]) in the order the user tries them.
 
-    Hole scenes: every widening gets an equal share. Other scenes: the
+    Hole scenes: the first widening gets half the time (a person's first
+    way is usually there: each step wider sinks the real part deeper), the
+    others share the rest. Other scenes: the
     smallest margins first with a short probe each, so the part stays as
     large as a quick plan allows, then the largest with the rest of the time.
     """
     if _has_hole(scene):
-        n = params.escalations + 1
-        return [(k, params.plan_timeout / n) for k in range(n)]
+        n = params.escalations
+        if n == 0:
+            return [(0, params.plan_timeout)]
+        return [(0, params.plan_timeout / 2), *((k, params.plan_timeout / (2 * n)) for k in range(1, n + 1))]
     n = len(params.part_margins)
     probes = [(k, params.probe_timeout) for k in range(n - 1)]
     return [*probes, (n - 1, max(params.probe_timeout, params.plan_timeout - params.probe_timeout * (n - 1)))]
@@ -186,6 +191,8 @@ QUARTER_TURNS: tuple[tuple[float, float, float, float], ...] = (
     (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)),
     (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5)),
 )
+#: The horizontal slice's share of an attempt's time (the rest goes to six dimensions).
+FIRST_SLICE_SHARE = 0.8
 #: Time [s] for each slice but the first (the horizontal one, holding the part as at the start).
 SLICE_PROBE_S = 0.75
 
@@ -219,14 +226,16 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
         with World(cut.scene) as fw:
             if not (fw.is_valid(cut.scene.start) and fw.is_valid(cut.scene.goal)):
                 continue
-            plan = plan_baseline(fw, timeout=budget / 2 if k == 0 else SLICE_PROBE_S, seed=seed, simplify_time=0.5)
+            timeout = FIRST_SLICE_SHARE * budget if k == 0 else SLICE_PROBE_S
+            plan = plan_baseline(fw, timeout=timeout, seed=seed, simplify_time=0.5)
         if plan.success:
             # turn the part to the held orientation at the start, and to the goal's at the end
             lifted = [cut.lift(q) for q in plan.path]
             return [np.asarray(scene.start), *lifted, np.asarray(scene.goal)]
     flat = scene.space == "se3"
     with World(scene) as lw:
-        plan = plan_baseline(lw, timeout=budget / 2 if flat else budget, seed=seed, simplify_time=0.5)
+        timeout = (1.0 - FIRST_SLICE_SHARE) * budget if flat else budget
+        plan = plan_baseline(lw, timeout=timeout, seed=seed, simplify_time=0.5)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 

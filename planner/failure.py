@@ -38,8 +38,16 @@ def analyze_failure(
     q_a, q_b = pair
     gap_ws = world.distance_bound(q_a, q_b)
     interference: list[Interference] = []
+    # the obstacles that stand between the pair: within the margin, or as far as the
+    # gap itself when the trees stopped short of the obstacles; the closest pair of
+    # points per obstacle and side
+    reach = max(INTERFERENCE_MARGIN, min(gap_ws, 4.0 * INTERFERENCE_MARGIN * 5))
     for side, q in (("a", q_a), ("b", q_b)):
-        for c in world.contacts(q, max_distance=INTERFERENCE_MARGIN):
+        seen: set[str] = set()
+        for c in world.contacts(q, max_distance=reach):  # deepest (closest) first
+            if c.obstacle in seen and c.depth < 0:
+                continue
+            seen.add(c.obstacle)
             interference.append(Interference(c.obstacle, c.point, c.normal, c.depth, side))
     local = connection.segment
     i0 = seeds[local].sample_index

@@ -50,7 +50,7 @@ class PipelineParams:
     connect: ConnectParams = field(default_factory=ConnectParams)
     smoothing_window: int = 20
     deviation_limit: float | None = None
-    time_budget: float = 60.0
+    time_budget: float = 30.0
 
     def __post_init__(self) -> None:
         if not self.time_budget > 0:
@@ -105,8 +105,10 @@ class InteractivePlanner:
         """Whether rough samples lie strictly between two seeds and were not used yet."""
         return b.sample_index - a.sample_index >= 2 and a.sample_index not in done
 
-    def _reseed(self, a: Seed, b: Seed, configs: Sequence[ConfigLike], done: set[int]) -> list[Seed]:
-        """Every valid, retracted rough-path sample strictly between two seeds (once per pair)."""
+    def _reseed(
+        self, a: Seed, b: Seed, configs: Sequence[ConfigLike], done: set[int], deadline: float = math.inf
+    ) -> list[Seed]:
+        """Every valid, retracted rough-path sample strictly between two seeds (once per pair, until the deadline)."""
         lo, hi = a.sample_index, b.sample_index
         if not self._can_reseed(a, b, done):
             return []
@@ -117,7 +119,7 @@ class InteractivePlanner:
             d = world.signed_distance(configs[j])
             picked.append((j, d, max(0.0, -d)))
         found: list[tuple[int, Retraction]] = []
-        extra = seeds_from(world, configs, picked, self.params.retraction, self.rng, found)
+        extra = seeds_from(world, configs, picked, self.params.retraction, self.rng, found, deadline=deadline)
         for index, r in found:
             self.logger.log_retraction(index, r)
         self.extra_retractions += len(found)
@@ -190,19 +192,19 @@ class InteractivePlanner:
                     break
                 # one quick attempt; if the user's path holds samples between the two
                 # seeds, their guidance beats blind retries: re-seed from them first
-                can_reseed = self._can_reseed(seeds[i], seeds[i + 1], densified)
+                can_reseed = self._can_reseed(seeds[i], seeds[i + 1], densified) and time.perf_counter() < deadline
                 conn = connect(
                     ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else params.connect, self.rng,
                     retraction=params.retraction, deadline=deadline,
                 )  # fmt: skip
                 if not conn.success and can_reseed:
-                    extra = self._reseed(seeds[i], seeds[i + 1], configs, densified)
+                    extra = self._reseed(seeds[i], seeds[i + 1], configs, densified, deadline)
                     if extra:
                         log.log_text(f"segment {i}: re-seeded from {len(extra)} rough-path samples between its seeds")
                         seeds[i + 1 : i + 1] = extra
                         spent_nodes += conn.num_nodes  # counted, not logged: the segment is re-made
                         continue
-                if not conn.success and seeds[i + 1].sample_index not in same_sided:
+                if not conn.success and seeds[i + 1].sample_index not in same_sided and time.perf_counter() < deadline:
                     same_sided.add(seeds[i + 1].sample_index)
                     moved = self._same_side(seeds[i], seeds[i + 1], configs)
                     if moved is not None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -119,17 +121,22 @@ def seeds_from(
     retraction_params: RetractionParams,
     rng: np.random.Generator,
     retractions: list[tuple[int, Retraction]],
+    *,
+    deadline: float = math.inf,
 ) -> list[Seed]:
     """Seeds of the picked samples: free ones as they are, in-collision ones retracted.
 
     Each retraction is hinted with the previous one's correction, so
     neighbouring seeds land on the same side of an obstacle (one coherent
     corridor instead of seeds scattered to both sides). Retractions made are
-    appended to ``retractions``.
+    appended to ``retractions``. Past ``deadline`` (a ``time.perf_counter()``
+    value) the remaining samples are left out.
     """
     out: list[Seed] = []
     delta: np.ndarray | None = None
     for i, d, pen in picked:
+        if time.perf_counter() >= deadline:
+            break
         q = world.normalize(configs[i])
         # only clearly free samples are kept as they are: one touching within the
         # tolerance may read just outside it in another query, so it is retracted too
@@ -139,7 +146,8 @@ def seeds_from(
             continue
         hint = None if delta is None else world.normalize(q + delta)
         r = retract(world, q, retraction_params, rng, hint=hint)
-        if not r.success or world.distance_bound(q, r.q) > CLOSE_FACTOR * pen + CLOSE_SLACK:
+        # (a descent that ran out of iterations would only run out again: no retries for it)
+        if r.success and world.distance_bound(q, r.q) > CLOSE_FACTOR * pen + CLOSE_SLACK:
             # it went far: a couple of fresh descents, keep the one that moved the part least
             # (the paper's aim is the nearest configuration on the contact surface)
             for _ in range(EXTRA_TRIES):

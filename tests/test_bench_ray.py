@@ -107,7 +107,7 @@ def test_ray_backend_streams_every_row_into_the_progress_bar(sweeps: dict[str, P
     assert [n for n in range(1, 5) if any(f"] {n}/4 " in line for line in lines)] == [1, 2, 3, 4]
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def local_ray() -> Iterator[None]:
     """A 2-CPU local Ray instance of the test's own, shut down (and checked gone) after it."""
     before = ray_processes()
@@ -130,6 +130,18 @@ def test_run_ray_on_a_running_instance_leaves_it_running_and_gives_rows_in_task_
     assert ray.is_initialized()  # the caller's instance is the caller's to shut down
     assert [(r.method, r.run, r.seed) for r in rows] == [(t.method, t.run, t.seed) for t in tasks]
     assert sorted(seen, key=lambda r: r.run) == rows and all(r.success for r in rows)
+
+
+def test_a_task_whose_worker_always_dies_gives_a_failed_row_not_a_crash(local_ray: None) -> None:
+    def die() -> None:  # nested, so Ray ships it by value to a worker that cannot import this test module
+        os._exit(3)
+
+    spec = make_spec(radii=[10], runs=1, timeout=5, planners=["rrtconnect"], backend="ray")
+    tasks = [t for t in make_tasks(spec) if t.method == BASIC]
+    seen: list[BenchRow] = []
+    rows = run_ray(tasks, 1, seen.append, die)
+    assert seen == rows and not rows[0].success and rows[0].seed == tasks[0].seed
+    assert "ray task failed" in rows[0].error and "WorkerCrashedError" in rows[0].error, rows[0].error
 
 
 def test_missing_ray_is_a_parameter_error_naming_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -12,6 +12,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from passage.quiet import import_pybullet_quietly
 
@@ -165,11 +166,18 @@ def _add_scene_args(p: argparse.ArgumentParser, default: str | None = "lhole") -
     p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5")
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse that reports a usage error in one line (the contract for bad input), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    parser = argparse.ArgumentParser(prog="passage", description=__doc__.splitlines()[0])
+    parser = _OneLineParser(prog="passage", description=__doc__.splitlines()[0])
     parser.add_argument("--debug", action="store_true", help="show tracebacks of input errors")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
 
     p = sub.add_parser("plan", help="a plain OMPL planner from start to goal (the baseline)")
     _add_scene_args(p)

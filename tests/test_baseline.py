@@ -67,3 +67,11 @@ def test_baseline_in_process_counts_checks_and_nodes(lhole8: World) -> None:
     assert report.collision_checks > 0
     check = lhole8.check_path(report.path, resolution=0.01)
     assert check.valid
+
+
+def test_usage_errors_are_one_line_and_exit_2() -> None:
+    for args in (("plan", "--timeout", "abc"), ("frobnicate",), ("play",)):
+        proc = run_passage(*args)
+        assert proc.returncode == 2, args
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        assert "Traceback" not in proc.stderr

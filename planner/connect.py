@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import ompl.base as ob
+import ompl.geometric as og
 
 from planner.ompl_setup import OmplContext
 from planner.retraction import RetractionParams, retract
@@ -141,7 +142,15 @@ def _rrtconnect(
             nearest = (_tup(pa[ia]), _tup(pb[ib]))
         else:
             nearest = (_tup(q_a), _tup(q_b))
-    path = [_tup(q) for q in ctx.path_configs(ss.getSolutionPath())] if exact else []
+    path: list[tuple[float, ...]] = []
+    if exact:
+        # trees wander; a tree path between two close seeds is shortened at once (its
+        # detours are what would take the final path away from the user's)
+        solution = ss.getSolutionPath()
+        simplifier = og.PathSimplifier(ctx.si)
+        simplifier.reduceVertices(solution)
+        simplifier.collapseCloseVertices(solution)
+        path = [_tup(q) for q in ctx.path_configs(solution)]
     del planner, pd
     return _Attempt(exact, path, n, tuple(start_tree), tuple(goal_tree), nearest)
 

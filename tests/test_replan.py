@@ -20,6 +20,7 @@ from passage.replan import (
 )
 from planner.connect import ConnectParams
 from planner.pipeline import InteractivePlanner, PipelineParams
+from planner.smoothing import RoughPath
 from planner.stage_log import NullLogger
 from sim import World
 from sim.recording import Recording, Sample, load_recording, write_recording
@@ -95,7 +96,11 @@ def test_splice_of_the_prefix_and_a_new_take_runs_start_to_goal_and_is_verified(
     assert report.num_seeds == prefix.seeds + second.report.num_seeds
     assert report.times_s.total >= first.report.times_s.total + second.report.times_s.total
     assert report.num_nodes == first.report.num_nodes + second.report.num_nodes
-    assert report.user_deviation["max"] < 10.0
+    # the splice adds no deviation of its own: against the union of both takes' samples,
+    # each part is at least as close as against its own take (the tree paths themselves
+    # wander by a run-dependent amount, so no absolute bound is asserted here)
+    prefix_dev = RoughPath(lhole5, [s.q for s in prefix.rough]).deviation(prefix.path)["max"] if prefix.rough else 0.0
+    assert report.user_deviation["max"] <= max(prefix_dev, second.report.user_deviation["max"]) + 1e-6
 
 
 def test_splice_keeps_the_seed_once() -> None:

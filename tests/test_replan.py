@@ -29,7 +29,8 @@ REPO = Path(__file__).resolve().parents[1]
 R5 = REPO / "recordings" / "lhole_r5.jsonl"
 R8 = REPO / "recordings" / "lhole_r8.jsonl"
 #: Connection so short that RRTConnect cannot find the L's way through the radius-5 hole on its own.
-TIGHT = PipelineParams(time_budget=1.0, connect=ConnectParams(time_limit=0.1, retries=0))
+#: (the budget bounds the whole plan, retraction included: r2.2 needs ~1-2 s before its first connection)
+TIGHT = PipelineParams(time_budget=8.0, connect=ConnectParams(time_limit=0.1, retries=0))
 
 
 def failing_take(rec: Recording) -> list[Sample]:

@@ -31,6 +31,9 @@ class ConnectParams:
         min_range: Smallest RRTConnect range [scene units].
         max_range: Largest RRTConnect range [scene units].
         keep_trees: Keep both trees of every attempt (for the review log).
+        escalations: After every other rescue failed, the pipeline searches
+            the pair again this many times, doubling the time limit each time
+            (within its budget).
     """
 
     time_limit: float = 0.3
@@ -39,12 +42,13 @@ class ConnectParams:
     min_range: float = 2.0
     max_range: float = 12.0
     keep_trees: bool = True
+    escalations: int = 3
 
     def __post_init__(self) -> None:
         if not self.time_limit > 0:
             raise ParameterError(f"connection time_limit must be > 0, got {self.time_limit}")
-        if self.retries < 0:
-            raise ParameterError("connection retries must be >= 0")
+        if self.retries < 0 or self.escalations < 0:
+            raise ParameterError("connection retries and escalations must be >= 0")
 
 
 @dataclass(frozen=True)

@@ -217,6 +217,18 @@ class InteractivePlanner:
                         ctx, i, seeds[i].q, seeds[i + 1].q, params.connect, self.rng,
                         retraction=params.retraction, deadline=deadline,
                     )  # fmt: skip
+                # last resort while the budget lasts: the same pair with ever longer searches
+                longer = params.connect
+                for _ in range(params.connect.escalations):
+                    if conn.success or time.perf_counter() >= deadline:
+                        break
+                    longer = replace(longer, time_limit=2.0 * longer.time_limit)
+                    log.log_text(f"segment {i}: searching again for {longer.time_limit:.2g} s per attempt")
+                    spent_nodes += conn.num_nodes
+                    conn = connect(
+                        ctx, i, seeds[i].q, seeds[i + 1].q, longer, self.rng,
+                        retraction=params.retraction, deadline=deadline,
+                    )  # fmt: skip
                 connections.append(conn)
                 log.log_connection(conn)
                 if not conn.success:

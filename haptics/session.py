@@ -304,6 +304,7 @@ def run_session(
                 physics_hz=steps / wall if wall > 0 else 0.0,
                 fps=frames / wall if wall > 0 else 0.0,
                 message=loop.message,
+                mode=device.mode,
             )
             window.draw(frame)
             frames += 1

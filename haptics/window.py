@@ -1,4 +1,4 @@
-"""The pygame window: an SE(2) top view of the teleop session (3D scenes are shown from above)."""
+"""The pygame window: a top view of an se2 session; top, front and side orthographic views of an se3 one."""
 
 from __future__ import annotations
 
@@ -90,6 +90,53 @@ class Frame:
     physics_hz: float
     fps: float
     message: str | None = None
+    mode: str | None = None
+
+
+@dataclass(frozen=True)
+class Pane:
+    """One orthographic view: two world axes mapped onto a rectangle of the window.
+
+    Attributes:
+        label: What the view is called on screen ("top (x-y)"), or "" for none.
+        axes: World axes (0 x, 1 y, 2 z) drawn rightward and upward.
+        origin: Window pixel of the view's top-left corner [px].
+        scale: Pixels per scene unit.
+        low: World coordinate of the left edge along ``axes[0]`` [scene units].
+        high: World coordinate of the top edge along ``axes[1]`` [scene units].
+        clip: The view's rectangle (x, y, w, h) [px] drawing is clipped to, or None (no clip).
+    """
+
+    label: str
+    axes: tuple[int, int]
+    origin: tuple[float, float]
+    scale: float
+    low: float
+    high: float
+    clip: tuple[int, int, int, int] | None = None
+
+    def to_screen(self, points: np.ndarray) -> list[tuple[float, float]]:
+        """World points (N x k, k > both axes; scene units) as window pixels."""
+        pts = np.asarray(points, dtype=np.float64)
+        pts = pts.reshape(-1, pts.shape[-1])
+        u, v = pts[:, self.axes[0]], pts[:, self.axes[1]]
+        sx = self.origin[0] + (u - self.low) * self.scale
+        sy = self.origin[1] + (self.high - v) * self.scale
+        return [(float(a), float(b)) for a, b in zip(sx, sy)]
+
+    def direction(self, vec: tuple[float, ...] | np.ndarray) -> np.ndarray:
+        """A world vector's projection as a screen direction (y grows downward), unnormalised."""
+        return np.array([float(vec[self.axes[0]]), -float(vec[self.axes[1]])])
+
+
+#: The se3 views: label, axes, and the 2 x 2 grid cell (column, row); the top-right cell holds the axis mode.
+SE3_PANES: tuple[tuple[str, tuple[int, int], tuple[int, int]], ...] = (
+    ("top (x-y)", (0, 1), (0, 0)),
+    ("front (x-z)", (0, 2), (0, 1)),
+    ("side (y-z)", (1, 2), (1, 1)),
+)
+#: Pixels between two views of the grid.
+PANE_GAP = 14
 
 
 @dataclass(frozen=True)
@@ -151,7 +198,9 @@ def wrap_text(text: str, width: int) -> list[str]:
 
 
 class TopView:
-    """A pygame window showing the scene from above (+z toward the viewer).
+    """A pygame window showing the scene: from above (+z toward the viewer) for se2, and for se3
+    three orthographic views in a 2 x 2 grid, top (x-y), front (x-z) and side (y-z), with the
+    sticks' axis mode in the fourth cell.
 
     Args:
         scene: The scene to show.
@@ -184,17 +233,20 @@ class TopView:
         self.size = size
         self.font = pygame.font.Font(None, 20)
         self._text_cache: dict[tuple[str, tuple[int, int, int]], pygame.Surface] = {}
-        w, h = size
-        lo, hi = scene.bounds_low, scene.bounds_high
         self._panel = 110  # px kept on the right for the gauge
         self._top, self._bottom = 28, 40
-        sx = (w - self._panel - 20) / (hi[0] - lo[0])
-        sy = (h - self._top - self._bottom) / (hi[1] - lo[1])
-        self.scale = min(sx, sy)
-        self._x0, self._y1 = lo[0], hi[1]
-        self._ox, self._oy = 10.0, float(self._top)
+        #: The views drawn; one (the whole area, unclipped) for se2.
+        self.panes: tuple[Pane, ...] = self._se3_panes() if scene.space == "se3" else (self._se2_pane(),)
+        #: Where the se3 axis mode is written (the grid's free cell), or None.
+        self.mode_origin: tuple[float, float] | None = None
+        if scene.space == "se3":
+            top, side = self.panes[0], self.panes[2]
+            self.mode_origin = (side.origin[0] + 4, top.origin[1] + 4)
+        self.scale = self.panes[0].scale
         self._obstacles = [
-            (rgb(o.color), [self.to_screen(convex_hull(s.corners()[:, :2])) for s in o.shapes]) for o in scene.obstacles
+            (pane, rgb(o.color), [pane.to_screen(self._hull(pane, s.corners())) for s in o.shapes])
+            for pane in self.panes
+            for o in scene.obstacles
         ]
         self._part_color = rgb(scene.part.color)
         self._part_shapes = [s.corners() for s in scene.part.shapes]
@@ -202,16 +254,48 @@ class TopView:
         self.overlay: PlanOverlay | None = None
 
     # -- geometry ---------------------------------------------------------------------
-    def to_screen(self, xy: np.ndarray) -> list[tuple[float, float]]:
-        """World points (N x 2, scene units) as window pixels."""
-        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-        sx = self._ox + (xy[:, 0] - self._x0) * self.scale
-        sy = self._oy + (self._y1 - xy[:, 1]) * self.scale
-        return [(float(a), float(b)) for a, b in zip(sx, sy)]
+    def _se2_pane(self) -> Pane:
+        w, h = self.size
+        lo, hi = self.scene.bounds_low, self.scene.bounds_high
+        sx = (w - self._panel - 20) / (hi[0] - lo[0])
+        sy = (h - self._top - self._bottom) / (hi[1] - lo[1])
+        return Pane("", (0, 1), (10.0, float(self._top)), min(sx, sy), lo[0], hi[1])
 
-    def part_polygons(self, q: ConfigLike) -> list[list[tuple[float, float]]]:
-        """The part's children at ``q`` as window polygons."""
-        return [self.to_screen(convex_hull(transform_points(self.scene.space, q, c)[:, :2])) for c in self._part_shapes]
+    def _se3_panes(self) -> tuple[Pane, ...]:
+        # Columns share x (top above front), rows share z (front beside side): a third-angle layout.
+        w, h = self.size
+        lo, hi = self.scene.bounds_low, self.scene.bounds_high
+        ext = [hi[i] - lo[i] for i in range(3)]
+        scale = min(
+            (w - self._panel - 20 - PANE_GAP) / (ext[0] + ext[1]),
+            (h - self._top - self._bottom - PANE_GAP) / (ext[1] + ext[2]),
+        )
+        col_x = (10.0, 10.0 + ext[0] * scale + PANE_GAP)
+        row_y = (float(self._top), self._top + ext[1] * scale + PANE_GAP)
+        panes = []
+        for label, axes, (col, row) in SE3_PANES:
+            ox, oy = col_x[col], row_y[row]
+            clip = (int(ox), int(oy), int(math.ceil(ext[axes[0]] * scale)), int(math.ceil(ext[axes[1]] * scale)))
+            panes.append(Pane(label, axes, (ox, oy), scale, lo[axes[0]], hi[axes[1]], clip))
+        return tuple(panes)
+
+    @staticmethod
+    def _hull(pane: Pane, points: np.ndarray) -> np.ndarray:
+        """The convex hull of 3D points seen in ``pane``, as 3D points (the unseen axis zero)."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        hull = convex_hull(pts[:, list(pane.axes)])
+        out = np.zeros((len(hull), 3))
+        out[:, list(pane.axes)] = hull
+        return out
+
+    def to_screen(self, xy: np.ndarray) -> list[tuple[float, float]]:
+        """World points (N x 2 or N x 3, scene units) as pixels of the first (top) view."""
+        return self.panes[0].to_screen(xy)
+
+    def part_polygons(self, q: ConfigLike, pane: Pane | None = None) -> list[list[tuple[float, float]]]:
+        """The part's children at ``q`` as polygons of ``pane`` (default the first, top view)."""
+        pane = pane or self.panes[0]
+        return [pane.to_screen(self._hull(pane, transform_points(self.scene.space, q, c))) for c in self._part_shapes]
 
     def _text(self, text: str, color: tuple[int, int, int] = TEXT) -> pygame.Surface:
         key = (text, color)
@@ -223,42 +307,66 @@ class TopView:
             self._text_cache[key] = surf
         return surf
 
+    def _clip(self, pane: Pane) -> None:
+        self.surface.set_clip(pane.clip)
+
+    def _unclip(self) -> None:
+        self.surface.set_clip(None)
+
     # -- drawing ----------------------------------------------------------------------
     def _draw_scene(self) -> None:
-        """Background and obstacles."""
+        """Background, the views' frames and labels, and obstacles."""
         self.surface.fill(BACKGROUND)
-        for color, polys in self._obstacles:
+        for pane, color, polys in self._obstacles:
+            self._clip(pane)
             for poly in polys:
                 pygame.draw.polygon(self.surface, color, poly)
+        self._unclip()
+        for pane in self.panes:
+            if pane.clip is not None:
+                pygame.draw.rect(self.surface, GRID, pane.clip, width=1)
+            if pane.label:
+                self.surface.blit(self._text(pane.label), (pane.origin[0] + 4, pane.origin[1] + 4))
 
     def _draw_polyline(
-        self, configs: tuple[tuple[float, ...], ...] | list[tuple[float, ...]], color: tuple[int, int, int]
+        self, pane: Pane, configs: tuple[tuple[float, ...], ...] | list[tuple[float, ...]], color: tuple[int, int, int]
     ) -> None:
         if len(configs) >= 2:
-            pts = self.to_screen(np.array([q[:2] for q in configs]))
+            # q[:3] is (x, y, yaw) in se2 (the pane reads x, y) and the position in se3.
+            pts = pane.to_screen(np.array([q[:3] for q in configs]))
             pygame.draw.lines(self.surface, color, False, pts, width=2)
+
+    def _draw_parts(self, q: ConfigLike, color: tuple[int, int, int], width: int = 0) -> None:
+        """The part at ``q`` in every view (``width`` 0: filled)."""
+        for pane in self.panes:
+            self._clip(pane)
+            for poly in self.part_polygons(q, pane):
+                pygame.draw.polygon(self.surface, color, poly, width=width)
+        self._unclip()
 
     def _draw_overlay(self, overlay: PlanOverlay) -> None:
         """The connected prefix, the last good seed, the nearest pair (red outlines) and the interference."""
         surf = self.surface
-        self._draw_polyline(overlay.prefix, PATH_COLOR)
-        for poly in self.part_polygons(overlay.seed):
-            pygame.draw.polygon(surf, PATH_COLOR, poly, width=1)
+        for pane in self.panes:
+            self._draw_polyline(pane, overlay.prefix, PATH_COLOR)
+        self._draw_parts(overlay.seed, PATH_COLOR, width=1)
         for q in overlay.nearest_pair:
-            for poly in self.part_polygons(q):
-                pygame.draw.polygon(surf, NEAREST_COLOR, poly, width=3)
-        for c in overlay.contacts:
-            (px, py) = self.to_screen(np.array([c.point[:2]]))[0]
-            n = np.array([c.normal[0], -c.normal[1]])  # screen y grows downward
-            norm = float(np.linalg.norm(n))
-            pygame.draw.circle(surf, INTERFERENCE_COLOR, (px, py), 5)
-            if norm > 1e-9:
-                d = n / norm
-                tip = (px + d[0] * NORMAL_PX, py + d[1] * NORMAL_PX)
-                pygame.draw.line(surf, INTERFERENCE_COLOR, (px, py), tip, width=2)
-                pygame.draw.circle(surf, INTERFERENCE_COLOR, tip, 3)
-            label = f"{c.obstacle} {c.side}: depth {c.depth:.3f}"
-            surf.blit(self._text(label, INTERFERENCE_COLOR), (px + 8, py + 4))
+            self._draw_parts(q, NEAREST_COLOR, width=3)
+        for pane in self.panes:
+            self._clip(pane)
+            for c in overlay.contacts:
+                (px, py) = pane.to_screen(np.array([c.point]))[0]
+                n = pane.direction(c.normal)
+                norm = float(np.linalg.norm(n))
+                pygame.draw.circle(surf, INTERFERENCE_COLOR, (px, py), 5)
+                if norm > 1e-9:
+                    d = n / norm
+                    tip = (px + d[0] * NORMAL_PX, py + d[1] * NORMAL_PX)
+                    pygame.draw.line(surf, INTERFERENCE_COLOR, (px, py), tip, width=2)
+                    pygame.draw.circle(surf, INTERFERENCE_COLOR, tip, 3)
+                label = f"{c.obstacle} {c.side}: depth {c.depth:.3f}"
+                surf.blit(self._text(label, INTERFERENCE_COLOR), (px + 8, py + 4))
+        self._unclip()
 
     def draw_failure(self, overlay: PlanOverlay, lines: list[str]) -> None:
         """The failed plan over the scene, with the suggestion and ``lines`` (the keys) below the title."""
@@ -276,12 +384,13 @@ class TopView:
     ) -> None:
         """A planned path (green) with the part at ``q`` on it, and ``lines`` of text at the top."""
         self._draw_scene()
-        self._draw_polyline(path, PATH_COLOR)
+        for pane in self.panes:
+            self._clip(pane)
+            self._draw_polyline(pane, path, PATH_COLOR)
+        self._unclip()
         if path:
-            for poly in self.part_polygons(path[-1]):
-                pygame.draw.polygon(self.surface, PATH_COLOR, poly, width=1)
-        for poly in self.part_polygons(q):
-            pygame.draw.polygon(self.surface, self._part_color, poly)
+            self._draw_parts(path[-1], PATH_COLOR, width=1)
+        self._draw_parts(q, self._part_color)
         for i, line in enumerate(lines):
             self.surface.blit(self._text(line), (10, 6 + 18 * i))
         pygame.display.flip()
@@ -294,12 +403,14 @@ class TopView:
         if self.overlay is not None:
             self._draw_overlay(self.overlay)
         st = frame.state
-        for poly in self.part_polygons(st.q):
-            pygame.draw.polygon(surf, self._part_color, poly)
-        for poly in self.part_polygons(st.commanded):
-            pygame.draw.polygon(surf, GHOST, poly, width=1)
-        self._draw_force(frame)
+        self._draw_parts(st.q, self._part_color)
+        self._draw_parts(st.commanded, GHOST, width=1)
+        for pane in self.panes:
+            self._clip(pane)
+            self._draw_force(pane, frame)
+        self._unclip()
         self._draw_gauge(frame)
+        self._draw_mode(frame)
         rec = "REC" if frame.recording else "not recording"
         if frame.recording:
             pygame.draw.circle(surf, RECORDING, (16, 14), 7)
@@ -312,14 +423,28 @@ class TopView:
         surf.blit(self._text(frame.help), (10, h - 18))
         pygame.display.flip()
 
-    def _draw_force(self, frame: Frame) -> None:
+    def _draw_mode(self, frame: Frame) -> None:
+        """The sticks' axis mode in the grid's free cell (se3 only), a line per ";"-separated part."""
+        if self.mode_origin is None or not frame.mode:
+            return
+        x, y = self.mode_origin
+        lines = [line for part in frame.mode.split(";") for line in wrap_text(part, 40)]
+        for i, line in enumerate(lines):
+            self.surface.blit(self._text(line, GHOST), (x, y + 18 * i))
+
+    def _draw_force(self, pane: Pane, frame: Frame) -> None:
         st = frame.state
         f = st.force_norm
         if f <= 0.0:
             return
-        base = st.contact_point if st.contact_point is not None else (float(st.q[0]), float(st.q[1]), 0.0)
-        (bx, by) = self.to_screen(np.array([base[:2]]))[0]
-        d = np.array([st.force[0], -st.force[1]]) / f  # screen y grows downward
+        base = st.contact_point if st.contact_point is not None else tuple(float(v) for v in st.q[:3])
+        if self.scene.space == "se2" and st.contact_point is None:
+            base = (float(st.q[0]), float(st.q[1]), 0.0)
+        (bx, by) = pane.to_screen(np.array([base]))[0]
+        # Foreshortened in a view the force is not parallel to; absent where it points at the viewer.
+        d = pane.direction(st.force) / f
+        if float(np.linalg.norm(d)) < 1e-6:
+            return
         length = 12.0 + 90.0 * min(1.5, f / frame.max_force)
         tip = (bx + d[0] * length, by + d[1] * length)
         pygame.draw.line(self.surface, FORCE_COLOR, (bx, by), tip, width=4)

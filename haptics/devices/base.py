@@ -138,6 +138,11 @@ class InputDevice(ABC):
         """The controls, for the window's help line."""
         return ""
 
+    @property
+    def mode(self) -> str | None:
+        """Which axes the controls drive now, for the window (None: fixed, not shown)."""
+        return None
+
     def set_part_radius(self, radius: float) -> None:  # noqa: B027 - optional hook
         """Learn the part's radius [scene units] (default: ignore it)."""
 

@@ -1,7 +1,8 @@
-"""The gamepad: left stick translates, right stick rotates; hot-plug; the keyboard always works too."""
+"""The gamepad: left stick translates, right stick rotates, shoulders switch the axes in 3D; hot-plug; keys work too."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,7 +30,8 @@ class AxisBinding:
 
 
 #: Axis number -> binding, per space, for SDL's usual layout (0/1 left stick,
-#: 2 left trigger, 3/4 right stick, 5 right trigger).
+#: 2 left trigger, 3/4 right stick, 5 right trigger). In se3 the sticks' bindings
+#: come from the current `TRANSLATE_MODES` / `ROTATE_MODES` entry on top of these.
 AXIS_BINDINGS: dict[str, dict[int, AxisBinding]] = {
     "se2": {
         0: AxisBinding("vx", 1.0),
@@ -37,13 +39,21 @@ AXIS_BINDINGS: dict[str, dict[int, AxisBinding]] = {
         3: AxisBinding("wz", -1.0),
     },
     "se3": {
-        0: AxisBinding("vx", 1.0),
-        1: AxisBinding("vy", -1.0),
         2: AxisBinding("vz", -1.0, trigger=True),
         5: AxisBinding("vz", 1.0, trigger=True),
-        3: AxisBinding("wz", -1.0),
-        4: AxisBinding("wy", -1.0),
     },
+}
+
+#: se3 translation modes: the plane the left stick moves in -> its bindings (stick up is +y or +z).
+TRANSLATE_MODES: dict[str, dict[int, AxisBinding]] = {
+    "x-y": {0: AxisBinding("vx", 1.0), 1: AxisBinding("vy", -1.0)},
+    "x-z": {0: AxisBinding("vx", 1.0), 1: AxisBinding("vz", -1.0)},
+}
+
+#: se3 rotation modes: the axes the right stick turns about -> its bindings.
+ROTATE_MODES: dict[str, dict[int, AxisBinding]] = {
+    "yaw-pitch": {3: AxisBinding("wz", -1.0), 4: AxisBinding("wy", -1.0)},
+    "roll-pitch": {3: AxisBinding("wx", 1.0), 4: AxisBinding("wy", -1.0)},
 }
 
 #: Button number -> action (A record, B reset, X lower max, Y raise max, Back/Start quit).
@@ -56,10 +66,13 @@ BUTTON_ACTIONS: dict[int, Button] = {
     7: Button.QUIT,
 }
 
-#: Held buttons -> (component, sign): the shoulders roll in 3D.
-BUTTON_AXES: dict[int, tuple[str, float]] = {4: ("wx", -1.0), 5: ("wx", 1.0)}
+#: Held buttons -> (component, sign), per space (none at present: in se3 the shoulders switch modes).
+BUTTON_AXES: dict[str, dict[int, tuple[str, float]]] = {"se2": {}, "se3": {}}
 
-GAMEPAD_HELP = "left stick move  right stick rotate  A record  B reset  X/Y max depth -/+  Back quit  (keys work too)"
+GAMEPAD_HELP: dict[str, str] = {
+    "se2": "left stick move  right stick rotate  A record  B reset  X/Y max depth -/+  Back quit  (keys work too)",
+    "se3": "L stick move  R stick rotate  L1/R1 switch axes  triggers z  A rec  B reset  X/Y depth -/+  Back quit",
+}
 UNPLUGGED = "gamepad unplugged: carrying on with the keyboard"
 
 
@@ -101,6 +114,9 @@ class GamepadDevice(InputDevice):
         self._held: dict[int, set[int]] = {}  # instance id -> held buttons
         self._buttons = ButtonQueue()
         self._status: str | None = None
+        #: The se3 sticks' current modes (keys of `TRANSLATE_MODES`, `ROTATE_MODES`).
+        self.translate_mode = next(iter(TRANSLATE_MODES))
+        self.rotate_mode = next(iter(ROTATE_MODES))
         self.rumble_supported: bool | None = None
         pygame.joystick.init()
         for index in range(pygame.joystick.get_count()):
@@ -150,6 +166,32 @@ class GamepadDevice(InputDevice):
         action = BUTTON_ACTIONS.get(int(event.button))
         if action is not None:
             self._buttons.press(action)
+        switch = MODE_BUTTONS[self.space].get(int(event.button))
+        if switch is not None:
+            switch(self)
+
+    def next_translate_mode(self) -> None:
+        """The left stick moves in the next plane of `TRANSLATE_MODES` (x-y -> x-z -> x-y)."""
+        self.translate_mode = _next_key(TRANSLATE_MODES, self.translate_mode)
+
+    def next_rotate_mode(self) -> None:
+        """The right stick turns about the next axes of `ROTATE_MODES` (yaw-pitch -> roll-pitch -> ...)."""
+        self.rotate_mode = _next_key(ROTATE_MODES, self.rotate_mode)
+
+    def bindings(self) -> dict[int, AxisBinding]:
+        """Axis number -> binding as the sticks drive now (se3: the current modes on top of the triggers)."""
+        out = dict(AXIS_BINDINGS[self.space])
+        if self.space == "se3":
+            out.update(TRANSLATE_MODES[self.translate_mode])
+            out.update(ROTATE_MODES[self.rotate_mode])
+        return out
+
+    @property
+    def mode(self) -> str | None:
+        """The se3 sticks' axes for the window (None in se2, where they never change, or with no pad)."""
+        if self.space != "se3" or not self.connected:
+            return None
+        return f"L1: left stick moves in {self.translate_mode}; R1: right stick turns {self.rotate_mode}"
 
     def _on_button_up(self, event: Any) -> None:
         self._held.get(int(event.instance_id), set()).discard(int(event.button))
@@ -176,7 +218,8 @@ class GamepadDevice(InputDevice):
     def pad_twist(self) -> np.ndarray:
         """The twist from every connected pad's sticks (dead zones applied, unclamped)."""
         index = TWIST_INDEX[self.space]
-        bindings = AXIS_BINDINGS[self.space]
+        bindings = self.bindings()
+        held_axes = BUTTON_AXES[self.space]
         out = np.zeros(len(index))
         for iid, axes in self._axes.items():
             for axis, value in axes.items():
@@ -188,7 +231,7 @@ class GamepadDevice(InputDevice):
                 speed = self.speeds.angular if b.component.startswith("w") else self.speeds.linear
                 out[index[b.component]] += b.sign * v * speed
             for button in self._held.get(iid, ()):
-                held = BUTTON_AXES.get(button)
+                held = held_axes.get(button)
                 if held is not None and held[0] in index:
                     out[index[held[0]]] += held[1] * self.speeds.angular
         return out
@@ -209,7 +252,7 @@ class GamepadDevice(InputDevice):
     @property
     def help(self) -> str:
         """The controls, for the window's help line."""
-        return GAMEPAD_HELP if self.connected else self.keyboard.help
+        return GAMEPAD_HELP[self.space] if self.connected else self.keyboard.help
 
     def rumble(self, strength: float) -> bool:
         """Rumble every opened pad with ``strength`` in [0, 1]; True if at least one did."""
@@ -230,6 +273,18 @@ class GamepadDevice(InputDevice):
             js.stop_rumble()
         self._joysticks.clear()
 
+
+def _next_key(table: dict[str, dict[int, AxisBinding]], key: str) -> str:
+    """The key after ``key`` in ``table``'s order, wrapping around."""
+    keys = list(table)
+    return keys[(keys.index(key) + 1) % len(keys)]
+
+
+#: Shoulder buttons (L1 4, R1 5) -> mode switch, per space.
+MODE_BUTTONS: dict[str, dict[int, Callable[[GamepadDevice], None]]] = {
+    "se2": {},
+    "se3": {4: GamepadDevice.next_translate_mode, 5: GamepadDevice.next_rotate_mode},
+}
 
 _JOY_EVENTS = {
     pygame.JOYDEVICEADDED: GamepadDevice._on_added,

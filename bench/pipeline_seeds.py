@@ -21,19 +21,19 @@ import_pybullet_quietly()
 from planner import quiet_ompl  # noqa: E402
 from planner.pipeline import InteractivePlanner  # noqa: E402
 from planner.virtual_user import VirtualUserParams, capture  # noqa: E402
-from sim import World, load_scene  # noqa: E402
+from sim import BUILTIN_SCENES, World, load_scene  # noqa: E402
 
 
 def main() -> int:
     """Run the sweep; returns the exit status."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="lhole")
-    ap.add_argument("--radius", type=float, default=5.0)
+    ap.add_argument("--radius", type=float, default=5.0, help="for built-in scenes")
     ap.add_argument("--seeds", type=int, nargs=2, default=[1, 20], metavar=("FIRST", "LAST"))
     ap.add_argument("--hole-margin", type=float, default=1.0, help="the virtual user's loosening")
     args = ap.parse_args()
     quiet_ompl()
-    scene = load_scene(args.scene, {"radius": args.radius})
+    scene = load_scene(args.scene, {"radius": args.radius} if args.scene in BUILTIN_SCENES else {})
     vparams = VirtualUserParams(hole_margin=args.hole_margin)
     times: list[float] = []
     ok = 0

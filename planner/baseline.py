@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import time
+
+import ompl.base as ob
 
 from planner.ompl_setup import OmplContext, planner_class, seed_ompl
 from planner.report import PlanReport, Times, as_tuple
@@ -17,6 +20,7 @@ def plan_baseline(
     timeout: float = 60.0,
     seed: int | None = None,
     simplify_time: float = 1.0,
+    first_solution: bool = False,
 ) -> PlanReport:
     """Plan from the scene's start to its goal with one OMPL planner.
 
@@ -29,6 +33,9 @@ def plan_baseline(
         timeout: Time limit for the planner [s], > 0.
         seed: Seed for OMPL's RNG (effective for the first planner in a process).
         simplify_time: Time limit for the path simplifier [s].
+        first_solution: Stop asymptotically optimal planners (BIT*, RRT*,
+            PRM*) at their first exact solution, through an objective any path
+            satisfies; otherwise they spend the whole limit improving.
     """
     planner_class(planner)
     if not timeout > 0:
@@ -40,6 +47,11 @@ def plan_baseline(
     with OmplContext(world) as ctx:
         ss = ctx.setup
         ss.setStartAndGoalStates(ctx.to_state(scene.start), ctx.to_state(scene.goal))
+        objective = None
+        if first_solution:
+            objective = ob.PathLengthOptimizationObjective(ctx.si)
+            objective.setCostThreshold(ob.Cost(math.inf))
+            ss.setOptimizationObjective(objective)
         pl = ctx.make_planner(planner)
         ss.setPlanner(pl)
         ss.setup()
@@ -59,7 +71,7 @@ def plan_baseline(
             check = verify_path(world, path)
             verified, min_d = check.valid, check.min_distance
             t_smooth = time.perf_counter() - ts
-        del pl, ss
+        del pl, ss, objective
     total = time.perf_counter() - t0
     return PlanReport(
         success=exact and verified,

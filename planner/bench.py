@@ -30,7 +30,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -38,9 +38,8 @@ from typing import Any
 import numpy as np
 
 from planner.baseline import plan_baseline
-from planner.ompl_setup import PLANNER_LABELS, PLANNERS, OmplContext, planner_class, quiet_ompl, seed_ompl
-from planner.report import PlanReport, Times, as_tuple, atomic_write_text
-from planner.verify import planner_data_size, simplify_path, verify_path
+from planner.ompl_setup import PLANNER_LABELS, PLANNERS, planner_class, quiet_ompl
+from planner.report import PlanReport, atomic_write_text
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene
 
 #: The columns of ``results.csv``, in order (DESIGN.md / issue 6).
@@ -308,56 +307,10 @@ def plan_first_solution(world: World, *, planner: str, timeout: float, seed: int
     """Like `plan_baseline`, but asymptotically optimal planners stop at their first exact solution.
 
     BIT*, RRT* and PRM* otherwise spend the whole time limit improving a path;
-    the benchmark compares time to a verified path, so every planner gets an
-    optimisation objective that any path satisfies.
+    the benchmark compares time to a verified path.
     """
-    import ompl.base as ob
-
-    planner_class(planner)
-    if not timeout > 0:
-        raise ParameterError(f"timeout must be > 0 seconds, got {timeout}")
-    seed_ompl(seed)
-    scene = world.scene
-    checks0 = world.collision_checks
-    t0 = time.perf_counter()
-    with OmplContext(world) as ctx:
-        ss = ctx.setup
-        ss.setStartAndGoalStates(ctx.to_state(scene.start), ctx.to_state(scene.goal))
-        objective = ob.PathLengthOptimizationObjective(ctx.si)
-        objective.setCostThreshold(ob.Cost(math.inf))
-        ss.setOptimizationObjective(objective)
-        pl = ctx.make_planner(planner)
-        ss.setPlanner(pl)
-        ss.setup()
-        tc = time.perf_counter()
-        ss.solve(float(timeout))
-        t_conn = time.perf_counter() - tc
-        exact = bool(ss.haveExactSolutionPath())
-        num_nodes = planner_data_size(ctx, pl)
-        path: list[Any] = []
-        t_smooth, verified, min_d = 0.0, False, math.nan
-        if exact:
-            ts = time.perf_counter()
-            path = simplify_path(ctx, ctx.path_configs(ss.getSolutionPath()), max_time=1.0)
-            check = verify_path(world, path)
-            verified, min_d = check.valid, check.min_distance
-            t_smooth = time.perf_counter() - ts
-        del pl, ss, objective
-    total = time.perf_counter() - t0
-    return PlanReport(
-        success=exact and verified,
-        scene=scene.describe(),
-        times_s=Times(total=total, retraction=0.0, connection=t_conn, smoothing=t_smooth),
-        num_nodes=num_nodes,
-        num_retractions=0,
-        num_seeds=2,
-        collision_checks=world.collision_checks - checks0,
-        path=tuple(as_tuple(q) for q in path),
-        path_verified=verified,
-        path_min_distance=min_d,
-        method=planner,
-        seed=seed,
-    )
+    report = plan_baseline(world, planner=planner, timeout=timeout, seed=seed, first_solution=True)
+    return replace(report, method=planner)
 
 
 def _path_length(world: World, path: Sequence[Sequence[float]]) -> float:

@@ -7,7 +7,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
-import numpy as np
 import pybullet as p
 
 from sim.errors import SceneError
@@ -110,9 +109,9 @@ class World:
             baseOrientation=orn,
             physicsClientId=cid,
         )
-        self._low = np.asarray(scene.bounds_low, dtype=np.float64)
-        self._high = np.asarray(scene.bounds_high, dtype=np.float64)
         self._k = len(scene.bounds_low)
+        self._low_t = tuple(float(v) for v in scene.bounds_low)
+        self._high_t = tuple(float(v) for v in scene.bounds_high)
 
     # -- lifetime -----------------------------------------------------------------
     @property
@@ -149,8 +148,12 @@ class World:
 
     def in_bounds(self, q: ConfigLike) -> bool:
         """Whether the part origin of ``q`` lies inside the scene bounds."""
-        pos = np.asarray(q[: self._k], dtype=np.float64)
-        return bool(np.all(pos >= self._low) and np.all(pos <= self._high))
+        # plain floats: this runs for every state OMPL samples (numpy costs ~9 us here)
+        for i in range(self._k):
+            v = float(q[i])
+            if not (self._low_t[i] <= v <= self._high_t[i]):
+                return False
+        return True
 
     def set_config(self, q: ConfigLike) -> None:
         """Place the part at configuration ``q`` (no physics step)."""

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import ParameterError, World
-from sim.space import ConfigLike, Vec, axis_angle_quaternion, normalize_config, quat_multiply
+from sim.space import ConfigLike, Vec, axis_angle_quaternion, normalize_config, quat_multiply, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -105,13 +105,11 @@ class Retraction:
 
 
 def _move(space: str, q: Vec, d_t: Vec, d_r: Vec) -> Vec:
+    if space == "se2":  # the hot path: no validation round trip
+        return np.array([q[0] + d_t[0], q[1] + d_t[1], wrap_angle(float(q[2] + d_r[0]))])
     out = q.copy()
-    if space == "se2":
-        out[:2] += d_t
-        out[2] += d_r[0]
-        return normalize_config(space, out)
     out[:3] += d_t
-    angle = float(np.linalg.norm(d_r))
+    angle = math.sqrt(float(d_r @ d_r))
     if angle > 0:
         out[3:] = quat_multiply(axis_angle_quaternion(d_r, angle), out[3:])
     return normalize_config(space, out)
@@ -179,7 +177,7 @@ def retract(
         sl_r = sl_t / radius
         # a random unit direction in the joint (translation, rotation * radius) space
         u = rng.standard_normal(t_dims + rot_dims)
-        u /= np.linalg.norm(u)
+        u /= math.sqrt(float(u @ u))
         d_t = u[:t_dims] * sl_t
         d_r = u[t_dims:] * sl_r
         accepted: Vec | None = None

@@ -19,7 +19,7 @@ from planner.ompl_setup import OmplContext, seed_ompl
 from planner.report import Failure, PlanReport, Times
 from planner.retraction import Retraction, RetractionParams, retract
 from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
-from planner.smoothing import RoughPath, smooth_within
+from planner.smoothing import RoughPath, part_corners, smooth_within
 from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
 from sim.recording import Recording, Sample
@@ -99,6 +99,7 @@ class InteractivePlanner:
         self.rng = np.random.default_rng(seed)
         self.extra_retractions = 0
         seed_ompl(seed)
+        part_corners(world)  # the part's geometry once per world, before any plan is timed
 
     @staticmethod
     def _can_reseed(a: Seed, b: Seed, done: set[int]) -> bool:

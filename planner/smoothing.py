@@ -51,14 +51,14 @@ def _part_corners(part: PartSpec, space: str) -> np.ndarray:
     return np.unique(np.round(pts, 9), axis=0)
 
 
-def _part_points(world: World) -> np.ndarray:
+def part_corners(world: World) -> np.ndarray:
     """The part's distinct corners in its frame (z dropped for se2), cached per part."""
     return _part_corners(world.scene.part, world.space)
 
 
 def placements(world: World, configs: Sequence[ConfigLike] | np.ndarray, pts: np.ndarray | None = None) -> np.ndarray:
     """The part's corner points placed at each configuration (N x C x 3)."""
-    return place_points(world.space, configs, _part_points(world) if pts is None else pts)
+    return place_points(world.space, configs, part_corners(world) if pts is None else pts)
 
 
 class RoughPath:
@@ -73,7 +73,7 @@ class RoughPath:
     def __init__(self, world: World, rough: Sequence[ConfigLike], step: float = DEVIATION_STEP) -> None:
         self.world = world
         self.step = step
-        self._pts = _part_points(world)
+        self._pts = part_corners(world)
         self._placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
 
     def deviation(self, path: Sequence[ConfigLike]) -> dict[str, float]:

@@ -32,7 +32,7 @@ from sim.space import (
     pose_to_config,
     quat_multiply,
 )
-from sim.spec import BoxShape, SceneSpec
+from sim.spec import penetration_limit
 from sim.world import World
 
 
@@ -107,25 +107,6 @@ class ProxyState:
     def force_norm(self) -> float:
         """Magnitude of `force`."""
         return float(math.sqrt(sum(f * f for f in self.force)))
-
-
-def penetration_limit(scene: SceneSpec) -> float:
-    """Largest allowed max penetration [scene units]: 0.9 x half the thinnest box child.
-
-    A box of half-thickness h cannot be crossed without being penetrated h
-    deep somewhere on the way, by the part's children as by the obstacles'.
-    For se2 only the in-plane extents count (the prisms are tall). Mesh
-    children are bounded by their vertices' box.
-    """
-    k = POSITION_DIM[scene.space]
-    halves: list[float] = []
-    for shape in [*scene.part.shapes, *(s for o in scene.obstacles for s in o.shapes)]:
-        if isinstance(shape, BoxShape):
-            halves.append(min(shape.half_extents[:k]))
-        elif shape.vertices:
-            v = np.asarray(shape.vertices, dtype=np.float64)
-            halves.append(float(np.min(v.max(axis=0)[:k] - v.min(axis=0)[:k])) / 2.0)
-    return 0.9 * min(halves) if halves else 1.0
 
 
 def anchor_points(space: str, lever: float) -> tuple[tuple[float, float, float], ...]:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,6 +20,7 @@ import_pybullet_quietly()
 from passage import bench as bench_cmd  # noqa: E402
 from passage import review as review_cmd  # noqa: E402
 from passage import teleop  # noqa: E402
+from passage.run import check_writable  # noqa: E402
 from planner import PLANNERS, PlanReport, plan_baseline, quiet_ompl, write_report  # noqa: E402
 from planner.pipeline import PipelineParams  # noqa: E402
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene, parse_params  # noqa: E402
@@ -37,20 +37,6 @@ def _positive(name: str, value: float) -> float:
     if not value > 0:
         raise ParameterError(f"{name} must be > 0, got {value:g}")
     return value
-
-
-def _check_output(path: str | None) -> None:
-    """Fail early (exit 2, nothing written) when an output path cannot be written."""
-    if path is None:
-        return
-    parent = os.path.dirname(os.path.abspath(path)) or "."
-    if os.path.isdir(path):
-        raise ParameterError(f"output {path!r} is a directory")
-    probe = parent
-    while not os.path.exists(probe):
-        probe = os.path.dirname(probe)
-    if not os.access(probe, os.W_OK):
-        raise ParameterError(f"cannot write output {path!r}: {probe!r} is not writable")
 
 
 def format_table(report: PlanReport, label: str) -> str:
@@ -152,7 +138,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     _positive("--timeout", args.timeout)
     if args.planner not in PLANNERS:
         raise ParameterError(f"unknown planner {args.planner!r}; valid: {', '.join(PLANNERS)}")
-    _check_output(args.report)
+    if args.report is not None:
+        check_writable(args.report)
     with World(scene) as world:
         report = plan_baseline(world, planner=args.planner, timeout=args.timeout, seed=args.seed)
     if args.report:

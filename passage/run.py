@@ -36,15 +36,25 @@ class Outputs:
     def check_writable(self) -> None:
         """Raise `ParameterError` before any work when an output cannot be written."""
         for p in (self.report, self.rrd, self.picture):
-            if p is None:
-                continue
-            if p.is_dir():
-                raise ParameterError(f"output {str(p)!r} is a directory")
-            probe = p.parent.resolve()
-            while not probe.exists():
-                probe = probe.parent
-            if not os.access(probe, os.W_OK):
-                raise ParameterError(f"cannot write output {str(p)!r}: {str(probe)!r} is not writable")
+            if p is not None:
+                check_writable(p)
+
+
+def check_writable(path: str | os.PathLike[str], what: str = "output") -> None:
+    """Raise `ParameterError` (exit 2, nothing written) when ``path`` cannot be written.
+
+    Args:
+        path: The file about to be written (its folders may not exist yet).
+        what: How the message names it (e.g. "output", "--out").
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise ParameterError(f"{what} {str(p)!r} is a directory")
+    probe = p.parent.resolve()
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK):
+        raise ParameterError(f"cannot write {what} {str(p)!r}: {str(probe)!r} is not writable")
 
 
 @contextlib.contextmanager

@@ -105,11 +105,9 @@ def _out_path(args: argparse.Namespace) -> Path:
         raise ParameterError(f"--out {str(out)!r} is a directory")
     if out.exists():
         raise RecordingError(f"{out}: exists; choose another --out or remove it")
-    probe = out.parent.resolve()
-    while not probe.exists():
-        probe = probe.parent
-    if not os.access(probe, os.W_OK):
-        raise ParameterError(f"cannot write --out {str(out)!r}: {str(probe)!r} is not writable")
+    from passage.run import check_writable
+
+    check_writable(out, "--out")
     return out
 
 

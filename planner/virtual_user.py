@@ -33,6 +33,7 @@ from sim.planar import PlanarSlice, planar_slice, plane_slice
 from sim.recording import RecordingHeader, Sample
 from sim.scenes import BUILTIN_SCENES
 from sim.space import POSITION_DIM, axis_angle_quaternion, interpolate, quat_multiply
+from sim.spec import penetration_limit
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,7 @@ class VirtualUserParams:
 
     Attributes:
         part_margins: Scenes without a hole parameter get every convex piece of the part
-            eroded by one of these fractions of `penetration_budget` (ascending; each in (0, 1)).
+            eroded by one of these fractions of `sim.spec.penetration_limit` (ascending; each in (0, 1)).
         hole_margin: Built-in hole scenes get their radius widened by this [scene units] (>= 1).
         speed: Mean part-point speed [scene units / s].
         jitter: Amplitude of the hand's drift [scene units].
@@ -96,23 +97,6 @@ class VirtualUserPath:
     loosened: SceneSpec
 
 
-def penetration_budget(scene: SceneSpec) -> float:
-    """0.9 x half the thinnest child of the part or an obstacle [scene units] (in-plane for se2).
-
-    The same bound as the teleop proxy's limit: deeper, a child could be
-    crossed. Mesh children count by their vertices' box.
-    """
-    k = POSITION_DIM[scene.space]
-    halves: list[float] = []
-    for shape in [*scene.part.shapes, *(s for o in scene.obstacles for s in o.shapes)]:
-        if isinstance(shape, BoxShape):
-            halves.append(min(shape.half_extents[:k]))
-        elif shape.vertices:
-            v = np.asarray(shape.vertices, dtype=np.float64)
-            halves.append(float(np.min(v.max(axis=0)[:k] - v.min(axis=0)[:k])) / 2.0)
-    return 0.9 * min(halves) if halves else 1.0
-
-
 #: An eroded piece keeps at least this fraction of its inradius (thin slivers are not erased).
 KEEP_FRACTION = 0.2
 
@@ -154,7 +138,7 @@ def loosen(scene: SceneSpec, params: VirtualUserParams, level: int = 0) -> Scene
 
     Built-in hole scenes: the hole widened by ``hole_margin * (1 + level / 2)``.
     Any other scene: the part eroded by ``part_margins[level]`` (the last one
-    past the end) times `penetration_budget`.
+    past the end) times `sim.spec.penetration_limit`.
     """
     if _has_hole(scene):
         margin = params.hole_margin * (1.0 + 0.5 * level)
@@ -163,7 +147,7 @@ def loosen(scene: SceneSpec, params: VirtualUserParams, level: int = 0) -> Scene
             wider, name=f"{scene.name}-loosened", extra={**wider.extra, "loosening": {"hole_margin": margin}}
         )
     fraction = params.part_margins[min(level, len(params.part_margins) - 1)]
-    return shrink_part(scene, fraction * penetration_budget(scene))
+    return shrink_part(scene, fraction * penetration_limit(scene))
 
 
 def _attempts(scene: SceneSpec, params: VirtualUserParams) -> list[tuple[int, float]]:
@@ -279,7 +263,7 @@ def capture(
         k = len(scene.bounds_low)
         dims = len(route[0])
         # the hand's drift stays well inside the scene's penetration budget
-        jitter = min(params.jitter, 0.15 * penetration_budget(scene))
+        jitter = min(params.jitter, 0.15 * penetration_limit(scene))
         freqs, phases, amps = _jitter_signal(rng, k + (1 if scene.space == "se2" else 3), jitter)
         lengths = [world.distance_bound(a, b) for a, b in zip(route[:-1], route[1:])]
         total = float(sum(lengths))

@@ -177,3 +177,23 @@ class SceneSpec:
     def describe(self) -> dict[str, object]:
         """The ``{name, params}`` block of reports and recordings."""
         return {"name": self.name, "params": dict(self.params)}
+
+
+def penetration_limit(scene: SceneSpec) -> float:
+    """Largest allowed penetration [scene units]: 0.9 x half the thinnest child of the part or an obstacle.
+
+    A box of half-thickness h cannot be crossed without being penetrated h
+    deep somewhere on the way, by the part's children as by the obstacles'.
+    For se2 only the in-plane extents count (the prisms are tall). Mesh
+    children are bounded by their vertices' box. The teleop proxy's limit and
+    the virtual user's penetration budget are both this bound.
+    """
+    k = POSITION_DIM[scene.space]
+    halves: list[float] = []
+    for shape in [*scene.part.shapes, *(s for o in scene.obstacles for s in o.shapes)]:
+        if isinstance(shape, BoxShape):
+            halves.append(min(shape.half_extents[:k]))
+        elif shape.vertices:
+            v = np.asarray(shape.vertices, dtype=np.float64)
+            halves.append(float(np.min(v.max(axis=0)[:k] - v.min(axis=0)[:k])) / 2.0)
+    return 0.9 * min(halves) if halves else 1.0

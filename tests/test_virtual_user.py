@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.virtual_user import VirtualUserParams, capture, loosen, penetration_budget, shrink_part
+from planner.virtual_user import VirtualUserParams, capture, loosen, shrink_part
 from sim import ParameterError, SceneError, World, load_scene
 from sim.mesh import erode_convex
 from sim.planar import plane_slice
 from sim.space import axis_angle_quaternion
+from sim.spec import penetration_limit as penetration_budget
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
 

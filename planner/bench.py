@@ -252,34 +252,23 @@ def make_spec(
         raise ParameterError(f"--planners needs at least one planner; valid: {', '.join(PLANNERS)}")
     params = dict(scene_params or {})
     params.pop("radius", None)
-    if "radius" not in load_scene(scene, params).params:  # a fixed problem (a file without a radius)
-        return BenchSpec(
-            scene=scene,
-            scene_params=tuple(sorted(params.items())),
-            radii=(0.0,),
-            runs=int(runs),
-            timeout=float(timeout),
-            seed=int(seed),
-            planners=tuple(names),
-            backend=backend,
-            workers=int(workers),
-            sweeps_radius=False,
-        )
+    sweeps = "radius" in load_scene(scene, params).params  # else a fixed problem (a file without a radius)
     rs: list[float] = []
-    for r in radii:
+    for r in radii if sweeps else ():
         load_scene(scene, {**params, "radius": float(r)})  # the scene validates its radius
         if float(r) not in rs:
             rs.append(float(r))
     return BenchSpec(
         scene=scene,
         scene_params=tuple(sorted(params.items())),
-        radii=tuple(rs),
+        radii=tuple(rs) if sweeps else (0.0,),
         runs=int(runs),
         timeout=float(timeout),
         seed=int(seed),
         planners=tuple(names),
         backend=backend,
         workers=int(workers),
+        sweeps_radius=sweeps,
     )
 
 

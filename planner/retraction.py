@@ -205,7 +205,10 @@ def retract(
                 if restarts >= params.max_restarts:
                     break
                 restarts += 1
-                sl_t = params.step  # restart from the best point so far (the current one)
+                # restart from the best point so far (the current one) with a longer step each
+                # time: where two contacts push opposite ways the best point is a local minimum
+                # of the deepest contact, and only a long step gets over its rim
+                sl_t = min(params.max_step, params.step * 3.0**restarts)
     return Retraction(
         q=tuple(cur.tolist()),
         penetration=cur_pd,

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import ompl.geometric as og
+from scipy.spatial.distance import cdist
 
 from planner.ompl_setup import OmplContext
 from sim import PartSpec, World
@@ -74,7 +75,11 @@ class RoughPath:
         self.world = world
         self.step = step
         self._pts = part_corners(world)
-        self._placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
+        self._k = 2 if world.space == "se2" else 3  # se2 placements all lie in z = 0
+        placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
+        # one contiguous (R x k) array per corner, for scipy's C distance loops
+        self._corners = [np.ascontiguousarray(placed[:, c, : self._k]) for c in range(placed.shape[1])]
+        self._n = len(placed)
 
     def deviation(self, path: Sequence[ConfigLike]) -> dict[str, float]:
         """Workspace distance from ``path`` to the rough path: ``{mean, max}`` [scene units].
@@ -84,15 +89,16 @@ class RoughPath:
         distance of two placements is the largest displacement of any of the
         part's corners.
         """
-        if len(path) == 0 or len(self._placed) == 0:
+        if len(path) == 0 or self._n == 0:
             return {"mean": 0.0, "max": 0.0}
         p = placements(self.world, _densify(self.world, path, self.step), self._pts)
-        best = np.full(len(p), np.inf)
-        r = self._placed
-        for i0 in range(0, len(r), 256):  # bounded memory: P x 256 x C at a time
-            chunk = r[i0 : i0 + 256]
-            d = np.linalg.norm(p[:, None, :, :] - chunk[None, :, :, :], axis=3).max(axis=2)
-            best = np.minimum(best, d.min(axis=1))
+        # squared corner displacements, corner by corner (P x R each); the worst corner
+        # per pair, then the closest rough configuration per path configuration
+        k = self._k
+        worst = cdist(p[:, 0, :k], self._corners[0], "sqeuclidean")
+        for c in range(1, len(self._corners)):
+            np.maximum(worst, cdist(p[:, c, :k], self._corners[c], "sqeuclidean"), out=worst)
+        best = np.sqrt(worst.min(axis=1))
         return {"mean": float(best.mean()), "max": float(best.max())}
 
 

@@ -7,19 +7,29 @@ penetration decreases, else try the opposite direction; double both steps on
 success, halve them on failure. Where the paper is silent: an iteration cap,
 minimum and maximum step lengths with a restart from the best point so far, a
 rotation step scaled by the part's radius (so both move the part's points by
-comparable distances), a bisection that lands the last step on the contact
-surface instead of somewhere in free space, and an explicit "could not retract".
+comparable distances), a bisection that lands the last step next to the
+contact surface (a small clearance outside it) instead of somewhere in free
+space, and an explicit "could not retract".
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim import ParameterError, World
-from sim.space import ConfigLike, Vec, axis_angle_quaternion, normalize_config, quat_multiply, wrap_angle
+from sim.space import (
+    ConfigLike,
+    Vec,
+    axis_angle_quaternion,
+    interpolate,
+    normalize_config,
+    quat_multiply,
+    wrap_angle,
+)
 
 
 @dataclass(frozen=True)
@@ -42,6 +52,12 @@ class RetractionParams:
         threshold: Stop when the penetration is at most this [scene units];
             None means the scene's tolerance, so the result is valid.
         land_on_contact: Bisect the final step back to the contact surface.
+        clearance: Where the landing ends [scene units]: this far outside the
+            surface (within the bisection's precision), so that the straight
+            motion between two neighbouring seeds on one face does not dip
+            below the tolerance where the part turns a little; None means
+            twice the scene's motion resolution. 0 lands just inside the
+            tolerance band, the paper's PD = 0.
     """
 
     step: float = 0.5
@@ -52,8 +68,11 @@ class RetractionParams:
     max_restarts: int = 6
     threshold: float | None = None
     land_on_contact: bool = True
+    clearance: float | None = None
 
     def __post_init__(self) -> None:
+        if self.clearance is not None and not (math.isfinite(self.clearance) and self.clearance >= 0):
+            raise ParameterError(f"retraction clearance must be >= 0, got {self.clearance}")
         if not (0 < self.min_step <= self.step <= self.max_step):
             raise ParameterError("retraction steps need 0 < min_step <= step <= max_step")
         if self.max_iterations < 1 or self.max_restarts < 0 or self.trials_per_step < 1:
@@ -142,17 +161,29 @@ def retract(
     space = world.space
     tol = world.scene.tolerance
     thr = tol if params.threshold is None else params.threshold
+    clearance = 2.0 * world.scene.resolution if params.clearance is None else params.clearance
     radius = max(world.part_radius, 1e-9)
     rot_dims = 1 if space == "se2" else 3
     t_dims = 2 if space == "se2" else 3
     checks = 0
+    last_sd = [0.0]  # the signed distance behind the last pd() (capped at the clearance)
 
     def pd(x: Vec) -> float:
         nonlocal checks
         checks += 1
         if not world.in_bounds(x):
+            last_sd[0] = -math.inf
             return math.inf
-        return world.penetration(x)
+        d = world.signed_distance(x, clearance)
+        last_sd[0] = d
+        return max(0.0, -d)
+
+    def land(inside: Vec, outside: Vec, outside_pd: float) -> tuple[Vec, float]:
+        # land only from a step that ends clear of the surface: one that ends within the
+        # clearance is on the surface already
+        if not params.land_on_contact or last_sd[0] < clearance:
+            return outside, outside_pd
+        return _land(world, inside, outside, outside_pd, pd, lambda: last_sd[0] >= clearance)
 
     cur = normalize_config(space, q)
     cur_pd = pd(cur)
@@ -165,8 +196,8 @@ def retract(
         h = normalize_config(space, hint)
         h_pd = pd(h)
         if h_pd < cur_pd:
-            if h_pd <= thr and params.land_on_contact:
-                h, h_pd = _land(world, cur, h, pd, goal)
+            if h_pd <= thr:
+                h, h_pd = land(cur, h, h_pd)
             cur, cur_pd = h, h_pd
             trace.append(RetractionStep(0, tuple(cur.tolist()), cur_pd, sl_t, sl_t / radius))
     it = 0
@@ -189,8 +220,8 @@ def retract(
                 accepted, new_pd = cand, cand_pd
                 break
         if accepted is not None:
-            if new_pd <= goal and params.land_on_contact:
-                accepted, new_pd = _land(world, cur, accepted, pd, goal)
+            if new_pd <= goal:
+                accepted, new_pd = land(cur, accepted, new_pd)
             cur, cur_pd = accepted, new_pd
             trace.append(RetractionStep(it, tuple(cur.tolist()), cur_pd, sl_t, sl_r))
             sl_t = min(2.0 * sl_t, params.max_step)
@@ -221,20 +252,22 @@ def retract(
     )
 
 
-def _land(world: World, inside: Vec, outside: Vec, pd: object, thr: float) -> tuple[Vec, float]:
-    """Bisect between a penetrating and a free configuration to just outside the surface."""
-    from sim.space import interpolate
+def _land(
+    world: World, inside: Vec, outside: Vec, outside_pd: float, pd: Callable[[Vec], float], clear: Callable[[], bool]
+) -> tuple[Vec, float]:
+    """Bisect between a penetrating and a clear configuration to the clearance surface.
 
-    assert callable(pd)
-    lo, hi = inside, outside
-    hi_pd = float(pd(hi))
+    ``clear()`` tells whether the configuration of the last ``pd`` call is
+    clear; the result is the clear end of the last bisection interval.
+    """
+    lo, hi, hi_pd = inside, outside, outside_pd
     target = max(world.scene.tolerance, 1e-4) * 0.5
     for _ in range(30):
         if world.distance_bound(lo, hi) <= target:
             break
         mid = interpolate(world.space, lo, hi, 0.5)
-        mid_pd = float(pd(mid))
-        if mid_pd <= thr:
+        mid_pd = pd(mid)
+        if clear():
             hi, hi_pd = mid, mid_pd
         else:
             lo = mid

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gc
 import math
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pybullet as p
@@ -13,8 +14,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.retraction import RetractionParams, retract
+from planner.seeds import SeedParams, make_seeds
 from sim import ParameterError, World, load_scene
+from sim.recording import load_recording
 from tests.geometry_model import penetration as model_penetration
+
+RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +72,32 @@ def test_deep_penetration_lands_on_the_contact_surface(world: World) -> None:
     r = retract(world, [0.0, 0.0, math.pi / 2], RetractionParams(), np.random.default_rng(7))
     assert r.initial_penetration == pytest.approx(5.75, abs=1e-3)
     assert r.success
-    # bisection puts it just outside: touching, not somewhere in free space
-    assert -world.scene.tolerance <= world.signed_distance(r.q) <= 0.05
+    # bisection puts it at the clearance (twice the motion resolution) from the surface:
+    # next to it, not somewhere in free space; the bisection stops within 5e-4 of travel
+    clearance = 2.0 * world.scene.resolution
+    assert clearance <= world.signed_distance(r.q) <= clearance + 1e-3
+
+
+def test_zero_clearance_lands_on_the_surface(world: World) -> None:
+    r = retract(world, [0.0, 0.0, math.pi / 2], RetractionParams(clearance=0.0), np.random.default_rng(7))
+    assert r.success
+    assert 0.0 <= world.signed_distance(r.q, 1.0) <= 1e-3
+
+
+def test_seeds_with_clearance_join_straight_more_often(world: World) -> None:
+    # the shipped r5 recording: seeds landed one clearance off the surface are joined by a
+    # straight motion more often than seeds landed on it, where the part turning a little
+    # between two neighbours dips below the tolerance
+    rec = load_recording(RECORDINGS / "lhole_r5.jsonl")
+    configs = [s.q for s in rec.samples]
+
+    def straight_failures(clearance: float) -> int:
+        params = RetractionParams(clearance=clearance)
+        seeds, _ = make_seeds(world, configs, SeedParams(), params, np.random.default_rng(0))
+        return sum(not world.check_motion(a.q, b.q).valid for a, b in zip(seeds, seeds[1:]))
+
+    # (22 of 59 pairs on the surface, 3 with the clearance, when this was written)
+    assert 2 * straight_failures(2.0 * world.scene.resolution) <= straight_failures(0.0)
 
 
 def test_caps_give_a_clear_could_not_retract(world: World) -> None:

@@ -24,6 +24,9 @@ class ConnectParams:
 
     Attributes:
         time_limit: RRTConnect's time limit per attempt [s].
+        quick_time_limit: The time limit of the pipeline's first attempt at a
+            pair it can still re-seed from the user's samples [s]; a pair that
+            is not joined this fast is re-seeded, which beats a longer search.
         retries: How many times a failed pair is split at a retracted
             midpoint and retried (recursively).
         range_factor: RRTConnect's range is this times the pair's distance,
@@ -37,6 +40,7 @@ class ConnectParams:
     """
 
     time_limit: float = 0.3
+    quick_time_limit: float = 0.05
     retries: int = 2
     range_factor: float = 1.0
     min_range: float = 2.0
@@ -45,8 +49,10 @@ class ConnectParams:
     escalations: int = 3
 
     def __post_init__(self) -> None:
-        if not self.time_limit > 0:
-            raise ParameterError(f"connection time_limit must be > 0, got {self.time_limit}")
+        if not (self.time_limit > 0 and self.quick_time_limit > 0):
+            raise ParameterError(
+                f"connection time limits must be > 0, got {self.time_limit} and {self.quick_time_limit}"
+            )
         if self.retries < 0 or self.escalations < 0:
             raise ParameterError("connection retries and escalations must be >= 0")
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -102,23 +103,42 @@ class InteractivePlanner:
         part_corners(world)  # the part's geometry once per world, before any plan is timed
 
     @staticmethod
-    def _can_reseed(a: Seed, b: Seed, done: set[int]) -> bool:
+    def _can_reseed(a: Seed, b: Seed, done: set[int], tried: AbstractSet[int] = frozenset()) -> bool:
         """Whether rough samples lie strictly between two seeds and were not used yet."""
-        return b.sample_index - a.sample_index >= 2 and a.sample_index not in done
+        lo, hi = a.sample_index, b.sample_index
+        return hi - lo >= 2 and lo not in done and any(j not in tried for j in range(lo + 1, hi))
 
     def _reseed(
-        self, a: Seed, b: Seed, configs: Sequence[ConfigLike], done: set[int], deadline: float = math.inf
+        self,
+        a: Seed,
+        b: Seed,
+        configs: Sequence[ConfigLike],
+        done: set[int],
+        deadline: float = math.inf,
+        tried: set[int] | None = None,
     ) -> list[Seed]:
-        """Every valid, retracted rough-path sample strictly between two seeds (once per pair, until the deadline)."""
+        """Valid, retracted rough-path samples strictly between two seeds (once per pair, until the deadline).
+
+        The samples are thinned to one per ``reseed_spacing`` of part travel;
+        samples in ``tried`` (an earlier re-seeding covered them) are skipped,
+        and the samples between the two seeds are added to it.
+        """
         lo, hi = a.sample_index, b.sample_index
-        if not self._can_reseed(a, b, done):
+        if not self._can_reseed(a, b, done, tried or set()):
             return []
         done.add(lo)
         world = self.world
+        spacing = self.params.seeds.reseed_spacing
         picked = []
+        last = configs[lo]
+        tried = set() if tried is None else tried
         for j in range(lo + 1, hi):
+            if j in tried or world.distance_bound(last, configs[j]) < spacing:
+                continue
+            last = configs[j]
             d = world.signed_distance(configs[j])
             picked.append((j, d, max(0.0, -d)))
+        tried.update(range(lo + 1, hi))
         found: list[tuple[int, Retraction]] = []
         extra = seeds_from(world, configs, picked, self.params.retraction, self.rng, found, deadline=deadline)
         for index, r in found:
@@ -182,7 +202,8 @@ class InteractivePlanner:
         with OmplContext(world) as ctx:
             i = 0
             densified: set[int] = set()
-            quick = replace(params.connect, retries=0)
+            reseeded: set[int] = set()
+            quick = replace(params.connect, retries=0, time_limit=params.connect.quick_time_limit)
             same_sided: set[int] = set()
             spent_nodes = 0
             while i < len(seeds) - 1:
@@ -193,13 +214,15 @@ class InteractivePlanner:
                     break
                 # one quick attempt; if the user's path holds samples between the two
                 # seeds, their guidance beats blind retries: re-seed from them first
-                can_reseed = self._can_reseed(seeds[i], seeds[i + 1], densified) and time.perf_counter() < deadline
+                can_reseed = (
+                    self._can_reseed(seeds[i], seeds[i + 1], densified, reseeded) and time.perf_counter() < deadline
+                )
                 conn = connect(
                     ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else params.connect, self.rng,
                     retraction=params.retraction, deadline=deadline,
                 )  # fmt: skip
                 if not conn.success and can_reseed:
-                    extra = self._reseed(seeds[i], seeds[i + 1], configs, densified, deadline)
+                    extra = self._reseed(seeds[i], seeds[i + 1], configs, densified, deadline, reseeded)
                     if extra:
                         log.log_text(f"segment {i}: re-seeded from {len(extra)} rough-path samples between its seeds")
                         seeds[i + 1 : i + 1] = extra

@@ -33,15 +33,24 @@ class SeedParams:
         contact_margin: A sample is "in contact" when its signed distance is
             below this [scene units].
         duplicate_distance: Seeds closer than this are one [scene units].
+        reseed_spacing: Part travel between the rough-path samples a pair that
+            would not connect is re-seeded from [scene units]; denser than
+            ``contact_spacing``, so new samples fall between the old ones.
     """
 
     free_spacing: float = 6.0
     contact_spacing: float = 1.0
     contact_margin: float = 1.0
     duplicate_distance: float = 1e-3
+    reseed_spacing: float = 0.5
 
     def __post_init__(self) -> None:
-        if not (self.free_spacing > 0 and self.contact_spacing > 0 and self.duplicate_distance >= 0):
+        if not (
+            self.free_spacing > 0
+            and self.contact_spacing > 0
+            and self.reseed_spacing > 0
+            and self.duplicate_distance >= 0
+        ):
             raise ParameterError("seed spacings must be > 0")
 
 

@@ -15,7 +15,7 @@ space, and an explicit "could not retract".
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -123,11 +123,21 @@ class Retraction:
     trace: tuple[RetractionStep, ...]
 
 
-def _move(space: str, q: Vec, d_t: Vec, d_r: Vec) -> Vec:
-    if space == "se2":  # the hot path: no validation round trip
-        return np.array([q[0] + d_t[0], q[1] + d_t[1], wrap_angle(float(q[2] + d_r[0]))])
+def _directions(rng: np.random.Generator, dims: int, block: int = 64) -> Iterator[list[float]]:
+    """Random unit vectors in ``dims`` dimensions, drawn from ``rng`` a block at a time."""
+    while True:
+        u = rng.standard_normal((block, dims))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        yield from u.tolist()
+
+
+def _move(space: str, q: Vec, u: list[float], sl_t: float, sl_r: float) -> Vec:
+    """``q`` moved by the unit direction ``u`` scaled by SL_T (translation) and SL_R (rotation)."""
+    if space == "se2":  # the hot path: plain floats, no validation round trip
+        return np.array([q[0] + u[0] * sl_t, q[1] + u[1] * sl_t, wrap_angle(float(q[2]) + u[2] * sl_r)])
     out = q.copy()
-    out[:3] += d_t
+    out[:3] += np.asarray(u[:3]) * sl_t
+    d_r = np.asarray(u[3:]) * sl_r
     angle = math.sqrt(float(d_r @ d_r))
     if angle > 0:
         out[3:] = quat_multiply(axis_angle_quaternion(d_r, angle), out[3:])
@@ -163,8 +173,7 @@ def retract(
     thr = tol if params.threshold is None else params.threshold
     clearance = 2.0 * world.scene.resolution if params.clearance is None else params.clearance
     radius = max(world.part_radius, 1e-9)
-    rot_dims = 1 if space == "se2" else 3
-    t_dims = 2 if space == "se2" else 3
+    directions = _directions(rng, 3 if space == "se2" else 6)
     checks = 0
     last_sd = [0.0]  # the signed distance behind the last pd() (capped at the clearance)
 
@@ -207,14 +216,11 @@ def retract(
         it += 1
         sl_r = sl_t / radius
         # a random unit direction in the joint (translation, rotation * radius) space
-        u = rng.standard_normal(t_dims + rot_dims)
-        u /= math.sqrt(float(u @ u))
-        d_t = u[:t_dims] * sl_t
-        d_r = u[t_dims:] * sl_r
+        u = next(directions)
         accepted: Vec | None = None
         new_pd = math.inf
         for sign in (1.0, -1.0):
-            cand = _move(space, cur, sign * d_t, sign * d_r)
+            cand = _move(space, cur, u, sign * sl_t, sign * sl_r)
             cand_pd = pd(cand)
             if cand_pd < cur_pd:
                 accepted, new_pd = cand, cand_pd

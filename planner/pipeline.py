@@ -274,7 +274,7 @@ class InteractivePlanner:
                 limit = params.deviation_limit
                 if limit is None:
                     limit = max(0.5, max_penetration)
-                smoothed = smooth_within(ctx, path, rough, limit=limit, window=params.smoothing_window)
+                smoothed = smooth_within(world, path, rough, limit=limit, window=params.smoothing_window)
                 check = world.check_path(smoothed)
                 final = list(smoothed)
                 if not check.valid:  # never trade validity for smoothness

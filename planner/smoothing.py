@@ -1,7 +1,7 @@
 """Smoothing that keeps the user's way of moving, and the deviation measure.
 
-OMPL's PathSimplifier shortens freely; the paper's point is a path that keeps
-the user's way of moving. So the path is simplified window by window, and a
+A free shortcutting shortens freely; the paper's point is a path that keeps
+the user's way of moving. So the path is shortcut window by window, and a
 window's shortcut is kept only if it stays within the deviation limit of the
 rough path (or is no worse than before); otherwise the window stays as it was.
 """
@@ -13,10 +13,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-import ompl.geometric as og
 from scipy.spatial.distance import cdist
 
-from planner.ompl_setup import OmplContext
 from sim import PartSpec, World
 from sim.space import ConfigLike, interpolate, place_points
 
@@ -107,31 +105,43 @@ def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLi
     return RoughPath(world, rough).deviation(path)
 
 
-def _shortcut(ctx: OmplContext, chunk: Sequence[ConfigLike]) -> list[np.ndarray]:
-    path = ctx.make_path(chunk)
-    simplifier = og.PathSimplifier(ctx.si)
-    simplifier.reduceVertices(path)
-    simplifier.collapseCloseVertices(path)
-    return [np.asarray(q) for q in ctx.path_configs(path)]
+def shortcut(world: World, path: Sequence[ConfigLike]) -> list[np.ndarray]:
+    """Greedy shortcuts of a valid piecewise-straight path, checked by `World.check_motion`.
+
+    From each kept vertex, the farthest vertex a valid straight motion
+    reaches: the last vertex is tried first and the jump halved on every
+    failure, down to the next vertex (whose motion is part of the valid path).
+    Deterministic, and O(log n) motion checks per kept vertex, where OMPL's
+    random vertex reduction spends about two per vertex of the input.
+    """
+    cfgs = [np.asarray(q, dtype=np.float64) for q in path]
+    out = cfgs[:1]
+    i, n = 0, len(cfgs)
+    while i < n - 1:
+        j = n - 1
+        while j > i + 1 and not world.check_motion(cfgs[i], cfgs[j]).valid:
+            j = i + (j - i) // 2
+        out.append(cfgs[j])
+        i = j
+    return out
 
 
 def smooth_within(
-    ctx: OmplContext,
+    world: World,
     path: Sequence[ConfigLike],
     rough: RoughPath,
     *,
     limit: float,
     window: int = 12,
 ) -> list[np.ndarray]:
-    """Shortcut ``path`` with OMPL window by window, keeping each window within ``limit`` of ``rough``.
+    """Shortcut ``path`` window by window, keeping each window within ``limit`` of ``rough``.
 
-    Each window gets OMPL's vertex reduction and close-vertex collapse (both
-    only ever replace a piece by a valid straight motion); a window's result
-    is kept only if its deviation from the rough path stays within
-    ``max(limit, deviation before)``.
+    Each window gets `shortcut` (which only ever replaces a piece by a valid
+    straight motion); a window's result is kept only if its deviation from
+    the rough path stays within ``max(limit, deviation before)``.
 
     Args:
-        ctx: OMPL bound to the world.
+        world: The world whose motion check the shortcuts pass.
         path: A valid path.
         rough: The user's rough path.
         limit: Largest deviation [scene units] a shortcut may reach.
@@ -144,7 +154,7 @@ def smooth_within(
     for s in range(0, len(cfgs) - 1, window):
         chunk = cfgs[s : min(len(cfgs), s + window + 1)]
         if len(chunk) >= 3:
-            simplified = _shortcut(ctx, chunk)
+            simplified = shortcut(world, chunk)
             if len(simplified) < len(chunk):
                 before = rough.deviation(chunk)["max"]
                 after = rough.deviation(simplified)["max"]

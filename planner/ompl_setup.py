@@ -75,10 +75,15 @@ def seed_ompl(seed: int | None) -> None:
         _seeded.append(int(seed))
 
 
+def _se2_tuple(s: Any) -> tuple[float, float, float]:
+    """An SE(2) state's configuration as a plain tuple."""
+    return (s.getX(), s.getY(), s.getYaw())
+
+
 class WorldMotionValidator(ob.MotionValidator):  # type: ignore[misc]
     """OMPL motion validator that checks motions with `World.check_motion` (conservative advancement)."""
 
-    def __init__(self, si: Any, world: World, to_config: Callable[[Any], Vec]) -> None:
+    def __init__(self, si: Any, world: World, to_config: Callable[[Any], ConfigLike]) -> None:
         super().__init__(si)
         self._world = world
         self._to_config = to_config
@@ -119,7 +124,9 @@ class OmplContext:
         self.setup = og.SimpleSetup(space)
         self.si = self.setup.getSpaceInformation()
         self.setup.setStateValidityChecker(self._is_valid)
-        self.validator = WorldMotionValidator(self.si, world, self.to_config)
+        # OMPL's callbacks get plain tuples: no array per state on the hot path
+        self._raw = _se2_tuple if scene.space == "se2" else self.to_config
+        self.validator = WorldMotionValidator(self.si, world, self._raw)
         self.si.setMotionValidator(self.validator)
         self.si.setup()
 
@@ -145,7 +152,7 @@ class OmplContext:
         return s
 
     def _is_valid(self, s: Any) -> bool:
-        return self.world.is_valid(self.to_config(s))
+        return self.world.is_valid(self._raw(s))
 
     def path_configs(self, path: Any) -> list[Vec]:
         """The configurations of an OMPL geometric path."""

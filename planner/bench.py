@@ -160,6 +160,10 @@ class BenchRow:
         path_length: Length of the final path in OMPL's metric, NaN without a path.
         capped: The run ended at the time cap.
         error: Why the run could not plan at all (empty when it could).
+        raw_same_per_s: Bare PyBullet queries per second (``resetBasePositionAndOrientation`` +
+            ``getClosestPoints`` per obstacle, with the same distance caps) replaying this run's own
+            queries in its process right after it (at most `REPLAY_QUERIES` of them, evenly
+            spread); NaN where not measured (plain planners).
     """
 
     radius: float
@@ -178,6 +182,7 @@ class BenchRow:
     path_length: float = math.nan
     capped: bool = False
     error: str = ""
+    raw_same_per_s: float = math.nan
 
     def csv_row(self) -> dict[str, Any]:
         """The ``results.csv`` fields of this row."""
@@ -339,10 +344,40 @@ def _run_interactive(task: BenchTask, scene: SceneSpec) -> BenchRow:
         return _failed_row(task, str(e))
     with World(scene) as world:
         planner = InteractivePlanner(world, PipelineParams(time_budget=task.timeout), seed=task.seed)
+        world.query_log = []
         result = planner.plan(user.samples, max_penetration=user.header.max_penetration)
-        row = _row(task, result.report, world, user.user_s)
+        queries, world.query_log = world.query_log, None
+        row = replace(_row(task, result.report, world, user.user_s), raw_same_per_s=replay_rate(world, queries))
         del planner, result
     return row
+
+
+#: At most this many of a run's queries are replayed for `BenchRow.raw_same_per_s`.
+REPLAY_QUERIES = 20000
+
+
+def replay_rate(
+    world: World, queries: Sequence[tuple[tuple[float, float, float], tuple[float, float, float, float], float]]
+) -> float:
+    """Bare PyBullet queries per second on ``queries`` (a `World.query_log`), NaN if there are none.
+
+    Each query is what `World` asks PyBullet for one check: place the part,
+    then closest points to every obstacle within the query's cap. At most
+    `REPLAY_QUERIES` of them are replayed, evenly spread over the run.
+    """
+    import pybullet as p
+
+    if not queries:
+        return math.nan
+    step = max(1, math.ceil(len(queries) / REPLAY_QUERIES))
+    picked = queries[::step]
+    cid, part, obstacles = world.client, world.part, world.obstacle_ids
+    t0 = time.perf_counter()
+    for pos, orn, cap in picked:
+        p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
+        for body in obstacles:
+            p.getClosestPoints(part, body, cap, physicsClientId=cid)
+    return len(picked) / (time.perf_counter() - t0)
 
 
 def run_task(task: BenchTask) -> BenchRow:
@@ -671,6 +706,17 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check
     lines += ["", "### Collision checks per second of planning", "", head.rstrip("\n")]
     for m in spec.methods:
         lines.append(row_of(m, lambda c: f"{c.mean_checks_per_s:,.0f}"))
+    same = [same_query_rate([row for row in rows if row.method == INTERACTIVE and row.radius == r]) for r in radii]
+    if any(v is not None for v in same):
+        bare = ["–" if v is None else f"{v[1]:,.0f}" for v in same]
+        share = ["–" if v is None else f"{v[0] / v[1]:.0%}" for v in same]
+        lines.append("| bare PyBullet, the same queries | " + " | ".join(bare) + " |")
+        lines.append("| **M-interactive / bare** | " + " | ".join(share) + " |")
+        lines += [
+            "",
+            "*bare PyBullet, the same queries*: each interactive run's own queries (placement + closest points "
+            "per obstacle, same caps) replayed without the pipeline around them, in its process, right after it.",
+        ]
 
     r1 = 5.0 if 5.0 in radii else min(radii)
     lines += [
@@ -710,6 +756,13 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check
             f"`World.is_valid` {check_rate.world_per_s:,.0f}/s and {check_rate.world_near_per_s:,.0f}/s. "
             f"The pipeline made {rate:,.0f} checks per second of T_all over all its runs "
             f"({rate / check_rate.raw_per_s:.0%} of the raw rate, {rate / check_rate.raw_near_per_s:.0%} of the raw rate near the wall).",
+        ]
+    overall = same_query_rate(inter_rows)
+    if overall is not None:
+        lines += [
+            "",
+            f"The same queries replayed on bare PyBullet ran at {overall[1]:,.0f}/s; the pipeline, at "
+            f"{overall[0]:,.0f} checks per second of T_all on those runs, is at {overall[0] / overall[1]:.0%} of that.",
         ]
     errors = [row for row in rows if row.error]
     if errors:
@@ -870,6 +923,22 @@ def log_name(spec: BenchSpec, radius: float) -> str:
     return f"{Path(spec.scene).stem}_r{_fmt_r(radius)}.log"
 
 
+def same_query_rate(rows: Sequence[BenchRow]) -> tuple[float, float] | None:
+    """(pipeline checks per second of T_all, bare PyBullet rate on the same queries) over ``rows``.
+
+    Both are totals over the runs that measured the replay: checks over
+    T_all, and checks over the time bare PyBullet would take for them.
+    None if no row measured it.
+    """
+    measured = [r for r in rows if r.total_s > 0 and r.collision_checks > 0 and math.isfinite(r.raw_same_per_s)]
+    if not measured:
+        return None
+    checks = sum(r.collision_checks for r in measured)
+    busy = sum(r.total_s for r in measured)
+    bare = sum(r.collision_checks / r.raw_same_per_s for r in measured)
+    return checks / busy, checks / bare
+
+
 def results_json(
     spec: BenchSpec,
     rows: Sequence[BenchRow],
@@ -896,6 +965,7 @@ def results_json(
             "pipeline_over_raw_near": (pipeline_rate / check_rate.raw_near_per_s)
             if (check_rate and pipeline_rate)
             else None,
+            "pipeline_over_raw_same_queries": (lambda v: v[0] / v[1] if v else None)(same_query_rate(inter)),
         },
         "rows": [asdict(r) for r in rows],
     }
@@ -966,7 +1036,8 @@ def load_results(path: str | os.PathLike[str]) -> tuple[BenchSpec, list[BenchRow
     rows = []
     for d in doc["rows"]:
         d = dict(d)
-        d["path_length"] = math.nan if d.get("path_length") is None else d["path_length"]
+        for k in ("path_length", "raw_same_per_s"):  # NaN is stored as null; older files lack the latter
+            d[k] = math.nan if d.get(k) is None else d[k]
         rows.append(BenchRow(**d))
     return spec, rows, doc
 

@@ -67,7 +67,10 @@ class World:
     """One PyBullet client with one scene: the part and its obstacles.
 
     The world owns its client: use it as a context manager or call `close`.
-    Every query is counted in `collision_checks`.
+    Every query is counted in `collision_checks`. Setting `query_log` to a
+    list records every signed-distance query as ``(position, quaternion,
+    cap)``, so a benchmark can replay exactly those queries on bare PyBullet;
+    it is None (off) by default.
 
     Args:
         scene: The scene to build.
@@ -82,6 +85,7 @@ class World:
         self.space = scene.space
         self.query_distance = float(query_distance)
         self.collision_checks = 0
+        self.query_log: list[tuple[tuple[float, float, float], tuple[float, float, float, float], float]] | None = None
         self._client = p.connect(p.GUI if gui else p.DIRECT)
         if self._client < 0:
             raise SceneError("could not start a PyBullet client")
@@ -188,6 +192,8 @@ class World:
     ) -> float:
         """The counted query behind `signed_distance`, for a PyBullet pose."""
         self.collision_checks += 1
+        if self.query_log is not None:
+            self.query_log.append((pos, orn, cap))
         cid = self._client
         part = self.part
         p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)

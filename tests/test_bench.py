@@ -91,7 +91,8 @@ def test_results_csv_has_exactly_the_contract_columns_and_one_row_per_task(tiny_
 def test_table_md_has_table_2_success_ratio_and_table_1(tiny_sweep: Path) -> None:
     text = (tiny_sweep / "table.md").read_text()
     for needle in ("Table 2", "| Hole radius | 8 |", "Basic BiRRT: T(s)", "M-interactive: T(s)", "Success rate",
-                   "basic / interactive", "Table 1", "T_all(s)", "Num_R", "Collision queries"):  # fmt: skip
+                   "basic / interactive", "Table 1", "T_all(s)", "Num_R", "Collision queries",
+                   "bare PyBullet, the same queries", "M-interactive / bare"):  # fmt: skip
         assert needle in text, needle
 
 
@@ -102,6 +103,12 @@ def test_results_json_has_the_ratio_and_check_rates(tiny_sweep: Path) -> None:
     raw = doc["check_rate"]["raw"]
     assert raw["raw_per_s"] > 0 and raw["raw_near_per_s"] > 0 and doc["check_rate"]["pipeline_per_s"] > 0
     assert 0 < doc["check_rate"]["pipeline_over_raw_near"] < 10
+    # each interactive run replayed its own queries on bare PyBullet; the pipeline, which makes
+    # those same PyBullet calls plus its own work, cannot be much faster than that
+    inter = [r for r in doc["rows"] if r["method"] == INTERACTIVE]
+    assert inter and all(r["raw_same_per_s"] > 0 for r in inter)
+    assert all(r["raw_same_per_s"] is None for r in doc["rows"] if r["method"] == BASIC)
+    assert 0 < doc["check_rate"]["pipeline_over_raw_same_queries"] < 1.2
     assert {r["seed"] for r in doc["rows"]} == {3}  # base seed 2, run 1
 
 

@@ -66,6 +66,26 @@ def test_queries_are_counted(lhole5: World) -> None:
     assert lhole5.collision_checks == before + 2
 
 
+def test_query_log_records_each_query_and_replays_to_the_same_answer(lhole5: World) -> None:
+    assert lhole5.query_log is None  # off unless asked for
+    lhole5.query_log = []
+    c0 = lhole5.collision_checks
+    d = lhole5.signed_distance([0.0, 0.0, math.pi / 2], 0.0)
+    m = lhole5.check_motion([-30.0, 0.0, 0.0], [-20.0, 0.0, 0.0])
+    log, lhole5.query_log = lhole5.query_log, None
+    assert len(log) == lhole5.collision_checks - c0 == 1 + m.checks
+    pos, orn, cap = log[0]
+    assert cap == 0.0
+    # the logged pose is the pose queried: bare PyBullet there gives the same depth
+    p.resetBasePositionAndOrientation(lhole5.part, pos, orn, physicsClientId=lhole5.client)
+    pts = [
+        pt for b in lhole5.obstacle_ids for pt in p.getClosestPoints(lhole5.part, b, cap, physicsClientId=lhole5.client)
+    ]
+    assert min(pt[8] for pt in pts) == pytest.approx(d)
+    lhole5.signed_distance([0.0, 0.0, 0.0])
+    assert len(log) == 1 + m.checks  # off again
+
+
 def test_motion_through_the_wall_is_rejected(lhole5: World) -> None:
     m = lhole5.check_motion([0.0, 20.0 - 40.0, math.pi / 2], [0.0, 20.0, math.pi / 2])
     assert not m.valid

@@ -56,8 +56,8 @@ class RetractionParams:
             surface (within the bisection's precision), so that the straight
             motion between two neighbouring seeds on one face does not dip
             below the tolerance where the part turns a little; None means
-            twice the scene's motion resolution. 0 lands just inside the
-            tolerance band, the paper's PD = 0.
+            twice the scene's motion resolution. 0 lands just outside the
+            surface, the paper's PD = 0.
     """
 
     step: float = 0.5

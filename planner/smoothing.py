@@ -26,14 +26,13 @@ def _densify(world: World, path: Sequence[ConfigLike], step: float) -> np.ndarra
     """Configurations along ``path`` at most ``step`` of part travel apart."""
     if world.space == "se2":  # vectorised: linear in x, y and along the short way in yaw
         q = np.asarray(path, dtype=np.float64).reshape(len(path), 3)
-        parts = [q[:1]]
-        for a, b in zip(q[:-1], q[1:]):
-            n = max(1, int(math.ceil(world.distance_bound(a, b) / step)))
-            t = np.arange(1, n + 1)[:, None] / n
-            d = b - a
-            d[2] = (d[2] + math.pi) % (2 * math.pi) - math.pi
-            parts.append(a + t * d)
-        return np.vstack(parts)
+        d = q[1:] - q[:-1]
+        d[:, 2] = (d[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        bound = np.hypot(d[:, 0], d[:, 1]) + world.part_radius * np.abs(d[:, 2])  # `World.distance_bound`
+        counts = np.maximum(1, np.ceil(bound / step)).astype(np.int64)
+        seg = np.repeat(np.arange(len(d)), counts)
+        k = np.arange(len(seg)) - np.repeat(np.cumsum(counts) - counts, counts) + 1  # 1..n within each segment
+        return np.vstack([q[:1], q[seg] + (k / counts[seg])[:, None] * d[seg]])
     out: list[np.ndarray] = [np.asarray(path[0], dtype=np.float64)]
     for a, b in zip(path[:-1], path[1:]):
         n = max(1, int(math.ceil(world.distance_bound(a, b) / step)))

@@ -136,7 +136,7 @@ class InteractivePlanner:
             if j in tried or world.distance_bound(last, configs[j]) < spacing:
                 continue
             last = configs[j]
-            d = world.signed_distance(configs[j])
+            d = world.signed_distance(configs[j], 0.0)  # only in or out matters here
             picked.append((j, d, max(0.0, -d)))
         tried.update(range(lo + 1, hi))
         found: list[tuple[int, Retraction]] = []

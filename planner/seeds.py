@@ -88,7 +88,7 @@ def select_samples(world: World, configs: Sequence[ConfigLike], params: SeedPara
     picked: list[tuple[int, float, float]] = []
     last: ConfigLike | None = None
     for i, q in enumerate(configs):
-        d = world.signed_distance(q)
+        d = world.signed_distance(q, max(params.contact_margin, 0.0))  # no need to look further
         near = d < params.contact_margin
         if last is not None and i != n - 1:
             travel = world.distance_bound(last, q)

@@ -234,7 +234,9 @@ class World:
         found.sort(key=lambda c: -c.depth)
         return found
 
-    def check_motion(self, q_a: ConfigLike, q_b: ConfigLike, *, resolution: float | None = None) -> MotionCheck:
+    def check_motion(
+        self, q_a: ConfigLike, q_b: ConfigLike, *, resolution: float | None = None, clearance: bool = False
+    ) -> MotionCheck:
         """Check the straight motion from ``q_a`` to ``q_b``.
 
         Steps by conservative advancement: where the part is at signed distance
@@ -242,6 +244,14 @@ class World:
         d + tolerance, so the next check goes that far; near contact it steps
         ``resolution`` (default the scene's). Nothing deeper than
         tolerance + resolution / 2 can slip between two checks.
+
+        Each check looks only as far as the rest of the motion (plus one
+        resolution): a distance beyond it cannot make the step longer, and a
+        shorter look is a cheaper PyBullet query. ``min_distance`` is then at
+        most the smallest signed distance along the motion; with
+        ``clearance`` every check looks the world's full query distance, and
+        ``min_distance`` is that smallest distance (capped at the query
+        distance), as the dense verification of a final path reports it.
         """
         res = self.scene.resolution if resolution is None else float(resolution)
         tol = self.scene.tolerance
@@ -252,11 +262,13 @@ class World:
         min_d = math.inf
         t = 0.0
         last_ok = 0.0
+        full = clearance or length <= 0.0
         if self.space == "se2":
-            return self._check_motion_se2(q_a, q_b, res, tol, length)
+            return self._check_motion_se2(q_a, q_b, res, tol, length, full)
+        cap = self.query_distance
         while True:
             q = q_b if t >= 1.0 else interpolate(self.space, q_a, q_b, t)
-            d = self.signed_distance(q)
+            d = self.signed_distance(q, cap if full else min(cap, (1.0 - t) * length + res))
             checks += 1
             min_d = min(min_d, d)
             if d < -tol:
@@ -267,7 +279,9 @@ class World:
             step = max(d + tol, res)
             t = min(1.0, t + step / length)
 
-    def _check_motion_se2(self, q_a: ConfigLike, q_b: ConfigLike, res: float, tol: float, length: float) -> MotionCheck:
+    def _check_motion_se2(
+        self, q_a: ConfigLike, q_b: ConfigLike, res: float, tol: float, length: float, full: bool
+    ) -> MotionCheck:
         """`check_motion` for SE(2) in plain floats: the hot path of planning and verification."""
         ax, ay, ayaw = float(q_a[0]), float(q_a[1]), float(q_a[2])
         dx, dy = float(q_b[0]) - ax, float(q_b[1]) - ay
@@ -279,8 +293,9 @@ class World:
         last_ok = 0.0
         while True:
             yaw = ayaw + t * dyaw
+            look = cap if full else min(cap, (1.0 - t) * length + res)
             d = self._distance_at(
-                (ax + t * dx, ay + t * dy, 0.0), (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)), cap
+                (ax + t * dx, ay + t * dy, 0.0), (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)), look
             )
             checks += 1
             if d < min_d:
@@ -302,7 +317,7 @@ class World:
         checks = 0
         min_d = math.inf
         for i in range(len(path) - 1):
-            m = self.check_motion(path[i], path[i + 1], resolution=resolution)
+            m = self.check_motion(path[i], path[i + 1], resolution=resolution, clearance=True)
             checks += m.checks
             min_d = min(min_d, m.min_distance)
             if not m.valid:

@@ -86,6 +86,20 @@ def test_query_log_records_each_query_and_replays_to_the_same_answer(lhole5: Wor
     assert len(log) == 1 + m.checks  # off again
 
 
+def test_a_short_look_finds_the_same_steps_and_clearance_reports_the_true_distance(lhole5: World) -> None:
+    a, b = [-30.0, 0.0, 0.0], [-25.0, 0.0, 0.0]  # free, about 3 units from the wall at the end
+    short = lhole5.check_motion(a, b)
+    full = lhole5.check_motion(a, b, clearance=True)
+    assert short.valid and full.valid and short.checks == full.checks
+    true_min = min(lhole5.signed_distance(q) for q in ([-30.0 + k * 0.05, 0.0, 0.0] for k in range(101)))
+    assert full.min_distance == pytest.approx(true_min, abs=0.05)
+    assert short.min_distance <= full.min_distance  # each check looked no further than the motion needed
+    # a motion into the wall is rejected either way, at the same place
+    into = lhole5.check_motion([-20.0, 12.0, 0.0], [5.0, 12.0, 0.0])
+    assert not into.valid
+    assert into.last_valid == lhole5.check_motion([-20.0, 12.0, 0.0], [5.0, 12.0, 0.0], clearance=True).last_valid
+
+
 def test_motion_through_the_wall_is_rejected(lhole5: World) -> None:
     m = lhole5.check_motion([0.0, 20.0 - 40.0, math.pi / 2], [0.0, 20.0, math.pi / 2])
     assert not m.valid

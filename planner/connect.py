@@ -33,7 +33,8 @@ class ConnectParams:
             clamped to [min_range, max_range] [scene units].
         min_range: Smallest RRTConnect range [scene units].
         max_range: Largest RRTConnect range [scene units].
-        keep_trees: Keep both trees of every attempt (for the review log).
+        keep_trees: Keep both trees of every attempt (for the review log); the
+            pipeline turns it off when it has no logger.
         escalations: After every other rescue failed, the pipeline searches
             the pair again this many times, doubling the time limit each time
             (within its budget).
@@ -105,6 +106,40 @@ def pairwise_distance(space: str, radius: float, a: np.ndarray, b: np.ndarray) -
     return trans + radius * 2.0 * np.arccos(dots)
 
 
+def nearest_pair(space: str, radius: float, a: np.ndarray, b: np.ndarray, k: int = 16) -> tuple[int, int]:
+    """Indices of the closest (row of ``a``, row of ``b``) by `pairwise_distance`.
+
+    Two trees of a long failed search hold thousands of vertices each, too
+    many for all pairs. Candidates come from a k-d tree over an embedding
+    (position, and the orientation scaled by ``radius``: yaw as a point on a
+    circle, or the quaternion with both signs), ``k`` per row of ``b``; the
+    exact metric then picks among them. Small trees are compared in full.
+    """
+    if len(a) * len(b) <= 1_000_000:
+        d = pairwise_distance(space, radius, a, b)
+        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        return int(i), int(j)
+    from scipy.spatial import cKDTree
+
+    def embed(q: np.ndarray, sign: float = 1.0) -> np.ndarray:
+        if space == "se2":
+            return np.column_stack([q[:, :2], radius * np.cos(q[:, 2]), radius * np.sin(q[:, 2])])
+        return np.column_stack([q[:, :3], sign * radius * q[:, 3:]])
+
+    pts = embed(a) if space == "se2" else np.vstack([embed(a), embed(a, -1.0)])
+    _, idx = cKDTree(pts).query(embed(b), k=min(k, len(pts)))
+    cand = np.asarray(idx).reshape(len(b), -1) % len(a)
+    qa, qb = a[cand], b[:, None, :]  # (len(b), k, dim) candidates against their row of b
+    n = 2 if space == "se2" else 3
+    d = np.linalg.norm(qa[..., :n] - qb[..., :n], axis=2)
+    if space == "se2":
+        d += radius * np.abs((qa[..., 2] - qb[..., 2] + math.pi) % (2 * math.pi) - math.pi)
+    else:
+        d += radius * 2.0 * np.arccos(np.clip(np.abs(np.sum(qa[..., 3:] * qb[..., 3:], axis=2)), 0.0, 1.0))
+    j, c = np.unravel_index(int(np.argmin(d)), d.shape)
+    return int(cand[j, c]), int(j)
+
+
 @dataclass(frozen=True)
 class _Attempt:
     success: bool
@@ -131,11 +166,13 @@ def _rrtconnect(
     pd = ob.PlannerData(ctx.si)
     planner.getPlannerData(pd)
     n = int(pd.numVertices())
-    configs = [ctx.to_config(pd.getVertex(i).getState()) for i in range(n)]
-    tags = [pd.getVertex(i).getTag() for i in range(n)]
+    # the vertices are read only for the trees kept for a logger, or the nearest pair of a failure
+    need = params.keep_trees or not exact
+    configs = [ctx.to_config(pd.getVertex(i).getState()) for i in range(n)] if need else []
+    tags = [pd.getVertex(i).getTag() for i in range(n)] if need else []
     start_tree: list[Edge] = []
     goal_tree: list[Edge] = []
-    if params.keep_trees or not exact:
+    if params.keep_trees:
         for i in range(n):
             for j in pd.getEdges(i):
                 edge = (_tup(configs[i]), _tup(configs[j]))
@@ -147,8 +184,7 @@ def _rrtconnect(
         if a_idx and b_idx:
             pa = np.array([configs[i] for i in a_idx])
             pb = np.array([configs[i] for i in b_idx])
-            d = pairwise_distance(ctx.space_name, ctx.world.part_radius, pa, pb)
-            ia, ib = np.unravel_index(int(np.argmin(d)), d.shape)
+            ia, ib = nearest_pair(ctx.space_name, ctx.world.part_radius, pa, pb)
             nearest = (_tup(pa[ia]), _tup(pb[ib]))
         else:
             nearest = (_tup(q_a), _tup(q_b))

@@ -203,7 +203,10 @@ class InteractivePlanner:
             i = 0
             densified: set[int] = set()
             reseeded: set[int] = set()
-            quick = replace(params.connect, retries=0, time_limit=params.connect.quick_time_limit)
+            # the trees are only for a logger to show: without one, a long failed search
+            # is not followed by seconds of copying its vertices and edges into Python
+            cparams = params.connect if not isinstance(log, NullLogger) else replace(params.connect, keep_trees=False)
+            quick = replace(cparams, retries=0, time_limit=cparams.quick_time_limit)
             same_sided: set[int] = set()
             spent_nodes = 0
             while i < len(seeds) - 1:
@@ -218,7 +221,7 @@ class InteractivePlanner:
                     self._can_reseed(seeds[i], seeds[i + 1], densified, reseeded) and time.perf_counter() < deadline
                 )
                 conn = connect(
-                    ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else params.connect, self.rng,
+                    ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else cparams, self.rng,
                     retraction=params.retraction, deadline=deadline,
                 )  # fmt: skip
                 if not conn.success and can_reseed:
@@ -238,12 +241,12 @@ class InteractivePlanner:
                         continue
                 if not conn.success and can_reseed:
                     conn = connect(
-                        ctx, i, seeds[i].q, seeds[i + 1].q, params.connect, self.rng,
+                        ctx, i, seeds[i].q, seeds[i + 1].q, cparams, self.rng,
                         retraction=params.retraction, deadline=deadline,
                     )  # fmt: skip
                 # last resort while the budget lasts: the same pair with ever longer searches
-                longer = params.connect
-                for _ in range(params.connect.escalations):
+                longer = cparams
+                for _ in range(cparams.escalations):
                     if conn.success or time.perf_counter() >= deadline:
                         break
                     longer = replace(longer, time_limit=2.0 * longer.time_limit)

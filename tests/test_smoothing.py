@@ -1,8 +1,9 @@
-"""Greedy shortcuts and the deviation measure: valid, shorter, and no further from the user than allowed."""
+"""Greedy shortcuts, the deviation measure and the nearest pair of two trees: valid, shorter, exact."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from planner.pipeline import InteractivePlanner
 from planner.smoothing import RoughPath, shortcut, smooth_within
@@ -57,3 +58,17 @@ def test_smoothing_keeps_a_window_whose_shortcut_strays_from_the_user(lhole5: Wo
     assert rough.deviation(tight)["max"] <= rough.deviation(path)["max"] + 1e-9
     assert rough.deviation(free)["max"] >= rough.deviation(tight)["max"]
     assert lhole5.check_path(tight).valid and lhole5.check_path(free).valid
+
+
+def test_nearest_pair_of_two_large_trees_is_the_brute_force_one() -> None:
+    from planner.connect import nearest_pair, pairwise_distance
+
+    rng = np.random.default_rng(5)
+    for space, dim in (("se2", 3), ("se3", 7)):
+        a, b = rng.normal(size=(1500, dim)) * 10, rng.normal(size=(1200, dim)) * 10  # 1.8M pairs: k-d tree path
+        if space == "se3":
+            for q in (a, b):
+                q[:, 3:] /= np.linalg.norm(q[:, 3:], axis=1, keepdims=True)
+        i, j = nearest_pair(space, 5.0, a, b)
+        brute = min(float(pairwise_distance(space, 5.0, a[k : k + 300], b).min()) for k in range(0, len(a), 300))
+        assert float(pairwise_distance(space, 5.0, a[i : i + 1], b[j : j + 1])[0, 0]) == pytest.approx(brute, abs=1e-12)

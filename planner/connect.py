@@ -95,15 +95,19 @@ def _tup(q: ConfigLike) -> tuple[float, ...]:
     return tuple(float(v) for v in q)
 
 
+def _distance(space: str, radius: float, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """Displacement-bound distances between configurations broadcast along the last axis."""
+    k = 2 if space == "se2" else 3
+    trans = np.linalg.norm(qa[..., :k] - qb[..., :k], axis=-1)
+    if space == "se2":
+        return trans + radius * np.abs((qa[..., 2] - qb[..., 2] + math.pi) % (2 * math.pi) - math.pi)
+    dots = np.clip(np.abs(np.sum(qa[..., 3:] * qb[..., 3:], axis=-1)), 0.0, 1.0)
+    return trans + radius * 2.0 * np.arccos(dots)
+
+
 def pairwise_distance(space: str, radius: float, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Displacement-bound distances between every row of ``a`` and every row of ``b`` (len(a) x len(b))."""
-    k = 2 if space == "se2" else 3
-    trans = np.linalg.norm(a[:, None, :k] - b[None, :, :k], axis=2)
-    if space == "se2":
-        dyaw = np.abs((a[:, None, 2] - b[None, :, 2] + math.pi) % (2 * math.pi) - math.pi)
-        return trans + radius * dyaw
-    dots = np.clip(np.abs(a[:, 3:] @ b[:, 3:].T), 0.0, 1.0)
-    return trans + radius * 2.0 * np.arccos(dots)
+    return _distance(space, radius, a[:, None, :], b[None, :, :])
 
 
 def nearest_pair(space: str, radius: float, a: np.ndarray, b: np.ndarray, k: int = 16) -> tuple[int, int]:
@@ -129,13 +133,7 @@ def nearest_pair(space: str, radius: float, a: np.ndarray, b: np.ndarray, k: int
     pts = embed(a) if space == "se2" else np.vstack([embed(a), embed(a, -1.0)])
     _, idx = cKDTree(pts).query(embed(b), k=min(k, len(pts)))
     cand = np.asarray(idx).reshape(len(b), -1) % len(a)
-    qa, qb = a[cand], b[:, None, :]  # (len(b), k, dim) candidates against their row of b
-    n = 2 if space == "se2" else 3
-    d = np.linalg.norm(qa[..., :n] - qb[..., :n], axis=2)
-    if space == "se2":
-        d += radius * np.abs((qa[..., 2] - qb[..., 2] + math.pi) % (2 * math.pi) - math.pi)
-    else:
-        d += radius * 2.0 * np.arccos(np.clip(np.abs(np.sum(qa[..., 3:] * qb[..., 3:], axis=2)), 0.0, 1.0))
+    d = _distance(space, radius, a[cand], b[:, None, :])  # each row of b against its k candidates
     j, c = np.unravel_index(int(np.argmin(d)), d.shape)
     return int(cand[j, c]), int(j)
 

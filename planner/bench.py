@@ -41,6 +41,7 @@ from planner.baseline import plan_baseline
 from planner.ompl_setup import PLANNER_LABELS, PLANNERS, planner_class, quiet_ompl
 from planner.report import PlanReport, atomic_write_text
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene
+from sim.world import Query
 
 #: The columns of ``results.csv``, in order (DESIGN.md / issue 6).
 CSV_COLUMNS: tuple[str, ...] = (
@@ -356,28 +357,29 @@ def _run_interactive(task: BenchTask, scene: SceneSpec) -> BenchRow:
 REPLAY_QUERIES = 20000
 
 
-def replay_rate(
-    world: World, queries: Sequence[tuple[tuple[float, float, float], tuple[float, float, float, float], float]]
-) -> float:
+def replay_rate(world: World, queries: Sequence[Query]) -> float:
     """Bare PyBullet queries per second on ``queries`` (a `World.query_log`), NaN if there are none.
 
     Each query is what `World` asks PyBullet for one check: place the part,
     then closest points to every obstacle within the query's cap. At most
     `REPLAY_QUERIES` of them are replayed, evenly spread over the run.
     """
-    import pybullet as p
-
     if not queries:
         return math.nan
-    step = max(1, math.ceil(len(queries) / REPLAY_QUERIES))
-    picked = queries[::step]
+    return _bare_rate(world, queries[:: max(1, math.ceil(len(queries) / REPLAY_QUERIES))])
+
+
+def _bare_rate(world: World, queries: Sequence[Query]) -> float:
+    """Queries per second of bare PyBullet: place the part, closest points to every obstacle within the cap."""
+    import pybullet as p
+
     cid, part, obstacles = world.client, world.part, world.obstacle_ids
     t0 = time.perf_counter()
-    for pos, orn, cap in picked:
+    for pos, orn, cap in queries:
         p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
         for body in obstacles:
             p.getClosestPoints(part, body, cap, physicsClientId=cid)
-    return len(picked) / (time.perf_counter() - t0)
+    return len(queries) / (time.perf_counter() - t0)
 
 
 def run_task(task: BenchTask) -> BenchRow:
@@ -428,19 +430,11 @@ def measure_check_rate(scene: str, scene_params: tuple[tuple[str, float], ...], 
 
 def _rates(world: World, configs: Sequence[np.ndarray]) -> tuple[float, float]:
     """(raw PyBullet queries per second, `World.is_valid` calls per second) over ``configs``."""
-    import pybullet as p
 
     from sim.space import config_to_pose
 
     qs = [world.normalize(q) for q in configs]
-    poses = [config_to_pose(world.space, q) for q in qs]
-    cid, part, obstacles = world.client, world.part, world.obstacle_ids
-    t0 = time.perf_counter()
-    for pos, orn in poses:
-        p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
-        for body in obstacles:
-            p.getClosestPoints(part, body, 0.0, physicsClientId=cid)
-    raw = len(qs) / (time.perf_counter() - t0)
+    raw = _bare_rate(world, [(*config_to_pose(world.space, q), 0.0) for q in qs])
     t0 = time.perf_counter()
     for q in qs:
         world.is_valid(q)

@@ -63,6 +63,10 @@ class MotionCheck:
     last_valid: float
 
 
+#: One logged query: the part's PyBullet pose (position, xyzw quaternion) and the distance cap.
+Query = tuple[tuple[float, float, float], tuple[float, float, float, float], float]
+
+
 class World:
     """One PyBullet client with one scene: the part and its obstacles.
 
@@ -85,7 +89,7 @@ class World:
         self.space = scene.space
         self.query_distance = float(query_distance)
         self.collision_checks = 0
-        self.query_log: list[tuple[tuple[float, float, float], tuple[float, float, float, float], float]] | None = None
+        self.query_log: list[Query] | None = None
         self._client = p.connect(p.GUI if gui else p.DIRECT)
         if self._client < 0:
             raise SceneError("could not start a PyBullet client")

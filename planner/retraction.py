@@ -175,27 +175,22 @@ def retract(
     radius = max(world.part_radius, 1e-9)
     directions = _directions(rng, 3 if space == "se2" else 6)
     checks = 0
-    last_sd = [0.0]  # the signed distance behind the last pd() (capped at the clearance)
 
-    def pd(x: Vec) -> float:
+    def sd(x: Vec) -> float:
+        """The counted signed distance, looked up only as far as the clearance; -inf out of bounds."""
         nonlocal checks
         checks += 1
-        if not world.in_bounds(x):
-            last_sd[0] = -math.inf
-            return math.inf
-        d = world.signed_distance(x, clearance)
-        last_sd[0] = d
-        return max(0.0, -d)
+        return world.signed_distance(x, clearance) if world.in_bounds(x) else -math.inf
 
-    def land(inside: Vec, outside: Vec, outside_pd: float) -> tuple[Vec, float]:
+    def land(inside: Vec, outside: Vec, outside_sd: float) -> tuple[Vec, float]:
         # land only from a step that ends clear of the surface: one that ends within the
         # clearance is on the surface already
-        if not params.land_on_contact or last_sd[0] < clearance:
-            return outside, outside_pd
-        return _land(world, inside, outside, outside_pd, pd, lambda: last_sd[0] >= clearance)
+        if not params.land_on_contact or outside_sd < clearance:
+            return outside, max(0.0, -outside_sd)
+        return _land(world, inside, outside, lambda x: sd(x) >= clearance), 0.0
 
     cur = normalize_config(space, q)
-    cur_pd = pd(cur)
+    cur_pd = max(0.0, -sd(cur))
     init_pd = cur_pd
     sl_t = params.step
     trace = [RetractionStep(0, tuple(cur.tolist()), cur_pd, sl_t, sl_t / radius)]
@@ -203,10 +198,11 @@ def retract(
     goal = 0.5 * thr
     if hint is not None and cur_pd > thr:
         h = normalize_config(space, hint)
-        h_pd = pd(h)
+        h_sd = sd(h)
+        h_pd = max(0.0, -h_sd)
         if h_pd < cur_pd:
             if h_pd <= thr:
-                h, h_pd = land(cur, h, h_pd)
+                h, h_pd = land(cur, h, h_sd)
             cur, cur_pd = h, h_pd
             trace.append(RetractionStep(0, tuple(cur.tolist()), cur_pd, sl_t, sl_t / radius))
     it = 0
@@ -218,16 +214,16 @@ def retract(
         # a random unit direction in the joint (translation, rotation * radius) space
         u = next(directions)
         accepted: Vec | None = None
-        new_pd = math.inf
+        new_sd = new_pd = math.inf
         for sign in (1.0, -1.0):
             cand = _move(space, cur, u, sign * sl_t, sign * sl_r)
-            cand_pd = pd(cand)
-            if cand_pd < cur_pd:
-                accepted, new_pd = cand, cand_pd
+            cand_sd = sd(cand)
+            if max(0.0, -cand_sd) < cur_pd:
+                accepted, new_sd, new_pd = cand, cand_sd, max(0.0, -cand_sd)
                 break
         if accepted is not None:
             if new_pd <= goal:
-                accepted, new_pd = land(cur, accepted, new_pd)
+                accepted, new_pd = land(cur, accepted, new_sd)
             cur, cur_pd = accepted, new_pd
             trace.append(RetractionStep(it, tuple(cur.tolist()), cur_pd, sl_t, sl_r))
             sl_t = min(2.0 * sl_t, params.max_step)
@@ -258,23 +254,19 @@ def retract(
     )
 
 
-def _land(
-    world: World, inside: Vec, outside: Vec, outside_pd: float, pd: Callable[[Vec], float], clear: Callable[[], bool]
-) -> tuple[Vec, float]:
+def _land(world: World, inside: Vec, outside: Vec, clear: Callable[[Vec], bool]) -> Vec:
     """Bisect between a penetrating and a clear configuration to the clearance surface.
 
-    ``clear()`` tells whether the configuration of the last ``pd`` call is
-    clear; the result is the clear end of the last bisection interval.
+    The result is the clear end of the last bisection interval.
     """
-    lo, hi, hi_pd = inside, outside, outside_pd
+    lo, hi = inside, outside
     target = max(world.scene.tolerance, 1e-4) * 0.5
     for _ in range(30):
         if world.distance_bound(lo, hi) <= target:
             break
         mid = interpolate(world.space, lo, hi, 0.5)
-        mid_pd = pd(mid)
-        if clear():
-            hi, hi_pd = mid, mid_pd
+        if clear(mid):
+            hi = mid
         else:
             lo = mid
-    return hi, hi_pd
+    return hi

@@ -103,35 +103,28 @@ class InteractivePlanner:
         part_corners(world)  # the part's geometry once per world, before any plan is timed
 
     @staticmethod
-    def _can_reseed(a: Seed, b: Seed, done: set[int], tried: AbstractSet[int] = frozenset()) -> bool:
-        """Whether rough samples lie strictly between two seeds and were not used yet."""
+    def _can_reseed(a: Seed, b: Seed, tried: AbstractSet[int]) -> bool:
+        """Whether rough samples lie strictly between two seeds and no re-seeding covered them yet."""
         lo, hi = a.sample_index, b.sample_index
-        return hi - lo >= 2 and lo not in done and any(j not in tried for j in range(lo + 1, hi))
+        return hi - lo >= 2 and any(j not in tried for j in range(lo + 1, hi))
 
     def _reseed(
-        self,
-        a: Seed,
-        b: Seed,
-        configs: Sequence[ConfigLike],
-        done: set[int],
-        deadline: float = math.inf,
-        tried: set[int] | None = None,
+        self, a: Seed, b: Seed, configs: Sequence[ConfigLike], tried: set[int], deadline: float = math.inf
     ) -> list[Seed]:
-        """Valid, retracted rough-path samples strictly between two seeds (once per pair, until the deadline).
+        """Valid, retracted rough-path samples strictly between two seeds (until the deadline).
 
         The samples are thinned to one per ``reseed_spacing`` of part travel;
         samples in ``tried`` (an earlier re-seeding covered them) are skipped,
-        and the samples between the two seeds are added to it.
+        and the samples between the two seeds are added to it, so no pair is
+        re-seeded twice.
         """
         lo, hi = a.sample_index, b.sample_index
-        if not self._can_reseed(a, b, done, tried or set()):
+        if not self._can_reseed(a, b, tried):
             return []
-        done.add(lo)
         world = self.world
         spacing = self.params.seeds.reseed_spacing
         picked = []
         last = configs[lo]
-        tried = set() if tried is None else tried
         for j in range(lo + 1, hi):
             if j in tried or world.distance_bound(last, configs[j]) < spacing:
                 continue
@@ -201,7 +194,6 @@ class InteractivePlanner:
         path: list[tuple[float, ...]] = []
         with OmplContext(world) as ctx:
             i = 0
-            densified: set[int] = set()
             reseeded: set[int] = set()
             # the trees are only for a logger to show: without one, a long failed search
             # is not followed by seconds of copying its vertices and edges into Python
@@ -217,15 +209,13 @@ class InteractivePlanner:
                     break
                 # one quick attempt; if the user's path holds samples between the two
                 # seeds, their guidance beats blind retries: re-seed from them first
-                can_reseed = (
-                    self._can_reseed(seeds[i], seeds[i + 1], densified, reseeded) and time.perf_counter() < deadline
-                )
+                can_reseed = self._can_reseed(seeds[i], seeds[i + 1], reseeded) and time.perf_counter() < deadline
                 conn = connect(
                     ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else cparams, self.rng,
                     retraction=params.retraction, deadline=deadline,
                 )  # fmt: skip
                 if not conn.success and can_reseed:
-                    extra = self._reseed(seeds[i], seeds[i + 1], configs, densified, deadline, reseeded)
+                    extra = self._reseed(seeds[i], seeds[i + 1], configs, reseeded, deadline)
                     if extra:
                         log.log_text(f"segment {i}: re-seeded from {len(extra)} rough-path samples between its seeds")
                         seeds[i + 1 : i + 1] = extra

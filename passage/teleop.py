@@ -434,15 +434,11 @@ def _check_rrd(value: str | None, out: Path) -> Path | None:
     rrd = Path(value)
     if rrd.suffix != ".rrd":
         raise ParameterError(f"--rrd must be an .rrd file, got {value!r}")
-    if rrd.is_dir():
-        raise ParameterError(f"--rrd {value!r} is a directory")
     if rrd.resolve() in {p.resolve() for p in plan_outputs(out)}:
         raise ParameterError(f"--rrd {value!r} is the plan's own recording; choose another file")
-    probe = rrd.parent.resolve()
-    while not probe.exists():
-        probe = probe.parent
-    if not os.access(probe, os.W_OK):
-        raise ParameterError(f"cannot write --rrd {value!r}: {str(probe)!r} is not writable")
+    from passage.run import check_writable
+
+    check_writable(rrd, "--rrd")
     if importlib.util.find_spec("passage.rerun_log") is None:
         raise PassageError("--rrd needs the Rerun logger (passage.rerun_log)")
     return rrd

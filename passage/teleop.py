@@ -14,7 +14,6 @@ import argparse
 import contextlib
 import datetime as _dt
 import importlib.util
-import math
 import multiprocessing as mp
 import os
 import queue as _queue
@@ -26,7 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene, parse_params
-from sim.errors import RecordingError
+from sim.errors import RecordingError, finite_number
 from sim.recording import Sample, load_recording
 
 if TYPE_CHECKING:
@@ -76,15 +75,7 @@ def _number(option: str, value: str | None) -> float | None:
     Parsed here rather than by argparse, whose usage block would make a bad
     number several lines; this is one line and exit 2 like every bad input.
     """
-    if value is None:
-        return None
-    try:
-        out = float(value)
-    except ValueError:
-        raise ParameterError(f"{option} must be a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ParameterError(f"{option} must be a finite number, got {value!r}")
-    return out
+    return None if value is None else finite_number(value, option, ParameterError)
 
 
 def _scene(args: argparse.Namespace) -> SceneSpec:

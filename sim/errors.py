@@ -7,6 +7,8 @@ status 2; anything else is a bug and keeps its traceback.
 
 from __future__ import annotations
 
+import math
+
 
 class PassageError(Exception):
     """Root of every error Passage raises on purpose."""
@@ -26,3 +28,14 @@ class RecordingError(PassageError):
 
 class DeviceError(PassageError):
     """An input device that cannot be opened or read."""
+
+
+def finite_number(raw: str, name: str, error: type[PassageError]) -> float:
+    """``raw`` as a finite float, else ``error`` naming ``name`` and quoting ``raw``."""
+    try:
+        v = float(raw)
+    except ValueError:
+        raise error(f"{name} must be a number, got {raw!r}") from None
+    if not math.isfinite(v):
+        raise error(f"{name} must be a finite number, got {raw!r}")
+    return v

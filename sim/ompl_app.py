@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.errors import SceneError
+from sim.errors import SceneError, finite_number
 from sim.mesh import Decomposition, DecompositionSettings, TriMesh, decompose, load_mesh
 from sim.scene_file import check_endpoints
 from sim.scenes import FILE_LOADERS
@@ -114,13 +114,7 @@ def _number(section: Mapping[str, str], key: str, where: str, default: float | N
         if default is None:
             raise SceneError(f"{where}: missing {key!r}")
         return default
-    try:
-        v = float(raw)
-    except ValueError:
-        raise SceneError(f"{where}: {key} must be a number, got {raw!r}") from None
-    if not math.isfinite(v):
-        raise SceneError(f"{where}: {key} must be finite, got {raw!r}")
-    return v
+    return finite_number(raw, f"{where}: {key}", SceneError)
 
 
 def _pose(problem: Mapping[str, str], which: str, planar: bool) -> tuple[float, ...]:

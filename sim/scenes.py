@@ -6,7 +6,7 @@ import math
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from sim.errors import SceneError
+from sim.errors import SceneError, finite_number
 from sim.spec import BoxShape, ObstacleSpec, PartSpec, SceneSpec
 
 #: Half-height [scene units] of 2D obstacles along z: tall, so penetration is in-plane.
@@ -118,13 +118,7 @@ def parse_params(items: list[str] | tuple[str, ...]) -> dict[str, float]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise SceneError(f"a parameter is key=value, got {item!r}")
-        try:
-            v = float(value)
-        except ValueError:
-            raise SceneError(f"parameter {key!r} must be a number, got {value!r}") from None
-        if not math.isfinite(v):
-            raise SceneError(f"parameter {key!r} must be finite, got {value!r}")
-        out[key.strip()] = v
+        out[key.strip()] = finite_number(value, f"parameter {key!r}", SceneError)
     return out
 
 

@@ -70,6 +70,7 @@ class Capture:
         self.paths: list[Path] = []
         self.samples = 0
         self._writer: RecordingWriter | None = None
+        self._last_take = 0  # samples of the last take closed
         self._t0 = 0.0
         self._last_t = -1.0
         self._last: ProxyState | None = None
@@ -83,8 +84,8 @@ class Capture:
 
     @property
     def take_samples(self) -> int:
-        """Samples in the open (or last) take."""
-        return self._writer.count if self._writer is not None else 0
+        """Samples in the open take, or in the last one closed (0 before any)."""
+        return self._writer.count if self._writer is not None else self._last_take
 
     def start(self, t: float, state: ProxyState, max_penetration: float) -> Path:
         """Open a new take at session time ``t`` [s] and write ``state`` as its first sample."""
@@ -137,6 +138,7 @@ class Capture:
         if self._last is not None and round(t - self._t0, 6) > self._last_t:
             self._write(t, self._last)
         path = self._writer.path
+        self._last_take = self._writer.count
         self._writer.close()
         self._writer = None
         return path

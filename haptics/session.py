@@ -298,6 +298,7 @@ def run_session(
                 max_force=params.max_force,
                 recording=capture.recording,
                 samples=capture.take_samples,
+                takes=len(capture.paths),
                 help=device.help,
                 status=device.status,
                 t=loop.t,

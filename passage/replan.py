@@ -21,13 +21,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from planner.endpoints import anchor_take, endpoint_gaps
 from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
 from planner.report import Failure, PlanReport, Times, write_report
 from planner.smoothing import RoughPath
 from planner.stage_log import StageLogger
 from sim import PassageError, SceneSpec, World
 from sim.recording import Sample, load_recording
-from sim.space import ConfigLike, displacement_bound
+from sim.space import ConfigLike
 
 if TYPE_CHECKING:
     from haptics.window import PlanOverlay
@@ -36,10 +37,6 @@ if TYPE_CHECKING:
     from planner.seeds import Seed
 
 Config = tuple[float, ...]
-
-#: A take's first (last) sample within this part travel [scene units] of the seed (goal) is snapped onto it;
-#: farther, the seed (goal) is added as a sample of its own.
-ANCHOR_TOLERANCE = 0.5
 
 
 @dataclass(frozen=True)
@@ -85,45 +82,6 @@ class Prefix:
 
 def _plain(q: ConfigLike) -> Config:
     return tuple(float(v) for v in q)
-
-
-def anchor_take(
-    samples: Sequence[Sample],
-    seed: ConfigLike,
-    goal: ConfigLike,
-    *,
-    space: str,
-    radius: float,
-    tolerance: float = ANCHOR_TOLERANCE,
-) -> list[Sample]:
-    """A take's samples made to start exactly at ``seed`` and end exactly at ``goal``.
-
-    A first (last) sample within ``tolerance`` of part travel of the seed
-    (goal) is moved onto it; a farther one gets the seed (goal) added before
-    (after) it, for the connection to bridge.
-
-    Args:
-        samples: The take, in order (at least one).
-        seed: Where the plan must start (the last good seed, or the scene's start).
-        goal: Where it must end (the scene's goal).
-        space: "se2" or "se3".
-        radius: The part's radius [scene units] (for the travel bound).
-        tolerance: Snap distance [scene units].
-    """
-    if not samples:
-        raise ValueError("a take needs at least one sample")
-    out = list(samples)
-    seed_q, goal_q = _plain(seed), _plain(goal)
-    zero = (0.0, 0.0, 0.0)
-    if displacement_bound(space, out[0].q, seed_q, radius) <= tolerance:
-        out[0] = replace(out[0], q=seed_q)
-    else:
-        out.insert(0, Sample(t=out[0].t, q=seed_q, penetration=0.0, force=zero))
-    if len(out) >= 2 and displacement_bound(space, out[-1].q, goal_q, radius) <= tolerance:
-        out[-1] = replace(out[-1], q=goal_q, penetration=0.0, force=zero)
-    else:
-        out.append(Sample(t=out[-1].t + 0.1, q=goal_q, penetration=0.0, force=zero))
-    return out
 
 
 def _failed(result: PipelineResult) -> Connection | None:
@@ -215,8 +173,10 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
         if rep.failure is not None:
             failure = replace(rep.failure, segment=rep.failure.segment + prefix.segments)
     t_v = time.perf_counter() - t0
+    scene = world.scene
+    ends = endpoint_gaps(path, scene.start, scene.goal, space=scene.space, radius=world.part_radius)
     return PlanReport(
-        success=rep.success and verified,
+        success=rep.success and verified and ends.ok,
         scene=rep.scene,
         times_s=_add_times(prefix.times, rep.times_s, t_v),
         num_nodes=prefix.num_nodes + rep.num_nodes,
@@ -429,7 +389,7 @@ def plan_take(job: PlanJob, progress: Callable[[Progress], None] = _ignore) -> P
             log.log_text(f"take {job.prefix.takes + 1}: re-recorded from seed {job.prefix.segments}")
         samples = anchor_take(rec.samples, job.prefix.seed, scene.goal, space=scene.space, radius=world.part_radius)
         planner = InteractivePlanner(world, job.params, logger=log, seed=job.seed)
-        result = planner.plan(samples, max_penetration=rec.header.max_penetration)
+        result = planner.plan(samples, max_penetration=rec.header.max_penetration, start=job.prefix.seed)
         log.report("verification", "the spliced path, densely re-checked")
         report = spliced_report(world, job.prefix, result, samples)
         inner.log_result(report)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner.connect import Connection, ConnectParams, connect
+from planner.endpoints import ANCHOR_TOLERANCE, anchor_take, endpoint_gaps
 from planner.failure import analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
 from planner.report import Failure, PlanReport, Times
@@ -160,11 +161,30 @@ class InteractivePlanner:
             return None
         return replace(b, q=r.q, valid=True, retraction=r)
 
-    def plan(self, samples: Sequence[Sample], *, max_penetration: float = 0.0) -> PipelineResult:
-        """Plan from a rough path (its first and last samples are start and goal)."""
-        if len(samples) < 2:
-            raise ParameterError("a rough path needs at least two samples")
+    def plan(
+        self, samples: Sequence[Sample], *, max_penetration: float = 0.0, start: ConfigLike | None = None
+    ) -> PipelineResult:
+        """Plan from ``start`` (default the scene's start) to the scene's goal, guided by a rough path.
+
+        The rough path is anchored to both ends first (`planner.endpoints.anchor_take`):
+        a take that stops short of the goal gets the goal as its last sample, and
+        the connection from its last seed to the goal is a segment like any
+        other, within the time budget. The report's ``success`` is true only
+        for a verified path whose first configuration is ``start`` and whose
+        last is the goal.
+
+        Args:
+            samples: The rough path (at least one sample).
+            max_penetration: The take's max penetration [scene units] (the smoothing's deviation limit).
+            start: Where the path must start: the scene's start, or a re-plan's last good seed.
+        """
+        if len(samples) < 1:
+            raise ParameterError("a rough path needs at least one sample")
         world, params, log = self.world, self.params, self.logger
+        scene = world.scene
+        start_q = scene.start if start is None else tuple(float(v) for v in start)
+        take_gap = world.distance_bound(samples[-1].q, scene.goal)
+        samples = anchor_take(samples, start_q, scene.goal, space=world.space, radius=world.part_radius)
         configs = [s.q for s in samples]
         checks0 = world.collision_checks
         t0 = time.perf_counter()
@@ -280,14 +300,23 @@ class InteractivePlanner:
                 pair = last.nearest_pair or (last.q_a, last.q_b)
                 gap = float(ctx.space.distance(ctx.to_state(pair[0]), ctx.to_state(pair[1])))
                 failure = analyze_failure(world, last, seeds, pen, gap)
+                if take_gap > ANCHOR_TOLERANCE and last.segment == len(seeds) - 2:
+                    failure = replace(
+                        failure,
+                        suggestion=f"the take ended {take_gap:.1f} from the goal and its end could not be "
+                        f"connected to the goal; {failure.suggestion}",
+                    )
                 log.log_failure(failure)
                 log.log_text(failure.suggestion, "WARN")
             t_s = time.perf_counter() - ts
 
         total = time.perf_counter() - t0
         dev = rough.deviation(final) if final else {"mean": 0.0, "max": 0.0}
+        ends = endpoint_gaps(final, start_q, scene.goal, space=world.space, radius=world.part_radius)
+        if ok and verified and not ends.ok:  # never a success: say so rather than hide it
+            log.log_text(f"the path ends {ends.goal:.3g} from the goal and {ends.start:.3g} from the start", "WARN")
         report = PlanReport(
-            success=ok and verified,
+            success=ok and verified and ends.ok,
             scene=world.scene.describe(),
             times_s=Times(total=total, retraction=t_r, connection=t_c, smoothing=t_s),
             num_nodes=spent_nodes + sum(c.num_nodes for c in connections),

@@ -11,7 +11,6 @@ from passage.replan import (
     Prefix,
     Progress,
     ProgressLogger,
-    anchor_take,
     extend_prefix,
     overlay_of,
     plan_take,
@@ -19,6 +18,7 @@ from passage.replan import (
     spliced_report,
 )
 from planner.connect import ConnectParams
+from planner.endpoints import anchor_take
 from planner.pipeline import InteractivePlanner, PipelineParams
 from planner.smoothing import RoughPath
 from planner.stage_log import NullLogger
@@ -47,8 +47,8 @@ def retake_from(rec: Recording, seed: tuple[float, ...]) -> list[Sample]:
     return [Sample(0.0, seed, 0.0, (0.0, 0.0, 0.0)), *rest]
 
 
-def _plan(world: World, samples: list[Sample], params: PipelineParams | None = None):  # noqa: ANN202
-    return InteractivePlanner(world, params, seed=1).plan(samples, max_penetration=1.0)
+def _plan(world: World, samples: list[Sample], params: PipelineParams | None = None, start=None):  # noqa: ANN202, ANN001
+    return InteractivePlanner(world, params, seed=1).plan(samples, max_penetration=1.0, start=start)
 
 
 def test_anchor_snaps_near_ends_and_adds_far_ones(lhole5: World) -> None:
@@ -86,7 +86,7 @@ def test_splice_of_the_prefix_and_a_new_take_runs_start_to_goal_and_is_verified(
     first = _plan(lhole5, take1, TIGHT)
     prefix = extend_prefix(Prefix.at(scene.start), first, take1)
     take2 = anchor_take(retake_from(rec, prefix.seed), prefix.seed, scene.goal, space="se2", radius=lhole5.part_radius)
-    second = _plan(lhole5, take2)
+    second = _plan(lhole5, take2, start=prefix.seed)
     assert second.report.success and second.report.path[0] == prefix.seed  # only the failed part was planned
     report = spliced_report(lhole5, prefix, second, take2)
     assert report.success and report.path_verified and report.failure is None
@@ -116,7 +116,7 @@ def test_a_failure_in_a_retake_is_numbered_along_the_whole_plan(lhole5: World) -
     take1 = anchor_take(failing_take(rec), scene.start, scene.goal, space="se2", radius=lhole5.part_radius)
     prefix = extend_prefix(Prefix.at(scene.start), _plan(lhole5, take1, TIGHT), take1)
     again = [Sample(0.0, prefix.seed, 0.0, (0, 0, 0)), Sample(1.0, scene.goal, 0.0, (0, 0, 0))]
-    result = _plan(lhole5, again, TIGHT)
+    result = _plan(lhole5, again, TIGHT, start=prefix.seed)
     report = spliced_report(lhole5, prefix, result, again)
     assert not report.success and report.failure is not None
     assert report.failure.segment == prefix.segments + result.report.failure.segment

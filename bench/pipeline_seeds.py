@@ -13,8 +13,12 @@ import argparse
 import gc
 import statistics
 import sys
+from pathlib import Path
 
-from passage.quiet import import_pybullet_quietly
+if not __package__:  # run as a file (`python bench/X.py`): the repository root, not bench/, heads the import path
+    sys.path[0] = str(Path(__file__).resolve().parents[1])
+
+from passage.quiet import import_pybullet_quietly  # noqa: E402
 
 import_pybullet_quietly()
 

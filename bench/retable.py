@@ -13,12 +13,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from passage.quiet import import_pybullet_quietly
+if not __package__:  # run as a file (`python bench/X.py`): the repository root, not bench/, heads the import path
+    sys.path[0] = str(Path(__file__).resolve().parents[1])
+
+from passage.quiet import import_pybullet_quietly  # noqa: E402
 
 import_pybullet_quietly()
 
+from bench.rates import measure_check_rate_in_process  # noqa: E402
+from bench.results import check_rate_of, load_results, write_outputs  # noqa: E402
 from passage.bench import worker_init  # noqa: E402
-from planner.bench import check_rate_of, load_results, measure_check_rate_in_process, write_outputs  # noqa: E402
 
 
 def main() -> int:

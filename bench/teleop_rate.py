@@ -13,9 +13,13 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
+
+if not __package__:  # run as a file (`python bench/X.py`): the repository root, not bench/, heads the import path
+    sys.path[0] = str(Path(__file__).resolve().parents[1])
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")

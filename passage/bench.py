@@ -1,6 +1,6 @@
 """``passage bench``: the paper's Table 1, Table 2 and Fig. 6 side by side, in one run.
 
-Thin layer over `planner.bench`: parse, check everything (exit 2, nothing
+Thin layer over the `bench` package: parse, check everything (exit 2, nothing
 written), run the tasks on a backend with a progress bar on stderr, write
 the outputs.
 """
@@ -18,16 +18,10 @@ from passage.quiet import import_pybullet_quietly
 
 import_pybullet_quietly()
 
-from planner.bench import (  # noqa: E402
-    BACKENDS,
-    BenchRow,
-    BenchSpec,
-    label,
-    make_spec,
-    make_tasks,
-    measure_check_rate_in_process,
-    write_outputs,
-)
+from bench.harness import BACKENDS, BenchRow, BenchSpec, make_spec, make_tasks  # noqa: E402
+from bench.rates import measure_check_rate_in_process  # noqa: E402
+from bench.results import write_outputs  # noqa: E402
+from bench.tables import label  # noqa: E402
 from planner.ompl_setup import PLANNERS  # noqa: E402
 from sim import ParameterError, parse_params  # noqa: E402
 

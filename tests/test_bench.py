@@ -14,20 +14,10 @@ from pathlib import Path
 import ompl
 import pytest
 
-import planner.bench as bench_module
-from planner.bench import (
-    BASIC,
-    CSV_COLUMNS,
-    INTERACTIVE,
-    BenchRow,
-    load_results,
-    log_name,
-    log_planner_name,
-    make_spec,
-    make_tasks,
-    ompl_log,
-    run_local,
-)
+import bench.harness as bench_module
+from bench.harness import BASIC, CSV_COLUMNS, INTERACTIVE, BenchRow, make_spec, make_tasks, run_local
+from bench.ompl_log import log_name, log_planner_name, ompl_log
+from bench.results import load_results
 from sim import ParameterError, SceneError
 
 PASSAGE = [sys.executable, "-m", "passage"]

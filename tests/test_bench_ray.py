@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 import ray  # requirements.txt installs the passage[ray] extra, so the backend is always tested
 
-from planner.bench import BASIC, CSV_COLUMNS, INTERACTIVE, BenchRow, make_spec, make_tasks
-from planner.bench_ray import import_ray, run_ray
+from bench.harness import BASIC, CSV_COLUMNS, INTERACTIVE, BenchRow, make_spec, make_tasks
+from bench.ray_backend import import_ray, run_ray
 from sim import ParameterError
 
 PASSAGE = [sys.executable, "-m", "passage"]

@@ -1,4 +1,4 @@
-"""The ``ray`` backend of `planner.bench`: every benchmark task a Ray task.
+"""The ``ray`` backend of `bench.harness`: every benchmark task a Ray task.
 
 Ray is optional (``pip install 'passage[ray]'``) and imported only here,
 inside the functions, so the rest of Passage runs without it. With no
@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any
 
-from planner.bench import RETRY_PAUSES_S, BenchRow, BenchTask, _failed_row, run_task
+from bench.harness import RETRY_PAUSES_S, BenchRow, BenchTask, failed_row, run_task
 from sim import ParameterError
 
 #: CPUs one task reserves on the cluster (a task is single-threaded).
@@ -70,7 +70,7 @@ def run_ray(
 ) -> list[BenchRow]:
     """Run every task as a Ray task in a fresh worker process, ``workers`` at a time.
 
-    Same contract as `planner.bench.run_local`: ``on_row`` sees each row as it
+    Same contract as `bench.harness.run_local`: ``on_row`` sees each row as it
     finishes, rows come back in task order, and a task whose worker died (Ray
     retries it ``len(RETRY_PAUSES_S)`` times) becomes a failed row carrying the
     error, so the sweep goes on.
@@ -109,7 +109,7 @@ def run_ray(
                     rows[i] = ray.get(ref)
                 except ray.exceptions.RayError as e:  # the worker died, or the task could not run there
                     first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-                    rows[i] = _failed_row(tasks[i], f"ray task failed ({type(e).__name__}): {first}")
+                    rows[i] = failed_row(tasks[i], f"ray task failed ({type(e).__name__}): {first}")
                 on_row(rows[i])
     finally:
         for ref in pending:  # interrupted: stop what still runs on a shared cluster

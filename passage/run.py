@@ -63,7 +63,7 @@ def stage_logger(rrd: Path | None) -> Iterator[StageLogger]:
     if rrd is None:
         yield NullLogger()
         return
-    from passage.rerun_log import RerunLogger
+    from review.logger import RerunLogger
 
     with RerunLogger(rrd) as log:
         yield log
@@ -85,7 +85,7 @@ def run_pipeline(
         planner = InteractivePlanner(world, params, logger=log, seed=seed)
         result = planner.plan(recording.samples, max_penetration=recording.header.max_penetration)
     if outputs.picture is not None:
-        from passage.picture import save_picture
+        from review.picture import save_picture
 
         save_picture(
             outputs.picture,

@@ -117,7 +117,7 @@ def plan_outputs(recording: str | os.PathLike[str]) -> tuple[Path, Path]:
 
 
 class CaptureLogger(Protocol):
-    """What the live teleop logging needs (`passage.rerun_log.RerunLogger` is one)."""
+    """What the live teleop logging needs (`review.logger.RerunLogger` is one)."""
 
     def log_capture_sample(self, sample: Sample, *, commanded: Sequence[float] | None = None) -> None:
         """One captured sample on the ``capture_time`` timeline."""
@@ -373,7 +373,7 @@ def teleop_loop(
                 if not plan:
                     return TeleopOutcome("recorded", "captured", tuple(sessions), tuple(takes), None, outcome)
                 report, rrd = plan_outputs(result.recording)
-                rrd_arg = str(rrd) if importlib.util.find_spec("passage.rerun_log") is not None else None
+                rrd_arg = str(rrd) if importlib.util.find_spec("review.logger") is not None else None
                 job = PlanJob(result.recording, str(report), rrd_arg, prefix, seed=seed, params=params)
                 takes.append(result.recording)
                 outcome = run_planning(job, view=view, on_progress=on_progress, stop=stop)
@@ -430,8 +430,8 @@ def _check_rrd(value: str | None, out: Path) -> Path | None:
     from passage.run import check_writable
 
     check_writable(rrd, "--rrd")
-    if importlib.util.find_spec("passage.rerun_log") is None:
-        raise PassageError("--rrd needs the Rerun logger (passage.rerun_log)")
+    if importlib.util.find_spec("review.logger") is None:
+        raise PassageError("--rrd needs the Rerun logger (review.logger)")
     return rrd
 
 
@@ -468,7 +468,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         live: LiveCapture | None = None
         if live_rrd is not None:
-            from passage.rerun_log import RerunLogger
+            from review.logger import RerunLogger
 
             logger = stack.enter_context(RerunLogger(live_rrd))
             logger.log_scene(scene)

@@ -1,7 +1,7 @@
 """The stage logger handed in to the pipeline: a protocol and the null logger.
 
 The pipeline calls these hooks as it goes; the application layer's Rerun
-logger (`passage.rerun_log`) implements them. `sim` and `planner` never import
+logger (`review.logger`) implements them. `sim` and `planner` never import
 rerun, so they run without a viewer.
 """
 

@@ -64,7 +64,7 @@ def test_se3_retraction_pushes_a_tilted_part_out_of_the_plate() -> None:
 
 
 def test_rrd_of_a_mesh_scene_holds_the_pieces_as_mesh3d_and_the_part_pose_in_3d(tmp_path: Path) -> None:
-    from passage.rerun_log import RerunLogger
+    from review.logger import RerunLogger
     from sim.recording import Sample
     from tests.test_rerun_log import read_rrd
 

@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from passage.picture import save_picture
-from passage.rerun_log import RerunLogger, animation_frames
 from planner.connect import ConnectParams
 from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
 from planner.retraction import RetractionParams
 from planner.virtual_user import VirtualUserParams, capture
+from review.logger import RerunLogger
+from review.picture import save_picture
+from review.scene_log import animation_frames
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
 from sim.recording import Sample, load_recording
 

@@ -14,7 +14,7 @@ from haptics._pygame import pygame
 from haptics.window import INTERFERENCE_COLOR, PATH_COLOR
 from passage.cli import main
 from passage.replan import PlanJob, PlanOutcome, Prefix, Progress, overlay_of
-from passage.teleop import run_planning, teleop_loop
+from passage.teleop_loop import run_planning, teleop_loop
 from sim import load_scene
 from sim.recording import load_recording, write_recording
 from tests.test_replan import TIGHT, failing_take, retake_from

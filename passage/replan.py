@@ -204,6 +204,8 @@ def overlay_of(failure: Failure, prefix: Prefix) -> PlanOverlay:
         prefix=prefix.path,
         seed=prefix.seed,
         segment=failure.segment,
+        # read softly: a failure record from before the deficit search has none
+        clearance_deficit=getattr(failure, "clearance_deficit", None),
     )
 
 
@@ -217,17 +219,22 @@ class Progress:
     Attributes:
         stage: The stage running: "start", "retraction", "connection", "smoothing",
             "failure analysis", "verification" or "done".
-        text: One line about it (e.g. "connection 12/52").
+        text: One line about what just happened (e.g. "connection 12/52: segment 11 connected").
         t: Seconds since the planning started [s].
+        running: What the pipeline is doing from this event on (e.g. "connecting segment 12 of 52"),
+            until the next event; "" when not known.
     """
 
     stage: str
     text: str
     t: float
+    running: str = ""
 
 
 #: The pipeline's line when a failed segment gets extra seeds (they add segments to connect).
 RESEEDED = re.compile(r"re-seeded from (\d+) rough-path samples")
+#: The pipeline's lines about one segment's connection ("segment 3: searching again for 1.2 s per attempt").
+SEGMENT_LINE = re.compile(r"^segment (\d+): (.*)$")
 
 
 class ProgressLogger:
@@ -262,19 +269,24 @@ class ProgressLogger:
         self._t0 = time.perf_counter()
         self._last_retraction = -math.inf
 
-    def report(self, stage: str, text: str) -> None:
-        """Send one progress event."""
-        self._put(Progress(stage, text, time.perf_counter() - self._t0))
+    def report(self, stage: str, text: str, running: str = "") -> None:
+        """Send one progress event (``running``: what goes on from now)."""
+        self._put(Progress(stage, text, time.perf_counter() - self._t0, running))
+
+    def _connecting(self, segment: int) -> str:
+        return f"connecting segment {segment} of {self.segments} (seeds {segment} and {segment + 1})"
 
     def log_scene(self, scene: SceneSpec) -> None:
         """Forward; the planning has started."""
         self.inner.log_scene(scene)
-        self.report("start", f"planning in {scene.name} {scene.params}")
+        self.report("start", f"planning in {scene.name} {scene.params}", "reading the rough path")
 
     def log_rough_path(self, samples: Sequence[Sample]) -> None:
         """Forward; retraction starts."""
         self.inner.log_rough_path(samples)
-        self.report("retraction", f"retraction: seeds from {len(samples)} samples")
+        self.report(
+            "retraction", f"retraction: seeds from {len(samples)} samples", "retracting the samples in collision"
+        )
 
     def log_retraction(self, index: int, retraction: Retraction) -> None:
         """Forward; report at most one per ``min_interval``."""
@@ -283,13 +295,17 @@ class ProgressLogger:
         now = time.perf_counter()
         if now - self._last_retraction >= self.min_interval:
             self._last_retraction = now
-            self.report("retraction", f"retraction: {self.retracted} retracted (sample {index})")
+            self.report(
+                "retraction",
+                f"retraction: {self.retracted} retracted (sample {index})",
+                f"retracting the samples in collision ({self.retracted} done)",
+            )
 
     def log_seeds(self, seeds: Sequence[Seed]) -> None:
         """Forward; connection starts."""
         self.inner.log_seeds(seeds)
         self.segments = max(0, len(seeds) - 1)
-        self.report("connection", f"connection 0/{self.segments}: {len(seeds)} seeds")
+        self.report("connection", f"connection 0/{self.segments}: {len(seeds)} seeds", self._connecting(0))
 
     def log_connection(self, connection: Connection) -> None:
         """Forward; one segment done (smoothing starts after the last)."""
@@ -298,11 +314,17 @@ class ProgressLogger:
             self.connected += 1
         self.segments = max(self.segments, self.connected)
         outcome = "connected" if connection.success else "FAILED"
-        self.report(
-            "connection", f"connection {self.connected}/{self.segments}: segment {connection.segment} {outcome}"
-        )
-        if connection.success and self.connected == self.segments:
-            self.report("smoothing", "smoothing and the dense re-check")
+        done = connection.success and self.connected == self.segments
+        if not connection.success:
+            running = f"analysing why segment {connection.segment} failed (contacts, clearance)"
+        elif done:
+            running = "smoothing and the dense re-check"
+        else:
+            running = self._connecting(connection.segment + 1)
+        text = f"connection {self.connected}/{self.segments}: segment {connection.segment} {outcome}"
+        self.report("connection", text, running)
+        if done:
+            self.report("smoothing", "smoothing and the dense re-check", running)
 
     def log_result(self, report: PlanReport) -> None:
         """Forward unless held (then the caller reports "done" after its own result)."""
@@ -313,7 +335,11 @@ class ProgressLogger:
     def log_failure(self, failure: Failure) -> None:
         """Forward; the failure is analysed."""
         self.inner.log_failure(failure)
-        self.report("failure analysis", f"segment {failure.segment} failed: {len(failure.interference)} contacts")
+        self.report(
+            "failure analysis",
+            f"segment {failure.segment} failed: {len(failure.interference)} contacts",
+            "writing the report",
+        )
 
     def log_text(self, text: str, level: str = "INFO") -> None:
         """Forward; re-seeding adds segments to connect."""
@@ -321,7 +347,14 @@ class ProgressLogger:
         m = RESEEDED.search(text)
         if m is not None:
             self.segments += int(m.group(1))
-            self.report("connection", f"connection {self.connected}/{self.segments}: {text}")
+        seg = SEGMENT_LINE.match(text)
+        if seg is not None:
+            # a retry of the segment running: it is still the one searched, now this way
+            self.report(
+                "connection",
+                f"connection {self.connected}/{self.segments}: {text}",
+                f"{self._connecting(int(seg.group(1)))}: {seg.group(2)}",
+            )
 
 
 # --- one take, planned ------------------------------------------------------------------------------

@@ -22,8 +22,10 @@ from sim.recording import load_recording
 EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 #: Modules the planning after a capture needs.
 PIPELINE_MODULES = ("planner.pipeline", "passage.run", "passage.replan")
-#: Frames a virtual user's failure screen stays up (nobody is there to choose).
+#: Frames a virtual user's failure screen stays up headless (nobody is there to choose).
 SCRIPT_CHOICE_FRAMES = 45
+#: Frames it stays up in a window, paced at 30 fps: 12 s, time to read the suggestion.
+SCRIPT_READ_FRAMES = 360
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -160,7 +162,9 @@ def cmd_teleop(args: argparse.Namespace) -> int:
             realtime=args.realtime,
             max_seconds=max_seconds,
             # a virtual user chooses nothing: show the outcome briefly, then end
-            choice_frames=SCRIPT_CHOICE_FRAMES if scripted else None,
+            # in a window the screens keep time: the failure stays up long enough to read
+            pace_screens=not args.headless,
+            choice_frames=(SCRIPT_CHOICE_FRAMES if args.headless else SCRIPT_READ_FRAMES) if scripted else None,
             animation_passes=1 if scripted else None,
             live=live,
             stop=stop,

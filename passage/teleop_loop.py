@@ -77,13 +77,18 @@ class LiveCapture:
 
 
 def progress_lines(job: PlanJob, latest: Progress | None, history: Sequence[Progress], elapsed: float) -> list[str]:
-    """The planning screen: which take, the stage running, the time, and the last events."""
+    """The planning screen: which take, what runs now and for how long, the time, and the last events."""
     take = job.prefix.takes + 1
     where = "from the start" if not job.prefix.takes else f"from seed {job.prefix.segments}"
+    if latest is None:
+        now = "now: starting the planning process"
+    else:
+        since = max(0.0, elapsed - latest.t)
+        now = f"now: {latest.running or latest.stage}, for {since:.1f} s"
     lines = [
         f"planning take {take} ({where}): {job.recording}",
-        f"stage: {latest.stage}" if latest is not None else "stage: starting the planning process",
-        f"{elapsed:.1f} s (the pipeline runs in its own process)   Esc cancels",
+        now,
+        f"{elapsed:.1f} s in all (the pipeline runs in its own process)   Esc cancels",
         "",
     ]
     lines += [f"{p.t:6.2f} s  {p.text}" for p in history[-PROGRESS_LINES:]]
@@ -211,6 +216,7 @@ def teleop_loop(
     seed: int | None = None,
     params: PipelineParams | None = None,
     realtime: bool = False,
+    pace_screens: bool = False,
     max_seconds: float | None = None,
     next_device: Callable[[Prefix], InputDevice] | None = None,
     choice_frames: int | None = None,
@@ -241,6 +247,9 @@ def teleop_loop(
         seed: The pipeline's seed.
         params: Pipeline parameters.
         realtime: Pace the session and the screens to the wall clock.
+        pace_screens: Pace the failure and success screens to the wall clock even
+            without ``realtime`` (a window someone reads: ``choice_frames`` then last
+            their frames at 30 fps).
         max_seconds: Session time limit of each take [s].
         next_device: Makes the device of a re-recorded take from the prefix (virtual users in tests).
         choice_frames: Frames the failure screen waits for a choice (None: until one).
@@ -313,7 +322,7 @@ def teleop_loop(
                         radius=world.part_radius,
                         title=outcome.message,
                         passes=animation_passes,
-                        realtime=realtime,
+                        realtime=realtime or pace_screens,
                         on_frame=on_screen,
                     )
                     return TeleopOutcome("ok", outcome.message, tuple(sessions), tuple(takes), str(report), outcome)
@@ -323,7 +332,12 @@ def teleop_loop(
                     return TeleopOutcome(outcome.status, outcome.message, tuple(sessions), tuple(takes), rep, outcome)
                 overlay = overlay_of(failure, outcome.prefix)
                 choice = choose_after_failure(
-                    view, device, overlay, max_frames=choice_frames, realtime=realtime, on_frame=on_screen
+                    view,
+                    device,
+                    overlay,
+                    max_frames=choice_frames,
+                    realtime=realtime or pace_screens,
+                    on_frame=on_screen,
                 )
                 if choice is not Choice.REPLAN:
                     return TeleopOutcome(

@@ -244,3 +244,20 @@ def test_depths_read_as_unsigned_lengths() -> None:
     assert depth_text("wall", 1.234) == "wall: 1.2 deep"
     assert depth_text("wall", -15.474) == "wall: 15 away"
     assert depth_text("wall", -0.5083) == "wall: 0.51 away"
+
+
+def test_the_overlay_carries_the_clearance_deficit_when_the_failure_has_one() -> None:
+    from types import SimpleNamespace
+
+    from passage.replan import Prefix, overlay_of
+
+    base = {
+        "nearest_pair": ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
+        "interference": (),
+        "suggestion": "s",
+        "segment": 3,
+    }
+    prefix = Prefix.at((-25.0, 0.0, 0.0))
+    assert overlay_of(SimpleNamespace(**base), prefix).clearance_deficit is None  # type: ignore[arg-type]
+    got = overlay_of(SimpleNamespace(**base, clearance_deficit=0.35), prefix)  # type: ignore[arg-type]
+    assert got.clearance_deficit == 0.35

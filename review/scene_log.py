@@ -162,7 +162,7 @@ class SceneGeometry:
 
 
 def default_blueprint(scene: SceneSpec | None = None) -> rrb.Blueprint:
-    """The layout: the 3D scene (top-down for 2D scenes), penetration and force, retraction, the text log."""
+    """The layout: the 3D scene (top-down for 2D scenes), penetration, force (each its own plot), retraction, the text log."""
     eye = None
     if scene is not None:
         lo = np.array(scene.bounds_low, dtype=np.float64)
@@ -184,11 +184,11 @@ def default_blueprint(scene: SceneSpec | None = None) -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Spatial3DView(name="scene", origin="/", contents=["+ /**", "- /log"], eye_controls=eye),
             rrb.Vertical(
+                # apart: penetration (<= the max, about 1) beside force (hundreds) would read as a flat 0
                 rrb.TimeSeriesView(
-                    name="penetration and force",
-                    origin="/user",
-                    contents=["+ $origin/penetration", "+ $origin/force"],
+                    name="penetration [scene units]", origin="/user", contents=["+ $origin/penetration"]
                 ),
+                rrb.TimeSeriesView(name="force [force units]", origin="/user", contents=["+ $origin/force"]),
                 rrb.TimeSeriesView(name="retraction (PD, steps)", origin="/retraction"),
                 rrb.TextLogView(name="stages", origin="/"),
             ),

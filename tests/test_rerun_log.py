@@ -337,7 +337,7 @@ def test_review_runs_the_venv_viewer(success_run: Run, monkeypatch: pytest.Monke
     from passage.cli import main
 
     calls: list[list[str]] = []
-    monkeypatch.setattr(review, "run_viewer", lambda cmd, env: calls.append(cmd) or 0)
+    monkeypatch.setattr(review, "run_viewer", lambda cmd, env, **kw: calls.append(cmd) or 0)
     assert main(["review", str(success_run.rrd_path)]) == 0
     assert main(["review", "--web", "--port", "9123", str(success_run.rrd_path)]) == 0
     native, web = calls

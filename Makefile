@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 export RERUN_ANALYTICS := off
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup demo test lint typecheck pytest bench clean
+.PHONY: setup demo test lint typecheck pytest bench screenshots clean
 
 setup: $(STAMP)
 
@@ -33,6 +33,10 @@ test: lint typecheck pytest
 
 bench: setup
 	$(VENV)/bin/passage bench
+
+# the README's pictures from real windows under Xvfb (not part of test; installs its tools as root)
+screenshots: setup
+	PY=$(PY) tools/screenshots.sh
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import gc
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import pybullet as p
 import pytest
@@ -46,3 +47,44 @@ def lhole8() -> Iterator[World]:
 def lhole22() -> Iterator[World]:
     """The Fig. 7 case: the arms are thicker than the hole."""
     yield from _world("lhole", radius=2.2)
+
+
+@pytest.fixture
+def lhole3d() -> Iterator[World]:
+    """The 3D L-in-a-hole at radius 5."""
+    yield from _world("lhole3d", radius=5.0)
+
+
+@pytest.fixture
+def display() -> Iterator[None]:
+    """pygame's event queue needs the video system: a dummy 64 x 64 window, closed afterwards."""
+    from haptics._pygame import pygame
+
+    pygame.display.init()
+    pygame.display.set_mode((64, 64))
+    pygame.event.clear()
+    yield
+    pygame.display.quit()
+
+
+@pytest.fixture
+def attach_pad() -> Iterator[Callable[..., Any]]:
+    """Attaches virtual SDL pads (`haptics.devices.virtual_pad.VirtualPad`); all unplugged afterwards.
+
+    Their events reach pygame's queue once the video system runs (a window,
+    or the session's own).
+    """
+    from haptics._pygame import pygame
+    from haptics.devices.virtual_pad import VirtualPad
+
+    pads: list[VirtualPad] = []
+
+    def attach(**kwargs: Any) -> VirtualPad:
+        pad = VirtualPad(**kwargs)
+        pads.append(pad)
+        return pad
+
+    yield attach
+    for pad in pads:
+        pad.detach()
+    assert pygame.joystick.get_count() == 0, "a virtual pad was left attached"

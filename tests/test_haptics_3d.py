@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -10,21 +10,13 @@ import pytest
 
 from haptics import Frame, GamepadDevice, KeyboardDevice, TopView, run_session
 from haptics._pygame import pygame
-from haptics.devices import DeviceView, Speeds
+from haptics.devices import Command, DeviceView, Speeds
+from haptics.devices.virtual_pad import VirtualPad
 from haptics.window import Pane, rgb
-from sim import World, load_scene
+from sim import World
 
-L1, R1 = 4, 5
-
-
-@pytest.fixture
-def lhole3d() -> Iterator[World]:
-    """The 3D L-in-a-hole at radius 5, released afterwards."""
-    world = World(load_scene("lhole3d", {"radius": 5.0}))
-    try:
-        yield world
-    finally:
-        world.close()
+#: The conftest fixture: attaches a virtual SDL pad.
+AttachPad = Callable[..., VirtualPad]
 
 
 def _pane_pixels(surface: pygame.Surface, pane: Pane, color: tuple[int, int, int]) -> int:
@@ -34,19 +26,21 @@ def _pane_pixels(surface: pygame.Surface, pane: Pane, color: tuple[int, int, int
     return int(np.sum(np.all(rgb_ == np.asarray(color), axis=2)))
 
 
-def _button(button: int, iid: int = 0) -> pygame.event.Event:
-    return pygame.event.Event(pygame.JOYBUTTONDOWN, instance_id=iid, joy=iid, button=button)
-
-
-def _axis(axis: int, value: float, iid: int = 0) -> pygame.event.Event:
-    return pygame.event.Event(pygame.JOYAXISMOTION, instance_id=iid, joy=iid, axis=axis, value=value)
-
-
-def _deliver(device: GamepadDevice, *events: pygame.event.Event) -> None:
-    for e in events:
-        pygame.event.post(e)
-    for e in pygame.event.get():  # the same path the session takes
+def _poll(device: GamepadDevice) -> Command:
+    """The device's command after the pending events, handed over as the session does."""
+    for e in pygame.event.get():
         device.handle_event(e)
+    return device.poll(_view())
+
+
+def _click(pad: VirtualPad, device: GamepadDevice, *buttons: str) -> None:
+    """Press and release ``buttons`` on ``pad``, each seen by ``device``."""
+    for b in buttons:
+        pad.press(b)
+    _poll(device)
+    for b in buttons:
+        pad.release(b)
+    _poll(device)
 
 
 def _view() -> DeviceView:
@@ -91,54 +85,51 @@ def test_se2_window_keeps_a_single_unclipped_top_view(lhole5: World) -> None:
         view.close()
 
 
-def test_l1_switches_the_left_stick_to_x_z_and_moves_the_commanded_z(lhole3d: World, tmp_path: Path) -> None:
-    pad = GamepadDevice("se3")
+def test_l1_switches_the_left_stick_to_x_z_and_moves_the_commanded_z(
+    lhole3d: World, tmp_path: Path, attach_pad: AttachPad
+) -> None:
+    pad = attach_pad()
+    device = GamepadDevice("se3")
     seen: list[Frame] = []
 
     def hook(frame: Frame, window: TopView) -> None:
         if not seen:
-            pygame.event.post(_button(L1))
-            pygame.event.post(_axis(1, -1.0))  # left stick pushed up
+            pad.press("leftshoulder")
+            pad.move("lefty", -1.0)  # left stick pushed up
         seen.append(frame)
 
     run_session(
-        lhole3d, pad, max_penetration=0.5, out=tmp_path / "p.jsonl", max_seconds=0.3, on_frame=hook, headless=True
+        lhole3d, device, max_penetration=0.5, out=tmp_path / "p.jsonl", max_seconds=0.3, on_frame=hook, headless=True
     )
     start = np.asarray(lhole3d.scene.start)
     last = np.asarray(seen[-1].state.commanded)
-    assert pad.translate_mode == "x-z"
+    assert device.translate_mode == "x-z"
     assert last[2] - start[2] > 1.0  # up on the stick is +z now
     assert last[1] == pytest.approx(start[1], abs=1e-9)  # and no longer +y
     assert seen[-1].mode is not None and "x-z" in seen[-1].mode  # shown on screen
 
 
-def test_shoulders_cycle_the_stick_axes_and_back(display3d: None) -> None:
-    pad = GamepadDevice("se3", speeds=Speeds(linear=10.0, angular=1.0))
-    _deliver(pad, _axis(1, -1.0), _axis(3, 1.0))
-    vx, vy, vz, wx, wy, wz = pad.poll(_view()).twist
+def test_shoulders_cycle_the_stick_axes_and_back(display: None, attach_pad: AttachPad) -> None:
+    pad = attach_pad()
+    device = GamepadDevice("se3", speeds=Speeds(linear=10.0, angular=1.0))
+    pad.move("lefty", -1.0)
+    pad.move("rightx", 1.0)
+    vx, vy, vz, wx, wy, wz = _poll(device).twist
     assert vy == pytest.approx(10.0) and vz == 0.0 and wz == pytest.approx(-1.0) and wx == 0.0
-    _deliver(pad, _button(L1), _button(R1))
-    vx, vy, vz, wx, wy, wz = pad.poll(_view()).twist
+    _click(pad, device, "leftshoulder", "rightshoulder")
+    vx, vy, vz, wx, wy, wz = _poll(device).twist
     assert vy == 0.0 and vz == pytest.approx(10.0)
     assert wz == 0.0 and wx == pytest.approx(1.0)  # the right stick's x now rolls
-    assert pad.poll(_view()).buttons == frozenset()  # switching is not a session action
-    _deliver(pad, _button(L1), _button(R1))
-    assert (pad.translate_mode, pad.rotate_mode) == ("x-y", "yaw-pitch")
-    assert "L1/R1" in pad.help
+    assert _poll(device).buttons == frozenset()  # switching is not a session action
+    _click(pad, device, "leftshoulder", "rightshoulder")
+    assert (device.translate_mode, device.rotate_mode) == ("x-y", "yaw-pitch")
+    assert "L1/R1" in device.help
 
 
-def test_se2_shoulders_change_nothing(display3d: None) -> None:
-    pad = GamepadDevice("se2", speeds=Speeds(linear=10.0, angular=1.0))
-    _deliver(pad, _axis(1, -1.0), _button(L1), _button(R1))
-    assert pad.poll(_view()).twist == pytest.approx((0.0, 10.0, 0.0))
-    assert pad.mode is None
-
-
-@pytest.fixture
-def display3d() -> Iterator[None]:
-    """pygame's event queue needs the video system: a dummy 64 x 64 window."""
-    pygame.display.init()
-    pygame.display.set_mode((64, 64))
-    pygame.event.clear()
-    yield
-    pygame.display.quit()
+def test_se2_shoulders_change_nothing(display: None, attach_pad: AttachPad) -> None:
+    pad = attach_pad()
+    device = GamepadDevice("se2", speeds=Speeds(linear=10.0, angular=1.0))
+    pad.move("lefty", -1.0)
+    _click(pad, device, "leftshoulder", "rightshoulder")
+    assert _poll(device).twist == pytest.approx((0.0, 10.0, 0.0))
+    assert device.mode is None

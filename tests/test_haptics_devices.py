@@ -1,8 +1,6 @@
-"""Input devices through pygame's real event queue (SDL dummy driver, synthetic events)."""
+"""Keyboard and virtual user through pygame's real event queue (SDL dummy driver); the pad: test_gamepad_sdl."""
 
 from __future__ import annotations
-
-from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -11,25 +9,13 @@ from haptics._pygame import pygame
 from haptics.devices import (
     Button,
     DeviceView,
-    GamepadDevice,
     KeyboardDevice,
     ScriptedDevice,
     Speeds,
     apply_dead_zone,
     open_device,
 )
-from haptics.devices.gamepad import UNPLUGGED
 from sim import DeviceError, load_scene
-
-
-@pytest.fixture
-def display() -> Iterator[None]:
-    """pygame's event queue needs the video system: a dummy 64 x 64 window."""
-    pygame.display.init()
-    pygame.display.set_mode((64, 64))
-    pygame.event.clear()
-    yield
-    pygame.display.quit()
 
 
 def _view(q: tuple[float, ...] = (0.0, 0.0, 0.0), t: float = 0.0) -> DeviceView:
@@ -37,15 +23,11 @@ def _view(q: tuple[float, ...] = (0.0, 0.0, 0.0), t: float = 0.0) -> DeviceView:
     return DeviceView(t=t, dt=1 / 60, commanded=a, actual=a)
 
 
-def _deliver(device: GamepadDevice | KeyboardDevice, *events: pygame.event.Event) -> None:
+def _deliver(device: KeyboardDevice, *events: pygame.event.Event) -> None:
     for e in events:
         pygame.event.post(e)
     for e in pygame.event.get():  # the same path the session takes
         device.handle_event(e)
-
-
-def _axis(iid: int, axis: int, value: float) -> pygame.event.Event:
-    return pygame.event.Event(pygame.JOYAXISMOTION, instance_id=iid, joy=iid, axis=axis, value=value)
 
 
 def test_dead_zone_reads_small_deflection_as_zero_and_rescales_the_rest() -> None:
@@ -53,38 +35,6 @@ def test_dead_zone_reads_small_deflection_as_zero_and_rescales_the_rest() -> Non
     assert apply_dead_zone(-0.15, 0.15) == 0.0
     assert apply_dead_zone(1.0, 0.15) == pytest.approx(1.0)
     assert apply_dead_zone(-0.575, 0.15) == pytest.approx(-0.5)
-
-
-def test_left_stick_translates_and_right_stick_rotates(display: None) -> None:
-    pad = GamepadDevice("se2", speeds=Speeds(linear=10.0, angular=1.0))
-    _deliver(pad, _axis(7, 0, 1.0), _axis(7, 1, -0.05))  # full right, a drift inside the dead zone
-    vx, vy, wz = pad.poll(_view()).twist
-    assert vx == pytest.approx(10.0) and vy == 0.0 and wz == 0.0
-    _deliver(pad, _axis(7, 0, 0.0), _axis(7, 1, -1.0), _axis(7, 3, -1.0))  # stick up, right stick left
-    vx, vy, wz = pad.poll(_view()).twist
-    assert vx == 0.0 and vy == pytest.approx(10.0) and wz == pytest.approx(1.0)
-    assert pad.instance_ids == (7,)
-
-
-def test_pad_buttons_map_to_session_actions_once_per_press(display: None) -> None:
-    pad = GamepadDevice("se2")
-    down = [pygame.event.Event(pygame.JOYBUTTONDOWN, instance_id=3, joy=3, button=b) for b in (0, 3, 6)]
-    _deliver(pad, *down)
-    assert pad.poll(_view()).buttons == {Button.RECORD, Button.RAISE_MAX, Button.QUIT}
-    assert pad.poll(_view()).buttons == frozenset()
-
-
-def test_unplugged_pad_stops_commanding_and_the_keyboard_carries_on(display: None) -> None:
-    pad = GamepadDevice("se2", speeds=Speeds(linear=10.0, angular=1.0))
-    _deliver(pad, _axis(2, 0, 1.0))
-    assert pad.connected and pad.poll(_view()).twist[0] > 0
-    _deliver(pad, pygame.event.Event(pygame.JOYDEVICEREMOVED, instance_id=2))
-    assert not pad.connected
-    assert pad.status == UNPLUGGED
-    assert pad.poll(_view()).twist == (0.0, 0.0, 0.0)
-    assert "WASD" in pad.help  # the window's help line switches to the keys
-    _deliver(pad, pygame.event.Event(pygame.KEYDOWN, key=pygame.K_a, mod=0, unicode="a", scancode=0))
-    assert pad.poll(_view()).twist[0] == pytest.approx(-10.0)
 
 
 def test_keyboard_held_keys_and_presses(display: None) -> None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +11,7 @@ import pytest
 
 from haptics import NEAREST_COLOR, Choice, GamepadDevice, KeyboardDevice, ScriptedDevice, TopView, choose_after_failure
 from haptics._pygame import pygame
+from haptics.devices.virtual_pad import VirtualPad
 from haptics.window import INTERFERENCE_COLOR, PATH_COLOR
 from passage.cli import main
 from passage.replan import PlanJob, PlanOutcome, Prefix, Progress, overlay_of
@@ -67,7 +68,7 @@ def test_a_blocked_plan_reports_its_progress_from_the_planning_process(blocked) 
     [
         ("keyboard", _key(pygame.K_SPACE), Choice.REPLAN),
         ("keyboard", _key(pygame.K_ESCAPE), Choice.QUIT),
-        ("gamepad", pygame.event.Event(pygame.JOYBUTTONDOWN, instance_id=0, joy=0, button=0), Choice.REPLAN),
+        ("gamepad", "a", Choice.REPLAN),  # a button of a virtual pad
         ("script", _key(pygame.K_RETURN), Choice.REPLAN),
     ],
 )
@@ -75,11 +76,13 @@ def test_failure_screen_draws_the_nearest_pair_and_takes_the_users_choice(
     blocked,  # noqa: ANN001
     tmp_path: Path,
     device: str,
-    event: pygame.event.Event,
+    event: pygame.event.Event | str,
     choice: Choice,
+    attach_pad: Callable[..., VirtualPad],
 ) -> None:
     outcome, _, _ = blocked
     scene = load_scene("lhole", {"radius": 2.2})
+    pad = attach_pad() if isinstance(event, str) else None
     dev = {
         "keyboard": lambda: KeyboardDevice("se2"),
         "gamepad": lambda: GamepadDevice("se2"),
@@ -91,7 +94,10 @@ def test_failure_screen_draws_the_nearest_pair_and_takes_the_users_choice(
     def hook(frame: int, view: TopView) -> None:
         if frame == 2:
             view.save(shot)
-            pygame.event.post(event)
+            if pad is not None:
+                pad.press(str(event))
+            else:
+                pygame.event.post(event)
 
     view = TopView(scene, headless=True)
     try:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -10,12 +11,15 @@ import pytest
 
 from haptics import FORCE_COLOR, Frame, GamepadDevice, KeyboardDevice, ScriptedDevice, TopView, run_session
 from haptics._pygame import pygame
+from haptics.devices.virtual_pad import VirtualPad
 from haptics.proxy import PhysicsProxy, penetration_limit
 from passage.cli import main
 from sim import ParameterError, World
 from sim.recording import RecordingHeader, load_recording, samples_from_configs, write_recording
 
 REPO = Path(__file__).resolve().parents[1]
+#: The conftest fixture: attaches a virtual SDL pad.
+AttachPad = Callable[..., VirtualPad]
 
 # The L's long arm ends 13.5 ahead of its origin: at y = 15 its tip meets wall_top's face
 # (x = -3.5) when the origin is at x = -17. Driving the origin to -12 pushes 5 deep.
@@ -114,15 +118,20 @@ def test_the_part_never_touches_two_obstacles_at_once(lhole5: World, tmp_path: P
         assert len(touched) <= 1
 
 
-def test_gamepad_session_through_the_event_path(lhole5: World, tmp_path: Path) -> None:
+def test_gamepad_session_through_the_event_path(lhole5: World, tmp_path: Path, attach_pad: AttachPad) -> None:
     """Record on A, push the left stick right, unplug: the keyboard carries on and Esc quits."""
-    pad = GamepadDevice("se2")
-    script = {
-        1: [pygame.event.Event(pygame.JOYBUTTONDOWN, instance_id=0, joy=0, button=0)],
-        2: [pygame.event.Event(pygame.JOYAXISMOTION, instance_id=0, joy=0, axis=0, value=1.0)],
-        40: [pygame.event.Event(pygame.JOYDEVICEREMOVED, instance_id=0)],
-        50: [pygame.event.Event(pygame.KEYDOWN, key=pygame.K_w, mod=0, unicode="w", scancode=0)],
-        70: [pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0, unicode="", scancode=0)],
+    pad = attach_pad()
+    device = GamepadDevice("se2")
+    script: dict[int, Callable[[], object]] = {
+        1: lambda: pad.press("a"),
+        2: lambda: pad.move("leftx", 1.0),
+        40: pad.detach,
+        50: lambda: pygame.event.post(
+            pygame.event.Event(pygame.KEYDOWN, key=pygame.K_w, mod=0, unicode="w", scancode=0)
+        ),
+        70: lambda: pygame.event.post(
+            pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0, unicode="", scancode=0)
+        ),
     }
     statuses: list[str | None] = []
     xs: list[float] = []
@@ -131,12 +140,12 @@ def test_gamepad_session_through_the_event_path(lhole5: World, tmp_path: Path) -
         n = len(statuses)
         statuses.append(frame.status)
         xs.append(float(frame.state.q[0]))
-        for e in script.get(n, []):
-            pygame.event.post(e)
+        if n in script:
+            script[n]()
         if n == 45:
             view.save(tmp_path / "unplugged.png")
 
-    result = run_session(lhole5, pad, max_penetration=1.0, out=tmp_path / "pad.jsonl", on_frame=hook, max_seconds=5)
+    result = run_session(lhole5, device, max_penetration=1.0, out=tmp_path / "pad.jsonl", on_frame=hook, max_seconds=5)
     assert result.ended_by == "quit" and result.frames == 71
     rec = load_recording(result.recording)
     assert rec.header.device == "gamepad"
@@ -147,34 +156,25 @@ def test_gamepad_session_through_the_event_path(lhole5: World, tmp_path: Path) -
     assert _pixels(pygame.image.load(str(tmp_path / "unplugged.png")), (170, 60, 20)) > 20  # the status text
 
 
-class _FakePad:
-    """What pygame.joystick.Joystick returns for a replugged pad (no hardware here)."""
-
-    def __init__(self, device_index: int) -> None:
-        self.device_index = device_index
-
-    def get_instance_id(self) -> int:
-        return 7  # SDL gives a replugged pad a new instance id
-
-    def get_name(self) -> str:
-        return "fake pad"
-
-    def rumble(self, low: float, high: float, duration: int) -> bool:
-        return False
-
-
 def test_a_replugged_pad_resumes_and_the_recording_runs_on(
-    lhole5: World, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    lhole5: World, tmp_path: Path, attach_pad: AttachPad
 ) -> None:
-    pad = GamepadDevice("se2")
-    monkeypatch.setattr(pygame.joystick, "Joystick", _FakePad)
-    script = {
-        1: [pygame.event.Event(pygame.JOYBUTTONDOWN, instance_id=0, joy=0, button=0)],
-        2: [pygame.event.Event(pygame.JOYAXISMOTION, instance_id=0, joy=0, axis=0, value=1.0)],
-        20: [pygame.event.Event(pygame.JOYDEVICEREMOVED, instance_id=0)],
-        30: [pygame.event.Event(pygame.JOYDEVICEADDED, device_index=0)],
-        32: [pygame.event.Event(pygame.JOYAXISMOTION, instance_id=7, joy=0, axis=1, value=1.0)],
-        60: [pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0, unicode="", scancode=0)],
+    first = attach_pad()
+    device = GamepadDevice("se2")
+    pads = [first]
+
+    def replug() -> None:
+        pads.append(attach_pad())  # SDL gives a replugged pad a new instance id
+
+    script: dict[int, Callable[[], object]] = {
+        1: lambda: first.press("a"),
+        2: lambda: first.move("leftx", 1.0),
+        20: first.detach,
+        30: replug,
+        32: lambda: pads[-1].move("lefty", 1.0),
+        60: lambda: pygame.event.post(
+            pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0, unicode="", scancode=0)
+        ),
     }
     statuses: list[str | None] = []
     ys: list[float] = []
@@ -183,14 +183,14 @@ def test_a_replugged_pad_resumes_and_the_recording_runs_on(
         n = len(statuses)
         statuses.append(frame.status)
         ys.append(float(frame.state.q[1]))
-        for e in script.get(n, []):
-            pygame.event.post(e)
+        if n in script:
+            script[n]()
 
-    result = run_session(lhole5, pad, max_penetration=1.0, out=tmp_path / "pad.jsonl", on_frame=hook, max_seconds=5)
+    result = run_session(lhole5, device, max_penetration=1.0, out=tmp_path / "pad.jsonl", on_frame=hook, max_seconds=5)
     assert result.ended_by == "quit" and len(result.recordings) == 1
     assert statuses[25].startswith("gamepad unplugged")
-    assert statuses[35] == "gamepad connected: fake pad"
-    assert pad.connected and pad.instance_ids == (7,)
+    assert statuses[35] == "gamepad connected: Virtual Controller"
+    assert device.connected and device.instance_ids == (pads[-1].instance_id,) != (first.instance_id,)
     assert abs(ys[31] - ys[22]) < 0.05  # unplugged: nothing drives
     assert abs(ys[58] - ys[34]) > 1.0  # the replugged pad's stick drives again
     rec = load_recording(result.recording)

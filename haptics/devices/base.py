@@ -98,8 +98,8 @@ class InputDevice(ABC):
     """An input device driving the teleop loop.
 
     The session hands every pygame event to `handle_event`, then calls `poll`
-    once per frame. Devices keep their state from events only (never from
-    polling the hardware), so synthetic events exercise the real path.
+    once per frame. Devices keep their state from events (a pad's axes are
+    read once more when it is opened), so events exercise the real path.
 
     Attributes:
         name: What the recording header calls this device.

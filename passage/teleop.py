@@ -36,6 +36,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5")
     p.add_argument("--device", default="auto", help="auto, gamepad, keyboard or script:FILE.jsonl (the virtual user)")
+    p.add_argument(
+        "--pad-map",
+        default=None,
+        metavar="MAP",
+        help="raw numbers of a pad SDL has no mapping for: xinput (default), standard, "
+        "or SDL mapping fields like leftx:a0,lefty:a1,rightx:a3,a:b0 (aN~ inverts)",
+    )
     p.add_argument("--max-penetration", default=None, help="the user's max penetration [scene units] (default 1.0)")
     p.add_argument("--out", default=None, help="recording to write (default runs/teleop/teleop-TIME.jsonl)")
     p.add_argument("--headless", action="store_true", help="SDL's dummy video driver; runs as fast as it can")
@@ -114,7 +121,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
         from haptics._pygame import use_dummy_video
 
         use_dummy_video()  # before pygame starts any subsystem
-    from haptics import StopSignals, TopView, open_device, penetration_limit
+    from haptics import PadMap, StopSignals, TopView, open_device, penetration_limit
 
     # Every input is checked before anything is opened or written (issue 8).
     given_pen = _number("--max-penetration", args.max_penetration)
@@ -135,7 +142,8 @@ def cmd_teleop(args: argparse.Namespace) -> int:
         for path in (report, rrd):
             if path.exists():
                 raise ParameterError(f"{path} exists (the plan outputs go beside --out); choose another --out")
-    device = open_device(args.device, scene)
+    pad_map = None if args.pad_map is None else PadMap.parse(args.pad_map)
+    device = open_device(args.device, scene, pad_map=pad_map)
     view = TopView(scene, headless=args.headless)
     scripted = device.records_everything
     with contextlib.ExitStack() as stack:

@@ -275,6 +275,24 @@ def test_the_default_raw_map_is_the_xinput_order(attach: AttachPad) -> None:
     device.close()
 
 
+def test_open_device_hands_the_pad_map_to_the_raw_fallback(attach: AttachPad) -> None:
+    scene = load_scene("lhole", {"radius": 5})
+    pad = attach(controller=False, layout=STANDARD)  # SDL's order, on a pad SDL does not know
+    for axis in ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger"):
+        pad.move(axis, 0.0)
+    pad.move("rightx", 1.0)  # raw axis 2
+    given = open_device("gamepad", scene, pad_map=PadMap.parse("standard"))
+    default = open_device("gamepad", scene)  # xinput: raw axis 2 is the left trigger, unused in se2
+    assert isinstance(given, GamepadDevice) and isinstance(default, GamepadDevice)
+    for e in pygame.event.get():
+        given.handle_event(e)
+        default.handle_event(e)
+    assert _twist(given) == pytest.approx(_only("se2", wz=-1.0))
+    assert _twist(default) == _only("se2")
+    given.close()
+    default.close()
+
+
 def test_pad_map_text_round_trips_and_names_what_is_wrong() -> None:
     assert PadMap.parse(SHUFFLED).text() == SHUFFLED
     assert PadMap.parse("standard") == STANDARD and PadMap.parse(XINPUT.text()) == XINPUT

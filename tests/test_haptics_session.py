@@ -354,6 +354,8 @@ def test_every_captured_sample_reaches_the_sample_hook_with_the_ghost(lhole5: Wo
         (["--device", "script:missing.jsonl"], "no such file"),
         (["--device", "bogus"], "unknown device"),
         (["--rrd", "live.txt"], "--rrd must be an .rrd file"),
+        (["--pad-map", "leftz:a0"], "unknown axis name(s) leftz"),
+        (["--pad-map", "a:b1,b:b1"], "raw button 1 is bound twice"),
     ],
 )
 def test_bad_teleop_input_is_one_line_exit_2_and_writes_nothing(

@@ -23,6 +23,7 @@ from sim import DeviceError, World, load_scene
 SPEEDS = Speeds(linear=10.0, angular=1.0)
 SE2 = ("vx", "vy", "wz")
 SE3 = ("vx", "vy", "vz", "wx", "wy", "wz")
+AXIS_NAMES = ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger")
 NO_RUMBLE_NOTE = "no rumble: watch the force arrow"
 
 AttachPad = Callable[..., VirtualPad]
@@ -70,6 +71,8 @@ def test_a_pad_at_rest_commands_exactly_zero(attach: AttachPad, space: str) -> N
     assert raw.get_instance_id() == pad.instance_id
     assert raw.get_axis(4) == pytest.approx(-1.0, abs=1e-4) and raw.get_axis(5) == pytest.approx(-1.0, abs=1e-4)
     assert all(v == 0.0 for v in _twist(device).values())
+    # each axis at rest, not two triggers cancelling out
+    assert device.pads[pad.instance_id].axes == dict.fromkeys(AXIS_NAMES, 0.0)
     pad.move("rightx", 1.0)
     pad.move("righttrigger", 1.0)
     assert any(v != 0.0 for v in _twist(device).values())
@@ -244,9 +247,10 @@ def test_a_pad_sdl_does_not_know_is_read_raw_through_a_custom_map(attach: Attach
     assert [p.kind for p in device.pads.values()] == ["raw"]
     assert "raw map" in (device.status or "")
     # a plain joystick reports no rest position: push every axis to it, as a real pad does on plugging in
-    for axis in ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger"):
+    for axis in AXIS_NAMES:
         pad.move(axis, 0.0)
     assert all(v == 0.0 for v in _twist(device).values())
+    assert device.pads[pad.instance_id].axes == dict.fromkeys(AXIS_NAMES, 0.0)
     pad.move("lefty", -1.0)  # raw axis 0 pushed to +1: inverted, so stick up
     pad.move("righttrigger", 1.0)
     assert _twist(device) == pytest.approx(_only("se3", vy=10.0 / np.sqrt(2), vz=10.0 / np.sqrt(2)))
@@ -266,8 +270,10 @@ def test_a_pad_sdl_does_not_know_is_read_raw_through_a_custom_map(attach: Attach
 def test_the_default_raw_map_is_the_xinput_order(attach: AttachPad) -> None:
     pad = attach(controller=False, layout=XINPUT)
     device = GamepadDevice("se3", speeds=SPEEDS)
-    for axis in ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger"):
+    for axis in AXIS_NAMES:
         pad.move(axis, 0.0)
+    _pump(device)
+    assert device.pads[pad.instance_id].axes == dict.fromkeys(AXIS_NAMES, 0.0)  # raw triggers at -1 read 0
     pad.move("righty", -1.0)  # raw axis 4
     assert _twist(device) == pytest.approx(_only("se3", wy=1.0))
     pad.press("start")  # raw button 7
@@ -278,7 +284,7 @@ def test_the_default_raw_map_is_the_xinput_order(attach: AttachPad) -> None:
 def test_open_device_hands_the_pad_map_to_the_raw_fallback(attach: AttachPad) -> None:
     scene = load_scene("lhole", {"radius": 5})
     pad = attach(controller=False, layout=STANDARD)  # SDL's order, on a pad SDL does not know
-    for axis in ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger"):
+    for axis in AXIS_NAMES:
         pad.move(axis, 0.0)
     pad.move("rightx", 1.0)  # raw axis 2
     given = open_device("gamepad", scene, pad_map=PadMap.parse("standard"))

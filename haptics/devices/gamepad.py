@@ -173,10 +173,12 @@ class Pad(ABC):
             self._set(self.axis(int(event.axis), event.value))
         elif event.type in (down, up):
             name = self.button(int(event.button))
-            if name is not None and event.type == down:
+            if name is None:
+                return None
+            if event.type == down:
                 self.held.add(name)
                 return name
-            self.held.discard(name or "")
+            self.held.discard(name)
         return None
 
     def rumble(self, strength: float, duration_ms: int) -> bool:

@@ -108,6 +108,8 @@ class OmplContext:
         self.world = world
         scene = world.scene
         self.space_name = scene.space
+        #: States OMPL's planners asked the validity checker about.
+        self.states_checked = 0
         if scene.space == "se2":
             space = ob.SE2StateSpace()
             bounds = ob.RealVectorBounds(2)
@@ -152,6 +154,7 @@ class OmplContext:
         return s
 
     def _is_valid(self, s: Any) -> bool:
+        self.states_checked += 1
         return self.world.is_valid(self._raw(s))
 
     def path_configs(self, path: Any) -> list[Vec]:

@@ -14,7 +14,16 @@ from sim.space import ConfigLike, Vec
 
 
 def planner_data_size(ctx: OmplContext, planner: Any) -> int:
-    """Number of vertices the planner added to its trees or roadmap."""
+    """Number of vertices the planner added to its trees or roadmap.
+
+    BIT* is the exception: in OMPL 2.0.1's bindings, reading its graph
+    (``getPlannerData``) leaks its vertices, and with them the space
+    information, at exit. For BIT* this is the number of states its validity
+    checker was asked about instead: every vertex it keeps is such a sample,
+    so it bounds the vertex count from above.
+    """
+    if isinstance(planner, og.BITstar):
+        return ctx.states_checked
     pd = ob.PlannerData(ctx.si)
     planner.getPlannerData(pd)
     return int(pd.numVertices())

@@ -712,9 +712,10 @@ class TopView:
             self._clip(pane)
             self._draw_polyline(pane, overlay.prefix, PATH_COLOR)
         self._unclip()
-        self._draw_parts(overlay.seed, PATH_COLOR, width=2)
         for q in overlay.nearest_pair:
             self._draw_parts(q, NEAREST_COLOR, width=3)
+        # the seed over the pair: often the pair's start side is the seed itself, and it is where to go
+        self._draw_parts(overlay.seed, PATH_COLOR, width=2)
         return self._draw_contacts(overlay)
 
     def _panel_rect(self, overlay: PlanOverlay, height: int) -> tuple[int, int, int, int]:

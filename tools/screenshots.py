@@ -148,7 +148,7 @@ def _free_port() -> int:
     return free_port()
 
 
-def viewer_shot(out: Path, chromium: str, wait: float) -> None:
+def viewer_shot(out: Path, chromium: str, wait: float, settle: float) -> None:
     """The Rerun web viewer, in Chromium, on a recording played through the pipeline."""
     work = Path(tempfile.mkdtemp(prefix="passage-viewer-"))
     env = {**os.environ, "RERUN_ANALYTICS": "off", "SDL_VIDEODRIVER": "dummy", "PYTHONPATH": str(REPO)}
@@ -185,17 +185,16 @@ def viewer_shot(out: Path, chromium: str, wait: float) -> None:
             [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--window-size={size}", url],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
         )  # fmt: skip
-        # the viewer's bundle loads under software GL, then the recording streams in: wait for
-        # two grabs alike (everything arrived and drawn), at most ``wait`` seconds
-        time.sleep(40)
+        # the viewer's bundle loads under software GL, then the recording streams in (slowly here):
+        # after ``settle`` seconds, wait for three grabs alike (everything arrived and drawn), at most ``wait``
+        time.sleep(settle)
         end = time.monotonic() + wait
-        last: bytes | None = None
+        seen: list[bytes] = []
         while True:
             grab(work / "viewer.png")
-            now = _pixels(work / "viewer.png")
-            if now == last or time.monotonic() > end:
+            seen.append(_pixels(work / "viewer.png"))
+            if (len(seen) >= 3 and seen[-1] == seen[-2] == seen[-3]) or time.monotonic() > end:
                 break
-            last = now
             time.sleep(15)
         shutil.copy(work / "viewer.png", out / "viewer.png")
         shrink(out / "viewer.png")
@@ -217,14 +216,15 @@ def main() -> None:
     p.add_argument("what", choices=["window", "viewer"])
     p.add_argument("--out", default=str(REPO / "docs"))
     p.add_argument("--chromium", default="chromium")
-    p.add_argument("--wait", type=float, default=300.0, help="most seconds the web viewer gets to load")
+    p.add_argument("--wait", type=float, default=300.0, help="most seconds the recording gets to stream in")
+    p.add_argument("--settle", type=float, default=120.0, help="seconds before the first grab")
     args = p.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.what == "window":
         window_shots(out)
     else:
-        viewer_shot(out, args.chromium, args.wait)
+        viewer_shot(out, args.chromium, args.wait, args.settle)
 
 
 if __name__ == "__main__":

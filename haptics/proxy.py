@@ -23,6 +23,7 @@ import numpy as np
 import pybullet as p
 
 from sim.errors import ParameterError
+from sim.shapes import body_links
 from sim.space import (
     POSITION_DIM,
     Vec,
@@ -167,14 +168,15 @@ class PhysicsProxy:
         cid = self._cid
         p.setTimeStep(self.h, physicsClientId=cid)
         p.setGravity(0, 0, 0, physicsClientId=cid)
-        p.changeDynamics(
-            world.part,
-            -1,
-            linearDamping=self.params.linear_damping,
-            angularDamping=self.params.angular_damping,
-            lateralFriction=0.0,
-            physicsClientId=cid,
-        )
+        for link in world.part_links:  # a part of more than 16 pieces is a multi-link body (`sim.shapes`)
+            p.changeDynamics(
+                world.part,
+                link,
+                linearDamping=self.params.linear_damping,
+                angularDamping=self.params.angular_damping,
+                lateralFriction=0.0,
+                physicsClientId=cid,
+            )
         q0 = world.normalize(start if start is not None else world.scene.start)
         pos, orn = config_to_pose(self.space, q0)
         self._lever = max(float(world.part_radius), 1e-3)
@@ -216,7 +218,8 @@ class PhysicsProxy:
         c = self.params.damping_ratio * math.sqrt(k)
         self.stiffness = k
         for body in (self.world.part, *self.world.obstacle_ids):
-            p.changeDynamics(body, -1, contactStiffness=k, contactDamping=c, physicsClientId=self._cid)
+            for link in body_links(self._cid, body):
+                p.changeDynamics(body, link, contactStiffness=k, contactDamping=c, physicsClientId=self._cid)
         return self.max_penetration
 
     def adjust_max_penetration(self, factor: float) -> float:

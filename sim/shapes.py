@@ -1,4 +1,14 @@
-"""Turning shape specs into PyBullet collision and visual shapes."""
+"""Turning shape specs into PyBullet collision and visual shapes, and bodies of any number of pieces.
+
+A PyBullet compound holds at most `MAX_COMPOUND_CHILDREN` children (Bullet's
+``MAX_COMPOUND_COLLISION_SHAPES``): more boxes crash the process, more mesh
+pieces are dropped without a word. `create_body` therefore builds a body of
+up to 16 pieces as one compound (the fast path every built-in scene takes)
+and a body of more pieces as one multi-link body: the base holds the first 16,
+each further link (a fixed joint at the base's frame) the next 16. One body
+id per part or obstacle keeps every caller's view simple: ``getClosestPoints``
+on the body covers all its links, and the body's id names the obstacle.
+"""
 
 from __future__ import annotations
 
@@ -73,18 +83,36 @@ def _is_convex(shape: MeshShape) -> bool:
         return False
 
 
+#: Most children one PyBullet compound holds (Bullet's ``MAX_COMPOUND_COLLISION_SHAPES``).
+MAX_COMPOUND_CHILDREN = 16
+
+
+def chunks(shapes: Sequence[Shape], size: int = MAX_COMPOUND_CHILDREN) -> list[tuple[Shape, ...]]:
+    """``shapes`` cut into consecutive groups of at most ``size`` (one compound each)."""
+    return [tuple(shapes[i : i + size]) for i in range(0, len(shapes), size)]
+
+
 def create_collision_shape(client: int, shapes: Sequence[Shape], *, concave_ok: bool) -> int:
     """One PyBullet collision shape (a compound when there are several children).
 
     Args:
         client: PyBullet client id.
-        shapes: The children, in the owner's frame.
+        shapes: The children, in the owner's frame, at most `MAX_COMPOUND_CHILDREN`
+            (`create_body` splits more into links).
         concave_ok: Whether a mesh may be kept as a concave triangle mesh
             (static obstacles only; a moving or penetrable part must be convex
             pieces, see NOTES.md).
+
+    Raises:
+        SceneError: no shapes, or more than one compound holds.
     """
     if not shapes:
         raise SceneError("a body needs at least one shape")
+    if len(shapes) > MAX_COMPOUND_CHILDREN:
+        raise SceneError(
+            f"a PyBullet compound holds at most {MAX_COMPOUND_CHILDREN} shapes, got {len(shapes)} "
+            "(create_body splits them into links)"
+        )
     first = shapes[0]
     if len(shapes) == 1 and isinstance(first, MeshShape):
         concave = concave_ok and len(first.faces) > 0 and not _is_convex(first)
@@ -150,3 +178,65 @@ def create_visual_shape(client: int, shapes: Sequence[Shape], color: Sequence[fl
             physicsClientId=client,
         )
     )
+
+
+def create_body(
+    client: int,
+    shapes: Sequence[Shape],
+    *,
+    mass: float,
+    concave_ok: bool,
+    color: Sequence[float],
+    position: Sequence[float] = (0.0, 0.0, 0.0),
+    orientation: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+) -> int:
+    """One PyBullet body holding every shape, however many (see the module doc).
+
+    Args:
+        client: PyBullet client id.
+        shapes: The body's children, in its frame.
+        mass: Total mass (0: a static body); a multi-link body shares it
+            among its links by their number of pieces.
+        concave_ok: As for `create_collision_shape`.
+        color: RGBA of the visual shape (GUI only).
+        position: Initial base position, world frame [scene units].
+        orientation: Initial base orientation, xyzw.
+
+    Returns:
+        The body's unique id.
+    """
+    groups = chunks(shapes)
+    cols = [create_collision_shape(client, g, concave_ok=concave_ok) for g in groups]
+    vis = [create_visual_shape(client, g, color) for g in groups]
+    share = [mass * len(g) / len(shapes) for g in groups]
+    n = len(groups) - 1
+    links: dict[str, object] = {}
+    if n:
+        links = {
+            "linkMasses": share[1:],
+            "linkCollisionShapeIndices": cols[1:],
+            "linkVisualShapeIndices": vis[1:],
+            "linkPositions": [[0.0, 0.0, 0.0]] * n,
+            "linkOrientations": [[0.0, 0.0, 0.0, 1.0]] * n,
+            "linkInertialFramePositions": [[0.0, 0.0, 0.0]] * n,
+            "linkInertialFrameOrientations": [[0.0, 0.0, 0.0, 1.0]] * n,
+            "linkParentIndices": [0] * n,
+            "linkJointTypes": [p.JOINT_FIXED] * n,
+            "linkJointAxis": [[0.0, 0.0, 1.0]] * n,
+        }
+    return int(
+        p.createMultiBody(
+            baseMass=share[0],
+            baseCollisionShapeIndex=cols[0],
+            baseVisualShapeIndex=vis[0],
+            basePosition=list(position),
+            baseOrientation=list(orientation),
+            physicsClientId=client,
+            **links,  # type: ignore[arg-type]
+        )
+    )
+
+
+def body_links(client: int, body: int) -> tuple[int, ...]:
+    """The link indices of a body: ``-1`` (the base) and every further link, for per-link settings."""
+    return (-1, *range(p.getNumJoints(body, physicsClientId=client)))

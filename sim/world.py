@@ -10,7 +10,7 @@ from types import TracebackType
 import pybullet as p
 
 from sim.errors import SceneError
-from sim.shapes import create_collision_shape, create_visual_shape
+from sim.shapes import body_links, create_body
 from sim.space import (
     ConfigLike,
     Vec,
@@ -99,24 +99,15 @@ class World:
         self._obstacles: list[int] = []
         self.obstacle_names: dict[int, str] = {}
         for obs in scene.obstacles:
-            col = create_collision_shape(cid, obs.shapes, concave_ok=True)
-            vis = create_visual_shape(cid, obs.shapes, obs.color)
-            body = p.createMultiBody(
-                baseMass=0.0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis, physicsClientId=cid
-            )
+            body = create_body(cid, obs.shapes, mass=0.0, concave_ok=True, color=obs.color)
             self._obstacles.append(body)
             self.obstacle_names[body] = obs.name
-        col = create_collision_shape(cid, scene.part.shapes, concave_ok=False)
-        vis = create_visual_shape(cid, scene.part.shapes, scene.part.color)
         pos, orn = config_to_pose(scene.space, scene.start)
-        self.part = p.createMultiBody(
-            baseMass=1.0,
-            baseCollisionShapeIndex=col,
-            baseVisualShapeIndex=vis,
-            basePosition=pos,
-            baseOrientation=orn,
-            physicsClientId=cid,
+        self.part = create_body(
+            cid, scene.part.shapes, mass=1.0, concave_ok=False, color=scene.part.color, position=pos, orientation=orn
         )
+        #: The part's link indices (``-1``, the base, then one per further 16 pieces) for per-link dynamics.
+        self.part_links = body_links(cid, self.part)
         self._k = len(scene.bounds_low)
         self._low_t = tuple(float(v) for v in scene.bounds_low)
         self._high_t = tuple(float(v) for v in scene.bounds_high)

@@ -52,7 +52,7 @@ def penetration(q: tuple[float, float, float] | list[float] | np.ndarray, radius
 
 def path_penetration(path: list[list[float]], radius: float, step: float = 0.01) -> float:
     """Largest overlap along a piecewise-straight SE(2) path, sampled every ``step`` of part travel."""
-    worst = -math.inf
+    worst = penetration(path[0], radius) if path else math.inf  # a lone vertex is scored, an empty path fails
     for a, b in zip(path[:-1], path[1:]):
         a = np.asarray(a, dtype=float)
         b = np.asarray(b, dtype=float)

@@ -21,8 +21,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from planner.certificate import Certificate, certify
 from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
-from planner.report import Failure, PlanReport, Times, write_report
+from planner.report import Failure, PlanReport, Times, certificate_failure, certified, write_report
 from planner.smoothing import RoughPath
 from planner.stage_log import StageLogger
 from sim import PassageError, SceneSpec, World
@@ -189,7 +190,8 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
     """The report of the whole plan: the prefix, then the take's result, verified densely as one path.
 
     On success the spliced path (scene start to goal) is re-checked with
-    ``world.check_path`` at the scene's resolution; on failure the failed
+    ``world.check_path`` at the scene's resolution and certified by the
+    second engine (`planner.certificate.certify`); on failure the failed
     segment is numbered along the whole plan. Times, nodes, retractions and
     collision checks include every earlier take.
 
@@ -203,10 +205,14 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
     t0 = time.perf_counter()
     checks0 = world.collision_checks
     failure: Failure | None = None
+    certificate: Certificate | None = None
     if rep.success:
         path = splice(prefix, rep.path)
         check = world.check_path(path)
         verified, min_d = check.valid, check.min_distance
+        certificate = certify(world.scene, path)  # the whole spliced path, on the original geometry
+        if verified:
+            failure = certificate_failure(certificate)
         rough = [s.q for s in prefix.rough] + [s.q for s in samples]
         deviation = RoughPath(world, rough).deviation(path)
     else:
@@ -214,9 +220,9 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
         deviation = {"mean": 0.0, "max": 0.0}
         if rep.failure is not None:
             failure = replace(rep.failure, segment=rep.failure.segment + prefix.segments)
-    t_v = time.perf_counter() - t0
+    t_v = time.perf_counter() - t0 - (certificate.seconds if certificate is not None else 0.0)
     return PlanReport(
-        success=rep.success and verified,
+        success=rep.success and verified and certified(certificate),
         scene=rep.scene,
         times_s=_add_times(prefix.times, rep.times_s, t_v),
         num_nodes=prefix.num_nodes + rep.num_nodes,
@@ -230,6 +236,7 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
         failure=failure,
         method=rep.method,
         seed=rep.seed,
+        certificate=certificate,
     )
 
 

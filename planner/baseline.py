@@ -7,8 +7,9 @@ import time
 
 import ompl.base as ob
 
+from planner.certificate import certify
 from planner.ompl_setup import OmplContext, planner_class, seed_ompl
-from planner.report import PlanReport, Times, as_tuple
+from planner.report import PlanReport, Times, as_tuple, certificate_failure, certified
 from planner.verify import planner_data_size, simplify_path, verify_path
 from sim import ParameterError, World
 
@@ -73,8 +74,9 @@ def plan_baseline(
             t_smooth = time.perf_counter() - ts
         del pl, ss, objective
     total = time.perf_counter() - t0
+    certificate = certify(scene, path) if path else None  # timed on its own, not in T_all
     return PlanReport(
-        success=exact and verified,
+        success=exact and verified and certified(certificate),
         scene=scene.describe(),
         times_s=Times(total=total, retraction=0.0, connection=t_conn, smoothing=t_smooth),
         num_nodes=num_nodes,
@@ -86,4 +88,6 @@ def plan_baseline(
         path_min_distance=min_d,
         method="basic_birrt" if planner == "rrtconnect" else planner,
         seed=seed,
+        failure=certificate_failure(certificate) if certificate is not None and verified else None,
+        certificate=certificate,
     )

@@ -14,10 +14,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from planner.certificate import certify
 from planner.connect import Connection, ConnectParams, connect
 from planner.failure import analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
-from planner.report import Failure, PlanReport, Times
+from planner.report import Failure, PlanReport, Times, certificate_failure, certified
 from planner.retraction import Retraction, RetractionParams, retract
 from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
 from planner.smoothing import RoughPath, part_corners, smooth_within
@@ -285,9 +286,13 @@ class InteractivePlanner:
             t_s = time.perf_counter() - ts
 
         total = time.perf_counter() - t0
+        # the second engine on the original geometry (its own time: certificate.seconds, not T_all)
+        certificate = certify(world.scene, final) if final else None
+        if certificate is not None and verified and failure is None:
+            failure = certificate_failure(certificate)
         dev = rough.deviation(final) if final else {"mean": 0.0, "max": 0.0}
         report = PlanReport(
-            success=ok and verified,
+            success=ok and verified and certified(certificate),
             scene=world.scene.describe(),
             times_s=Times(total=total, retraction=t_r, connection=t_c, smoothing=t_s),
             num_nodes=spent_nodes + sum(c.num_nodes for c in connections),
@@ -301,6 +306,7 @@ class InteractivePlanner:
             failure=failure,
             method="interactive",
             seed=self.seed,
+            certificate=certificate,
         )
         log.log_result(report)
         return PipelineResult(report=report, seeds=tuple(seeds), connections=tuple(connections))

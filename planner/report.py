@@ -11,6 +11,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from planner.certificate import Certificate
+
 
 @dataclass(frozen=True)
 class Times:
@@ -87,6 +89,12 @@ class PlanReport:
         failure: Why it failed, or None.
         method: "basic_birrt", "interactive", or an OMPL planner name.
         seed: The seed of the run, if any.
+        certificate: The path re-checked by the second engine on the original
+            geometry (`planner.certificate`), or None when there is no path.
+            A success needs a valid certificate.
+
+    Raises:
+        ValueError: ``success`` without a valid certificate.
     """
 
     success: bool
@@ -103,14 +111,46 @@ class PlanReport:
     failure: Failure | None = None
     method: str = "interactive"
     seed: int | None = None
+    certificate: Certificate | None = None
+
+    def __post_init__(self) -> None:
+        if self.success and not certified(self.certificate):
+            raise ValueError("a successful plan report needs a valid certificate from the second engine")
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready dict of DESIGN.md's report."""
+        """The JSON-ready dict of the report (`report.json`)."""
         d = asdict(self)
         d["path"] = [list(q) for q in self.path]
         if not math.isfinite(self.path_min_distance):
             d["path_min_distance"] = None
+        d["certificate"] = None if self.certificate is None else self.certificate.to_dict()
         return d
+
+
+def certified(certificate: Certificate | None) -> bool:
+    """Whether a path has a certificate and it is valid."""
+    return certificate is not None and certificate.valid
+
+
+def certificate_failure(certificate: Certificate) -> Failure | None:
+    """The failure record of a path the second engine rejects (None when it accepts it).
+
+    The segment is the final path's (``path[i] -> path[i + 1]``); the nearest
+    pair is the rejected configuration twice, the interference coal's contact.
+    """
+    w = certificate.where
+    if w is None:
+        return None
+    return Failure(
+        segment=w.segment,
+        nearest_pair=(w.q, w.q),
+        gap={"config": 0.0, "workspace": 0.0},
+        interference=(Interference(w.obstacle, w.point, w.normal, w.depth, "a"),),
+        suggestion=(
+            f"the path passed PyBullet's check of the convex pieces, but {w.describe()}: "
+            "the pieces miss part of the original geometry (decompose finer, or check the mesh)"
+        ),
+    )
 
 
 def as_tuple(q: Sequence[float]) -> tuple[float, ...]:

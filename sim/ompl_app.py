@@ -205,7 +205,8 @@ def load_ompl_app(
         name = f"world_{i}"
         dec = decompose(body, settings)
         decs[name] = dec
-        obstacles.append(ObstacleSpec(name, _shapes(dec, world_path)))
+        whole = (MeshShape.from_arrays(str(world_path), body.vertices, body.faces),)
+        obstacles.append(ObstacleSpec(name, _shapes(dec, world_path), original=whole))
     bench: dict[str, object] = {}
     if parser.has_section("benchmark"):
         b = parser["benchmark"]
@@ -222,7 +223,11 @@ def load_ompl_app(
         bounds_high=high,
         start=start,
         goal=goal,
-        part=PartSpec(Path(robot_path).stem, _shapes(robot_dec, robot_path)),
+        part=PartSpec(
+            Path(robot_path).stem,
+            _shapes(robot_dec, robot_path),
+            original=(MeshShape.from_arrays(str(robot_path), robot.vertices, robot.faces),),
+        ),
         obstacles=tuple(obstacles),
         tolerance=max(1e-3, 1e-5 * diag),
         resolution=max(0.05, 5e-4 * diag),

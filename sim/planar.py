@@ -69,6 +69,25 @@ def _moved(shape: Shape, rotation: Quat, offset: Vec3) -> Shape:
     return replace(shape, position=new_pos, orientation=new_orn)
 
 
+def _moved_part(part: PartSpec, rotation: Quat) -> PartSpec:
+    """The part with every shape (its original ones too) rotated by ``rotation`` about its origin."""
+    zero: Vec3 = (0.0, 0.0, 0.0)
+    return replace(
+        part,
+        shapes=tuple(_moved(s, rotation, zero) for s in part.shapes),
+        original=tuple(_moved(s, rotation, zero) for s in part.original),
+    )
+
+
+def _moved_obstacle(obstacle: ObstacleSpec, rotation: Quat, offset: Vec3) -> ObstacleSpec:
+    """The obstacle with every shape (its original ones too) rotated about the origin, then shifted."""
+    return replace(
+        obstacle,
+        shapes=tuple(_moved(s, rotation, offset) for s in obstacle.shapes),
+        original=tuple(_moved(s, rotation, offset) for s in obstacle.original),
+    )
+
+
 def relative_yaw(base: ConfigLike, quat: ConfigLike) -> float | None:
     """The yaw [rad] with ``quat = Rz(yaw) * base``, or None when the relative rotation is not about +z."""
     b = np.asarray(base, dtype=np.float64)
@@ -93,13 +112,8 @@ def planar_slice(scene: SceneSpec) -> PlanarSlice | None:
     if yaw is None:
         return None
     identity: Quat = (0.0, 0.0, 0.0, 1.0)
-    part = PartSpec(
-        scene.part.name, tuple(_moved(s, base, (0.0, 0.0, 0.0)) for s in scene.part.shapes), scene.part.color
-    )
-    obstacles = tuple(
-        ObstacleSpec(o.name, tuple(_moved(s, identity, (0.0, 0.0, -z)) for s in o.shapes), o.color)
-        for o in scene.obstacles
-    )
+    part = _moved_part(scene.part, base)
+    obstacles = tuple(_moved_obstacle(o, identity, (0.0, 0.0, -z)) for o in scene.obstacles)
     flat = replace(
         scene,
         name=f"{scene.name}-planar",
@@ -149,12 +163,8 @@ def plane_slice(scene: SceneSpec, frame: Quat, hold: Quat) -> PlanarSlice | None
     base = quat_multiply(inv, hold)
     base_q: Quat = (float(base[0]), float(base[1]), float(base[2]), float(base[3]))
     yaw = relative_yaw(base_q, quat_multiply(inv, goal[3:]))
-    part = PartSpec(
-        scene.part.name, tuple(_moved(s, base_q, (0.0, 0.0, 0.0)) for s in scene.part.shapes), scene.part.color
-    )
-    obstacles = tuple(
-        ObstacleSpec(o.name, tuple(_moved(s, inv, (0.0, 0.0, -z)) for s in o.shapes), o.color) for o in scene.obstacles
-    )
+    part = _moved_part(scene.part, base_q)
+    obstacles = tuple(_moved_obstacle(o, inv, (0.0, 0.0, -z)) for o in scene.obstacles)
     flat = replace(
         scene,
         name=f"{scene.name}-plane",

@@ -51,8 +51,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from sim.errors import SceneError
 from sim.mesh import Decomposition, DecompositionSettings, decompose, load_mesh
 from sim.scenes import FILE_LOADERS
@@ -123,7 +121,7 @@ class _Context:
 
 def _mesh_shapes(
     table: Mapping[str, Any], where: str, ctx: _Context, *, allow_concave: bool, out: dict[str, Decomposition]
-) -> list[Shape]:
+) -> tuple[list[Shape], Shape]:
     rel = _string(table["mesh"], f"{where}.mesh")
     path = (ctx.folder / rel).resolve()
     raw_scale = table.get("scale", 1.0)
@@ -142,22 +140,18 @@ def _mesh_shapes(
     if concave and not allow_concave:
         raise SceneError(f"{where}.concave: only obstacle meshes may stay concave (the part is decomposed)")
     mesh = load_mesh(path, scale, field=f"{where}.mesh")
+    whole = MeshShape.from_arrays(str(path), mesh.vertices, mesh.faces, position, orientation)
     if concave:
-        return [_mesh_shape(str(path), mesh.vertices, mesh.faces, position, orientation)]
+        return [whole], whole
     dec = decompose(mesh, ctx.settings)
     out[where] = dec
-    return [_mesh_shape(str(path), pc.vertices, pc.faces, position, orientation) for pc in dec.pieces]
-
-
-def _mesh_shape(path: str, vertices: np.ndarray, faces: np.ndarray, position: Vec3, orientation: Quat) -> MeshShape:
-    verts = tuple((float(a), float(b), float(c)) for a, b, c in np.asarray(vertices, dtype=np.float64))
-    tris = tuple((int(a), int(b), int(c)) for a, b, c in np.asarray(faces, dtype=np.int64))
-    return MeshShape(path=path, position=position, orientation=orientation, vertices=verts, faces=tris)
+    pieces = [MeshShape.from_arrays(str(path), pc.vertices, pc.faces, position, orientation) for pc in dec.pieces]
+    return pieces, whole  # type: ignore[return-value]
 
 
 def _shape(
     table: Mapping[str, Any], where: str, ctx: _Context, *, allow_concave: bool, out: dict[str, Decomposition]
-) -> list[Shape]:
+) -> tuple[list[Shape], Shape]:
     table = _table(table, where)
     _keys(table, SHAPE_KEYS, where)
     if ("box" in table) == ("mesh" in table):
@@ -172,7 +166,8 @@ def _shape(
         raise SceneError(f"{where}.box: half extents must be > 0, got {list(half)}")
     position = _vec3(table.get("position", [0.0, 0.0, 0.0]), f"{where}.position")
     orientation = _quaternion(table.get("orientation", [0.0, 0.0, 0.0, 1.0]), f"{where}.orientation")
-    return [BoxShape(half, position, orientation)]
+    box = BoxShape(half, position, orientation)
+    return [box], box
 
 
 def _color(value: object, where: str, default: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
@@ -186,7 +181,8 @@ def _color(value: object, where: str, default: tuple[float, float, float, float]
 
 def _body(
     value: object, where: str, ctx: _Context, *, default_name: str, allow_concave: bool, out: dict[str, Decomposition]
-) -> tuple[str, tuple[Shape, ...], object]:
+) -> tuple[str, tuple[Shape, ...], object, tuple[Shape, ...]]:
+    """A body's name, convex children, colour and original shapes (empty when the children are the original)."""
     table = _table(value, where)
     _keys(table, BODY_KEYS, where)
     name = _string(table.get("name", default_name), f"{where}.name")
@@ -194,11 +190,15 @@ def _body(
     if not isinstance(raw, list) or not raw:
         raise SceneError(f"{where}.shapes: needs at least one shape ([[{where}.shapes]] with box or mesh)")
     shapes: list[Shape] = []
+    original: list[Shape] = []
     for i, s in enumerate(raw):
-        shapes.extend(_shape(s, f"{where}.shapes[{i}]", ctx, allow_concave=allow_concave, out=out))
+        pieces, whole = _shape(s, f"{where}.shapes[{i}]", ctx, allow_concave=allow_concave, out=out)
+        shapes.extend(pieces)
+        original.append(whole)
     if len(raw) > 1 and any(isinstance(t, Mapping) and t.get("concave") is True for t in raw):
         raise SceneError(f"{where}: a concave mesh (concave = true) must be the obstacle's only shape")
-    return name, tuple(shapes), table.get("color")
+    kept = () if original == shapes else tuple(original)
+    return name, tuple(shapes), table.get("color"), kept
 
 
 def _settings(value: object, folder: Path) -> DecompositionSettings:
@@ -267,7 +267,7 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     folder = path.resolve().parent
     ctx = _Context(folder, _settings(data.get("decomposition", {}), folder))
     decompositions: dict[str, Decomposition] = {}
-    part_name, part_shapes, part_color = _body(
+    part_name, part_shapes, part_color, part_original = _body(
         data["part"], "part", ctx, default_name="part", allow_concave=False, out=decompositions
     )
     raw_obs = data["obstacles"]
@@ -276,15 +276,18 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     obstacles: list[ObstacleSpec] = []
     for i, o in enumerate(raw_obs):
         where_o = f"obstacles[{i}]"
-        oname, oshapes, ocolor = _body(
+        oname, oshapes, ocolor, oorig = _body(
             o, where_o, ctx, default_name=f"obstacle_{i}", allow_concave=True, out=decompositions
         )
-        obstacles.append(ObstacleSpec(oname, oshapes, _color(ocolor, f"{where_o}.color", (0.55, 0.57, 0.62, 1.0))))
+        color = _color(ocolor, f"{where_o}.color", (0.55, 0.57, 0.62, 1.0))
+        obstacles.append(ObstacleSpec(oname, oshapes, color, original=oorig))
     names = [o.name for o in obstacles]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:
         raise SceneError(f"obstacles: names must be unique; {dupes[0]!r} is used twice")
-    part = PartSpec(part_name, part_shapes, _color(part_color, "part.color", (0.95, 0.55, 0.15, 1.0)))
+    part = PartSpec(
+        part_name, part_shapes, _color(part_color, "part.color", (0.95, 0.55, 0.15, 1.0)), original=part_original
+    )
     extra: dict[str, object] = {"label": data.get("name", path.stem)}
     if decompositions:
         extra["decomposition"] = {w: d.summary() for w, d in decompositions.items()}

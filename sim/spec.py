@@ -62,6 +62,20 @@ class MeshShape:
     vertices: tuple[Vec3, ...] = ()
     faces: tuple[tuple[int, int, int], ...] = ()
 
+    @classmethod
+    def from_arrays(
+        cls,
+        path: str,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        position: Vec3 = (0.0, 0.0, 0.0),
+        orientation: Quat = (0.0, 0.0, 0.0, 1.0),
+    ) -> MeshShape:
+        """A mesh shape from vertex (N x 3) and face (M x 3) arrays, as plain tuples."""
+        verts = tuple((float(a), float(b), float(c)) for a, b, c in np.asarray(vertices, dtype=np.float64))
+        tris = tuple((int(a), int(b), int(c)) for a, b, c in np.asarray(faces, dtype=np.int64))
+        return cls(path=path, position=position, orientation=orientation, vertices=verts, faces=tris)
+
     def corners(self) -> np.ndarray:
         """The vertices (N x 3) in the owner's frame."""
         from sim.space import rotate_vector
@@ -81,11 +95,20 @@ class ObstacleSpec:
         name: Name used in contacts and failure reports.
         shapes: The obstacle's convex children, in world coordinates.
         color: RGBA for viewers.
+        original: The obstacle as given, before any convex decomposition
+            (boxes, and meshes with their own triangles), in world
+            coordinates; empty when ``shapes`` are the original. The second
+            engine's certificate checks paths against it, never the pieces.
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.55, 0.57, 0.62, 1.0)
+    original: tuple[Shape, ...] = ()
+
+    def original_shapes(self) -> tuple[Shape, ...]:
+        """``original`` if given, else ``shapes``: the geometry as the scene gave it."""
+        return self.original or self.shapes
 
 
 @dataclass(frozen=True)
@@ -96,11 +119,18 @@ class PartSpec:
         name: Name for viewers and reports.
         shapes: Convex children in the part frame [scene units].
         color: RGBA for viewers.
+        original: The part as given, before convex decomposition, in the part
+            frame; empty when ``shapes`` are the original (see `ObstacleSpec`).
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.95, 0.55, 0.15, 1.0)
+    original: tuple[Shape, ...] = ()
+
+    def original_shapes(self) -> tuple[Shape, ...]:
+        """``original`` if given, else ``shapes``: the geometry as the scene gave it."""
+        return self.original or self.shapes
 
     def points(self) -> np.ndarray:
         """Every corner or vertex of the part (N x 3), in the part frame."""

@@ -1,0 +1,251 @@
+"""The second engine's certificate (coal on the original geometry) against PyBullet, analytic boxes and lost pieces."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from planner import plan_baseline
+from planner.certificate import Certificate, certify, sample_path
+from planner.report import PlanReport, Times
+from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
+from sim.space import displacement_bound
+from tests.geometry_model import path_penetration
+from tests.test_scene_file import l_outline, prism, write_obj
+
+IDENTITY = (0.0, 0.0, 0.0, 1.0)
+#: Side half-size [scene units] of the unit cubes below.
+HALF = 0.5
+
+
+def cubes_mesh(centres: list[tuple[float, float, float]], half: float | tuple[float, float, float]) -> MeshShape:
+    """Axis-aligned boxes as ONE triangle mesh of disjoint closed components (12 outward triangles each)."""
+    h = np.broadcast_to(np.asarray(half, dtype=np.float64), (3,))
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64) * h
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    verts: list[np.ndarray] = []
+    faces: list[tuple[int, int, int]] = []
+    for i, c in enumerate(centres):
+        verts.append(corners + np.asarray(c))
+        o = 8 * i
+        for a, b, cc, d in quads:
+            faces += [(o + a, o + b, o + cc), (o + a, o + cc, o + d)]
+    return MeshShape.from_arrays("cubes.obj", np.vstack(verts), np.asarray(faces))
+
+
+def se3_scene(part: PartSpec, obstacles: tuple[ObstacleSpec, ...], *, high_x: float = 200.0) -> SceneSpec:
+    return SceneSpec(
+        name="probe",
+        params={},
+        space="se3",
+        bounds_low=(-20.0, -20.0, -20.0),
+        bounds_high=(high_x, 20.0, 20.0),
+        start=(-10.0, 0.0, 0.0, *IDENTITY),
+        goal=(-10.0, 5.0, 0.0, *IDENTITY),
+        part=part,
+        obstacles=obstacles,
+    )
+
+
+def at(x: float, y: float, z: float) -> tuple[float, ...]:
+    return (x, y, z, *IDENTITY)
+
+
+PROBE = PartSpec("probe", (BoxShape((0.25, 0.25, 0.25)),))
+PROBE_MESH = PartSpec("probe", (BoxShape((0.25, 0.25, 0.25)),), original=(cubes_mesh([(0.0, 0.0, 0.0)], 0.25),))
+
+
+def test_the_samples_include_every_vertex_and_step_at_most_the_resolution() -> None:
+    path = [(-25.0, 0.0, 0.0), (-10.0, 2.0, 0.7), (-10.0, 2.0, 0.7), (25.0, 0.0, -0.2)]
+    samples = sample_path("se2", path, 17.3, 0.05)
+    assert samples[0] == (0, 0.0) and samples[-1] == (2, 1.0)
+    assert [(i, 0.0) in samples for i in range(3)] == [True, True, True]
+    for i in range(3):
+        ts = [t for s, t in samples if s == i] + [1.0]
+        step = (max(np.diff(ts)) if len(ts) > 1 else 1.0) * displacement_bound("se2", path[i], path[i + 1], 17.3)
+        assert step <= 0.05 + 1e-12
+
+
+def test_a_planned_lhole_path_is_certified_and_the_analytic_model_agrees() -> None:
+    scene = load_scene("lhole", {"radius": 8.0})
+    with World(scene) as world:
+        report = plan_baseline(world, timeout=20.0, seed=3)
+    assert report.success and report.certificate is not None
+    cert = report.certificate
+    assert cert.valid and cert.where is None and cert.engine == "coal"
+    assert cert.min_distance >= -scene.tolerance
+    # independent of both engines: the separating-axis model of the L and the wall
+    assert path_penetration([list(q) for q in report.path], 8.0, step=scene.resolution) <= scene.tolerance
+    data = report.to_dict()["certificate"]
+    assert set(data) == {"engine", "valid", "min_distance", "samples", "seconds"}
+    assert data["samples"] == cert.samples > len(report.path)
+    json.dumps(report.to_dict())
+
+
+def test_a_path_through_the_wall_is_rejected_at_the_first_deep_sample_with_the_obstacle_and_depth(
+    lhole5: World,
+) -> None:
+    path = [(-25.0, 0.0, 0.0), (25.0, 14.0, 0.0)]
+    cert = certify(lhole5.scene, path)
+    assert not cert.valid and cert.where is not None
+    w = cert.where
+    assert w.obstacle == "wall_top" and w.segment == 0 and cert.samples == w.sample + 1
+    # PyBullet measures the same box-box depth at that configuration, and the sample before is within tolerance
+    assert -lhole5.signed_distance(w.q, 0.0) == pytest.approx(w.depth, abs=1e-6)
+    assert w.depth > lhole5.scene.tolerance
+    samples = sample_path("se2", path, lhole5.part_radius, lhole5.scene.resolution)
+    _, t_before = samples[w.sample - 1]
+    before = [-25.0 + 50.0 * t_before, 14.0 * t_before, 0.0]
+    assert lhole5.signed_distance(before, 0.0) >= -lhole5.scene.tolerance
+    assert cert.to_dict()["where"]["obstacle"] == "wall_top"
+
+
+@pytest.mark.parametrize(
+    ("obstacle", "part"),
+    [
+        (BoxShape((HALF, HALF, HALF)), PROBE),
+        (cubes_mesh([(0.0, 0.0, 0.0)], HALF), PROBE),
+        (cubes_mesh([(0.0, 0.0, 0.0)], HALF), PROBE_MESH),
+    ],
+    ids=["box-box", "mesh-box", "mesh-mesh"],
+)
+def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
+    obstacle: BoxShape | MeshShape, part: PartSpec
+) -> None:
+    original = (obstacle,)
+    scene = se3_scene(part, (ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),), original=original),))
+    touch = HALF + 0.25  # the probe's centre on the cube's +x face
+    for depth, valid in ((-0.01, True), (0.0005, True), (0.0009, True), (0.002, False), (0.05, False)):
+        cert = certify(scene, [at(touch - depth, 0.1, 0.05)])
+        assert cert.valid == valid, (depth, cert)
+        assert cert.samples == 1
+        if valid:
+            assert cert.min_distance >= -scene.tolerance
+        else:
+            assert cert.where is not None and cert.where.obstacle == "cube"
+            # the depth is exact for boxes, an upper bound within a factor 2 for meshes
+            assert depth - 1e-9 <= cert.where.depth <= 2.0 * depth + 1e-9
+    # apart, the distance is the analytic gap
+    assert certify(scene, [at(touch + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
+
+
+def test_a_sliding_contact_within_the_tolerance_along_a_mesh_prism_is_valid() -> None:
+    """SE(2): the part slides along a wall mesh 0.0005 deep (as planned paths touch); 0.003 deep it is rejected."""
+    wall = cubes_mesh([(0.0, 0.0, 0.0)], (10.0, 1.0, 50.0))
+    part = PartSpec("block", (BoxShape((1.0, 1.0, 40.0)),))
+    scene = SceneSpec(
+        name="slide",
+        params={},
+        space="se2",
+        bounds_low=(-30.0, -30.0),
+        bounds_high=(30.0, 30.0),
+        start=(-5.0, 5.0, 0.0),
+        goal=(5.0, 5.0, 0.0),
+        part=part,
+        obstacles=(ObstacleSpec("wall", (BoxShape((10.0, 1.0, 50.0)),), original=(wall,)),),
+    )
+    ok = certify(scene, [(-5.0, 2.0 - 0.0005, 0.0), (5.0, 2.0 - 0.0005, 0.0)])
+    assert ok.valid and ok.samples >= 200 and ok.min_distance >= -scene.tolerance
+    bad = certify(scene, [(-5.0, 2.0 - 0.003, 0.0), (5.0, 2.0 - 0.003, 0.0)])
+    assert not bad.valid and bad.where is not None and bad.where.sample == 0
+
+
+def row(n: int) -> list[tuple[float, float, float]]:
+    return [(3.0 * i, 0.0, 0.0) for i in range(n)]
+
+
+def test_a_40_piece_obstacle_blocks_a_path_through_piece_30_in_both_engines() -> None:
+    boxes = tuple(BoxShape((HALF, HALF, HALF), c) for c in row(40))
+    scene = se3_scene(PROBE, (ObstacleSpec("row", boxes),))
+    through = [at(90.0, -3.0, 0.0), at(90.0, 3.0, 0.0)]  # across piece 30 (centre x = 90)
+    between = [at(88.5, -3.0, 0.0), at(88.5, 3.0, 0.0)]  # across the gap between pieces 29 and 30
+    cert = certify(scene, through)
+    assert not cert.valid and cert.where is not None and cert.where.obstacle == "row"
+    first_deep = -(HALF + 0.25) + scene.tolerance  # the probe's y where it is first deeper than the tolerance
+    assert first_deep < cert.where.q[1] <= first_deep + scene.resolution + 1e-9
+    assert certify(scene, between).valid
+    with World(scene) as world:
+        assert not world.check_path(through).valid
+        assert world.check_path(between).valid
+
+
+def lost_pieces_wall(kept: int) -> SceneSpec:
+    """A closed wall of 40 slabs whose PyBullet shapes keep only ``kept`` (as a 16-child compound did);
+    its original geometry is the whole wall as one mesh."""
+    n = 40
+    h = 60.0 / n / 2.0
+    centres = [(0.0, -30.0 + h * (2 * i + 1), 0.0) for i in range(n)]
+    slabs = tuple(BoxShape((1.0, h, 50.0), c) for c in centres)
+    return SceneSpec(
+        name="lost",
+        params={},
+        space="se2",
+        bounds_low=(-30.0, -30.0),
+        bounds_high=(30.0, 30.0),
+        start=(-20.0, 20.0, 0.0),
+        goal=(20.0, 20.0, 0.0),
+        part=PartSpec("block", (BoxShape((1.0, 1.0, 40.0)),)),
+        obstacles=(ObstacleSpec("wall", slabs[:kept], original=(cubes_mesh(centres, (1.0, h, 50.0)),)),),
+    )
+
+
+def test_a_path_pybullet_accepts_through_lost_pieces_is_rejected_by_coal_and_is_no_success() -> None:
+    scene = lost_pieces_wall(16)
+    with World(scene) as world:
+        straight = [scene.start, scene.goal]  # y = 20: through slab 33, which PyBullet lacks here
+        assert world.check_path(straight).valid
+        cert = certify(scene, straight)
+        assert not cert.valid and cert.where is not None and cert.where.obstacle == "wall"
+        assert abs(cert.where.q[0]) <= 2.0 + scene.resolution  # at the wall (x in [-1, 1], part half 1)
+        report = plan_baseline(world, timeout=5.0, seed=1)
+    assert report.path_verified and report.path, "PyBullet should find a way through the lost pieces"
+    assert not report.success
+    assert report.certificate is not None and not report.certificate.valid
+    assert report.failure is not None and "coal" in report.failure.suggestion
+    assert report.failure.interference[0].obstacle == "wall"
+    data = report.to_dict()
+    assert data["success"] is False and data["certificate"]["where"]["obstacle"] == "wall"
+
+
+def test_a_report_claiming_success_without_a_valid_certificate_is_refused() -> None:
+    bad = Certificate(valid=False, min_distance=-1.0, samples=3)
+    fields = dict(scene={}, times_s=Times(), num_nodes=0, num_retractions=0, num_seeds=2, collision_checks=0)
+    with pytest.raises(ValueError, match="certificate"):
+        PlanReport(success=True, path=(), path_verified=True, path_min_distance=0.0, certificate=bad, **fields)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="certificate"):
+        PlanReport(success=True, path=(), path_verified=True, path_min_distance=0.0, **fields)  # type: ignore[arg-type]
+
+
+def test_a_scene_file_keeps_the_original_mesh_beside_its_convex_pieces(tmp_path: Path) -> None:
+    l_mesh = prism(l_outline(), -2.25, 2.25)
+    write_obj(tmp_path / "l.obj", l_mesh)
+    data = {
+        "space": "se3",
+        "start": [-25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        "goal": [25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+        "bounds": {"low": [-45.0, -30.0, -30.0], "high": [45.0, 30.0, 30.0]},
+        "decomposition": {"cache": "cache"},
+        "part": {"name": "L", "shapes": [{"mesh": "l.obj"}]},
+        "obstacles": [
+            {"name": "plate", "shapes": [{"box": [3.5, 30.0, 10.0], "position": [0.0, 0.0, 20.0]}]},
+            {"name": "l_block", "shapes": [{"mesh": "l.obj", "position": [0.0, 0.0, -20.0]}]},
+        ],
+    }
+    scene_path = tmp_path / "scene.toml"
+    scene_path.write_text(tomli_w.dumps(data))
+    scene = load_scene(str(scene_path))
+    assert len(scene.part.shapes) >= 2  # the concave L is decomposed for PyBullet ...
+    (whole,) = scene.part.original  # ... and kept whole for the certificate
+    assert isinstance(whole, MeshShape) and len(whole.faces) == len(l_mesh.faces)
+    plate, block = scene.obstacles
+    assert plate.original == () and plate.original_shapes() == plate.shapes
+    (block_whole,) = block.original
+    assert isinstance(block_whole, MeshShape) and block_whole.position == (0.0, 0.0, -20.0)
+    # certified on the original meshes (BVHs of the file's triangles)
+    assert certify(scene, [scene.start]).valid
+    assert math.isfinite(certify(scene, [scene.start]).min_distance)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import subprocess
@@ -53,7 +54,9 @@ def test_a_closed_wall_of_many_slabs_in_one_obstacle_gives_no_path(tmp_path: Pat
         timeout=300,
     )
     assert run.returncode == 1, (run.returncode, run.stdout[-2000:], run.stderr[-2000:])
-    assert report.is_file()
+    data = json.loads(report.read_text())
+    # PyBullet itself found no way (not merely a path the second engine rejected)
+    assert data["success"] is False and data["path"] == [] and data["certificate"] is None
 
 
 def row_scene(n: int) -> SceneSpec:

@@ -189,6 +189,8 @@ class CoalScene:
         self._pose = coal.Transform3s()
         # one functor per pair (made on first use): coal keeps its GJK guess between neighbouring samples
         self._functors: dict[tuple[int, int], Any] = {}
+        # pairs known farther than CAP until this much path travel (see `check`); reset per path
+        self._far_until: dict[tuple[int, int], float] = {}
         self._low = np.array([p.low for _, p in self.obstacles])
         self._high = np.array([p.high for _, p in self.obstacles])
         self._all = np.arange(len(self.obstacles))
@@ -204,6 +206,10 @@ class CoalScene:
         self._creq.enable_contact = True
         self._creq.num_max_contacts = 4
         self._cres = coal.CollisionResult()
+
+    def new_path(self) -> None:
+        """Forget what `check` learned along the last path (its ``travel`` starts again at 0)."""
+        self._far_until.clear()
 
     def _place(self, q: ConfigLike) -> None:
         """Set every part shape's coal transform for configuration ``q`` (composed in coal, not numpy)."""
@@ -224,15 +230,28 @@ class CoalScene:
         reach = pc.radius + CAP
         return np.flatnonzero(np.einsum("ij,ij->i", gap, gap) <= reach * reach)
 
-    def check(self, q: ConfigLike, tolerance: float) -> tuple[float, Violation | None]:
-        """Signed distance (capped at `CAP`, see the module doc) and, if deeper than ``tolerance``, where."""
+    def check(self, q: ConfigLike, tolerance: float, travel: float | None = None) -> tuple[float, Violation | None]:
+        """Signed distance (capped at `CAP`, see the module doc) and, if deeper than ``tolerance``, where.
+
+        Args:
+            q: The configuration.
+            tolerance: Allowed depth [scene units].
+            travel: Where ``q`` lies along a path, as the displacement bound
+                from the path's start [scene units]; given for the samples of
+                one path in order, a pair found farther than `CAP` by ``e`` is
+                not asked again within ``e`` more travel (it cannot come
+                nearer than `CAP`: distance is 1-Lipschitz in that metric).
+        """
         import coal
 
         self._place(q)
         best = CAP
         res = self._dres
+        skip = self._far_until
         for j, pc in enumerate(self.part):
             for k in self._near(pc):
+                if travel is not None and skip.get((j, int(k)), -1.0) > travel:
+                    continue
                 name, ob = self.obstacles[int(k)]
                 if pc.box and ob.box:
                     fn = self._functors.get((j, int(k)))
@@ -240,6 +259,8 @@ class CoalScene:
                         fn = self._functors[j, int(k)] = coal.ComputeDistance(pc.geom, ob.geom)
                     res.clear()
                     d = float(fn(pc.tf, ob.tf, self._dreq, res))
+                    if travel is not None and d > CAP:
+                        skip[j, int(k)] = travel + (d - CAP)
                     if d < -tolerance:
                         point = 0.5 * (np.asarray(res.getNearestPoint1()) + np.asarray(res.getNearestPoint2()))
                         return d, _where(q, name, -d, point, np.asarray(res.normal, dtype=np.float64))
@@ -249,6 +270,8 @@ class CoalScene:
                 if hit is None:
                     res.clear()
                     d = float(coal.distance(pc.geom, pc.tf, ob.geom, ob.tf, self._dreq, res))
+                    if travel is not None and d > CAP:
+                        skip[j, int(k)] = travel + (d - CAP)
                     best = min(best, max(d, 0.0))
                     continue
                 point, normals = hit
@@ -404,12 +427,17 @@ def certify(scene: SceneSpec, path: Sequence[ConfigLike]) -> Certificate:
     Returns:
         The certificate; it stops at the first sample in collision.
     """
+    import coal  # noqa: F401 - the one-time import (seconds, once per process) is not the check's time
+
     t0 = time.perf_counter()
     if len(path) == 0:
         return Certificate(False, math.nan, 0, time.perf_counter() - t0)
     geo = coal_scene(scene)
+    geo.new_path()
     best = math.inf
     samples = sample_path(scene.space, path, geo.radius, scene.resolution)
+    lengths = [displacement_bound(scene.space, a, b, geo.radius) for a, b in zip(path[:-1], path[1:])]
+    starts = np.concatenate([[0.0], np.cumsum(lengths)]) if lengths else np.zeros(1)
     for k, (i, t) in enumerate(samples):
         if t == 0.0:
             q: ConfigLike = path[i]
@@ -417,7 +445,8 @@ def certify(scene: SceneSpec, path: Sequence[ConfigLike]) -> Certificate:
             q = path[i + 1]
         else:
             q = interpolate(scene.space, path[i], path[i + 1], t)
-        d, bad = geo.check(q, scene.tolerance)
+        travel = float(starts[i]) + (t * lengths[i] if lengths else 0.0)
+        d, bad = geo.check(q, scene.tolerance, travel)
         best = min(best, d)
         if bad is not None:
             where = Violation(k, i, t, bad.q, bad.obstacle, bad.depth, bad.point, bad.normal)

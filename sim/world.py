@@ -76,6 +76,13 @@ class World:
     cap)``, so a benchmark can replay exactly those queries on bare PyBullet;
     it is None (off) by default.
 
+    Each obstacle and the part is one PyBullet body, whatever its number of
+    pieces: up to 16 one compound, more a multi-link body of 16 per link
+    (`sim.shapes.create_body`). Queries on a body cover all its links, so
+    `obstacle_names` maps one id per obstacle, and `part` stays one dynamic
+    body for the physics proxy (which sets its dynamics on every link of
+    `part_links`).
+
     Args:
         scene: The scene to build.
         gui: Open PyBullet's GUI instead of DIRECT (needs a display).

@@ -16,7 +16,10 @@ configurations that the part moves at most the scene's ``resolution``
 original shapes).
 
 A sample is valid when no pair of a part shape and an obstacle shape is
-deeper than the scene's ``tolerance``, the rule PyBullet's check follows:
+deeper than the scene's `SceneSpec.verified_depth` (tolerance + resolution
+/ 2): the bound PyBullet's dense check guarantees between its own checks,
+which the certificate's samples fall between. Below, "tolerance" is that
+depth:
 
 * box against box: ``coal.distance`` is the exact signed distance (negative
   inside); valid when it is ``>= -tolerance``.
@@ -103,7 +106,7 @@ class Certificate:
     """A path re-checked by a second collision engine on the original geometry.
 
     Attributes:
-        valid: True when no sample is deeper than the scene's tolerance in any obstacle.
+        valid: True when no sample is deeper than the scene's `verified_depth` in any obstacle.
         min_distance: Smallest signed distance found [scene units], capped at
             `CAP` (see the module doc for mesh pairs); NaN for an empty path.
         samples: Configurations checked.
@@ -446,7 +449,7 @@ def certify(scene: SceneSpec, path: Sequence[ConfigLike]) -> Certificate:
         else:
             q = interpolate(scene.space, path[i], path[i + 1], t)
         travel = float(starts[i]) + (t * lengths[i] if lengths else 0.0)
-        d, bad = geo.check(q, scene.tolerance, travel)
+        d, bad = geo.check(q, scene.verified_depth, travel)
         best = min(best, d)
         if bad is not None:
             where = Violation(k, i, t, bad.q, bad.obstacle, bad.depth, bad.point, bad.normal)

@@ -204,6 +204,18 @@ class SceneSpec:
         if not (self.tolerance >= 0 and self.resolution > 0):
             raise SceneError(f"scene {self.name!r}: tolerance must be >= 0 and resolution > 0")
 
+    @property
+    def verified_depth(self) -> float:
+        """Deepest penetration [scene units] a densely verified path can hide: tolerance + resolution / 2.
+
+        Motion checks accept a configuration down to ``-tolerance`` and, near
+        contact, check every ``resolution`` of part travel; signed distance
+        changes by at most the travel, so between two accepted checks the part
+        is never deeper than this. A second engine that samples elsewhere on
+        the same path holds it to the same bound.
+        """
+        return self.tolerance + 0.5 * self.resolution
+
     def describe(self) -> dict[str, object]:
         """The ``{name, params}`` block of reports and recordings."""
         return {"name": self.name, "params": dict(self.params)}

@@ -78,9 +78,9 @@ def test_a_planned_lhole_path_is_certified_and_the_analytic_model_agrees() -> No
     assert report.success and report.certificate is not None
     cert = report.certificate
     assert cert.valid and cert.where is None and cert.engine == "coal"
-    assert cert.min_distance >= -scene.tolerance
+    assert cert.min_distance >= -scene.verified_depth
     # independent of both engines: the separating-axis model of the L and the wall
-    assert path_penetration([list(q) for q in report.path], 8.0, step=scene.resolution) <= scene.tolerance
+    assert path_penetration([list(q) for q in report.path], 8.0, step=scene.resolution) <= scene.verified_depth
     data = report.to_dict()["certificate"]
     assert set(data) == {"engine", "valid", "min_distance", "samples", "seconds"}
     assert data["samples"] == cert.samples > len(report.path)
@@ -97,11 +97,11 @@ def test_a_path_through_the_wall_is_rejected_at_the_first_deep_sample_with_the_o
     assert w.obstacle == "wall_top" and w.segment == 0 and cert.samples == w.sample + 1
     # PyBullet measures the same box-box depth at that configuration, and the sample before is within tolerance
     assert -lhole5.signed_distance(w.q, 0.0) == pytest.approx(w.depth, abs=1e-6)
-    assert w.depth > lhole5.scene.tolerance
+    assert w.depth > lhole5.scene.verified_depth
     samples = sample_path("se2", path, lhole5.part_radius, lhole5.scene.resolution)
     _, t_before = samples[w.sample - 1]
     before = [-25.0 + 50.0 * t_before, 14.0 * t_before, 0.0]
-    assert lhole5.signed_distance(before, 0.0) >= -lhole5.scene.tolerance
+    assert lhole5.signed_distance(before, 0.0) >= -lhole5.scene.verified_depth
     assert cert.to_dict()["where"]["obstacle"] == "wall_top"
 
 
@@ -120,12 +120,13 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
     original = (obstacle,)
     scene = se3_scene(part, (ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),), original=original),))
     touch = HALF + 0.25  # the probe's centre on the cube's +x face
-    for depth, valid in ((-0.01, True), (0.0005, True), (0.0009, True), (0.002, False), (0.05, False)):
+    v = scene.verified_depth
+    for depth, valid in ((-0.01, True), (0.0005, True), (0.9 * v, True), (1.2 * v, False), (0.05, False)):
         cert = certify(scene, [at(touch - depth, 0.1, 0.05)])
         assert cert.valid == valid, (depth, cert)
         assert cert.samples == 1
         if valid:
-            assert cert.min_distance >= -scene.tolerance
+            assert cert.min_distance >= -scene.verified_depth
         else:
             assert cert.where is not None and cert.where.obstacle == "cube"
             # the depth is exact for boxes, an upper bound within a factor 2 for meshes
@@ -135,7 +136,7 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
 
 
 def test_a_sliding_contact_within_the_tolerance_along_a_mesh_prism_is_valid() -> None:
-    """SE(2): the part slides along a wall mesh 0.0005 deep (as planned paths touch); 0.003 deep it is rejected."""
+    """SE(2): the part slides along a wall mesh 0.0005 deep (as planned paths touch); 0.03 deep it is rejected."""
     wall = cubes_mesh([(0.0, 0.0, 0.0)], (10.0, 1.0, 50.0))
     part = PartSpec("block", (BoxShape((1.0, 1.0, 40.0)),))
     scene = SceneSpec(
@@ -150,8 +151,8 @@ def test_a_sliding_contact_within_the_tolerance_along_a_mesh_prism_is_valid() ->
         obstacles=(ObstacleSpec("wall", (BoxShape((10.0, 1.0, 50.0)),), original=(wall,)),),
     )
     ok = certify(scene, [(-5.0, 2.0 - 0.0005, 0.0), (5.0, 2.0 - 0.0005, 0.0)])
-    assert ok.valid and ok.samples >= 200 and ok.min_distance >= -scene.tolerance
-    bad = certify(scene, [(-5.0, 2.0 - 0.003, 0.0), (5.0, 2.0 - 0.003, 0.0)])
+    assert ok.valid and ok.samples >= 200 and ok.min_distance >= -scene.verified_depth
+    bad = certify(scene, [(-5.0, 2.0 - 0.03, 0.0), (5.0, 2.0 - 0.03, 0.0)])
     assert not bad.valid and bad.where is not None and bad.where.sample == 0
 
 
@@ -166,7 +167,7 @@ def test_a_40_piece_obstacle_blocks_a_path_through_piece_30_in_both_engines() ->
     between = [at(88.5, -3.0, 0.0), at(88.5, 3.0, 0.0)]  # across the gap between pieces 29 and 30
     cert = certify(scene, through)
     assert not cert.valid and cert.where is not None and cert.where.obstacle == "row"
-    first_deep = -(HALF + 0.25) + scene.tolerance  # the probe's y where it is first deeper than the tolerance
+    first_deep = -(HALF + 0.25) + scene.verified_depth  # the probe's y where it is first deeper than the tolerance
     assert first_deep < cert.where.q[1] <= first_deep + scene.resolution + 1e-9
     assert certify(scene, between).valid
     with World(scene) as world:

@@ -47,7 +47,9 @@ def test_a_take_that_stops_past_the_wall_is_connected_to_the_goal(lhole8: World)
     report = InteractivePlanner(lhole8, seed=1).plan(take, max_penetration=1.0).report
     assert report.success
     assert report.path[0] == tuple(lhole8.scene.start) and report.path[-1] == tuple(lhole8.scene.goal)
-    assert path_penetration([list(q) for q in report.path], radius=8.0) <= 1e-3  # the analytic model agrees
+    assert (
+        path_penetration([list(q) for q in report.path], radius=8.0) <= lhole8.scene.verified_depth
+    )  # the analytic model agrees
 
 
 def test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended(lhole22: World) -> None:

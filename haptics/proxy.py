@@ -109,6 +109,11 @@ class ProxyState:
         return float(math.sqrt(sum(f * f for f in self.force)))
 
 
+#: A dynamic contact point deeper than the part's penetration by more than this fraction of the
+#: max penetration is stale (see `PhysicsProxy.step`).
+STALE_SLACK = 0.25
+
+
 def anchor_points(space: str, lever: float) -> tuple[tuple[float, float, float], ...]:
     """Part-frame points [scene units] the proxy's point-to-point constraints pull on.
 
@@ -164,6 +169,7 @@ class PhysicsProxy:
         self._low = np.asarray(world.scene.bounds_low, dtype=np.float64)
         self._high = np.asarray(world.scene.bounds_high, dtype=np.float64)
         self._k = POSITION_DIM[self.space]
+        self._whole = {o.name: o.whole for o in world.scene.obstacles}
         cid = self._cid
         p.setTimeStep(self.h, physicsClientId=cid)
         p.setGravity(0, 0, 0, physicsClientId=cid)
@@ -196,6 +202,7 @@ class PhysicsProxy:
             for a in self._anchors
         ]
         self.max_penetration = 0.0
+        self.flushes = 0  # times stale contact points were dropped
         self.set_max_penetration(max_penetration)
         self.reset(q0)
 
@@ -288,7 +295,7 @@ class PhysicsProxy:
         if deepest is not None and pen > 0.0:
             f = self.cue_stiffness * pen
             force = (f * deepest.normal[0], f * deepest.normal[1], f * deepest.normal[2])
-        touching = {c.obstacle for c in contacts if c.depth > tol}
+        touching = {self._whole[c.obstacle] for c in contacts if c.depth > tol}
         self._touching = len(touching)
         self._contacts = contacts
         return ProxyState(
@@ -306,15 +313,17 @@ class PhysicsProxy:
         return state.penetration > self.max_penetration or self._touching > 1
 
     def _push_out(self, q: Vec) -> Vec:
-        """``q`` translated out along contact normals: the deepest to the max, any other obstacle to contact."""
+        """``q`` translated out along contact normals: the deepest obstacle's whole to the max, any other to contact."""
         tol = self.world.scene.tolerance
         out = q.copy()
         k = self._k
         seen: set[str] = set()
+        first = self._whole[self._contacts[0].obstacle] if self._contacts else None
         for c in self._contacts:  # deepest first
             if c.obstacle in seen:
                 continue
-            allowed = self.max_penetration if not seen else 0.5 * tol
+            # the deepest obstacle (and the other pieces of its whole) to the max, the others to contact
+            allowed = self.max_penetration if self._whole[c.obstacle] == first else 0.5 * tol
             seen.add(c.obstacle)
             if c.depth <= allowed:
                 continue
@@ -326,21 +335,48 @@ class PhysicsProxy:
             out[:k] += n / norm * (c.depth - allowed + 1e-4)
         return out
 
+    def _flush_stale_contacts(self, depth: float) -> bool:
+        """Drop the part's contact manifolds if one holds a point deeper than ``depth`` allows; True if so.
+
+        PyBullet keeps a contact point from step to step while the bodies move
+        along its normal. A soft contact lets the part sink, so a point made as
+        the part entered an obstacle's face keeps that face's normal while the
+        part slides on under an adjacent one: it grows as deep as the slide is
+        long (5.9 for a real sink of 0.8), pushes back with the whole pull, and
+        the part stalls where the measured penetration is well under the max.
+        Filtering the pairs out for one collision pass drops their manifolds;
+        the next step finds the real contacts afresh.
+        """
+        cid, part = self._cid, self.world.part
+        slack = depth + STALE_SLACK * self.max_penetration
+        if not any(-pt[8] > slack for pt in p.getContactPoints(bodyA=part, physicsClientId=cid)):
+            return False
+        for body in self.world.obstacle_ids:
+            p.setCollisionFilterPair(part, body, -1, -1, 0, physicsClientId=cid)
+        p.performCollisionDetection(physicsClientId=cid)
+        for body in self.world.obstacle_ids:
+            p.setCollisionFilterPair(part, body, -1, -1, 1, physicsClientId=cid)
+        self.flushes += 1
+        return True
+
     def step(self, twist: Vec) -> ProxyState:
         """Advance one physics step with the ghost moving at ``twist`` (world frame).
 
         A step that breaks the relaxed rules is first corrected by pushing the
         part out along the contact normals (it slides along the limit like a
         hard wall, normal velocity removed); if that does not satisfy them the
-        step is undone.
+        step is undone. Contact points PyBullet kept deeper than the part
+        really is are dropped (`_flush_stale_contacts`).
         """
         cid = self._cid
         self.commanded = self._leash(integrate(self.space, self.commanded, twist, self.h), self.state.q)
         self._drive(self.commanded)
+        before = self.state.penetration  # the contacts of this step are found at the pose before it
         p.stepSimulation(physicsClientId=cid)
         q, (lin, ang) = self._read()
         good_touching = self._good_touching
         state = self._measure(q, blocked=False)
+        self._flush_stale_contacts(max(before, state.penetration))
         for _ in range(3):
             if not self._violation(state):
                 break

@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from sim.space import ConfigLike, Vec, normalize_config, quat_multiply, rotate_vector, yaw_quaternion
-from sim.spec import BoxShape, MeshShape, ObstacleSpec, PartSpec, Quat, SceneSpec, Shape, Vec3
+from sim.spec import BoxShape, MeshShape, PartSpec, Quat, SceneSpec, Shape, Vec3
 
 #: Start and goal must share z within this [scene units], and their relative
 #: rotation must be about +z within this [rad], for a planar slice to exist.
@@ -97,8 +97,7 @@ def planar_slice(scene: SceneSpec) -> PlanarSlice | None:
         scene.part.name, tuple(_moved(s, base, (0.0, 0.0, 0.0)) for s in scene.part.shapes), scene.part.color
     )
     obstacles = tuple(
-        ObstacleSpec(o.name, tuple(_moved(s, identity, (0.0, 0.0, -z)) for s in o.shapes), o.color)
-        for o in scene.obstacles
+        replace(o, shapes=tuple(_moved(s, identity, (0.0, 0.0, -z)) for s in o.shapes)) for o in scene.obstacles
     )
     flat = replace(
         scene,
@@ -153,7 +152,7 @@ def plane_slice(scene: SceneSpec, frame: Quat, hold: Quat) -> PlanarSlice | None
         scene.part.name, tuple(_moved(s, base_q, (0.0, 0.0, 0.0)) for s in scene.part.shapes), scene.part.color
     )
     obstacles = tuple(
-        ObstacleSpec(o.name, tuple(_moved(s, inv, (0.0, 0.0, -z)) for s in o.shapes), o.color) for o in scene.obstacles
+        replace(o, shapes=tuple(_moved(s, inv, (0.0, 0.0, -z)) for s in o.shapes)) for o in scene.obstacles
     )
     flat = replace(
         scene,

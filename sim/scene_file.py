@@ -30,6 +30,8 @@ The schema (README, "Scenes and 3D", has a full example)::
 
     [[obstacles]]
     name = "block"
+    group = "frame"                # optional: obstacles of one group are one obstacle to the
+                                   # teleop's relaxed rules (a wall with a hole, built of boxes)
     [[obstacles.shapes]]
     ...                            # as the part's; obstacles are in the world frame
     # concave = true               # keep this obstacle mesh as one concave trimesh
@@ -63,6 +65,7 @@ TOP_KEYS = ("name", "space", "start", "goal", "tolerance", "resolution", "bounds
 BOUNDS_KEYS = ("low", "high")
 DECOMPOSITION_KEYS = ("method", "threshold", "resolution", "max_pieces", "cache")
 BODY_KEYS = ("name", "color", "shapes")
+OBSTACLE_KEYS = (*BODY_KEYS, "group")
 SHAPE_KEYS = ("box", "mesh", "scale", "position", "orientation", "concave")
 REQUIRED_TOP = ("space", "start", "goal", "bounds", "part", "obstacles")
 
@@ -185,10 +188,17 @@ def _color(value: object, where: str, default: tuple[float, float, float, float]
 
 
 def _body(
-    value: object, where: str, ctx: _Context, *, default_name: str, allow_concave: bool, out: dict[str, Decomposition]
+    value: object,
+    where: str,
+    ctx: _Context,
+    *,
+    default_name: str,
+    allow_concave: bool,
+    out: dict[str, Decomposition],
+    keys: tuple[str, ...] = BODY_KEYS,
 ) -> tuple[str, tuple[Shape, ...], object]:
     table = _table(value, where)
-    _keys(table, BODY_KEYS, where)
+    _keys(table, keys, where)
     name = _string(table.get("name", default_name), f"{where}.name")
     raw = table.get("shapes")
     if not isinstance(raw, list) or not raw:
@@ -277,9 +287,17 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     for i, o in enumerate(raw_obs):
         where_o = f"obstacles[{i}]"
         oname, oshapes, ocolor = _body(
-            o, where_o, ctx, default_name=f"obstacle_{i}", allow_concave=True, out=decompositions
+            o, where_o, ctx, default_name=f"obstacle_{i}", allow_concave=True, out=decompositions, keys=OBSTACLE_KEYS
         )
-        obstacles.append(ObstacleSpec(oname, oshapes, _color(ocolor, f"{where_o}.color", (0.55, 0.57, 0.62, 1.0))))
+        group = o.get("group") if isinstance(o, Mapping) else None
+        obstacles.append(
+            ObstacleSpec(
+                oname,
+                oshapes,
+                _color(ocolor, f"{where_o}.color", (0.55, 0.57, 0.62, 1.0)),
+                group=None if group is None else _string(group, f"{where_o}.group"),
+            )
+        )
     names = [o.name for o in obstacles]
     dupes = sorted({n for n in names if names.count(n) > 1})
     if dupes:

@@ -60,8 +60,8 @@ def lhole(params: Mapping[str, float]) -> SceneSpec:
     h = OBSTACLE_HALF_HEIGHT
     half_w = WALL_THICKNESS / 2.0
     half_span = (WALL_SPAN - r) / 2.0
-    top = ObstacleSpec("wall_top", (BoxShape((half_w, half_span, h), (0.0, r + half_span, 0.0)),))
-    bottom = ObstacleSpec("wall_bottom", (BoxShape((half_w, half_span, h), (0.0, -r - half_span, 0.0)),))
+    top = ObstacleSpec("wall_top", (BoxShape((half_w, half_span, h), (0.0, r + half_span, 0.0)),), group="wall")
+    bottom = ObstacleSpec("wall_bottom", (BoxShape((half_w, half_span, h), (0.0, -r - half_span, 0.0)),), group="wall")
     return SceneSpec(
         name="lhole",
         params={"radius": r},
@@ -83,10 +83,10 @@ def lhole3d(params: Mapping[str, float]) -> SceneSpec:
     s = WALL_SPAN
     band = (s - r) / 2.0
     obstacles = (
-        ObstacleSpec("plate_top", (BoxShape((half_w, s, band), (0.0, 0.0, r + band)),)),
-        ObstacleSpec("plate_bottom", (BoxShape((half_w, s, band), (0.0, 0.0, -r - band)),)),
-        ObstacleSpec("plate_left", (BoxShape((half_w, band, r), (0.0, r + band, 0.0)),)),
-        ObstacleSpec("plate_right", (BoxShape((half_w, band, r), (0.0, -r - band, 0.0)),)),
+        ObstacleSpec("plate_top", (BoxShape((half_w, s, band), (0.0, 0.0, r + band)),), group="plate"),
+        ObstacleSpec("plate_bottom", (BoxShape((half_w, s, band), (0.0, 0.0, -r - band)),), group="plate"),
+        ObstacleSpec("plate_left", (BoxShape((half_w, band, r), (0.0, r + band, 0.0)),), group="plate"),
+        ObstacleSpec("plate_right", (BoxShape((half_w, band, r), (0.0, -r - band, 0.0)),), group="plate"),
     )
     return SceneSpec(
         name="lhole3d",

@@ -81,11 +81,21 @@ class ObstacleSpec:
         name: Name used in contacts and failure reports.
         shapes: The obstacle's convex children, in world coordinates.
         color: RGBA for viewers.
+        group: The whole object this obstacle is a piece of, for the relaxed
+            rules' "one obstacle at a time" (a wall with a hole is built of
+            several boxes, named apart so reports say which side blocks, but a
+            part passing the hole touches one wall); None: the obstacle itself.
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.55, 0.57, 0.62, 1.0)
+    group: str | None = None
+
+    @property
+    def whole(self) -> str:
+        """What the relaxed rules count as one obstacle: `group`, else `name`."""
+        return self.group if self.group is not None else self.name
 
 
 @dataclass(frozen=True)

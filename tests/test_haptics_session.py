@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -102,16 +103,31 @@ def test_screenshot_shows_the_part_and_the_force_arrow_only_in_contact(lhole5: W
 
 def test_the_part_never_touches_two_obstacles_at_once(lhole5: World, tmp_path: Path) -> None:
     # Turned 90 degrees, the long arm (27) spans the hole (10): it would meet both walls together.
+    # The halves of lhole's wall are one obstacle to the rules; made two obstacles, they hold the part.
+    scene = replace(lhole5.scene, obstacles=tuple(replace(o, group=None) for o in lhole5.scene.obstacles))
     vu = ScriptedDevice("se2", [(-20.0, 0.0, np.pi / 2), (0.0, 0.0, np.pi / 2)], stall_s=10.0)
-    result = run_session(lhole5, vu, max_penetration=1.0, out=tmp_path / "two.jsonl", max_seconds=2.5)
+    with World(scene) as apart:
+        result = run_session(apart, vu, max_penetration=1.0, out=tmp_path / "two.jsonl", max_seconds=2.5)
+        rec = load_recording(result.recording)
+        tol = scene.tolerance
+        assert result.blocked_steps > 0
+        # held at both walls' faces (x = -3.5, the arm 2.25 half thick) instead of sinking into two at once
+        assert -5.75 - 0.5 < rec.samples[-1].q[0] < -5.75 + 0.05
+        for s in rec.samples:
+            touched = {c.obstacle for c in apart.contacts(s.q) if c.depth > tol}
+            assert len(touched) <= 1
+
+
+def test_the_part_sinks_into_both_halves_of_one_wall_no_deeper_than_the_max(lhole5: World, tmp_path: Path) -> None:
+    vu = ScriptedDevice("se2", [(-20.0, 0.0, np.pi / 2), (0.0, 0.0, np.pi / 2)], stall_s=10.0)
+    result = run_session(lhole5, vu, max_penetration=1.0, out=tmp_path / "one.jsonl", max_seconds=2.5)
     rec = load_recording(result.recording)
     tol = lhole5.scene.tolerance
-    assert result.blocked_steps > 0
-    # held at both walls' faces (x = -3.5, the arm 2.25 half thick) instead of sinking into two at once
-    assert -5.75 - 0.5 < rec.samples[-1].q[0] < -5.75 + 0.05
-    for s in rec.samples:
-        touched = {c.obstacle for c in lhole5.contacts(s.q) if c.depth > tol}
-        assert len(touched) <= 1
+    both = [s for s in rec.samples if len({c.obstacle for c in lhole5.contacts(s.q) if c.depth > tol}) == 2]
+    assert both  # the wall's two halves at once
+    assert max(lhole5.penetration(s.q) for s in rec.samples) <= 1.0 + tol
+    # sunk into the wall's face (x = -3.5 - 2.25), but not through: the arm is 4.5 thick, the wall 7
+    assert -5.75 < rec.samples[-1].q[0] < -5.75 + 1.0 + tol
 
 
 def test_gamepad_session_through_the_event_path(lhole5: World, tmp_path: Path) -> None:
@@ -254,17 +270,15 @@ def test_virtual_user_follows_a_recording_past_the_wall_without_stalling(lhole8:
 
 
 def test_virtual_user_gives_up_what_the_rules_forbid_in_bounded_time(lhole22: World, tmp_path: Path) -> None:
-    # The Fig. 7 recording sinks 3.9 deep and touches both wall halves: at a max of 1.0
-    # those targets are unreachable; each stall costs stall_s, not 1.5 s apiece (was 424 s).
+    # The Fig. 7 recording sinks 3.9 deep: at a max of 1.0 those targets are unreachable; each stall costs stall_s, not 1.5 s apiece (was 424 s).
     src = REPO / "recordings" / "lhole_r2.2.jsonl"
     vu = ScriptedDevice.from_file(src, lhole22.scene)
     result = run_session(lhole22, vu, max_penetration=1.0, out=tmp_path / "r22.jsonl", max_seconds=120)
     rec = load_recording(result.recording, scene=lhole22.scene)
     assert result.ended_by == "quit" and result.sim_seconds < 40.0
     assert max(s.penetration for s in rec.samples) <= 1.0 + 1e-9
-    tol = lhole22.scene.tolerance
-    touched = [len({c.obstacle for c in lhole22.contacts(s.q, 0.0) if c.depth > tol}) for s in rec.samples]
-    assert max(touched) <= 1
+    # re-checked by the world's own query; the wall's two halves count as one obstacle
+    assert max(lhole22.penetration(s.q) for s in rec.samples) <= 1.0 + lhole22.scene.tolerance
 
 
 def test_teleop_command_records_a_script_headless(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

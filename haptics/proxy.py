@@ -1,15 +1,19 @@
 """The physics proxy: the part as a dynamic body pulled toward the commanded pose, with soft contacts.
 
-The device commands a twist; the ghost (commanded pose) integrates it. A
-fixed constraint pulls the part toward the ghost with at most ``max_force``
-(``createConstraint`` once, ``changeConstraint(maxForce=...)`` every step),
+The device commands a twist; the ghost (commanded pose) integrates it.
+Point-to-point constraints (`anchor_points`) pull the part toward the ghost
+with at most ``max_force`` in all (``createConstraint`` once,
+``changeConstraint(maxForce=...)`` every step),
 and soft contacts (``contactStiffness`` / ``contactDamping``) let it sink into
 obstacles. The stiffness is set from the user's max penetration so that a
 full push sinks the part to ``design_fraction`` of it.
 
 The paper's relaxed rules (§4.1) are enforced after every physics step: if
 the part is deeper than the max, or penetrates more than one obstacle, it is
-put back where it last obeyed them (velocity zeroed). The max is capped
+put back where it last obeyed them (velocity zeroed). One obstacle is one
+whole (`sim.spec.ObstacleSpec.whole`): the boxes a wall with a hole is built
+of are one wall, so a part in the hole may sink into its sides at once, as a
+way planned with the hole loosened does. The max is capped
 below half the thinnest obstacle or part child, so no part of the part can
 get through an obstacle without first exceeding it: nothing passes through.
 """

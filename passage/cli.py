@@ -91,13 +91,9 @@ def _pipeline_params(args: argparse.Namespace) -> PipelineParams:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """``passage demo``: the virtual user drives a capture, the pipeline plans, outputs go to --out."""
-    from haptics.devices.scripted import ScriptedDevice
-    from haptics.proxy import penetration_limit
-    from haptics.session import run_session
+    """``passage demo``: the virtual user drives the teleop loop headless, the pipeline plans, outputs go to --out."""
     from passage.run import Outputs, run_pipeline
-    from planner.virtual_user import capture
-    from sim.recording import write_recording
+    from passage.virtual_take import virtual_take
 
     scene = _scene_from_args(args)
     params = _pipeline_params(args)
@@ -105,26 +101,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
     outputs = Outputs(report=out / "report.json", rrd=out / "run.rrd", picture=out / "path.png")
     outputs.check_writable()
     print(f"virtual user: finding a rough path through {scene.name} {scene.params} (relaxed collisions) ...")
-    vu = capture(scene, seed=args.seed)
-    script = out / "script.jsonl"
-    write_recording(script, vu.header, vu.samples, overwrite=True)
-    print(f"virtual user found its way in {vu.user_s:.2f} s; driving the teleop loop headless ...")
-    rough = out / "rough.jsonl"
-    if rough.exists():
-        rough.unlink()  # the demo's own capture of the previous run
-    # the user's own depth (at least 1, or the limit if thinner), within the proxy's limit for this scene
-    limit = penetration_limit(scene)
-    max_pen = min(max(min(1.0, limit), vu.header.max_penetration), limit)
-    if vu.header.max_penetration > limit:
-        print(f"the virtual user sank {vu.header.max_penetration:.3g} deep; the teleop proxy holds it to {limit:.3g}")
-    with World(scene) as world:
-        device = ScriptedDevice(scene.space, [s.q for s in vu.samples])
-        session = run_session(world, device, max_penetration=max_pen, out=rough, headless=True)
-    recording = load_recording(session.recording or rough)
+    take = virtual_take(scene, seed=args.seed, out_dir=out)
+    session, recording = take.session, take.recording
     in_contact = sum(s.penetration > 0 for s in recording.samples)
     print(
+        f"virtual user found its way in {take.plan_s:.2f} s and drove the teleop loop headless in {take.loop_s:.2f} s "
+        f"({take.skipped} of {len(take.script.samples)} targets given up)"
+    )
+    if take.script.header.max_penetration > take.max_penetration:
+        print(
+            f"the virtual user's path sank {take.script.header.max_penetration:.3g} deep; "
+            f"the teleop proxy holds it to {take.max_penetration:.3g}"
+        )
+    print(
         f"captured {len(recording.samples)} samples ({in_contact} in contact, max penetration "
-        f"{session.max_penetration_seen:.3g} of {max_pen:.3g}) at {session.physics_hz:.0f} Hz physics -> {rough}"
+        f"{session.max_penetration_seen:.3g} of {take.max_penetration:.3g}) at {session.physics_hz:.0f} Hz physics "
+        f"-> {take.path}"
     )
     result = run_pipeline(recording, outputs, seed=args.seed, params=params)
     _print_result(result.report)

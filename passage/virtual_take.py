@@ -1,0 +1,131 @@
+"""A virtual user's take: it finds its way, then drives the teleop loop headless, as a person would.
+
+Shared by ``passage demo`` and the benchmark's interactive rows, so both plan
+from the same kind of capture: the virtual user (`planner.virtual_user`)
+plans a rough path in a loosened copy of the scene, and a scripted device
+(`haptics.devices.scripted.ScriptedDevice`) follows it through the very
+teleop loop a gamepad drives (`haptics.session.run_session`, the physics
+proxy with its relaxed rules), headless and as fast as the machine allows.
+The take is what that loop records, not the script.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from haptics.devices.scripted import ScriptedDevice
+from haptics.proxy import ProxyParams
+from haptics.session import SessionResult, run_session
+from planner.virtual_user import VirtualUserParams, VirtualUserPath, capture
+from sim import SceneSpec, World
+from sim.recording import Recording, load_recording, write_recording
+from sim.spec import penetration_limit
+
+#: The virtual user's max penetration is at least this [scene units] (or the scene's limit, if thinner).
+MIN_MAX_PENETRATION = 1.0
+
+
+@dataclass(frozen=True)
+class Take:
+    """One capture by the virtual user through the headless teleop loop.
+
+    Attributes:
+        recording: The take as recorded by the loop (loaded back from its file).
+        script: What the virtual user planned and followed.
+        session: The loop's statistics (steps, blocked steps, rates, why it ended).
+        max_penetration: The max penetration [scene units] the loop enforced.
+        skipped: Script configurations the virtual user gave up as blocked.
+        plan_s: Wall-clock time the virtual user took to find its way [s] (its
+            planners, in the loosened scene; `VirtualUserPath.user_s`).
+        loop_s: Wall-clock time of the headless teleop loop [s].
+        path: The take's file, or None when it was written to a temporary folder.
+    """
+
+    recording: Recording
+    script: VirtualUserPath
+    session: SessionResult
+    max_penetration: float
+    skipped: int
+    plan_s: float
+    loop_s: float
+    path: Path | None
+
+    @property
+    def user_s(self) -> float:
+        """The user's time [s]: finding the way plus driving the loop (wall clock, both)."""
+        return self.plan_s + self.loop_s
+
+
+def take_max_penetration(scene: SceneSpec, script_depth: float) -> float:
+    """The max penetration [scene units] the virtual user sets for ``scene``.
+
+    Its script's deepest sample ``script_depth``, at least
+    ``MIN_MAX_PENETRATION``, never above the proxy's limit
+    (`sim.spec.penetration_limit`).
+    """
+    limit = penetration_limit(scene)
+    return min(max(min(MIN_MAX_PENETRATION, limit), script_depth), limit)
+
+
+def virtual_take(
+    scene: SceneSpec,
+    *,
+    seed: int | None,
+    out_dir: str | Path | None = None,
+    user_params: VirtualUserParams | None = None,
+    proxy_params: ProxyParams | None = None,
+    max_seconds: float | None = None,
+) -> Take:
+    """The virtual user finds its way through ``scene`` and drives the teleop loop headless along it.
+
+    Args:
+        scene: The scene (at full size; the user plans in a loosened copy).
+        seed: Seed of the user's planner and hand.
+        out_dir: Folder for ``script.jsonl`` (the plan followed) and
+            ``rough.jsonl`` (the take), both replaced if there; None: a
+            temporary folder, removed before returning.
+        user_params: How the virtual user loosens the scene and moves.
+        proxy_params: Physics settings of the teleop proxy.
+        max_seconds: Stop the loop after this much simulated time [s] (None: when the script ends).
+
+    Returns:
+        The take, with its timings and the loop's statistics.
+
+    Raises:
+        PassageError: the virtual user found no way, even loosened.
+    """
+    script = capture(scene, seed=seed, params=user_params)
+    max_pen = take_max_penetration(scene, script.header.max_penetration)
+    with tempfile.TemporaryDirectory(prefix="passage-take-") as tmp:
+        folder = Path(out_dir) if out_dir is not None else Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_recording(folder / "script.jsonl", script.header, script.samples, overwrite=True)
+        rough = folder / "rough.jsonl"
+        rough.unlink(missing_ok=True)  # the previous take in this folder
+        device = ScriptedDevice(scene.space, [s.q for s in script.samples])
+        t1 = time.perf_counter()
+        with World(scene) as world:
+            session = run_session(
+                world,
+                device,
+                max_penetration=max_pen,
+                out=rough,
+                headless=True,
+                proxy_params=proxy_params,
+                max_seconds=max_seconds,
+            )
+        loop_s = time.perf_counter() - t1
+        recording = load_recording(session.recording or rough, scene=scene)
+    return Take(
+        recording=recording,
+        script=script,
+        session=session,
+        max_penetration=max_pen,
+        skipped=device.skipped,
+        plan_s=script.user_s,
+        loop_s=loop_s,
+        path=rough if out_dir is not None else None,
+    )

@@ -91,7 +91,7 @@ def _gap(space: str, q: tuple[float, ...] | list[float], goal: tuple[float, ...]
 
 def _near(space: str, q: tuple[float, ...] | list[float], goal: tuple[float, ...]) -> bool:
     d, a = _gap(space, q, goal)
-    return d <= REACH[0] and a <= REACH[1]
+    return bool(d <= REACH[0] and a <= REACH[1])
 
 
 def run_one(scene_name: str, radius: float, seed: int, time_budget: float) -> DemoRun:
@@ -118,8 +118,8 @@ def run_one(scene_name: str, radius: float, seed: int, time_budget: float) -> De
         scene=scene_name,
         radius=radius,
         seed=seed,
-        take_reached=_near(scene.space, last, scene.goal),
-        path_at_goal=bool(rep.path) and _near(scene.space, rep.path[-1], scene.goal),
+        take_reached=bool(_near(scene.space, last, scene.goal)),
+        path_at_goal=bool(rep.path) and bool(_near(scene.space, rep.path[-1], scene.goal)),
         success=rep.success,
         take_gap=_gap(scene.space, last, scene.goal)[0],
         skipped=take.skipped,

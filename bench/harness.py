@@ -8,8 +8,11 @@ backend of `BACKENDS` runs the tasks. The outputs are written by
 and one OMPL benchmark log per radius).
 
 Methods: ``basic_birrt`` (RRTConnect from start to goal, the paper's basic
-BiRRT), ``interactive`` (a virtual user's rough path, then the pipeline;
-its time excludes the capture, as the paper's T_all does) and any other
+BiRRT), ``interactive`` (the main job, as ``passage demo`` runs it: a
+virtual user's take through the headless teleop loop,
+`passage.virtual_take.virtual_take`, then the pipeline; its time excludes the
+take, as the paper's T_all does, and ``user_s`` is the take's: the virtual
+user's planning plus the loop's wall time) and any other
 OMPL planner of `PLANNERS` by name, each stopped at its first exact solution.
 """
 
@@ -126,7 +129,8 @@ class BenchRow:
         num_nodes: Configurations added to all trees or roadmaps.
         num_retractions: In-collision configurations retracted.
         collision_checks: Signed-distance queries made.
-        user_s: The virtual user's own time [s] (0 for plain planners).
+        user_s: The virtual user's own time [s]: its planning plus the headless
+            teleop loop's wall time (0 for plain planners).
         seed: Seed of the run.
         path_length: Length of the final path in OMPL's metric, NaN without a path.
         capped: The run ended at the time cap.
@@ -283,19 +287,21 @@ def _row(task: BenchTask, report: PlanReport, world: World, user_s: float = 0.0)
 
 
 def _run_interactive(task: BenchTask, scene: SceneSpec) -> BenchRow:
+    """The main job's run: the virtual user's take through the headless teleop loop, then the pipeline."""
+    from passage.virtual_take import virtual_take
     from planner.pipeline import InteractivePlanner, PipelineParams
-    from planner.virtual_user import capture
 
     try:
-        user = capture(scene, seed=task.seed)
+        take = virtual_take(scene, seed=task.seed)
     except PassageError as e:  # the virtual user found no way: a failed run, not a crash
         return failed_row(task, str(e))
+    rough = take.recording
     with World(scene) as world:
         planner = InteractivePlanner(world, PipelineParams(time_budget=task.timeout), seed=task.seed)
         world.query_log = []
-        result = planner.plan(user.samples, max_penetration=user.header.max_penetration)
+        result = planner.plan(rough.samples, max_penetration=rough.header.max_penetration)
         queries, world.query_log = world.query_log, None
-        row = replace(_row(task, result.report, world, user.user_s), raw_same_per_s=replay_rate(world, queries))
+        row = replace(_row(task, result.report, world, take.user_s), raw_same_per_s=replay_rate(world, queries))
         del planner, result
     return row
 

@@ -148,3 +148,20 @@ def test_a_scene_file_groups_obstacles_into_one_for_the_rules() -> None:
         parse_scene(bad, path=Path("bad.toml"), check=False)
     shipped = load_scene(str(REPO / "scenes" / "lhole3d_mesh.toml"))
     assert {o.whole for o in shipped.obstacles} == {"plate"}
+
+
+def test_the_benchmarks_interactive_row_comes_from_the_virtual_take(monkeypatch: pytest.MonkeyPatch) -> None:
+    import passage.virtual_take as vt
+    from bench.harness import INTERACTIVE, BenchTask, run_task
+
+    takes: list[vt.Take] = []
+
+    def spy(scene: SceneSpec, **kw: object) -> vt.Take:
+        takes.append(virtual_take(scene, **kw))  # type: ignore[arg-type]
+        return takes[-1]
+
+    monkeypatch.setattr(vt, "virtual_take", spy)
+    row = run_task(BenchTask("lhole", (("radius", 8.0),), 8.0, INTERACTIVE, 1, 2, 30.0))
+    assert len(takes) == 1 and takes[0].session.steps > 0  # the teleop loop ran
+    assert row.error == "" and row.success
+    assert row.user_s == takes[0].user_s

@@ -27,6 +27,7 @@ import numpy as np
 import pybullet as p
 
 from sim.errors import ParameterError
+from sim.shapes import body_links
 from sim.space import (
     POSITION_DIM,
     Vec,
@@ -174,17 +175,19 @@ class PhysicsProxy:
         self._high = np.asarray(world.scene.bounds_high, dtype=np.float64)
         self._k = POSITION_DIM[self.space]
         self._whole = {o.name: o.whole for o in world.scene.obstacles}
+        self._obstacle_links = [(b, link) for b in world.obstacle_ids for link in body_links(world.client, b)]
         cid = self._cid
         p.setTimeStep(self.h, physicsClientId=cid)
         p.setGravity(0, 0, 0, physicsClientId=cid)
-        p.changeDynamics(
-            world.part,
-            -1,
-            linearDamping=self.params.linear_damping,
-            angularDamping=self.params.angular_damping,
-            lateralFriction=0.0,
-            physicsClientId=cid,
-        )
+        for link in world.part_links:  # a part of more than 16 pieces is a multi-link body (`sim.shapes`)
+            p.changeDynamics(
+                world.part,
+                link,
+                linearDamping=self.params.linear_damping,
+                angularDamping=self.params.angular_damping,
+                lateralFriction=0.0,
+                physicsClientId=cid,
+            )
         q0 = world.normalize(start if start is not None else world.scene.start)
         pos, orn = config_to_pose(self.space, q0)
         self._lever = max(float(world.part_radius), 1e-3)
@@ -227,7 +230,8 @@ class PhysicsProxy:
         c = self.params.damping_ratio * math.sqrt(k)
         self.stiffness = k
         for body in (self.world.part, *self.world.obstacle_ids):
-            p.changeDynamics(body, -1, contactStiffness=k, contactDamping=c, physicsClientId=self._cid)
+            for link in body_links(self._cid, body):
+                p.changeDynamics(body, link, contactStiffness=k, contactDamping=c, physicsClientId=self._cid)
         return self.max_penetration
 
     def adjust_max_penetration(self, factor: float) -> float:
@@ -355,11 +359,12 @@ class PhysicsProxy:
         slack = depth + STALE_SLACK * self.max_penetration
         if not any(-pt[8] > slack for pt in p.getContactPoints(bodyA=part, physicsClientId=cid)):
             return False
-        for body in self.world.obstacle_ids:
-            p.setCollisionFilterPair(part, body, -1, -1, 0, physicsClientId=cid)
-        p.performCollisionDetection(physicsClientId=cid)
-        for body in self.world.obstacle_ids:
-            p.setCollisionFilterPair(part, body, -1, -1, 1, physicsClientId=cid)
+        for enable in (0, 1):
+            for body, link_b in self._obstacle_links:
+                for link_a in self.world.part_links:
+                    p.setCollisionFilterPair(part, body, link_a, link_b, enable, physicsClientId=cid)
+            if not enable:
+                p.performCollisionDetection(physicsClientId=cid)
         self.flushes += 1
         return True
 

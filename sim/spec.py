@@ -99,16 +99,26 @@ class ObstacleSpec:
             (boxes, and meshes with their own triangles), in world
             coordinates; empty when ``shapes`` are the original. The second
             engine's certificate checks paths against it, never the pieces.
+        group: The whole object this obstacle is a piece of, for the relaxed
+            rules' "one obstacle at a time" (a wall with a hole is built of
+            several boxes, named apart so reports say which side blocks, but a
+            part passing the hole touches one wall); None: the obstacle itself.
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.55, 0.57, 0.62, 1.0)
     original: tuple[Shape, ...] = ()
+    group: str | None = None
 
     def original_shapes(self) -> tuple[Shape, ...]:
         """``original`` if given, else ``shapes``: the geometry as the scene gave it."""
         return self.original or self.shapes
+
+    @property
+    def whole(self) -> str:
+        """What the relaxed rules count as one obstacle: `group`, else `name`."""
+        return self.group if self.group is not None else self.name
 
 
 @dataclass(frozen=True)

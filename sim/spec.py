@@ -62,6 +62,20 @@ class MeshShape:
     vertices: tuple[Vec3, ...] = ()
     faces: tuple[tuple[int, int, int], ...] = ()
 
+    @classmethod
+    def from_arrays(
+        cls,
+        path: str,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        position: Vec3 = (0.0, 0.0, 0.0),
+        orientation: Quat = (0.0, 0.0, 0.0, 1.0),
+    ) -> MeshShape:
+        """A mesh shape from vertex (N x 3) and face (M x 3) arrays, as plain tuples."""
+        verts = tuple((float(a), float(b), float(c)) for a, b, c in np.asarray(vertices, dtype=np.float64))
+        tris = tuple((int(a), int(b), int(c)) for a, b, c in np.asarray(faces, dtype=np.int64))
+        return cls(path=path, position=position, orientation=orientation, vertices=verts, faces=tris)
+
     def corners(self) -> np.ndarray:
         """The vertices (N x 3) in the owner's frame."""
         from sim.space import rotate_vector
@@ -81,11 +95,30 @@ class ObstacleSpec:
         name: Name used in contacts and failure reports.
         shapes: The obstacle's convex children, in world coordinates.
         color: RGBA for viewers.
+        original: The obstacle as given, before any convex decomposition
+            (boxes, and meshes with their own triangles), in world
+            coordinates; empty when ``shapes`` are the original. The second
+            engine's certificate checks paths against it, never the pieces.
+        group: The whole object this obstacle is a piece of, for the relaxed
+            rules' "one obstacle at a time" (a wall with a hole is built of
+            several boxes, named apart so reports say which side blocks, but a
+            part passing the hole touches one wall); None: the obstacle itself.
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.55, 0.57, 0.62, 1.0)
+    original: tuple[Shape, ...] = ()
+    group: str | None = None
+
+    def original_shapes(self) -> tuple[Shape, ...]:
+        """``original`` if given, else ``shapes``: the geometry as the scene gave it."""
+        return self.original or self.shapes
+
+    @property
+    def whole(self) -> str:
+        """What the relaxed rules count as one obstacle: `group`, else `name`."""
+        return self.group if self.group is not None else self.name
 
 
 @dataclass(frozen=True)
@@ -96,11 +129,18 @@ class PartSpec:
         name: Name for viewers and reports.
         shapes: Convex children in the part frame [scene units].
         color: RGBA for viewers.
+        original: The part as given, before convex decomposition, in the part
+            frame; empty when ``shapes`` are the original (see `ObstacleSpec`).
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.95, 0.55, 0.15, 1.0)
+    original: tuple[Shape, ...] = ()
+
+    def original_shapes(self) -> tuple[Shape, ...]:
+        """``original`` if given, else ``shapes``: the geometry as the scene gave it."""
+        return self.original or self.shapes
 
     def points(self) -> np.ndarray:
         """Every corner or vertex of the part (N x 3), in the part frame."""
@@ -173,6 +213,18 @@ class SceneSpec:
             raise SceneError(f"scene {self.name!r}: obstacle names must be unique, got {names}")
         if not (self.tolerance >= 0 and self.resolution > 0):
             raise SceneError(f"scene {self.name!r}: tolerance must be >= 0 and resolution > 0")
+
+    @property
+    def verified_depth(self) -> float:
+        """Deepest penetration [scene units] a densely verified path can hide: tolerance + resolution / 2.
+
+        Motion checks accept a configuration down to ``-tolerance`` and, near
+        contact, check every ``resolution`` of part travel; signed distance
+        changes by at most the travel, so between two accepted checks the part
+        is never deeper than this. A second engine that samples elsewhere on
+        the same path holds it to the same bound.
+        """
+        return self.tolerance + 0.5 * self.resolution
 
     def describe(self) -> dict[str, object]:
         """The ``{name, params}`` block of reports and recordings."""

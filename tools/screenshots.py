@@ -25,6 +25,11 @@ import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from haptics import TopView
+    from sim.spec import SceneSpec
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # run as a script from any directory: the project's own code
@@ -67,10 +72,25 @@ def _once(action: Callable[[], None]) -> Callable[[], bool]:
     return run
 
 
+def _open(scene: SceneSpec) -> TopView:
+    """A real window on the X server; reopened after a close, SDL has been seen to miss it once."""
+    from haptics import TopView
+    from sim.errors import DeviceError
+
+    for attempt in range(3):
+        try:
+            return TopView(scene)
+        except DeviceError:
+            if attempt == 2:
+                raise
+            time.sleep(1.0)
+    raise AssertionError("unreachable")
+
+
 def window_shots(out: Path) -> None:
     """The teleop window in a 2D session, a 3D session, and on a failed plan's screen."""
     os.environ.pop("SDL_VIDEODRIVER", None)  # the X server's window, for real
-    from haptics import Frame, ScriptedDevice, TopView, run_session
+    from haptics import Frame, ScriptedDevice, run_session
     from passage.teleop_loop import teleop_loop
     from sim import World, load_scene
     from sim.recording import load_recording
@@ -79,7 +99,7 @@ def window_shots(out: Path) -> None:
     # 2D: the virtual user of the shipped radius-5 take, caught pressing into the wall
     r5 = REPO / "recordings" / "lhole_r5.jsonl"
     scene = load_recording(r5).scene_spec()
-    view = TopView(scene)
+    view = _open(scene)
     shot = _once(lambda: grab(out / "window_2d.png"))
     try:
         with World(scene) as world:
@@ -96,7 +116,7 @@ def window_shots(out: Path) -> None:
         view.close()
     # 3D: the part driven into the plate beside the hole (the short arm does not fit), in contact
     scene3 = load_scene("lhole3d", {"radius": 5.0})
-    view = TopView(scene3)
+    view = _open(scene3)
     shot = _once(lambda: grab(out / "window_3d.png"))
     try:
         with World(scene3) as world:
@@ -115,7 +135,7 @@ def window_shots(out: Path) -> None:
     # the Fig. 7 case: the arms are thicker than the hole; the plan fails and says why
     r22 = REPO / "recordings" / "lhole_r2.2.jsonl"
     scene22 = load_recording(r22).scene_spec()
-    view = TopView(scene22)
+    view = _open(scene22)
     device = ScriptedDevice.from_file(r22, scene22)
     try:
 

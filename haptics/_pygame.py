@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-# Without window focus SDL drops joystick events; a teleop window often has none (see NOTES.md).
+# Without window focus SDL drops joystick events, and a teleop window often has none (headless, another screen).
 os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
 
 import pygame  # noqa: E402

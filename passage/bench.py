@@ -89,18 +89,34 @@ def _radius(text: str) -> float:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Add ``bench`` to the ``passage`` subcommands."""
-    p = subparsers.add_parser("bench", help="basic BiRRT vs the interactive pipeline vs OMPL peers, per radius")
+    help_ = "benchmark the pipeline against plain BiRRT and OMPL's planners over hole radii (the paper's tables)"
+    p = subparsers.add_parser(
+        "bench",
+        help=help_,
+        description=help_ + "; writes results.csv, table.md, plot.png, results.json and OMPL logs to --out.",
+    )
     p.add_argument(
         "--scene",
         default="lhole",
         help="built-in scene (lhole, lhole3d), a scene file or an OMPL.app .cfg (one problem, no radius sweep)",
     )
     p.add_argument("--param", action="append", metavar="K=V", help="other scene parameters")
-    p.add_argument("--radii", type=_radius, nargs="+", default=[5, 6, 7, 8, 9, 10], help="hole radii to sweep")
-    p.add_argument("--runs", type=int, default=5, help="runs per radius and method")
-    p.add_argument("--baseline-timeout", type=float, default=60.0, help="time cap of every planner [s]")
+    p.add_argument(
+        "--radii",
+        type=_radius,
+        nargs="+",
+        default=[5, 6, 7, 8, 9, 10],
+        help="hole radii to sweep (default 5 6 7 8 9 10)",
+    )
+    p.add_argument("--runs", type=int, default=5, help="runs per radius and method (default 5)")
+    p.add_argument(
+        "--baseline-timeout",
+        type=float,
+        default=60.0,
+        help="time cap of every planner and of the pipeline [s] (default 60)",
+    )
     p.add_argument("--seed", type=int, default=0, help="base seed; run k uses seed + k")
-    p.add_argument("--out", default="runs/bench", help="output directory")
+    p.add_argument("--out", default="runs/bench", help="output directory (default runs/bench)")
     p.add_argument(
         "--planners", default=DEFAULT_PLANNERS, help=f"comma-separated OMPL planners ({', '.join(PLANNERS)})"
     )
@@ -111,7 +127,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         metavar="ADDR",
         help="with --backend ray: a running cluster (HOST:6379, auto, ray://HOST:10001); default a local instance",
     )
-    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
+    p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")
     return p
 
 

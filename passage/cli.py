@@ -28,6 +28,25 @@ from sim.recording import load_recording  # noqa: E402
 
 EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT = 0, 1, 2
 
+#: What ``passage --help`` says Passage is.
+DESCRIPTION = """\
+Passage: interactive assembly path planning. Drive a part through a narrow
+passage with relaxed collisions (or let a virtual user do it); Passage
+retracts the rough path onto the contact surface, connects it with OMPL's
+RRTConnect, smooths and verifies it, and logs every stage to Rerun."""
+#: The end of ``passage --help``: where to start, and the exit status.
+EPILOG = """\
+start with:
+  passage demo                      the main job; outputs in runs/demo/
+  passage teleop --param radius=5   drive the part yourself (gamepad or keyboard)
+  passage review runs/demo/run.rrd  look at every stage in the Rerun viewer
+
+exit status:
+  0  a path from start to goal was found and verified
+  1  the planner ran and found no path (the report says where it was blocked)
+  2  bad input: one line on stderr, nothing overwritten
+"""
+
 
 def _scene_from_args(args: argparse.Namespace) -> SceneSpec:
     return load_scene(args.scene, parse_params(args.param or []))
@@ -149,8 +168,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def _add_scene_args(p: argparse.ArgumentParser, default: str | None = "lhole") -> None:
-    p.add_argument("--scene", default=default, help="built-in scene (lhole, lhole3d) or a scene file")
-    p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5")
+    p.add_argument(
+        "--scene",
+        default=default,
+        help="built-in scene (lhole, lhole3d), a scene file (.toml) or an OMPL.app problem (.cfg); default lhole",
+    )
+    p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5 (repeatable)")
+
+
+class _Raw(argparse.RawDescriptionHelpFormatter):
+    """Help that keeps the epilog's lines as written."""
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -162,36 +189,45 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    parser = _OneLineParser(prog="passage", description=__doc__.splitlines()[0])
-    parser.add_argument("--debug", action="store_true", help="show tracebacks of input errors")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
+    parser = _OneLineParser(prog="passage", description=DESCRIPTION, epilog=EPILOG, formatter_class=_Raw)
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an input error")
+    sub = parser.add_subparsers(
+        dest="command", required=True, parser_class=_OneLineParser, title="commands", metavar="COMMAND"
+    )
 
-    p = sub.add_parser("plan", help="a plain OMPL planner from start to goal (the baseline)")
+    help_ = "the main job: a virtual user drives the part through the passage, then Passage plans"
+    p = sub.add_parser(
+        "demo",
+        help=help_,
+        description=help_ + "; writes report.json, run.rrd, path.png and the capture rough.jsonl to --out.",
+    )
     _add_scene_args(p)
-    p.add_argument("--planner", default="rrtconnect", help=f"one of {', '.join(PLANNERS)}")
-    p.add_argument("--timeout", type=float, default=60.0, help="planner time limit [s]")
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--report", default=None, help="write the report JSON here")
-    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
-
-    p = sub.add_parser("play", help="plays a recording through the pipeline")
-    p.add_argument("recording", help="a rough-path recording (.jsonl)")
-    p.add_argument("--report", default=None, help="write the report JSON here")
-    p.add_argument("--rrd", default=None, help="write the Rerun recording here")
-    p.add_argument("--picture", default=None, help="write a PNG of the result here")
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--time-budget", type=float, default=30.0, help="overall limit on the plan [s]")
-    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
-
-    p = sub.add_parser("demo", help="the main job: a virtual user, the pipeline, report + .rrd")
-    _add_scene_args(p)
-    p.add_argument("--out", default="runs/demo", help="output directory")
-    p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--time-budget", type=float, default=30.0, help="overall limit on the plan [s]")
-    p.add_argument("-v", "--verbose", action="store_true", help="OMPL's info lines")
+    p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the virtual user and the pipeline (default 1)")
+    p.add_argument("--time-budget", type=float, default=30.0, help="time limit of the whole plan [s] (default 30)")
+    p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")
     teleop.add_parser(sub)
-    bench_cmd.add_parser(sub)
+    help_ = "plan from a recorded rough path (.jsonl) and write the report, the Rerun recording and a picture"
+    p = sub.add_parser("play", help=help_, description=help_ + ", as you ask for them.")
+    p.add_argument("recording", help="a rough-path recording (.jsonl), from teleop or recordings/")
+    p.add_argument("--report", default=None, help="write the report (JSON) to this file")
+    p.add_argument("--rrd", default=None, help="write the Rerun recording of every stage to this file")
+    p.add_argument("--picture", default=None, help="write a PNG of the plan to this file")
+    p.add_argument("--seed", type=int, default=None, help="seed of the pipeline, for a repeatable run")
+    p.add_argument("--time-budget", type=float, default=30.0, help="time limit of the whole plan [s] (default 30)")
+    p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")
+
     review_cmd.add_parser(sub)
+    help_ = "plan with a plain OMPL planner from start to goal, without a user (the baseline)"
+    p = sub.add_parser("plan", help=help_, description=help_ + ". Prints the paper's Table 1 row.")
+    _add_scene_args(p)
+    p.add_argument("--planner", default="rrtconnect", help=f"one of {', '.join(PLANNERS)} (default rrtconnect)")
+    p.add_argument("--timeout", type=float, default=60.0, help="time limit of the planner [s] (default 60)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the planner, for a repeatable run")
+    p.add_argument("--report", default=None, help="write the report (JSON) to this file")
+    p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")
+
+    bench_cmd.add_parser(sub)
     return parser
 
 

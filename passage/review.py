@@ -43,7 +43,10 @@ def _port(text: str) -> int:
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add ``review`` to the ``passage`` subcommands (``subparsers`` from ``add_subparsers``)."""
-    p: argparse.ArgumentParser = subparsers.add_parser("review", help="open a .rrd recording in the Rerun viewer")
+    help_ = "open a Rerun recording (.rrd) in the viewer: the capture and every stage of the plan"
+    p: argparse.ArgumentParser = subparsers.add_parser(
+        "review", help=help_, description=help_ + " (--web: in a browser, no display needed)."
+    )
     p.add_argument("file", metavar="FILE.rrd", help="a Rerun recording written by play, teleop or demo")
     p.add_argument("--web", action="store_true", help="serve the web viewer on localhost instead of a window")
     p.add_argument("--port", type=_port, default=9090, help="web viewer HTTP port (with --web; 0 picks one)")

@@ -28,21 +28,31 @@ SCRIPT_CHOICE_FRAMES = 45
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``teleop`` subcommand to ``subparsers`` (from ``add_subparsers``); returns its parser."""
+    help_ = "drive the part yourself in a window (gamepad or keyboard), then plan from what you recorded"
     p: argparse.ArgumentParser = subparsers.add_parser(
-        "teleop", help="the live session in a pygame window; on stop, the pipeline runs on the capture"
+        "teleop",
+        help=help_,
+        description=help_ + ". Space (pad A) records, Esc ends the session; the plan's report and .rrd "
+        "go beside the recording.",
     )
     p.add_argument(
         "--scene", default=None, help="built-in scene (lhole, lhole3d) or a scene file (default lhole, or the script's)"
     )
     p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5")
-    p.add_argument("--device", default="auto", help="auto, gamepad, keyboard or script:FILE.jsonl (the virtual user)")
+    p.add_argument(
+        "--device",
+        default="auto",
+        help="auto (a pad if one is connected), gamepad, keyboard, or script:FILE.jsonl (a virtual user replaying a recording)",
+    )
     p.add_argument("--max-penetration", default=None, help="the user's max penetration [scene units] (default 1.0)")
     p.add_argument("--out", default=None, help="recording to write (default runs/teleop/teleop-TIME.jsonl)")
-    p.add_argument("--headless", action="store_true", help="SDL's dummy video driver; runs as fast as it can")
+    p.add_argument(
+        "--headless", action="store_true", help="no window (SDL's dummy video driver); runs as fast as it can"
+    )
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
-    p.add_argument("--no-plan", action="store_true", help="only capture; do not run the pipeline")
+    p.add_argument("--no-plan", action="store_true", help="only record; do not plan")
     p.add_argument("--max-seconds", default=None, help="stop after this much session time [s]")
-    p.add_argument("--seed", type=int, default=None, help="seed of the pipeline")
+    p.add_argument("--seed", type=int, default=None, help="seed of the pipeline, for a repeatable plan")
     p.add_argument(
         "--rrd",
         default=None,
@@ -116,7 +126,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
         use_dummy_video()  # before pygame starts any subsystem
     from haptics import StopSignals, TopView, open_device, penetration_limit
 
-    # Every input is checked before anything is opened or written (issue 8).
+    # Every input is checked before anything is opened or written.
     given_pen = _number("--max-penetration", args.max_penetration)
     max_seconds = _number("--max-seconds", args.max_seconds)
     if max_seconds is not None and not max_seconds > 0:

@@ -1,4 +1,4 @@
-"""The plan report (`report.json`) of DESIGN.md, as frozen dataclasses."""
+"""The plan report (`report.json`, its fields in docs/contracts.md), as frozen dataclasses."""
 
 from __future__ import annotations
 
@@ -105,7 +105,7 @@ class PlanReport:
     seed: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready dict of DESIGN.md's report."""
+        """The JSON-ready dict of the report (docs/contracts.md)."""
         d = asdict(self)
         d["path"] = [list(q) for q in self.path]
         if not math.isfinite(self.path_min_distance):

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 
 
 class StageLogger(Protocol):
-    """What the pipeline reports, stage by stage (entity roots of DESIGN.md in brackets)."""
+    """What the pipeline reports, stage by stage (the Rerun entity roots in brackets)."""
 
     def log_scene(self, scene: SceneSpec) -> None:
         """The obstacles and the part (``scene/``)."""

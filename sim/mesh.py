@@ -1,6 +1,6 @@
 """Triangle meshes for scenes: loading (trimesh), convex decomposition, its cache and its error.
 
-PyBullet measures penetration exactly only between convex shapes (NOTES.md):
+PyBullet measures penetration exactly only between convex shapes:
 a concave triangle mesh gives per-triangle depth, no point at all when fully
 inside, and nothing against another concave mesh. So every concave mesh that
 takes part in penetration queries is split into convex pieces once, by

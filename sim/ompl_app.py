@@ -25,7 +25,7 @@ OMPL.app's conventions, reproduced here:
 * a problem without ``start.z`` is planar: an SE(2) scene with
   ``q = [x, y, theta]``. Its meshes are stretched along z about their middle
   (obstacles to a half-height of 50, the robot to 40) so that penetration is
-  measured in the plane (NOTES.md), which keeps extruded outlines exact.
+  measured in the plane (never from above or below), which keeps extruded outlines exact.
 
 The environment is split into its connected bodies (obstacles ``world_0``,
 ``world_1``, ...) and every mesh is decomposed into convex pieces (cached;

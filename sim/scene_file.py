@@ -1,6 +1,6 @@
 """Scene files (`.toml`): any assembly as a planning problem, validated with errors that name the field.
 
-The schema (README, "Scenes and 3D", has a full example)::
+The schema (docs/scenes.md has a full example)::
 
     name = "peg"                   # optional; default: the file's stem
     space = "se3"                  # "se2" or "se3"
@@ -33,7 +33,8 @@ The schema (README, "Scenes and 3D", has a full example)::
     [[obstacles.shapes]]
     ...                            # as the part's; obstacles are in the world frame
     # concave = true               # keep this obstacle mesh as one concave trimesh
-                                   # (only with a part of boxes; see NOTES.md)
+                                   # (only with a part of boxes: PyBullet finds no
+                                   # points between two concave meshes)
 
 Every mesh is split into convex pieces (`sim.mesh.decompose`, cached by
 content hash) unless it is convex already; the error of each decomposition is

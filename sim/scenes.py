@@ -14,7 +14,7 @@ OBSTACLE_HALF_HEIGHT = 50.0
 #: Half-height [scene units] of a 2D part along z.
 PART_HALF_HEIGHT = 40.0
 
-#: L part dimensions [scene units], from the paper's Fig. 4 (DESIGN.md).
+#: L part dimensions [scene units], from the paper's Fig. 4 (docs/scenes.md).
 ARM_THICKNESS = 4.5
 LONG_ARM = 27.0
 SHORT_ARM = 13.0

@@ -81,7 +81,7 @@ def create_collision_shape(client: int, shapes: Sequence[Shape], *, concave_ok: 
         shapes: The children, in the owner's frame.
         concave_ok: Whether a mesh may be kept as a concave triangle mesh
             (static obstacles only; a moving or penetrable part must be convex
-            pieces, see NOTES.md).
+            pieces: PyBullet gives no depth inside a concave mesh).
     """
     if not shapes:
         raise SceneError("a body needs at least one shape")

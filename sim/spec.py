@@ -136,7 +136,7 @@ class SceneSpec:
             still counts as valid (contact, not collision).
         resolution: Largest point displacement [scene units] between two
             checks of a motion; with the tolerance it bounds what can slip
-            between checks (see README, "Motion checking").
+            between checks (see docs/pipeline.md, "Collision checking").
         source: Where the scene came from (``builtin`` or a file path).
     """
 

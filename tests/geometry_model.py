@@ -1,4 +1,4 @@
-"""An independent model of the lhole scene, built from DESIGN.md's numbers alone.
+"""An independent model of the lhole scene, built from the documented numbers alone (docs/scenes.md).
 
 It shares no code with `sim`: rectangles in the plane and a separating-axis
 test, so a path that `sim` calls collision-free is checked by other means.

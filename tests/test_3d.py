@@ -19,7 +19,7 @@ from sim.space import axis_angle_quaternion, quat_multiply
 def test_lhole3d_radius5_pipeline_from_a_virtual_user_path_is_verified() -> None:
     scene = load_scene("lhole3d", {"radius": 5.0})
     with World(scene) as world:
-        # the pipeline gives up on about 1 capture in 10 here (18/20 seeds, README), and the
+        # the pipeline gives up on about 1 capture in 10 here (18/20 seeds, docs/benchmarks.md), and the
         # planners' time limits make a capture vary from run to run: a second capture, as a user re-records
         for seed in (1, 2):
             vu = capture(scene, seed=seed)

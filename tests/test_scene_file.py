@@ -63,7 +63,7 @@ def prism(poly: list[tuple[float, float]], z0: float, z1: float) -> TriMesh:
 
 
 def l_outline() -> list[tuple[float, float]]:
-    """The lhole L part's outline (DESIGN.md): long arm 27 along x, short arm 13 up +y at +x."""
+    """The lhole L part's outline (docs/scenes.md): long arm 27 along x, short arm 13 up +y at +x."""
     return [(-13.5, -2.25), (13.5, -2.25), (13.5, 10.75), (9.0, 10.75), (9.0, 2.25), (-13.5, 2.25)]
 
 

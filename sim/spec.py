@@ -99,16 +99,26 @@ class ObstacleSpec:
             (boxes, and meshes with their own triangles), in world
             coordinates; empty when ``shapes`` are the original. The second
             engine's certificate checks paths against it, never the pieces.
+        group: The whole object this obstacle is a piece of, for the relaxed
+            rules' "one obstacle at a time" (a wall with a hole is built of
+            several boxes, named apart so reports say which side blocks, but a
+            part passing the hole touches one wall); None: the obstacle itself.
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.55, 0.57, 0.62, 1.0)
     original: tuple[Shape, ...] = ()
+    group: str | None = None
 
     def original_shapes(self) -> tuple[Shape, ...]:
         """``original`` if given, else ``shapes``: the geometry as the scene gave it."""
         return self.original or self.shapes
+
+    @property
+    def whole(self) -> str:
+        """What the relaxed rules count as one obstacle: `group`, else `name`."""
+        return self.group if self.group is not None else self.name
 
 
 @dataclass(frozen=True)
@@ -203,6 +213,18 @@ class SceneSpec:
             raise SceneError(f"scene {self.name!r}: obstacle names must be unique, got {names}")
         if not (self.tolerance >= 0 and self.resolution > 0):
             raise SceneError(f"scene {self.name!r}: tolerance must be >= 0 and resolution > 0")
+
+    @property
+    def verified_depth(self) -> float:
+        """Deepest penetration [scene units] a densely verified path can hide: tolerance + resolution / 2.
+
+        Motion checks accept a configuration down to ``-tolerance`` and, near
+        contact, check every ``resolution`` of part travel; signed distance
+        changes by at most the travel, so between two accepted checks the part
+        is never deeper than this. A second engine that samples elsewhere on
+        the same path holds it to the same bound.
+        """
+        return self.tolerance + 0.5 * self.resolution
 
     def describe(self) -> dict[str, object]:
         """The ``{name, params}`` block of reports and recordings."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import ompl.base as ob
@@ -38,6 +38,12 @@ class ConnectParams:
         escalations: After every other rescue failed, the pipeline searches
             the pair again this many times, doubling the time limit each time
             (within its budget).
+        tube: Radii [scene units] of the tubes around the user's path between
+            the two seeds that a pair with a guide is searched in first, narrow
+            to wide; each gets the whole time limit, and only when all fail is
+            the whole scene searched. Empty: the whole scene at once.
+        whole_scene: Search the whole scene after the tubes (off: only the
+            tubes, for probes that ask whether the user's way is open).
     """
 
     time_limit: float = 0.3
@@ -48,6 +54,8 @@ class ConnectParams:
     max_range: float = 12.0
     keep_trees: bool = True
     escalations: int = 3
+    tube: tuple[float, ...] = (3.0, 8.0)
+    whole_scene: bool = True
 
     def __post_init__(self) -> None:
         if not (self.time_limit > 0 and self.quick_time_limit > 0):
@@ -56,6 +64,8 @@ class ConnectParams:
             )
         if self.retries < 0 or self.escalations < 0:
             raise ParameterError("connection retries and escalations must be >= 0")
+        if not all(r > 0 for r in self.tube) or list(self.tube) != sorted(self.tube):
+            raise ParameterError(f"connection tube radii must be > 0 and ascending, got {self.tube}")
 
 
 @dataclass(frozen=True)
@@ -74,7 +84,10 @@ class Connection:
         time_s: Wall-clock time [s].
         start_tree: Edges of the start-side tree of the last attempt.
         goal_tree: Edges of the goal-side tree of the last attempt.
-        nearest_pair: On failure, the closest (start-tree, goal-tree) configurations.
+        nearest_pair: On failure, the closest (start-tree, goal-tree)
+            configurations; with a guide, among the vertices near it.
+        tube: Radius of the tube the path was found in [scene units]; None
+            for the whole scene (or a straight motion, or a failure).
     """
 
     segment: int
@@ -89,6 +102,30 @@ class Connection:
     start_tree: tuple[Edge, ...] = ()
     goal_tree: tuple[Edge, ...] = ()
     nearest_pair: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    tube: float | None = None
+
+
+def tube_centres(space: str, guide: np.ndarray, spacing: float) -> np.ndarray:
+    """Positions along the polyline of ``guide``'s origins, at most ``spacing`` apart (N x k).
+
+    Args:
+        space: "se2" or "se3".
+        guide: Configurations (N x dim), in order along the user's path.
+        spacing: Largest gap between consecutive centres [scene units].
+    """
+    k = 2 if space == "se2" else 3
+    pts = np.asarray(guide, dtype=np.float64).reshape(len(guide), -1)[:, :k]
+    out = [pts[:1]]
+    for a, b in zip(pts[:-1], pts[1:]):
+        n = max(1, math.ceil(float(np.linalg.norm(b - a)) / spacing))
+        out.append(a + (b - a) * (np.arange(1, n + 1)[:, None] / n))
+    return np.vstack(out)
+
+
+def _guide_distance(centres: np.ndarray, configs: np.ndarray) -> np.ndarray:
+    """Distance of each row of ``configs``'s origin to the closest centre."""
+    k = centres.shape[1]
+    return np.asarray(np.sqrt(((configs[:, None, :k] - centres[None, :, :]) ** 2).sum(axis=-1).min(axis=1)))
 
 
 def _tup(q: ConfigLike) -> tuple[float, ...]:
@@ -138,6 +175,18 @@ def nearest_pair(space: str, radius: float, a: np.ndarray, b: np.ndarray, k: int
     return int(cand[j, c]), int(j)
 
 
+def _near_subsets(near: tuple[np.ndarray, float], pa: np.ndarray, pb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices of each tree within a margin of that tree's closest approach to the guide.
+
+    Each tree gets its own threshold (its smallest distance to the guide,
+    plus the margin): a tree that could not reach the blocked place still
+    gives the vertices where it came closest.
+    """
+    centres, margin = near
+    da, db = _guide_distance(centres, pa), _guide_distance(centres, pb)
+    return pa[da <= da.min() + margin], pb[db <= db.min() + margin]
+
+
 @dataclass(frozen=True)
 class _Attempt:
     success: bool
@@ -149,7 +198,12 @@ class _Attempt:
 
 
 def _rrtconnect(
-    ctx: OmplContext, q_a: ConfigLike, q_b: ConfigLike, time_limit: float, params: ConnectParams
+    ctx: OmplContext,
+    q_a: ConfigLike,
+    q_b: ConfigLike,
+    time_limit: float,
+    params: ConnectParams,
+    near: tuple[np.ndarray, float] | None = None,
 ) -> _Attempt:
     ss = ctx.setup
     ss.clear()
@@ -182,6 +236,8 @@ def _rrtconnect(
         if a_idx and b_idx:
             pa = np.array([configs[i] for i in a_idx])
             pb = np.array([configs[i] for i in b_idx])
+            if near is not None:  # the trees where the user went, not where they wandered
+                pa, pb = _near_subsets(near, pa, pb)
             ia, ib = nearest_pair(ctx.space_name, ctx.world.part_radius, pa, pb)
             nearest = (_tup(pa[ia]), _tup(pb[ib]))
         else:
@@ -209,11 +265,17 @@ def connect(
     *,
     retraction: RetractionParams | None = None,
     deadline: float | None = None,
+    guide: np.ndarray | None = None,
 ) -> Connection:
     """Connect two seeds: the straight motion if it is valid, else RRTConnect with retries.
 
-    On failure the pair is split at its midpoint, retracted onto the contact
-    surface, and both halves are connected (at most ``params.retries`` deep).
+    With a ``guide`` (the user's rough path between the two seeds), each
+    search runs first in the tubes of ``params.tube`` around it, narrow to
+    wide, and in the whole scene only when they all fail, so the connection
+    keeps to where the user moved; a failure's nearest pair is then taken
+    among the tree vertices near the guide. On failure the pair is split at
+    its midpoint, retracted onto the contact surface, and both halves are
+    connected (at most ``params.retries`` deep).
 
     Args:
         ctx: OMPL bound to the world.
@@ -224,15 +286,80 @@ def connect(
         rng: Randomness for the midpoint retraction.
         retraction: Parameters for the midpoint retraction.
         deadline: ``time.perf_counter()`` value past which no new attempt starts.
+        guide: Rough-path configurations from ``q_a``'s sample to ``q_b``'s (N x dim).
     """
     t0 = time.perf_counter()
     world = ctx.world
     qa, qb = _tup(q_a), _tup(q_b)
     if world.check_motion(qa, qb).valid:
         return Connection(segment, qa, qb, True, (qa, qb), True, 0, 0, time.perf_counter() - t0)
-    return _connect_rec(
-        ctx, segment, qa, qb, params, rng, retraction or RetractionParams(), deadline, params.retries, t0
-    )
+    tubes = None
+    if guide is not None and len(guide) and params.tube:
+        g = np.asarray(guide, dtype=np.float64)
+        ends = np.vstack([np.asarray(qa)[None, :], g, np.asarray(qb)[None, :]])
+        centres = tube_centres(ctx.space_name, ends, 0.5 * params.tube[0])
+        # where the user was blocked: the samples in collision (the whole guide if none)
+        stuck = np.array([not world.is_valid(q) for q in g])
+        blocked = tube_centres(ctx.space_name, g[stuck], 0.5 * params.tube[0]) if stuck.any() else centres
+        tubes = (centres, blocked)
+    try:
+        return _connect_rec(
+            ctx, segment, qa, qb, params, rng, retraction or RetractionParams(), deadline, params.retries, t0,
+            tubes,
+        )  # fmt: skip
+    finally:
+        ctx.set_tube(None)
+
+
+def _search(
+    ctx: OmplContext,
+    qa: tuple[float, ...],
+    qb: tuple[float, ...],
+    params: ConnectParams,
+    deadline: float | None,
+    tubes: tuple[np.ndarray, np.ndarray] | None,
+) -> tuple[_Attempt, int, int, float | None]:
+    """RRTConnect in each tube around the guide, then the whole scene, until one succeeds.
+
+    ``tubes`` holds the guide's centres and those of its blocked part (its
+    samples in collision). Returns the successful (or, on failure, the last)
+    attempt, the vertices and attempts over all tubes, and the tube radius of
+    the success. A failure's nearest pair is the closest one over all
+    attempts, among the vertices nearest the blocked part.
+    """
+    radii: list[float | None] = [None]
+    near = None
+    centres = None
+    if tubes is not None:
+        centres = tubes[0]
+        radii = [*params.tube, None] if params.whole_scene else list(params.tube)
+        near = (tubes[1], params.tube[0])
+    nodes, tries = 0, 0
+    best: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+    att: _Attempt | None = None
+    for radius in radii:
+        if tries and deadline is not None and time.perf_counter() >= deadline:
+            break
+        limit = params.time_limit
+        if deadline is not None:
+            limit = min(limit, max(0.01, deadline - time.perf_counter()))
+        if radius is None or centres is None:
+            ctx.set_tube(None)
+        else:  # a split pair's retracted midpoint may lie off the guide: its ends are always in the tube
+            k = centres.shape[1]
+            ctx.set_tube(np.vstack([centres, np.asarray(qa)[None, :k], np.asarray(qb)[None, :k]]), radius)
+        att = _rrtconnect(ctx, qa, qb, limit, params, near)
+        nodes += att.num_nodes
+        tries += 1
+        if att.success:
+            ctx.set_tube(None)
+            return att, nodes, tries, radius
+        pair = att.nearest_pair
+        if pair is not None and (best is None or ctx.world.distance_bound(*pair) < ctx.world.distance_bound(*best)):
+            best = pair
+    ctx.set_tube(None)
+    assert att is not None
+    return replace(att, nearest_pair=best), nodes, tries, None
 
 
 def _connect_rec(
@@ -246,15 +373,13 @@ def _connect_rec(
     deadline: float | None,
     depth: int,
     t0: float,
+    tubes: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Connection:
-    limit = params.time_limit
-    if deadline is not None:
-        limit = min(limit, max(0.01, deadline - time.perf_counter()))
-    att = _rrtconnect(ctx, qa, qb, limit, params)
+    att, nodes0, tries0, tube = _search(ctx, qa, qb, params, deadline, tubes)
     if att.success:
         return Connection(
-            segment, qa, qb, True, tuple(att.path), False, att.num_nodes, 1, time.perf_counter() - t0,
-            att.start_tree, att.goal_tree,
+            segment, qa, qb, True, tuple(att.path), False, nodes0, tries0, time.perf_counter() - t0,
+            att.start_tree, att.goal_tree, tube=tube,
         )  # fmt: skip
     out_of_time = deadline is not None and time.perf_counter() >= deadline
     if depth > 0 and not out_of_time:
@@ -263,21 +388,22 @@ def _connect_rec(
         r = retract(world, mid, rparams, rng)
         far = world.distance_bound(r.q, qa) < 1e-6 or world.distance_bound(r.q, qb) < 1e-6
         if r.success and not far:
-            left = _connect_rec(ctx, segment, qa, r.q, params, rng, rparams, deadline, depth - 1, t0)
+            left = _connect_rec(ctx, segment, qa, r.q, params, rng, rparams, deadline, depth - 1, t0, tubes)
             if left.success:
-                right = _connect_rec(ctx, segment, r.q, qb, params, rng, rparams, deadline, depth - 1, t0)
-                nodes = att.num_nodes + left.num_nodes + right.num_nodes
-                tries = 1 + left.attempts + right.attempts
+                right = _connect_rec(ctx, segment, r.q, qb, params, rng, rparams, deadline, depth - 1, t0, tubes)
+                nodes = nodes0 + left.num_nodes + right.num_nodes
+                tries = tries0 + left.attempts + right.attempts
                 if right.success:
+                    wide = None if left.tube is None or right.tube is None else max(left.tube, right.tube)
                     return Connection(
                         segment, qa, qb, True, left.path + right.path[1:], False, nodes, tries,
-                        time.perf_counter() - t0, right.start_tree, right.goal_tree,
+                        time.perf_counter() - t0, right.start_tree, right.goal_tree, tube=wide,
                     )  # fmt: skip
                 return Connection(
                     segment, qa, qb, False, (), False, nodes, tries, time.perf_counter() - t0,
                     right.start_tree, right.goal_tree, right.nearest_pair,
                 )  # fmt: skip
     return Connection(
-        segment, qa, qb, False, (), False, att.num_nodes, 1, time.perf_counter() - t0,
+        segment, qa, qb, False, (), False, nodes0, tries0, time.perf_counter() - t0,
         att.start_tree, att.goal_tree, att.nearest_pair,
     )  # fmt: skip

@@ -1,16 +1,164 @@
-"""Failure analysis: what blocks a segment, and what the designer could change."""
+"""Failure analysis: what blocks a segment, and what the designer could change.
+
+The record is made where the user was blocked: the interference is measured
+at the deepest rough-path sample of the failed segment (the obstacles the
+user pushed into, the contact points, and how deep, positive), and at the
+trees' nearest pair, which the connection picks near the user's path. The
+clearance deficit is the smallest erosion of the part, per side, at which the
+same segment connects, found by bisection on eroded copies of the part.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from planner.connect import Connection
 from planner.report import Failure, Interference
 from planner.seeds import Seed
-from sim import World
+from planner.virtual_user import shrink_part
+from sim import ParameterError, World
+from sim.mesh import inradius_bound
+from sim.recording import Sample
+from sim.scenes import BUILTIN_SCENES, WALL_SPAN
+from sim.spec import BoxShape, SceneSpec
 
 #: Contacts within this distance [scene units] of the nearest pair count as blocking.
 INTERFERENCE_MARGIN = 1.0
+
+
+@dataclass(frozen=True)
+class DeficitParams:
+    """How the clearance deficit is searched.
+
+    Attributes:
+        tolerance: Bisection stops when the bracket is this narrow [scene units].
+        probe_budget: Time budget of each probe's plan [s].
+        budget: Longest time for the whole search [s], the part's erosion
+            first (two thirds of it, or all for scenes without a hole
+            parameter), then the opening.
+    """
+
+    tolerance: float = 0.05
+    probe_budget: float = 2.0
+    budget: float = 12.0
+
+    def __post_init__(self) -> None:
+        if not (self.tolerance > 0 and self.probe_budget > 0 and self.budget > 0):
+            raise ParameterError("clearance deficit parameters must be > 0")
+
+
+#: A probe's eroded piece keeps at least this fraction of its inradius.
+PROBE_KEEP = 0.05
+
+
+def max_erosion(scene: SceneSpec) -> float:
+    """Largest erosion [scene units] a probe gives the part: all but `PROBE_KEEP` of its thinnest inradius."""
+    k = 2 if scene.space == "se2" else 3
+    radii = [
+        min(s.half_extents[:k]) if isinstance(s, BoxShape) else inradius_bound(np.asarray(s.vertices))
+        for s in scene.part.shapes
+    ]
+    return (1.0 - PROBE_KEEP) * float(min(radii))
+
+
+def has_opening(scene: SceneSpec) -> bool:
+    """Whether ``scene`` is a built-in scene whose hole is a parameter (its ``radius``)."""
+    return scene.source == "builtin" and scene.name in BUILTIN_SCENES and "radius" in scene.params
+
+
+def _smallest(connects: Callable[[float], bool], cap: float, tolerance: float, end: float) -> float | None:
+    """The smallest change in (0, cap] at which ``connects`` holds, by bisection from ``cap`` (None if not there)."""
+    lo, hi = 0.0, cap
+    if not connects(hi):
+        return None
+    while hi - lo > tolerance and time.perf_counter() < end:
+        mid = 0.5 * (lo + hi)
+        if connects(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def _probe(scene: SceneSpec, samples: Sequence[Sample], seed: int, params: DeficitParams, end: float) -> bool:
+    """Whether the pipeline connects the blocked segment's samples in ``scene`` within a probe's budget."""
+    from planner.pipeline import InteractivePlanner, PipelineParams  # the pipeline imports this module
+
+    budget = min(params.probe_budget, end - time.perf_counter())
+    if budget <= 0:
+        return False
+    with World(scene) as w:
+        planner = InteractivePlanner(w, PipelineParams(time_budget=budget, deficit=None), seed=seed)
+        return planner.plan(samples).report.success
+
+
+def clearance_deficit(
+    scene: SceneSpec,
+    samples: Sequence[Sample],
+    seed: int,
+    params: DeficitParams | None = None,
+    *,
+    deadline: float | None = None,
+) -> float | None:
+    """The smallest erosion of the part, per side [scene units], at which the blocked segment connects.
+
+    Each probe erodes every convex piece of the part by ``d`` (the virtual
+    user's loosening, down to `PROBE_KEEP` of a piece's inradius) and runs
+    the pipeline on the segment's ``samples`` (from one valid seed to the
+    other, the user's way in between) within ``params.probe_budget``. The
+    largest erosion is tried first, then the bracket is bisected. A probe
+    that fails may have missed a narrow way, so the value is an upper bound
+    within ``params.tolerance`` of where the pipeline finds one.
+
+    Returns:
+        The erosion, or None when even the largest erosion does not connect.
+    """
+    params = params or DeficitParams()
+    end = time.perf_counter() + params.budget
+    if deadline is not None:
+        end = min(end, deadline)
+    return _smallest(
+        lambda d: _probe(shrink_part(scene, d, PROBE_KEEP), samples, seed, params, end),
+        max_erosion(scene), params.tolerance, end,
+    )  # fmt: skip
+
+
+def opening_deficit(
+    scene: SceneSpec,
+    samples: Sequence[Sample],
+    seed: int,
+    params: DeficitParams | None = None,
+    *,
+    largest: float,
+    deadline: float | None = None,
+) -> float | None:
+    """How much wider [scene units] a built-in scene's hole must be for the blocked segment to connect.
+
+    The same bisection as `clearance_deficit`, on the scene's ``radius``
+    (the hole's half-width) up to ``largest`` more; the width grows by twice
+    that. None for scenes without a hole parameter, or when even the widest
+    hole does not connect.
+    """
+    if not has_opening(scene):
+        return None
+    builder = BUILTIN_SCENES[scene.name]
+    params = params or DeficitParams()
+    end = time.perf_counter() + params.budget
+    if deadline is not None:
+        end = min(end, deadline)
+    r = float(scene.params["radius"])
+    cap = max(0.0, min(largest, 0.98 * WALL_SPAN - r))
+    if cap <= 0:
+        return None
+    grow = _smallest(
+        lambda g: _probe(builder({**scene.params, "radius": r + g}), samples, seed, params, end),
+        cap, params.tolerance, end,
+    )  # fmt: skip
+    return None if grow is None else 2.0 * grow
 
 
 def analyze_failure(
@@ -21,6 +169,10 @@ def analyze_failure(
     ompl_distance: float,
     *,
     segment_offset: int = 0,
+    samples: Sequence[Sample] | None = None,
+    deficit: DeficitParams | None = None,
+    seed: int = 0,
+    deadline: float | None = None,
 ) -> Failure:
     """The failure record of a segment that could not be connected.
 
@@ -33,11 +185,31 @@ def analyze_failure(
         ompl_distance: OMPL's C-space distance between the nearest pair.
         segment_offset: Added to segment and seed numbers, for a re-planned
             take spliced after ``segment_offset`` already connected segments.
+        samples: The rough path: with it, the interference is also measured
+            at the segment's deepest sample (side "user"), and the clearance
+            deficit is searched.
+        deficit: How the clearance deficit is searched (defaults).
+        seed: Seed of the deficit search's probes.
+        deadline: ``time.perf_counter()`` value past which the deficit search stops.
     """
     pair = connection.nearest_pair or (connection.q_a, connection.q_b)
     q_a, q_b = pair
     gap_ws = world.distance_bound(q_a, q_b)
     interference: list[Interference] = []
+    local = connection.segment
+    i0 = seeds[local].sample_index
+    i1 = seeds[min(local + 1, len(seeds) - 1)].sample_index
+    i0, i1 = min(i0, i1), max(i0, i1)
+    seg = local + segment_offset
+    needed = max(sample_penetration[i0 : i1 + 1], default=0.0)
+    if samples is not None and needed > 0:
+        # where the user was blocked: the deepest sample of the segment, every obstacle it is in
+        deepest = i0 + int(np.argmax(np.asarray(sample_penetration[i0 : i1 + 1])))
+        seen_user: set[str] = set()
+        for c in world.contacts(samples[deepest].q, max_distance=0.0):
+            if c.depth > 0 and c.obstacle not in seen_user:
+                seen_user.add(c.obstacle)
+                interference.append(Interference(c.obstacle, c.point, c.normal, c.depth, "user"))
     # the obstacles that stand between the pair: within the margin, or as far as the
     # gap itself when the trees stopped short of the obstacles; the closest pair of
     # points per obstacle and side
@@ -49,15 +221,34 @@ def analyze_failure(
                 continue
             seen.add(c.obstacle)
             interference.append(Interference(c.obstacle, c.point, c.normal, c.depth, side))
-    local = connection.segment
-    i0 = seeds[local].sample_index
-    i1 = seeds[min(local + 1, len(seeds) - 1)].sample_index
-    seg = local + segment_offset
-    needed = max(sample_penetration[i0 : i1 + 1], default=0.0)
-    blockers = sorted({i.obstacle for i in interference})
+    user = sorted({i.obstacle for i in interference if i.side == "user"})
+    blockers = user or sorted({i.obstacle for i in interference})
     names = " and ".join(blockers) if blockers else "no obstacle within reach"
     opening = f"the opening between {names}" if len(blockers) > 1 else f"the clearance at {names}"
-    if needed > 0:
+    lack: float | None = None
+    wider: float | None = None
+    if samples is not None and needed > 0:
+        # the segment from one seed to the other, the user's way in between
+        seg_samples = [*samples[i0 : i1 + 1]]
+        seg_samples[0] = replace(seg_samples[0], q=tuple(connection.q_a))
+        seg_samples[-1] = replace(seg_samples[-1], q=tuple(connection.q_b))
+        deficit = deficit or DeficitParams()
+        start = time.perf_counter()
+        share = 2.0 / 3.0 * deficit.budget if has_opening(world.scene) else deficit.budget
+        end = start + deficit.budget if deadline is None else min(deadline, start + deficit.budget)
+        lack = clearance_deficit(world.scene, seg_samples, seed, deficit, deadline=min(end, start + share))
+        wider = opening_deficit(world.scene, seg_samples, seed, deficit, largest=2.0 * needed, deadline=end)
+    if lack is not None or wider is not None:
+        ways = []
+        if lack is not None:
+            ways.append(f"the part must be {2 * lack:.2g} thinner ({lack:.2g} off every side)")
+        if wider is not None:
+            ways.append(f"{opening} {wider:.2g} wider")
+        suggestion = (
+            f"Segment {seg} is blocked by {names}, where your path went {needed:.3g} deep: "
+            f"{', or '.join(ways)}; or re-record from seed {seg} through another way."
+        )
+    elif needed > 0:
         suggestion = (
             f"Segment {seg} is blocked by {names}: your path went up to {needed:.3g} deep there. "
             f"Widen {opening} or make the part smaller there (by up to {needed:.3g}), "
@@ -74,4 +265,6 @@ def analyze_failure(
         gap={"config": float(ompl_distance), "workspace": float(gap_ws)},
         interference=tuple(interference),
         suggestion=suggestion,
+        clearance_deficit=lack,
+        opening_deficit=wider,
     )

@@ -120,6 +120,9 @@ class OmplContext:
             bounds.setLow(i, float(lo))
             bounds.setHigh(i, float(hi))
         space.setBounds(bounds)
+        self._full_bounds = bounds
+        self._k = len(scene.bounds_low)
+        self._tube: tuple[np.ndarray, float] | None = None
         self.space = space
         self.setup = og.SimpleSetup(space)
         self.si = self.setup.getSpaceInformation()
@@ -152,7 +155,36 @@ class OmplContext:
         return s
 
     def _is_valid(self, s: Any) -> bool:
-        return self.world.is_valid(self._raw(s))
+        q = self._raw(s)
+        if self._tube is not None:
+            centres, radius = self._tube
+            d2 = ((centres - np.asarray(q[: self._k])) ** 2).sum(axis=1)
+            if float(d2.min()) > radius * radius:
+                return False  # outside the tube: not searched in this attempt
+        return self.world.is_valid(q)
+
+    def set_tube(self, centres: np.ndarray | None, radius: float = 0.0) -> None:
+        """Restrict the search to a tube around a guide, or lift the restriction (``centres`` None).
+
+        The part's origin must stay within ``radius`` [scene units] of one of
+        ``centres`` (N x k positions, about a tube radius apart or closer); the
+        space's bounds shrink to the tube's box (within the scene's), so the
+        planners' uniform sampling draws mostly inside it. The tube is a search
+        restriction only: a motion between two states in it is checked as any.
+        """
+        if centres is None:
+            self._tube = None
+            self.space.setBounds(self._full_bounds)
+            return
+        c = np.asarray(centres, dtype=np.float64)[:, : self._k]
+        lo = np.maximum(c.min(axis=0) - radius, self.world.scene.bounds_low)
+        hi = np.minimum(c.max(axis=0) + radius, self.world.scene.bounds_high)
+        bounds = ob.RealVectorBounds(self._k)
+        for i in range(self._k):
+            bounds.setLow(i, float(lo[i]))
+            bounds.setHigh(i, float(max(hi[i], lo[i] + 1e-9)))
+        self.space.setBounds(bounds)
+        self._tube = (np.ascontiguousarray(c), float(radius))
 
     def path_configs(self, path: Any) -> list[Vec]:
         """The configurations of an OMPL geometric path."""
@@ -179,7 +211,7 @@ class OmplContext:
         go at the next garbage collection; the CLI and the test fixtures
         collect before exit (a full collection per plan would cost ~7 ms).
         """
-        for attr in ("validator", "setup", "si", "space"):
+        for attr in ("validator", "setup", "si", "space", "_full_bounds"):
             if hasattr(self, attr):
                 delattr(self, attr)
 

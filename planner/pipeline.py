@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner.connect import Connection, ConnectParams, connect
-from planner.failure import analyze_failure
+from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
 from planner.report import Failure, PlanReport, Times
 from planner.retraction import Retraction, RetractionParams, retract
@@ -44,6 +44,10 @@ class PipelineParams:
             connection attempt starts after it and each one is cut to it, so
             the plan ends with a failure report soon after (smoothing and the
             dense check of a found path are not cut).
+        deficit: How a failure's clearance deficit is searched (None: not
+            searched); its budget is kept free at the end of ``time_budget``
+            (connections stop that much earlier, at most a quarter of it), so
+            a failed plan still ends within the budget.
     """
 
     seeds: SeedParams = field(default_factory=SeedParams)
@@ -52,6 +56,7 @@ class PipelineParams:
     smoothing_window: int = 20
     deviation_limit: float | None = None
     time_budget: float = 30.0
+    deficit: DeficitParams | None = field(default_factory=DeficitParams)
 
     def __post_init__(self) -> None:
         if not self.time_budget > 0:
@@ -188,10 +193,20 @@ class InteractivePlanner:
 
         # T_C: connect neighbouring seeds
         tc = time.perf_counter()
-        deadline = t0 + params.time_budget  # the budget bounds the whole plan, retraction included
+        # the budget bounds the whole plan, retraction and a failure's deficit search included
+        end = t0 + params.time_budget
+        reserve = 0.0 if params.deficit is None else min(params.deficit.budget, 0.25 * params.time_budget)
+        deadline = end - reserve
         connections: list[Connection] = []
         failure: Failure | None = None
         path: list[tuple[float, ...]] = []
+        rough_q = np.asarray(configs, dtype=np.float64)
+
+        def guide(k: int) -> np.ndarray:
+            """The user's samples from seed k's to seed k + 1's: where their connection is searched first."""
+            lo, hi = sorted((seeds[k].sample_index, seeds[k + 1].sample_index))
+            return rough_q[lo : hi + 1]
+
         with OmplContext(world) as ctx:
             i = 0
             reseeded: set[int] = set()
@@ -212,7 +227,7 @@ class InteractivePlanner:
                 can_reseed = self._can_reseed(seeds[i], seeds[i + 1], reseeded) and time.perf_counter() < deadline
                 conn = connect(
                     ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else cparams, self.rng,
-                    retraction=params.retraction, deadline=deadline,
+                    retraction=params.retraction, deadline=deadline, guide=guide(i),
                 )  # fmt: skip
                 if not conn.success and can_reseed:
                     extra = self._reseed(seeds[i], seeds[i + 1], configs, reseeded, deadline)
@@ -232,7 +247,7 @@ class InteractivePlanner:
                 if not conn.success and can_reseed:
                     conn = connect(
                         ctx, i, seeds[i].q, seeds[i + 1].q, cparams, self.rng,
-                        retraction=params.retraction, deadline=deadline,
+                        retraction=params.retraction, deadline=deadline, guide=guide(i),
                     )  # fmt: skip
                 # last resort while the budget lasts: the same pair with ever longer searches
                 longer = cparams
@@ -244,7 +259,7 @@ class InteractivePlanner:
                     spent_nodes += conn.num_nodes
                     conn = connect(
                         ctx, i, seeds[i].q, seeds[i + 1].q, longer, self.rng,
-                        retraction=params.retraction, deadline=deadline,
+                        retraction=params.retraction, deadline=deadline, guide=guide(i),
                     )  # fmt: skip
                 connections.append(conn)
                 log.log_connection(conn)
@@ -279,7 +294,11 @@ class InteractivePlanner:
                 pen = [max(0.0, -world.signed_distance(q, 0.0)) for q in configs]
                 pair = last.nearest_pair or (last.q_a, last.q_b)
                 gap = float(ctx.space.distance(ctx.to_state(pair[0]), ctx.to_state(pair[1])))
-                failure = analyze_failure(world, last, seeds, pen, gap)
+                failure = analyze_failure(
+                    world, last, seeds, pen, gap, samples=samples if params.deficit else None, deficit=params.deficit,
+                    seed=int(self.rng.integers(1 << 30)),
+                    deadline=end,
+                )  # fmt: skip
                 log.log_failure(failure)
                 log.log_text(failure.suggestion, "WARN")
             t_s = time.perf_counter() - ts

@@ -37,8 +37,10 @@ class Interference:
         obstacle: Obstacle name.
         point: Contact point on the obstacle, world frame [scene units].
         normal: Direction the part would have to move to get out, world frame.
-        depth: How deep the part is in, or how close (negative) [scene units].
-        side: Which configuration of the nearest pair: "a" (start side) or "b" (goal side).
+        depth: How deep the part is in (positive), or how far apart (negative) [scene units].
+        side: Where it was measured: "a" (the nearest pair's start side), "b"
+            (its goal side), or "user" (the segment's deepest rough-path
+            sample, where the user was blocked; depths there are positive).
     """
 
     obstacle: str
@@ -57,8 +59,17 @@ class Failure:
         nearest_pair: The closest configurations of the two trees (start side, goal side).
         gap: Distance between them: ``config`` (OMPL's C-space metric) and
             ``workspace`` (bound on part-point travel) [scene units].
-        interference: Contacts at both configurations of the pair.
+        interference: Contacts at the user's deepest sample of the segment
+            and at both configurations of the pair.
         suggestion: Plain-words advice.
+        clearance_deficit: The smallest erosion of the part per side [scene
+            units] at which the segment connects (the part that much thinner on
+            every side, or the opening twice that wider), or None when not
+            found (or not searched: the user's path was never in collision).
+        opening_deficit: For scenes with a hole parameter, how much wider
+            [scene units] the hole must be for the segment to connect (the
+            part as it is), or None. Not twice ``clearance_deficit`` in
+            general: a thinner part also turns in less room.
     """
 
     segment: int
@@ -66,6 +77,8 @@ class Failure:
     gap: dict[str, float]
     interference: tuple[Interference, ...]
     suggestion: str
+    clearance_deficit: float | None = None
+    opening_deficit: float | None = None
 
 
 @dataclass(frozen=True)
@@ -83,7 +96,11 @@ class PlanReport:
         path: The final path's configurations.
         path_verified: Dense re-check of the path at the scene's resolution passed.
         path_min_distance: Smallest signed distance along the path [scene units].
-        user_deviation: ``{mean, max}`` distance from the final path to the rough path [scene units].
+        user_deviation: Distance from the final path to the rough path [scene
+            units]: ``mean``/``max`` by the corner measure (the largest
+            displacement of any part corner from the closest rough-path
+            placement), ``origin_mean``/``origin_max`` by the part's origin
+            (its distance to the rough path's origin polyline).
         failure: Why it failed, or None.
         method: "basic_birrt", "interactive", or an OMPL planner name.
         seed: The seed of the run, if any.
@@ -99,7 +116,9 @@ class PlanReport:
     path: tuple[tuple[float, ...], ...]
     path_verified: bool
     path_min_distance: float
-    user_deviation: dict[str, float] = field(default_factory=lambda: {"mean": 0.0, "max": 0.0})
+    user_deviation: dict[str, float] = field(
+        default_factory=lambda: {"mean": 0.0, "max": 0.0, "origin_mean": 0.0, "origin_max": 0.0}
+    )
     failure: Failure | None = None
     method: str = "interactive"
     seed: int | None = None

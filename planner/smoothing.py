@@ -1,9 +1,15 @@
 """Smoothing that keeps the user's way of moving, and the deviation measure.
 
 A free shortcutting shortens freely; the paper's point is a path that keeps
-the user's way of moving. So the path is shortcut window by window, and a
-window's shortcut is kept only if it stays within the deviation limit of the
-rough path (or is no worse than before); otherwise the window stays as it was.
+the user's way of moving. So the path is shortcut window by window, and each
+straight jump of a shortcut is taken only if it stays within the deviation
+limit of the rough path, or no farther from it than the piece it replaces;
+a shortcut never takes the path farther from the user than it already was.
+
+Two measures of deviation: the corner measure (the largest displacement of
+any of the part's corners from the closest rough-path placement) and the
+origin measure (the distance of the part's origin from the rough path's
+origin polyline).
 """
 
 from __future__ import annotations
@@ -77,18 +83,30 @@ class RoughPath:
         # one contiguous (R x k) array per corner, for scipy's C distance loops
         self._corners = [np.ascontiguousarray(placed[:, c, : self._k]) for c in range(placed.shape[1])]
         self._n = len(placed)
+        dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3))
+        self._origins = np.ascontiguousarray(dense[:, : self._k])
 
-    def deviation(self, path: Sequence[ConfigLike]) -> dict[str, float]:
-        """Workspace distance from ``path`` to the rough path: ``{mean, max}`` [scene units].
+    def deviation(self, path: Sequence[ConfigLike], *, origin: bool = True) -> dict[str, float]:
+        """Workspace distance from ``path`` to the rough path [scene units].
 
-        For each configuration along ``path`` (every ``step`` of part travel),
-        the distance to the closest rough-path configuration, where the
-        distance of two placements is the largest displacement of any of the
-        part's corners.
+        For each configuration along ``path`` (every ``step`` of part travel):
+        ``mean``/``max``, the distance to the closest rough-path
+        configuration, where the distance of two placements is the largest
+        displacement of any of the part's corners; ``origin_mean``/``origin_max``
+        (with ``origin``), the distance of the part's origin to the closest
+        point of the rough path's origins (densified every ``step``).
         """
         if len(path) == 0 or self._n == 0:
-            return {"mean": 0.0, "max": 0.0}
-        p = placements(self.world, _densify(self.world, path, self.step), self._pts)
+            return {"mean": 0.0, "max": 0.0, **({"origin_mean": 0.0, "origin_max": 0.0} if origin else {})}
+        dense = _densify(self.world, path, self.step)
+        out = self._corner_deviation(dense)
+        if origin:
+            o = np.sqrt(cdist(dense[:, : self._k], self._origins, "sqeuclidean").min(axis=1))
+            out["origin_mean"], out["origin_max"] = float(o.mean()), float(o.max())
+        return out
+
+    def _corner_deviation(self, dense: np.ndarray) -> dict[str, float]:
+        p = placements(self.world, dense, self._pts)
         # squared corner displacements, corner by corner (P x R each); the worst corner
         # per pair, then the closest rough configuration per path configuration
         k = self._k
@@ -104,7 +122,9 @@ def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLi
     return RoughPath(world, rough).deviation(path)
 
 
-def shortcut(world: World, path: Sequence[ConfigLike]) -> list[np.ndarray]:
+def shortcut(
+    world: World, path: Sequence[ConfigLike], rough: RoughPath | None = None, limit: float = math.inf
+) -> list[np.ndarray]:
     """Greedy shortcuts of a valid piecewise-straight path, checked by `World.check_motion`.
 
     From each kept vertex, the farthest vertex a valid straight motion
@@ -112,13 +132,23 @@ def shortcut(world: World, path: Sequence[ConfigLike]) -> list[np.ndarray]:
     failure, down to the next vertex (whose motion is part of the valid path).
     Deterministic, and O(log n) motion checks per kept vertex, where OMPL's
     random vertex reduction spends about two per vertex of the input.
+
+    With a ``rough`` path, a jump also fails when its corner deviation from
+    it exceeds both ``limit`` and that of the piece of path it replaces.
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     out = cfgs[:1]
     i, n = 0, len(cfgs)
+
+    def far(a: int, b: int) -> bool:
+        if rough is None:
+            return False
+        after = rough.deviation([cfgs[a], cfgs[b]], origin=False)["max"]
+        return after > limit + 1e-9 and after > rough.deviation(cfgs[a : b + 1], origin=False)["max"] + 1e-9
+
     while i < n - 1:
         j = n - 1
-        while j > i + 1 and not world.check_motion(cfgs[i], cfgs[j]).valid:
+        while j > i + 1 and (far(i, j) or not world.check_motion(cfgs[i], cfgs[j]).valid):
             j = i + (j - i) // 2
         out.append(cfgs[j])
         i = j
@@ -135,9 +165,9 @@ def smooth_within(
 ) -> list[np.ndarray]:
     """Shortcut ``path`` window by window, keeping each window within ``limit`` of ``rough``.
 
-    Each window gets `shortcut` (which only ever replaces a piece by a valid
-    straight motion); a window's result is kept only if its deviation from
-    the rough path stays within ``max(limit, deviation before)``.
+    Each window gets `shortcut` with the rough path: every straight jump is
+    valid and lies within ``limit`` of the rough path, or no farther from it
+    than the piece it replaces; so a path within the limit stays within it.
 
     Args:
         world: The world whose motion check the shortcuts pass.
@@ -153,11 +183,6 @@ def smooth_within(
     for s in range(0, len(cfgs) - 1, window):
         chunk = cfgs[s : min(len(cfgs), s + window + 1)]
         if len(chunk) >= 3:
-            simplified = shortcut(world, chunk)
-            if len(simplified) < len(chunk):
-                before = rough.deviation(chunk)["max"]
-                after = rough.deviation(simplified)["max"]
-                if after <= max(limit, before) + 1e-9:
-                    chunk = simplified
+            chunk = shortcut(world, chunk, rough, limit)
         out.extend(chunk[1:])
     return out

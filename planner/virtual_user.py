@@ -101,16 +101,21 @@ class VirtualUserPath:
 KEEP_FRACTION = 0.2
 
 
-def _erode_shape(shape: BoxShape | MeshShape, depth: float, space: str) -> BoxShape | MeshShape:
-    """``shape`` with every face moved ``depth`` inwards (less for pieces thinner than that)."""
+def _erode_shape(
+    shape: BoxShape | MeshShape, depth: float, space: str, keep: float = KEEP_FRACTION
+) -> BoxShape | MeshShape:
+    """``shape`` with every face moved ``depth`` inwards (less for pieces thinner than that).
+
+    A piece keeps at least ``keep`` of its inradius.
+    """
     if isinstance(shape, BoxShape):
         h = np.asarray(shape.half_extents, dtype=np.float64)
         k = POSITION_DIM[space]  # se2 prisms stay tall: only the in-plane size matters there
-        d = min(depth, (1.0 - KEEP_FRACTION) * float(h[:k].min()))
+        d = min(depth, (1.0 - keep) * float(h[:k].min()))
         h[:k] -= d
         return BoxShape((float(h[0]), float(h[1]), float(h[2])), shape.position, shape.orientation)
     verts = np.asarray(shape.vertices, dtype=np.float64)
-    d = min(depth, (1.0 - KEEP_FRACTION) * inradius_bound(verts))
+    d = min(depth, (1.0 - keep) * inradius_bound(verts))
     piece = erode_convex(verts, d)
     return replace(
         shape,
@@ -119,11 +124,14 @@ def _erode_shape(shape: BoxShape | MeshShape, depth: float, space: str) -> BoxSh
     )
 
 
-def shrink_part(scene: SceneSpec, depth: float) -> SceneSpec:
-    """``scene`` with its part's convex pieces eroded by ``depth`` [scene units] (the user's loosened part)."""
+def shrink_part(scene: SceneSpec, depth: float, keep: float = KEEP_FRACTION) -> SceneSpec:
+    """``scene`` with its part's convex pieces eroded by ``depth`` [scene units] (the user's loosened part).
+
+    Each piece keeps at least ``keep`` of its inradius.
+    """
     if not depth > 0:
         raise ParameterError(f"a part is shrunk by a margin > 0, got {depth:g}")
-    shapes = tuple(_erode_shape(s, depth, scene.space) for s in scene.part.shapes)
+    shapes = tuple(_erode_shape(s, depth, scene.space, keep) for s in scene.part.shapes)
     part = PartSpec(scene.part.name, shapes, scene.part.color)
     extra = {**scene.extra, "loosening": {"part_erosion": depth}}
     return replace(scene, part=part, name=f"{scene.name}-loosened", extra=extra)

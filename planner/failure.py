@@ -91,7 +91,9 @@ def _probe(scene: SceneSpec, samples: Sequence[Sample], seed: int, params: Defic
     budget = min(params.probe_budget, end - time.perf_counter())
     if budget <= 0:
         return False
-    with World(scene) as w:
+    # the segment's seeds are the probe's start and goal
+    probe = replace(scene, start=tuple(samples[0].q), goal=tuple(samples[-1].q))
+    with World(probe) as w:
         planner = InteractivePlanner(w, PipelineParams(time_budget=budget, deficit=None), seed=seed)
         return planner.plan(samples).report.success
 

@@ -36,8 +36,8 @@ class ConnectParams:
         keep_trees: Keep both trees of every attempt (for the review log); the
             pipeline turns it off when it has no logger.
         escalations: After every other rescue failed, the pipeline searches
-            the pair again this many times, doubling the time limit each time
-            (within its budget).
+            the pair again, doubling the time limit this many times, then at
+            that limit until its budget is spent.
         tube: Radii [scene units] of the tubes around the user's path between
             the two seeds that a pair with a guide is searched in first, narrow
             to wide; each gets the whole time limit, and only when all fail is

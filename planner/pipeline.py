@@ -269,12 +269,14 @@ class InteractivePlanner:
                         ctx, i, seeds[i].q, seeds[i + 1].q, cparams, self.rng,
                         retraction=params.retraction, deadline=deadline, guide=guide(i),
                     )  # fmt: skip
-                # last resort while the budget lasts: the same pair with ever longer searches
+                # last resort while the budget lasts: the same pair with ever longer searches, then
+                # searches of the longest kind until the budget is spent (never an early give-up)
                 longer = cparams
-                for _ in range(cparams.escalations):
-                    if conn.success or time.perf_counter() >= deadline:
-                        break
-                    longer = replace(longer, time_limit=2.0 * longer.time_limit)
+                doublings = 0
+                while not conn.success and time.perf_counter() < deadline:
+                    if doublings < cparams.escalations:
+                        longer = replace(longer, time_limit=2.0 * longer.time_limit)
+                        doublings += 1
                     log.log_text(f"segment {i}: searching again for {longer.time_limit:.2g} s per attempt")
                     spent_nodes += conn.num_nodes
                     conn = connect(

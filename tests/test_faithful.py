@@ -1,0 +1,111 @@
+"""The plan keeps the user's way of moving, and a blocked plan says where and by how much.
+
+Checked by means the pipeline does not use: the origin deviation by plain
+point-to-segment distances, the path's validity and the nearest pair's place
+by the separating-axis model of `tests.geometry_model`, and the clearance
+deficit against the L part's analytic passage condition.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner.failure import DeficitParams
+from planner.pipeline import InteractivePlanner, PipelineParams
+from planner.rough_variants import sloppy_hand, wrong_side
+from sim import World
+from sim.recording import Sample, load_recording
+from tests import geometry_model as gm
+
+REPO = Path(__file__).resolve().parents[1]
+R5 = REPO / "recordings" / "lhole_r5.jsonl"
+R22 = REPO / "recordings" / "lhole_r2.2.jsonl"
+
+
+def origin_deviation(path: np.ndarray, rough: np.ndarray, step: float = 0.25) -> tuple[float, float]:
+    """Mean and max distance of the path's origin (every ``step`` along x, y) to the rough polyline."""
+    pts = [path[0, :2]]
+    for a, b in zip(path[:-1, :2], path[1:, :2]):
+        n = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
+        pts.extend(a + (b - a) * (i / n) for i in range(1, n + 1))
+    p = np.asarray(pts)
+    a, b = rough[:-1, :2], rough[1:, :2]
+    ab = b - a
+    t = np.clip(((p[:, None] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    d = np.linalg.norm(p[:, None] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+    return float(d.mean()), float(d.max())
+
+
+def _plan(world: World, samples: list[Sample], seed: int, params: PipelineParams | None = None):  # type: ignore[no-untyped-def]
+    pen = max(s.penetration for s in samples)
+    return InteractivePlanner(world, params, seed=seed).plan(samples, max_penetration=pen).report
+
+
+@pytest.mark.parametrize("kind", ["sloppy", "wrong side"])
+def test_the_path_stays_near_a_careless_users_path(lhole5: World, kind: str) -> None:
+    take = list(load_recording(R5).samples)
+    samples = sloppy_hand(lhole5, take, 3) if kind == "sloppy" else wrong_side(lhole5, take, shift=2.5)
+    rough = np.array([s.q for s in samples])
+    assert max(gm.penetration(q, 5.0) for q in rough) > 1.0  # the hand really went into the wall
+    rep = _plan(lhole5, samples, seed=7)
+    assert rep.success
+    path = np.array(rep.path)
+    assert gm.path_penetration(path.tolist(), 5.0, step=0.05) < 0.05  # valid by the other model
+    mean, worst = origin_deviation(path, rough)
+    if kind == "sloppy":
+        assert mean <= 1.0 and worst <= 5.0, (mean, worst)
+    else:  # the user squeezed 2.5 into wall_top all along the crossing: the part must leave it that far there
+        assert mean <= 1.5 and worst <= 5.0, (mean, worst)
+    # the report's origin measure agrees with this one (densified points vs exact segments)
+    assert rep.user_deviation["origin_max"] == pytest.approx(worst, abs=0.6)
+    assert rep.user_deviation["origin_mean"] == pytest.approx(mean, abs=0.3)
+
+
+def _hole_distance(q: tuple[float, ...]) -> float:
+    """Distance from the part at ``q`` to the nearest corner of the r2.2 hole's mouths (separating-axis model)."""
+    corners = [np.array([sx * 3.5, sy * 2.2]) for sx in (-1, 1) for sy in (-1, 1)]
+    best = math.inf
+    for arm in gm.l_part(*q[:3]):
+        for c in corners:
+            for i in range(4):
+                a, b = arm[i], arm[(i + 1) % 4]
+                t = float(np.clip(np.dot(c - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
+                best = min(best, float(np.linalg.norm(c - (a + t * (b - a)))))
+    return best
+
+
+#: The L part (arms 4.5 thick) through the r2.2 hole (4.4 wide, 7 long). When the L's outer corner is
+#: in the middle of the hole, one arm leaves each end: at an angle a to the wall's normal they need
+#: 3.5 tan a + t / cos a and 3.5 cot a + t / sin a of the width, least at 45 degrees: 3.5 + t sqrt 2.
+#: Eroded by d per side (t = 4.5 - 2 d), the L passes only if 3.5 + (4.5 - 2 d) sqrt 2 <= 4.4.
+ANALYTIC_DEFICIT = (4.5 - (4.4 - 3.5) / math.sqrt(2.0)) / 2.0  # ~1.932
+#: The whole L at 45 degrees needs 3.5 + 4.5 sqrt 2 of width: the hole must grow by that less 4.4.
+ANALYTIC_OPENING = 3.5 + 4.5 * math.sqrt(2.0) - 4.4  # ~5.46
+
+
+def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
+    rec = load_recording(R22)
+    params = PipelineParams(deficit=DeficitParams(probe_budget=6.0, budget=60.0))
+    rep = _plan(lhole22, list(rec.samples), seed=1, params=params)
+    assert not rep.success
+    f = rep.failure
+    assert f is not None
+    # the trees' nearest pair at the hole, not at the wall's far ends
+    for q in f.nearest_pair:
+        assert _hole_distance(q) < 6.0, q
+    # where the user pushed through: both walls, positive depths, the contact points at the hole
+    user = [i for i in f.interference if i.side == "user"]
+    assert {i.obstacle for i in user} == {"wall_top", "wall_bottom"}
+    assert all(i.depth > 0 for i in user)
+    assert all(abs(i.point[0]) <= 3.5 + 1e-3 and abs(i.point[1]) < 6.0 for i in user)
+    # the deficit: never below what geometry allows, and found close to it
+    assert f.clearance_deficit is not None
+    assert ANALYTIC_DEFICIT - 0.02 <= f.clearance_deficit <= ANALYTIC_DEFICIT + 0.2, f.clearance_deficit
+    assert f.opening_deficit is not None
+    assert ANALYTIC_OPENING - 0.05 <= f.opening_deficit <= ANALYTIC_OPENING + 1.0, f.opening_deficit
+    assert "wall_top" in f.suggestion and "wall_bottom" in f.suggestion
+    assert f"{2 * f.clearance_deficit:.2g} thinner" in f.suggestion

@@ -45,6 +45,10 @@ CSV_COLUMNS: tuple[str, ...] = (
     "num_retractions",
     "collision_checks",
     "user_s",
+    "user_dev_mean",
+    "user_dev_max",
+    "user_dev_origin_mean",
+    "user_dev_origin_max",
 )
 
 BASIC = "basic_birrt"
@@ -131,6 +135,13 @@ class BenchRow:
         path_length: Length of the final path in OMPL's metric, NaN without a path.
         capped: The run ended at the time cap.
         error: Why the run could not plan at all (empty when it could).
+        user_dev_mean: Mean distance of the final path from the user's rough
+            path by the corner measure (the report's ``user_deviation``) [scene
+            units]; NaN for plain planners and failed runs.
+        user_dev_max: Its largest value [scene units].
+        user_dev_origin_mean: Mean distance of the part's origin from the
+            rough path's origins [scene units]; NaN likewise.
+        user_dev_origin_max: Its largest value [scene units].
         raw_same_per_s: Bare PyBullet queries per second (``resetBasePositionAndOrientation`` +
             ``getClosestPoints`` per obstacle, with the same distance caps) replaying this run's own
             queries in its process right after it (at most `REPLAY_QUERIES` of them, evenly
@@ -154,6 +165,10 @@ class BenchRow:
     capped: bool = False
     error: str = ""
     raw_same_per_s: float = math.nan
+    user_dev_mean: float = math.nan
+    user_dev_max: float = math.nan
+    user_dev_origin_mean: float = math.nan
+    user_dev_origin_max: float = math.nan
 
     def csv_row(self) -> dict[str, Any]:
         """The ``results.csv`` fields of this row."""
@@ -263,6 +278,7 @@ def _path_length(world: World, path: Sequence[Sequence[float]]) -> float:
 
 def _row(task: BenchTask, report: PlanReport, world: World, user_s: float = 0.0) -> BenchRow:
     t = report.times_s
+    dev = report.user_deviation if report.success and task.method == INTERACTIVE else {}
     return BenchRow(
         radius=task.radius,
         method=task.method,
@@ -279,6 +295,10 @@ def _row(task: BenchTask, report: PlanReport, world: World, user_s: float = 0.0)
         seed=task.seed,
         path_length=_path_length(world, report.path),
         capped=not report.success and t.connection >= 0.98 * task.timeout,
+        user_dev_mean=dev.get("mean", math.nan),
+        user_dev_max=dev.get("max", math.nan),
+        user_dev_origin_mean=dev.get("origin_mean", math.nan),
+        user_dev_origin_max=dev.get("origin_max", math.nan),
     )
 
 

@@ -118,7 +118,15 @@ def load_results(path: str | os.PathLike[str]) -> tuple[BenchSpec, list[BenchRow
     rows = []
     for d in doc["rows"]:
         d = dict(d)
-        for k in ("path_length", "raw_same_per_s"):  # NaN is stored as null; older files lack the latter
+        # NaN is stored as null; older files lack the later columns
+        for k in (
+            "path_length",
+            "raw_same_per_s",
+            "user_dev_mean",
+            "user_dev_max",
+            "user_dev_origin_mean",
+            "user_dev_origin_max",
+        ):
             d[k] = math.nan if d.get(k) is None else d[k]
         rows.append(BenchRow(**d))
     return spec, rows, doc

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import os
 import statistics
 from collections.abc import Callable, Sequence
@@ -36,9 +37,43 @@ def results_csv(rows: Sequence[BenchRow]) -> str:
         d = row.csv_row()
         for k in ("total_s", "retraction_s", "connection_s", "smoothing_s", "user_s"):
             d[k] = f"{d[k]:.6f}"
+        for k in ("user_dev_mean", "user_dev_max", "user_dev_origin_mean", "user_dev_origin_max"):
+            d[k] = "" if math.isnan(d[k]) else f"{d[k]:.4f}"
         d["radius"] = fmt_radius(row.radius)
         w.writerow(d)
     return buf.getvalue()
+
+
+def faithfulness_md(rows: Sequence[BenchRow], radii: Sequence[float]) -> list[str]:
+    """Lines of ``table.md``'s faithfulness table: how far the interactive paths stay from their users'."""
+    lines: list[str] = []
+    cells = []
+    for r in radii:
+        ok = [
+            row for row in rows if row.method == INTERACTIVE and row.radius == r and not math.isnan(row.user_dev_mean)
+        ]
+        if ok:
+            cells.append((r, ok))
+    if not cells:
+        return lines
+    lines += [
+        "",
+        "### Faithfulness: distance from the user's rough path (M-interactive, successful runs)",
+        "",
+        "Origin: the part's origin from the rough path's origins; corner: the largest displacement of any "
+        "part corner from the closest rough-path placement. Mean over runs of each run's mean; max over runs.",
+        "",
+        "| Hole radius | origin mean | origin max | corner mean | corner max | runs |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for r, ok in cells:
+        lines.append(
+            f"| {fmt_radius(r)} | {statistics.fmean(x.user_dev_origin_mean for x in ok):.2f}"
+            f" | {max(x.user_dev_origin_max for x in ok):.2f}"
+            f" | {statistics.fmean(x.user_dev_mean for x in ok):.2f}"
+            f" | {max(x.user_dev_max for x in ok):.2f} | {len(ok)} |"
+        )
+    return lines
 
 
 def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check_rate: CheckRate | None = None) -> str:
@@ -123,6 +158,7 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check
             f" | {mean(c.collision_checks for c in cell):,.0f}"
             f" | {sum(c.success for c in cell)}/{len(cell)} |"
         )
+    lines += faithfulness_md(rows, radii)
     user = [row.user_s for row in rows if row.method == INTERACTIVE and row.radius == r1]
     if user:
         lines += ["", f"The virtual user's own time (not in T_all): mean {statistics.fmean(user):.3f} s."]

@@ -148,7 +148,8 @@ class OverlayContact:
         point: Contact point, world frame [scene units].
         normal: Direction the part would have to move to get out, world frame.
         depth: How deep the part is in (negative: how far apart) [scene units].
-        side: "a" (start side of the nearest pair) or "b" (goal side).
+        side: "a" (start side of the nearest pair), "b" (goal side), or
+            "user" (where the user's take was blocked).
     """
 
     obstacle: str
@@ -172,6 +173,8 @@ class PlanOverlay:
         prefix: The path connected so far, from the scene's start to ``seed``.
         seed: The last good seed: where a re-recorded take starts.
         segment: Index of the segment that failed.
+        deficit: Lines on how much room is missing there (the part thinner,
+            the opening wider), empty when not known.
     """
 
     nearest_pair: tuple[tuple[float, ...], tuple[float, ...]]
@@ -180,6 +183,7 @@ class PlanOverlay:
     prefix: tuple[tuple[float, ...], ...]
     seed: tuple[float, ...]
     segment: int
+    deficit: tuple[str, ...] = ()
 
 
 def wrap_text(text: str, width: int) -> list[str]:
@@ -373,6 +377,7 @@ class TopView:
         self._draw_scene()
         self._draw_overlay(overlay)
         text = [f"no path: segment {overlay.segment} could not be connected (nearest pair in red)"]
+        text += list(overlay.deficit)
         text += wrap_text(overlay.suggestion, 110)
         for i, line in enumerate(text + lines):
             color = NEAREST_COLOR if i == 0 else TEXT

@@ -68,7 +68,8 @@ def _print_result(report: PlanReport, warnings: Sequence[str] = ()) -> None:
         dev = report.user_deviation
         print(
             f"path: {len(report.path)} configurations, min distance {report.path_min_distance:.4f}, "
-            f"deviation from the rough path mean {dev['mean']:.3g} max {dev['max']:.3g}"
+            f"deviation from the rough path mean {dev['mean']:.3g} max {dev['max']:.3g} "
+            f"(origin mean {dev.get('origin_mean', 0.0):.3g} max {dev.get('origin_max', 0.0):.3g})"
         )
 
 

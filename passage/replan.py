@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from planner.endpoints import anchor_take, endpoint_gaps
 from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
-from planner.report import Failure, PlanReport, Times, write_report
+from planner.report import NO_DEVIATION, Failure, PlanReport, Times, write_report
 from planner.smoothing import RoughPath
 from planner.stage_log import StageLogger
 from sim import PassageError, SceneSpec, World
@@ -169,7 +169,7 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
         deviation = RoughPath(world, rough).deviation(path)
     else:
         path, verified, min_d = (), False, math.nan
-        deviation = {"mean": 0.0, "max": 0.0}
+        deviation = dict(NO_DEVIATION)
         if rep.failure is not None:
             failure = replace(rep.failure, segment=rep.failure.segment + prefix.segments)
     t_v = time.perf_counter() - t0
@@ -204,6 +204,7 @@ def overlay_of(failure: Failure, prefix: Prefix) -> PlanOverlay:
         prefix=prefix.path,
         seed=prefix.seed,
         segment=failure.segment,
+        deficit=failure.deficit_lines(),
     )
 
 

@@ -18,7 +18,7 @@ from planner.connect import Connection, ConnectParams, connect
 from planner.endpoints import ANCHOR_TOLERANCE, anchor_take, endpoint_gaps
 from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
-from planner.report import Failure, PlanReport, Times
+from planner.report import NO_DEVIATION, Failure, PlanReport, Times
 from planner.retraction import Retraction, RetractionParams, retract
 from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
 from planner.smoothing import RoughPath, part_corners, smooth_within
@@ -47,7 +47,7 @@ class PipelineParams:
             dense check of a found path are not cut).
         deficit: How a failure's clearance deficit is searched (None: not
             searched); its budget is kept free at the end of ``time_budget``
-            (connections stop that much earlier, at most a quarter of it), so
+            (connections stop that much earlier, at most half of it), so
             a failed plan still ends within the budget.
     """
 
@@ -215,7 +215,7 @@ class InteractivePlanner:
         tc = time.perf_counter()
         # the budget bounds the whole plan, retraction and a failure's deficit search included
         end = t0 + params.time_budget
-        reserve = 0.0 if params.deficit is None else min(params.deficit.budget, 0.25 * params.time_budget)
+        reserve = 0.0 if params.deficit is None else min(params.deficit.budget, 0.5 * params.time_budget)
         deadline = end - reserve
         connections: list[Connection] = []
         failure: Failure | None = None
@@ -332,7 +332,7 @@ class InteractivePlanner:
             t_s = time.perf_counter() - ts
 
         total = time.perf_counter() - t0
-        dev = rough.deviation(final) if final else {"mean": 0.0, "max": 0.0}
+        dev = rough.deviation(final) if final else dict(NO_DEVIATION)
         ends = endpoint_gaps(final, start_q, scene.goal, space=world.space, radius=world.part_radius)
         if ok and verified and not ends.ok:  # never a success: say so rather than hide it
             log.log_text(f"the path ends {ends.goal:.3g} from the goal and {ends.start:.3g} from the start", "WARN")

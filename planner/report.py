@@ -11,6 +11,9 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+#: The deviation of a plan without a path.
+NO_DEVIATION: dict[str, float] = {"mean": 0.0, "max": 0.0, "origin_mean": 0.0, "origin_max": 0.0}
+
 
 @dataclass(frozen=True)
 class Times:
@@ -80,6 +83,16 @@ class Failure:
     clearance_deficit: float | None = None
     opening_deficit: float | None = None
 
+    def deficit_lines(self) -> tuple[str, ...]:
+        """How much room is missing, in the designer's words: one line per known deficit."""
+        out: list[str] = []
+        if self.clearance_deficit is not None:
+            d = self.clearance_deficit
+            out.append(f"clearance deficit: {d:.3g} per side (the part {2 * d:.3g} thinner)")
+        if self.opening_deficit is not None:
+            out.append(f"or the opening {self.opening_deficit:.3g} wider")
+        return tuple(out)
+
 
 @dataclass(frozen=True)
 class PlanReport:
@@ -116,9 +129,7 @@ class PlanReport:
     path: tuple[tuple[float, ...], ...]
     path_verified: bool
     path_min_distance: float
-    user_deviation: dict[str, float] = field(
-        default_factory=lambda: {"mean": 0.0, "max": 0.0, "origin_mean": 0.0, "origin_max": 0.0}
-    )
+    user_deviation: dict[str, float] = field(default_factory=lambda: dict(NO_DEVIATION))
     failure: Failure | None = None
     method: str = "interactive"
     seed: int | None = None

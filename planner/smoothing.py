@@ -3,8 +3,8 @@
 A free shortcutting shortens freely; the paper's point is a path that keeps
 the user's way of moving. So the path is shortcut window by window, and each
 straight jump of a shortcut is taken only if it stays within the deviation
-limit of the rough path, or no farther from it than the piece it replaces;
-a shortcut never takes the path farther from the user than it already was.
+limit of the rough path: a shortcut never takes the path beyond the limit,
+and a detour beyond it is cut wherever a jump within the limit can.
 
 Two measures of deviation: the corner measure (the largest displacement of
 any of the part's corners from the closest rough-path placement) and the
@@ -21,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from planner.report import NO_DEVIATION
 from sim import PartSpec, World
 from sim.space import ConfigLike, interpolate, place_points
 
@@ -97,7 +98,7 @@ class RoughPath:
         point of the rough path's origins (densified every ``step``).
         """
         if len(path) == 0 or self._n == 0:
-            return {"mean": 0.0, "max": 0.0, **({"origin_mean": 0.0, "origin_max": 0.0} if origin else {})}
+            return {k: 0.0 for k in NO_DEVIATION if origin or not k.startswith("origin")}
         dense = _densify(self.world, path, self.step)
         out = self._corner_deviation(dense)
         if origin:
@@ -134,17 +135,16 @@ def shortcut(
     random vertex reduction spends about two per vertex of the input.
 
     With a ``rough`` path, a jump also fails when its corner deviation from
-    it exceeds both ``limit`` and that of the piece of path it replaces.
+    it exceeds ``limit``, however far the piece it replaces was: a detour
+    beyond the limit is cut only by jumps within it, never traded for
+    another one.
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     out = cfgs[:1]
     i, n = 0, len(cfgs)
 
     def far(a: int, b: int) -> bool:
-        if rough is None:
-            return False
-        after = rough.deviation([cfgs[a], cfgs[b]], origin=False)["max"]
-        return after > limit + 1e-9 and after > rough.deviation(cfgs[a : b + 1], origin=False)["max"] + 1e-9
+        return rough is not None and rough.deviation([cfgs[a], cfgs[b]], origin=False)["max"] > limit + 1e-9
 
     while i < n - 1:
         j = n - 1
@@ -166,8 +166,9 @@ def smooth_within(
     """Shortcut ``path`` window by window, keeping each window within ``limit`` of ``rough``.
 
     Each window gets `shortcut` with the rough path: every straight jump is
-    valid and lies within ``limit`` of the rough path, or no farther from it
-    than the piece it replaces; so a path within the limit stays within it.
+    valid and lies within ``limit`` of the rough path; a piece beyond the
+    limit (a connection's detour) stays only where no jump within it
+    replaces it.
 
     Args:
         world: The world whose motion check the shortcuts pass.

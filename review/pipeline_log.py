@@ -184,3 +184,6 @@ class PipelineLog(SceneLog):
                 ),
             )
         self._rec.log("failure/suggestion", rr.TextLog(failure.suggestion, level="WARN"))
+        lines = failure.deficit_lines()
+        if lines:
+            self._rec.log("failure/clearance_deficit", rr.TextLog("; ".join(lines), level="WARN"))

@@ -89,7 +89,8 @@ ANALYTIC_OPENING = 3.5 + 4.5 * math.sqrt(2.0) - 4.4  # ~5.46
 
 def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
     rec = load_recording(R22)
-    params = PipelineParams(deficit=DeficitParams(probe_budget=6.0, budget=60.0))
+    # budgets for a loaded machine: the search is about where and how much, not how fast
+    params = PipelineParams(time_budget=80.0, deficit=DeficitParams(probe_budget=5.0, budget=40.0))
     rep = _plan(lhole22, list(rec.samples), seed=1, params=params)
     assert not rep.success
     f = rep.failure
@@ -109,3 +110,18 @@ def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -
     assert ANALYTIC_OPENING - 0.05 <= f.opening_deficit <= ANALYTIC_OPENING + 1.0, f.opening_deficit
     assert "wall_top" in f.suggestion and "wall_bottom" in f.suggestion
     assert f"{2 * f.clearance_deficit:.2g} thinner" in f.suggestion
+
+
+def test_smoothing_cuts_a_detour_and_keeps_the_users_turn(lhole8: World) -> None:
+    from planner.smoothing import RoughPath, smooth_within
+
+    # the user's U in free space (heading fixed), and a connected path along it with one detour 8 up
+    u = [(-35.0, -10.0), (-35.0, 0.0), (-25.0, 0.0), (-25.0, -10.0)]
+    rough = [(x, y, 0.0) for (x, y) in np.vstack([np.linspace(a, b, 11) for a, b in zip(u[:-1], u[1:])])]
+    path = [*rough[:13], (-30.0, 8.0, 0.0), *rough[17:]]
+    assert lhole8.check_path(path).valid
+    out = smooth_within(lhole8, path, RoughPath(lhole8, rough), limit=1.0, window=50)
+    assert len(out) < len(path)
+    _, worst = origin_deviation(np.array(out), np.array(rough))
+    assert worst <= 1.0 + 1e-6  # the detour is cut, the U is not (cutting it would be 10 off)
+    assert lhole8.check_path(out).valid

@@ -5,7 +5,7 @@ at the deepest rough-path sample of the failed segment (the obstacles the
 user pushed into, the contact points, and how deep, positive), and at the
 trees' nearest pair, which the connection picks near the user's path. The
 clearance deficit is the smallest erosion of the part, per side, at which the
-same segment connects, found by bisection on eroded copies of the part.
+same segment connects, searched down from the largest erosion on eroded copies of the part.
 """
 
 from __future__ import annotations
@@ -71,16 +71,25 @@ def has_opening(scene: SceneSpec) -> bool:
 
 
 def _smallest(connects: Callable[[float], bool], cap: float, tolerance: float, end: float) -> float | None:
-    """The smallest change in (0, cap] at which ``connects`` holds, by bisection from ``cap`` (None if not there)."""
+    """The smallest change in (0, cap] at which ``connects`` holds, searched down from ``cap`` (None if not there).
+
+    A probe that connects is quick and one that does not spends its whole
+    budget, so the search gallops down from ``cap`` (steps doubling from
+    twice ``tolerance`` while probes connect) and bisects once one fails:
+    few failing probes when the answer is near ``cap``, as many as a
+    bisection otherwise. ``cap`` gets a second probe when the first fails (a
+    probe is a randomised search): without it there is no bracket at all.
+    """
     lo, hi = 0.0, cap
-    if not connects(hi):
+    if not connects(hi) and (time.perf_counter() >= end or not connects(hi)):
         return None
+    step = 2.0 * tolerance
     while hi - lo > tolerance and time.perf_counter() < end:
-        mid = 0.5 * (lo + hi)
-        if connects(mid):
-            hi = mid
+        x = hi - step if hi - step > lo else 0.5 * (lo + hi)
+        if connects(x):
+            hi, step = x, 2.0 * step
         else:
-            lo = mid
+            lo, step = x, 0.5 * (hi - x)
     return hi
 
 
@@ -112,7 +121,7 @@ def clearance_deficit(
     user's loosening, down to `PROBE_KEEP` of a piece's inradius) and runs
     the pipeline on the segment's ``samples`` (from one valid seed to the
     other, the user's way in between) within ``params.probe_budget``. The
-    largest erosion is tried first, then the bracket is bisected. A probe
+    largest erosion is tried first, then smaller ones (`_smallest`). A probe
     that fails may have missed a narrow way, so the value is an upper bound
     within ``params.tolerance`` of where the pipeline finds one.
 
@@ -140,7 +149,7 @@ def opening_deficit(
 ) -> float | None:
     """How much wider [scene units] a built-in scene's hole must be for the blocked segment to connect.
 
-    The same bisection as `clearance_deficit`, on the scene's ``radius``
+    The same search as `clearance_deficit`, on the scene's ``radius``
     (the hole's half-width) up to ``largest`` more; the width grows by twice
     that. None for scenes without a hole parameter, or when even the widest
     hole does not connect.

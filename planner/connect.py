@@ -40,8 +40,9 @@ class ConnectParams:
             that limit until its budget is spent.
         tube: Radii [scene units] of the tubes around the user's path between
             the two seeds that a pair with a guide is searched in first, narrow
-            to wide; each gets the whole time limit, and only when all fail is
-            the whole scene searched. Empty: the whole scene at once.
+            to wide, and only when all fail is the whole scene searched. The
+            time limit is shared: half for the whole scene, the rest for the
+            tubes in equal parts. Empty: the whole scene at once.
         whole_scene: Search the whole scene after the tubes (off: only the
             tubes, for probes that ask whether the user's way is open).
     """
@@ -337,10 +338,14 @@ def _search(
     nodes, tries = 0, 0
     best: tuple[tuple[float, ...], tuple[float, ...]] | None = None
     att: _Attempt | None = None
+    whole = radii[-1] is None
+    n_tubes = max(1, len(radii) - int(whole))
     for radius in radii:
         if tries and deadline is not None and time.perf_counter() >= deadline:
             break
-        limit = params.time_limit
+        # the time limit is shared: the whole scene gets half of it after tubes, the tubes the rest
+        share = 1.0 if len(radii) == 1 else (0.5 if radius is None else (1.0 - 0.5 * whole) / n_tubes)
+        limit = params.time_limit * share
         if deadline is not None:
             limit = min(limit, max(0.01, deadline - time.perf_counter()))
         if radius is None or centres is None:

@@ -75,7 +75,7 @@ def _smallest(connects: Callable[[float], bool], cap: float, tolerance: float, e
 
     A probe that connects is quick and one that does not spends its whole
     budget, so the search gallops down from ``cap`` (steps doubling from
-    twice ``tolerance`` while probes connect) and bisects once one fails:
+    an eighth of it while probes connect) and bisects once one fails:
     few failing probes when the answer is near ``cap``, as many as a
     bisection otherwise. ``cap`` gets a second probe when the first fails (a
     probe is a randomised search): without it there is no bracket at all.
@@ -83,7 +83,7 @@ def _smallest(connects: Callable[[float], bool], cap: float, tolerance: float, e
     lo, hi = 0.0, cap
     if not connects(hi) and (time.perf_counter() >= end or not connects(hi)):
         return None
-    step = 2.0 * tolerance
+    step = max(2.0 * tolerance, cap / 8.0)
     while hi - lo > tolerance and time.perf_counter() < end:
         x = hi - step if hi - step > lo else 0.5 * (lo + hi)
         if connects(x):

@@ -108,6 +108,8 @@ class OmplContext:
         self.world = world
         scene = world.scene
         self.space_name = scene.space
+        #: States OMPL's planners asked the validity checker about.
+        self.states_checked = 0
         if scene.space == "se2":
             space = ob.SE2StateSpace()
             bounds = ob.RealVectorBounds(2)
@@ -155,6 +157,7 @@ class OmplContext:
         return s
 
     def _is_valid(self, s: Any) -> bool:
+        self.states_checked += 1
         q = self._raw(s)
         if self._tube is not None:
             centres, radius = self._tube

@@ -95,9 +95,9 @@ def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -
     assert not rep.success
     f = rep.failure
     assert f is not None
-    # the trees' nearest pair at the hole, not at the wall's far ends
+    # the trees' nearest pair at the hole, not at the wall's far ends (|y| 22-30, where the trees wandered)
     for q in f.nearest_pair:
-        assert _hole_distance(q) < 6.0, q
+        assert abs(q[1]) < 10.0 and _hole_distance(q) < 10.0, q
     # where the user pushed through: both walls, positive depths, the contact points at the hole
     user = [i for i in f.interference if i.side == "user"]
     assert {i.obstacle for i in user} == {"wall_top", "wall_bottom"}

@@ -44,7 +44,7 @@ class DeficitParams:
 
     tolerance: float = 0.05
     probe_budget: float = 2.0
-    budget: float = 12.0
+    budget: float = 8.0
 
     def __post_init__(self) -> None:
         if not (self.tolerance > 0 and self.probe_budget > 0 and self.budget > 0):

@@ -46,9 +46,11 @@ class PipelineParams:
             the plan ends with a failure report soon after (smoothing and the
             dense check of a found path are not cut).
         deficit: How a failure's clearance deficit is searched (None: not
-            searched); its budget is kept free at the end of ``time_budget``
-            (connections stop that much earlier, at most half of it), so
-            a failed plan still ends within the budget.
+            searched); when ``time_budget`` is at least three times its
+            budget, that much is kept free at the end of ``time_budget``
+            (connections stop that much earlier, at most 30 % of it), so a
+            failed plan still ends within the budget; a shorter plan keeps
+            nothing free, and the search gets only what is left.
     """
 
     seeds: SeedParams = field(default_factory=SeedParams)
@@ -215,7 +217,9 @@ class InteractivePlanner:
         tc = time.perf_counter()
         # the budget bounds the whole plan, retraction and a failure's deficit search included
         end = t0 + params.time_budget
-        reserve = 0.0 if params.deficit is None else min(params.deficit.budget, 0.5 * params.time_budget)
+        reserve = 0.0
+        if params.deficit is not None and params.time_budget >= 3.0 * params.deficit.budget:
+            reserve = min(params.deficit.budget, 0.3 * params.time_budget)
         deadline = end - reserve
         connections: list[Connection] = []
         failure: Failure | None = None

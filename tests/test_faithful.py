@@ -90,7 +90,7 @@ ANALYTIC_OPENING = 3.5 + 4.5 * math.sqrt(2.0) - 4.4  # ~5.46
 def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
     rec = load_recording(R22)
     # budgets for a loaded machine: the search is about where and how much, not how fast
-    params = PipelineParams(time_budget=100.0, deficit=DeficitParams(probe_budget=8.0, budget=50.0))
+    params = PipelineParams(time_budget=120.0, deficit=DeficitParams(probe_budget=8.0, budget=40.0))
     rep = _plan(lhole22, list(rec.samples), seed=1, params=params)
     assert not rep.success
     f = rep.failure

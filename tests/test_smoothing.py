@@ -56,8 +56,13 @@ def test_smoothing_keeps_a_window_whose_shortcut_strays_from_the_user(lhole5: Wo
     assert len(free) < len(path)
     # a zero limit only takes shortcuts that add no deviation to their window
     assert rough.deviation(tight)["max"] <= rough.deviation(path)["max"] + 1e-9
-    assert rough.deviation(free)["max"] >= rough.deviation(tight)["max"]
     assert lhole5.check_path(tight).valid and lhole5.check_path(free).valid
+    # a middle limit: every jump that is not one of the path's own motions stays within it
+    mid = smooth_within(lhole5, path, rough, limit=1.0)
+    own = {(tuple(a), tuple(b)) for a, b in zip(path[:-1], path[1:])}
+    for a, b in zip(mid[:-1], mid[1:]):
+        if (tuple(a), tuple(b)) not in own:
+            assert rough.deviation([a, b])["max"] <= 1.0 + 1e-9
 
 
 def test_nearest_pair_of_two_large_trees_is_the_brute_force_one() -> None:

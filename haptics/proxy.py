@@ -1,15 +1,19 @@
 """The physics proxy: the part as a dynamic body pulled toward the commanded pose, with soft contacts.
 
-The device commands a twist; the ghost (commanded pose) integrates it. A
-fixed constraint pulls the part toward the ghost with at most ``max_force``
-(``createConstraint`` once, ``changeConstraint(maxForce=...)`` every step),
+The device commands a twist; the ghost (commanded pose) integrates it.
+Point-to-point constraints (`anchor_points`) pull the part toward the ghost
+with at most ``max_force`` in all (``createConstraint`` once,
+``changeConstraint(maxForce=...)`` every step),
 and soft contacts (``contactStiffness`` / ``contactDamping``) let it sink into
 obstacles. The stiffness is set from the user's max penetration so that a
 full push sinks the part to ``design_fraction`` of it.
 
 The paper's relaxed rules (§4.1) are enforced after every physics step: if
 the part is deeper than the max, or penetrates more than one obstacle, it is
-put back where it last obeyed them (velocity zeroed). The max is capped
+put back where it last obeyed them (velocity zeroed). One obstacle is one
+whole (`sim.spec.ObstacleSpec.whole`): the boxes a wall with a hole is built
+of are one wall, so a part in the hole may sink into its sides at once, as a
+way planned with the hole loosened does. The max is capped
 below half the thinnest obstacle or part child, so no part of the part can
 get through an obstacle without first exceeding it: nothing passes through.
 """
@@ -23,6 +27,7 @@ import numpy as np
 import pybullet as p
 
 from sim.errors import ParameterError
+from sim.shapes import body_links
 from sim.space import (
     POSITION_DIM,
     Vec,
@@ -109,6 +114,11 @@ class ProxyState:
         return float(math.sqrt(sum(f * f for f in self.force)))
 
 
+#: A dynamic contact point deeper than the part's penetration by more than this fraction of the
+#: max penetration is stale (see `PhysicsProxy.step`).
+STALE_SLACK = 0.25
+
+
 def anchor_points(space: str, lever: float) -> tuple[tuple[float, float, float], ...]:
     """Part-frame points [scene units] the proxy's point-to-point constraints pull on.
 
@@ -164,17 +174,20 @@ class PhysicsProxy:
         self._low = np.asarray(world.scene.bounds_low, dtype=np.float64)
         self._high = np.asarray(world.scene.bounds_high, dtype=np.float64)
         self._k = POSITION_DIM[self.space]
+        self._whole = {o.name: o.whole for o in world.scene.obstacles}
+        self._obstacle_links = [(b, link) for b in world.obstacle_ids for link in body_links(world.client, b)]
         cid = self._cid
         p.setTimeStep(self.h, physicsClientId=cid)
         p.setGravity(0, 0, 0, physicsClientId=cid)
-        p.changeDynamics(
-            world.part,
-            -1,
-            linearDamping=self.params.linear_damping,
-            angularDamping=self.params.angular_damping,
-            lateralFriction=0.0,
-            physicsClientId=cid,
-        )
+        for link in world.part_links:  # a part of more than 16 pieces is a multi-link body (`sim.shapes`)
+            p.changeDynamics(
+                world.part,
+                link,
+                linearDamping=self.params.linear_damping,
+                angularDamping=self.params.angular_damping,
+                lateralFriction=0.0,
+                physicsClientId=cid,
+            )
         q0 = world.normalize(start if start is not None else world.scene.start)
         pos, orn = config_to_pose(self.space, q0)
         self._lever = max(float(world.part_radius), 1e-3)
@@ -196,6 +209,7 @@ class PhysicsProxy:
             for a in self._anchors
         ]
         self.max_penetration = 0.0
+        self.flushes = 0  # times stale contact points were dropped
         self.set_max_penetration(max_penetration)
         self.reset(q0)
 
@@ -216,7 +230,8 @@ class PhysicsProxy:
         c = self.params.damping_ratio * math.sqrt(k)
         self.stiffness = k
         for body in (self.world.part, *self.world.obstacle_ids):
-            p.changeDynamics(body, -1, contactStiffness=k, contactDamping=c, physicsClientId=self._cid)
+            for link in body_links(self._cid, body):
+                p.changeDynamics(body, link, contactStiffness=k, contactDamping=c, physicsClientId=self._cid)
         return self.max_penetration
 
     def adjust_max_penetration(self, factor: float) -> float:
@@ -288,7 +303,7 @@ class PhysicsProxy:
         if deepest is not None and pen > 0.0:
             f = self.cue_stiffness * pen
             force = (f * deepest.normal[0], f * deepest.normal[1], f * deepest.normal[2])
-        touching = {c.obstacle for c in contacts if c.depth > tol}
+        touching = {self._whole[c.obstacle] for c in contacts if c.depth > tol}
         self._touching = len(touching)
         self._contacts = contacts
         return ProxyState(
@@ -306,15 +321,17 @@ class PhysicsProxy:
         return state.penetration > self.max_penetration or self._touching > 1
 
     def _push_out(self, q: Vec) -> Vec:
-        """``q`` translated out along contact normals: the deepest to the max, any other obstacle to contact."""
+        """``q`` translated out along contact normals: the deepest obstacle's whole to the max, any other to contact."""
         tol = self.world.scene.tolerance
         out = q.copy()
         k = self._k
         seen: set[str] = set()
+        first = self._whole[self._contacts[0].obstacle] if self._contacts else None
         for c in self._contacts:  # deepest first
             if c.obstacle in seen:
                 continue
-            allowed = self.max_penetration if not seen else 0.5 * tol
+            # the deepest obstacle (and the other pieces of its whole) to the max, the others to contact
+            allowed = self.max_penetration if self._whole[c.obstacle] == first else 0.5 * tol
             seen.add(c.obstacle)
             if c.depth <= allowed:
                 continue
@@ -326,21 +343,49 @@ class PhysicsProxy:
             out[:k] += n / norm * (c.depth - allowed + 1e-4)
         return out
 
+    def _flush_stale_contacts(self, depth: float) -> bool:
+        """Drop the part's contact manifolds if one holds a point deeper than ``depth`` allows; True if so.
+
+        PyBullet keeps a contact point from step to step while the bodies move
+        along its normal. A soft contact lets the part sink, so a point made as
+        the part entered an obstacle's face keeps that face's normal while the
+        part slides on under an adjacent one: it grows as deep as the slide is
+        long (5.9 for a real sink of 0.8), pushes back with the whole pull, and
+        the part stalls where the measured penetration is well under the max.
+        Filtering the pairs out for one collision pass drops their manifolds;
+        the next step finds the real contacts afresh.
+        """
+        cid, part = self._cid, self.world.part
+        slack = depth + STALE_SLACK * self.max_penetration
+        if not any(-pt[8] > slack for pt in p.getContactPoints(bodyA=part, physicsClientId=cid)):
+            return False
+        for enable in (0, 1):
+            for body, link_b in self._obstacle_links:
+                for link_a in self.world.part_links:
+                    p.setCollisionFilterPair(part, body, link_a, link_b, enable, physicsClientId=cid)
+            if not enable:
+                p.performCollisionDetection(physicsClientId=cid)
+        self.flushes += 1
+        return True
+
     def step(self, twist: Vec) -> ProxyState:
         """Advance one physics step with the ghost moving at ``twist`` (world frame).
 
         A step that breaks the relaxed rules is first corrected by pushing the
         part out along the contact normals (it slides along the limit like a
         hard wall, normal velocity removed); if that does not satisfy them the
-        step is undone.
+        step is undone. Contact points PyBullet kept deeper than the part
+        really is are dropped (`_flush_stale_contacts`).
         """
         cid = self._cid
         self.commanded = self._leash(integrate(self.space, self.commanded, twist, self.h), self.state.q)
         self._drive(self.commanded)
+        before = self.state.penetration  # the contacts of this step are found at the pose before it
         p.stepSimulation(physicsClientId=cid)
         q, (lin, ang) = self._read()
         good_touching = self._good_touching
         state = self._measure(q, blocked=False)
+        self._flush_stale_contacts(max(before, state.penetration))
         for _ in range(3):
             if not self._violation(state):
                 break

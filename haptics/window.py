@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from haptics._pygame import pygame, use_dummy_video
-from haptics.layout import depth_text, inside, length_text, nearest_point, place_labels, wrap_pixels
+from haptics.layout import depth_text, inside, nearest_point, place_labels, wrap_pixels
 from haptics.proxy import ProxyState
 from sim.errors import DeviceError
 from sim.space import ConfigLike, config_to_pose, quaternions_to_matrices, transform_points
@@ -163,7 +163,8 @@ class OverlayContact:
         point: Contact point, world frame [scene units].
         normal: Direction the part would have to move to get out, world frame.
         depth: How deep the part is in (negative: how far apart) [scene units].
-        side: "a" (start side of the nearest pair) or "b" (goal side).
+        side: "a" (start side of the nearest pair), "b" (goal side), or
+            "user" (where the user's take was blocked).
     """
 
     obstacle: str
@@ -346,7 +347,8 @@ class PlanOverlay:
         prefix: The path connected so far, from the scene's start to ``seed``.
         seed: The last good seed: where a re-recorded take starts.
         segment: Index of the segment that failed.
-        clearance_deficit: How much thinner per side the part must be to pass [scene units], or None.
+        deficit: Lines on how much room is missing there (the part thinner,
+            the opening wider), empty when not known.
     """
 
     nearest_pair: tuple[tuple[float, ...], tuple[float, ...]]
@@ -355,7 +357,7 @@ class PlanOverlay:
     prefix: tuple[tuple[float, ...], ...]
     seed: tuple[float, ...]
     segment: int
-    clearance_deficit: float | None = None
+    deficit: tuple[str, ...] = ()
 
 
 def wrap_text(text: str, width: int) -> list[str]:
@@ -763,13 +765,7 @@ class TopView:
         self._draw_scene(overlay.nearest_pair[0])
         seen = self._draw_overlay(overlay)
         title = f"No path: segment {overlay.segment} could not be connected (nearest pair in red)"
-        body = [overlay.suggestion]
-        deficit = overlay.clearance_deficit
-        if deficit is not None and math.isfinite(deficit):
-            body.append(
-                f"Clearance deficit: the part {length_text(deficit)} thinner per side "
-                f"(or the opening {length_text(2 * deficit)} wider) lets it pass."
-            )
+        body = [overlay.suggestion, *overlay.deficit]
         pad = 8
         width = 470 - 2 * pad if self.perspective is None else self.perspective.clip[2] - 2 * pad
         wrapped: list[tuple[str, tuple[int, int, int]]] = []

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 from planner.certificate import Certificate, certify
 from planner.endpoints import anchor_take, endpoint_gaps
 from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
-from planner.report import Failure, PlanReport, Times, certificate_failure, certified, write_report
+from planner.report import NO_DEVIATION, Failure, PlanReport, Times, certificate_failure, certified, write_report
 from planner.smoothing import RoughPath
 from planner.stage_log import StageLogger
 from sim import PassageError, SceneSpec, World
@@ -175,7 +175,7 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
         deviation = RoughPath(world, rough).deviation(path)
     else:
         path, verified, min_d = (), False, math.nan
-        deviation = {"mean": 0.0, "max": 0.0}
+        deviation = dict(NO_DEVIATION)
         if rep.failure is not None:
             failure = replace(rep.failure, segment=rep.failure.segment + prefix.segments)
     t_v = time.perf_counter() - t0 - (certificate.seconds if certificate is not None else 0.0)
@@ -211,8 +211,7 @@ def overlay_of(failure: Failure, prefix: Prefix) -> PlanOverlay:
         prefix=prefix.path,
         seed=prefix.seed,
         segment=failure.segment,
-        # read softly: a failure record from before the deficit search has none
-        clearance_deficit=getattr(failure, "clearance_deficit", None),
+        deficit=failure.deficit_lines(),
     )
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -144,7 +145,7 @@ def _contacts() -> tuple[OverlayContact, ...]:
     )
 
 
-def _overlay(scene: SceneSpec, deficit: float | None = None) -> PlanOverlay:
+def _overlay(scene: SceneSpec, deficit: tuple[str, ...] = ()) -> PlanOverlay:
     a = _identity(scene, -8.0, 2.0)
     b = _identity(scene, -4.0, 3.0)
     contacts = tuple(
@@ -162,7 +163,8 @@ def _overlay(scene: SceneSpec, deficit: float | None = None) -> PlanOverlay:
 @pytest.mark.parametrize("fixture", ["view2d", "view3d"])
 def test_failure_labels_read_cleanly_and_never_overlap(fixture: str, request: pytest.FixtureRequest) -> None:
     view: TopView = request.getfixturevalue(fixture)
-    view.draw_failure(_overlay(view.scene, deficit=0.4), ["Space / A / Return: re-record   Esc: quit"])
+    deficit = ("clearance deficit: 0.4 per side (the part 0.8 thinner)", "or the opening 1.1 wider")
+    view.draw_failure(_overlay(view.scene, deficit=deficit), ["Space / A / Return: re-record   Esc: quit"])
     layout = view.failure_layout
     assert layout is not None
     assert len(layout.labels) == len(_contacts()) * len(view.panes)
@@ -180,7 +182,7 @@ def test_failure_labels_read_cleanly_and_never_overlap(fixture: str, request: py
     assert all(view.font.size(line)[0] <= layout.panel[2] - 2 * pad for line in layout.lines)
     said = " ".join(layout.lines)
     assert " ".join(_overlay(view.scene).suggestion.split()) in said
-    assert "0.40 thinner per side" in said and "Esc: quit" in said
+    assert "0.4 per side" in said and "1.1 wider" in said and "Esc: quit" in said
     # a label that found no free spot is listed in the panel, numbered
     unplaced = [b.text for b in layout.labels if b.rect is None]
     assert all(f"{i + 1}. {t}" in layout.lines for i, t in enumerate(unplaced))
@@ -195,7 +197,7 @@ def test_failure_labels_read_cleanly_and_never_overlap(fixture: str, request: py
 def test_the_failure_panel_has_no_deficit_line_without_one(view2d: TopView) -> None:
     view2d.draw_failure(_overlay(view2d.scene), [])
     assert view2d.failure_layout is not None
-    assert not any("thinner" in line for line in view2d.failure_layout.lines)
+    assert not any("deficit" in line for line in view2d.failure_layout.lines)
 
 
 def test_the_header_keeps_the_saved_takes_samples(lhole5: World, tmp_path: Path) -> None:
@@ -246,18 +248,12 @@ def test_depths_read_as_unsigned_lengths() -> None:
     assert depth_text("wall", -0.5083) == "wall: 0.51 away"
 
 
-def test_the_overlay_carries_the_clearance_deficit_when_the_failure_has_one() -> None:
-    from types import SimpleNamespace
-
+def test_the_overlay_carries_the_deficit_lines_when_the_failure_has_them() -> None:
     from passage.replan import Prefix, overlay_of
+    from planner.report import Failure
 
-    base = {
-        "nearest_pair": ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
-        "interference": (),
-        "suggestion": "s",
-        "segment": 3,
-    }
+    base = Failure(3, ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0)), {"config": 1.0, "workspace": 1.0}, (), "s")
     prefix = Prefix.at((-25.0, 0.0, 0.0))
-    assert overlay_of(SimpleNamespace(**base), prefix).clearance_deficit is None  # type: ignore[arg-type]
-    got = overlay_of(SimpleNamespace(**base, clearance_deficit=0.35), prefix)  # type: ignore[arg-type]
-    assert got.clearance_deficit == 0.35
+    assert overlay_of(base, prefix).deficit == ()
+    got = overlay_of(replace(base, clearance_deficit=0.35, opening_deficit=0.9), prefix)
+    assert any("0.35 per side" in line for line in got.deficit) and any("0.9 wider" in line for line in got.deficit)

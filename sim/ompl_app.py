@@ -37,19 +37,31 @@ from __future__ import annotations
 import configparser
 import math
 import re
+import sys
+import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from sim.errors import SceneError, finite_number
-from sim.mesh import Decomposition, DecompositionSettings, TriMesh, decompose, load_mesh
+from sim.mesh import (
+    Decomposition,
+    DecompositionSettings,
+    Repair,
+    TriMesh,
+    decompose,
+    footprint_prisms,
+    load_mesh,
+    repair_components,
+)
 from sim.scene_file import check_endpoints
 from sim.scenes import FILE_LOADERS
 from sim.space import SpaceName, axis_angle_quaternion
 from sim.spec import MeshShape, ObstacleSpec, PartSpec, SceneSpec, Shape
 
-#: Keys of [problem] that are read; the others OMPL.app knows are accepted and ignored.
+#: Keys of [problem] that are read.
 PROBLEM_KEYS = (
     "name",
     "robot",
@@ -57,8 +69,20 @@ PROBLEM_KEYS = (
     *(f"{w}.{c}" for w in ("start", "goal") for c in ("x", "y", "z", "theta", "axis.x", "axis.y", "axis.z")),
     *(f"volume.{m}.{c}" for m in ("min", "max") for c in ("x", "y", "z")),
 )
-#: [problem] keys OMPL.app files carry that do not change the geometry.
-IGNORED_PROBLEM_KEYS = ("objective", "objective.threshold", "control", "dimensions")
+#: [problem] keys OMPL.app knows that do not change the geometry: accepted, noted, not used.
+IGNORED_PROBLEM_KEYS = (
+    "objective",
+    "objective.threshold",
+    "control",
+    "statespace",
+    "turningradius",
+    "threshold",
+    "solution_length",
+    "dimensions",
+)
+#: Prefixes of read keys: an unknown key under one is a typo and aborts; any other
+#: unknown key is a planner setting (OMPL.app passes e.g. ``sampler`` to its planners) and is noted.
+READ_PREFIXES = ("start.", "goal.", "volume.")
 BENCHMARK_KEYS = ("time_limit", "mem_limit", "run_count", "output", "save_paths", "simplify")
 #: Half-heights [scene units] of planar problems' obstacles and robot along z.
 PLANAR_OBSTACLE_HALF_HEIGHT = 50.0
@@ -91,15 +115,94 @@ def _load(path: Path, field: str) -> TriMesh:
     return TriMesh(to_y_up(mesh.vertices, up_axis(path), field=field), mesh.faces)
 
 
-def _bodies(mesh: TriMesh) -> list[TriMesh]:
-    """The connected bodies of a mesh (by shared vertices), largest first."""
-    import trimesh
+def progress(message: str) -> None:
+    """One line of loading progress on stderr (which mesh, pieces done, cache hit or miss)."""
+    print(f"passage: {message}", file=sys.stderr, flush=True)
 
-    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)
-    parts = tm.split(only_watertight=False)
-    out = [TriMesh(np.asarray(p.vertices, dtype=np.float64), np.asarray(p.faces, dtype=np.int64)) for p in parts]
-    out = [b for b in out if len(b.faces) >= 4]
-    return sorted(out, key=lambda b: -abs(b.volume)) or [mesh]
+
+@dataclass(frozen=True)
+class MeshPieces:
+    """One of a problem's meshes, repaired and cut into convex pieces per connected component.
+
+    Attributes:
+        repair: What the repair did (components, merged vertices, dropped faces).
+        decompositions: One per component, largest first.
+    """
+
+    repair: Repair
+    decompositions: tuple[Decomposition, ...]
+
+    def summary(self) -> dict[str, object]:
+        """Totals for `SceneSpec.extra`: pieces, volumes [scene units^3], excess and missed fractions."""
+        vol = sum(d.mesh_volume for d in self.decompositions)
+        excess = sum(d.excess * d.mesh_volume for d in self.decompositions)
+        missed = sum(d.missed * d.mesh_volume for d in self.decompositions)
+        methods: dict[str, int] = {}
+        for d in self.decompositions:
+            methods[d.method] = methods.get(d.method, 0) + 1
+        return {
+            **self.repair.summary(),
+            "pieces": sum(len(d.pieces) for d in self.decompositions),
+            "methods": methods,
+            "mesh_volume": round(vol, 6),
+            "excess": round(excess / vol, 6) if vol > 0 else 0.0,
+            "missed": round(missed / vol, 6) if vol > 0 else 0.0,
+            "cache_hits": sum(d.cached for d in self.decompositions),
+        }
+
+
+def _planar_piece(comp: TriMesh, half_height: float, settings: DecompositionSettings, label: str) -> Decomposition:
+    """A planar problem's component: its footprint as exact prisms, else the decomposer on it stretched tall."""
+    prisms = footprint_prisms(comp, -half_height, half_height)
+    if prisms is not None:
+        vol = float(sum(p.volume for p in prisms))
+        return Decomposition(tuple(prisms), "prism", vol, vol, False, "")
+    z = comp.vertices[:, 2]
+    half = max(float(z.max() - z.min()) / 2.0, 1e-9)
+    return decompose(_stretch_z(comp, float(z.min() + z.max()) / 2.0, half_height / half), settings, label=label)
+
+
+def mesh_pieces(
+    mesh: TriMesh, settings: DecompositionSettings, *, label: str, planar_half_height: float | None = None
+) -> MeshPieces:
+    """Repair ``mesh`` (`repair_components`) and decompose each component, reporting progress.
+
+    Convex components are kept exactly; with ``planar_half_height`` [scene
+    units] (planar problems) every component becomes a tall prism of its
+    footprint, cut exactly (`footprint_prisms`); only the others go to the decomposer.
+
+    Raises:
+        SceneError: nothing closed is left after the repair; ``label`` names the mesh.
+    """
+    t0 = time.perf_counter()
+    rep = repair_components(mesh)
+    if not rep.components:
+        raise SceneError(
+            f"{label} encloses no volume (open, flat, or inside out) even after repair: "
+            f"{rep.flat_components} flat component(s), {len(mesh.faces)} faces"
+        )
+    decs = []
+    n = len(rep.components)
+    for i, comp in enumerate(rep.components):
+        where = f"{label}, component {i}"
+        if planar_half_height is None:
+            dec = decompose(comp, settings, label=where)
+        else:
+            dec = _planar_piece(comp, planar_half_height, settings, where)
+        decs.append(dec)
+        if dec.method not in ("convex", "prism"):
+            state = "cache hit" if dec.cached else "cache miss"
+            progress(
+                f"{label}: component {i + 1}/{n} ({len(comp.faces)} faces) {dec.method} {state}: "
+                f"{len(dec.pieces)} pieces, excess {dec.excess:.1%}, missed {dec.missed:.1%}"
+            )
+    out = MeshPieces(rep, tuple(decs))
+    s = out.summary()
+    progress(
+        f"{label}: {n} components {s['methods']}, {s['pieces']} pieces, excess {s['excess']:.1%}, "
+        f"missed {s['missed']:.1%} ({time.perf_counter() - t0:.1f} s)"
+    )
+    return out
 
 
 def _stretch_z(mesh: TriMesh, middle: float, factor: float) -> TriMesh:
@@ -131,13 +234,14 @@ def _pose(problem: Mapping[str, str], which: str, planar: bool) -> tuple[float, 
     return (x, y, z, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
 
-def _shapes(dec: Decomposition, path: Path) -> tuple[Shape, ...]:
+def _shapes(decs: tuple[Decomposition, ...], path: Path) -> tuple[Shape, ...]:
     return tuple(
         MeshShape(
             path=str(path),
             vertices=tuple((float(a), float(b), float(c)) for a, b, c in pc.vertices),
             faces=tuple((int(a), int(b), int(c)) for a, b, c in pc.faces),
         )
+        for dec in decs
         for pc in dec.pieces
     )
 
@@ -151,9 +255,11 @@ def load_ompl_app(
         SceneError: unreadable file, a missing or unknown [problem] key, a
             missing mesh, or a start or goal in collision.
     """
+    where = repr(str(path))
     if params:
         raise SceneError(f"OMPL.app problem {str(path)!r} takes no parameters, got {', '.join(sorted(params))}")
-    parser = configparser.ConfigParser(interpolation=None, inline_comment_prefixes=("#", ";"))
+    # strict=False: OMPL.app's [planner] sections repeat keys (one entry per planner variant)
+    parser = configparser.ConfigParser(interpolation=None, inline_comment_prefixes=("#", ";"), strict=False)
     try:
         parser.read_string(path.read_text(encoding="utf-8"), source=str(path))
     except (OSError, UnicodeDecodeError, configparser.Error) as e:
@@ -161,12 +267,19 @@ def load_ompl_app(
     if not parser.has_section("problem"):
         raise SceneError(f"{str(path)!r}: no [problem] section; an OMPL.app problem needs one")
     problem = dict(parser["problem"])
+    ignored: list[str] = []
     for key in problem:
-        if key not in PROBLEM_KEYS and key not in IGNORED_PROBLEM_KEYS:
-            raise SceneError(f"[problem]: unknown key {key!r}; valid: {', '.join(PROBLEM_KEYS)}")
+        if key in PROBLEM_KEYS:
+            continue
+        if key.startswith(READ_PREFIXES) and key not in IGNORED_PROBLEM_KEYS:
+            raise SceneError(f"{where} [problem]: unknown key {key!r}; valid: {', '.join(PROBLEM_KEYS)}")
+        ignored.append(f"[problem] {key}")
+    ignored += [f"[{s}]" for s in parser.sections() if s not in ("problem", "benchmark")]
+    if ignored:
+        progress(f"{path.name}: not used by Passage (planner and control settings): {', '.join(ignored)}")
     for key in ("robot", "world"):
         if not problem.get(key, "").strip():
-            raise SceneError(f"[problem]: missing {key!r} (a mesh file beside the .cfg)")
+            raise SceneError(f"{where} [problem]: missing {key!r} (a mesh file beside the .cfg)")
     planar = "start.z" not in problem
     space: SpaceName = "se2" if planar else "se3"
     dims = ("x", "y") if planar else ("x", "y", "z")
@@ -183,29 +296,23 @@ def load_ompl_app(
     folder = path.resolve().parent
     robot_path = (folder / problem["robot"].strip()).resolve()
     world_path = (folder / problem["world"].strip()).resolve()
-    robot = _load(robot_path, "[problem] robot")
-    world = _load(world_path, "[problem] world")
+    robot_label = f"robot mesh {robot_path.name!r} of {path.name!r}"
+    world_label = f"world mesh {world_path.name!r} of {path.name!r}"
+    robot = _load(robot_path, f"{where} [problem] robot")
+    world = _load(world_path, f"{where} [problem] world")
     # OMPL.app centres the robot at the mean of its distinct vertices
     centre = np.unique(robot.vertices, axis=0).mean(axis=0)
     robot = TriMesh(robot.vertices - centre, robot.faces)
-    bodies = _bodies(world)
-    if planar:
-        rz = robot.vertices[:, 2]
-        half_r = max(float(rz.max() - rz.min()) / 2.0, 1e-9)
-        robot = _stretch_z(robot, float(rz.min() + rz.max()) / 2.0, PLANAR_ROBOT_HALF_HEIGHT / half_r)
-        wz = world.vertices[:, 2]
-        half_w = max(float(wz.max() - wz.min()) / 2.0, 1e-9)
-        mid_w = float(wz.min() + wz.max()) / 2.0
-        bodies = [_stretch_z(b, mid_w, PLANAR_OBSTACLE_HALF_HEIGHT / half_w) for b in bodies]
     settings = settings or DecompositionSettings()
-    robot_dec = decompose(robot, settings)
-    decs: dict[str, Decomposition] = {"robot": robot_dec}
+    robot_h, world_h = (PLANAR_ROBOT_HALF_HEIGHT, PLANAR_OBSTACLE_HALF_HEIGHT) if planar else (None, None)
+    robot_pieces = mesh_pieces(robot, settings, label=robot_label, planar_half_height=robot_h)
+    world_pieces = mesh_pieces(world, settings, label=world_label, planar_half_height=world_h)
+    decs: dict[str, Decomposition] = {f"robot_{i}": d for i, d in enumerate(robot_pieces.decompositions)}
     obstacles = []
-    for i, body in enumerate(bodies):
+    for i, dec in enumerate(world_pieces.decompositions):
         name = f"world_{i}"
-        dec = decompose(body, settings)
         decs[name] = dec
-        obstacles.append(ObstacleSpec(name, _shapes(dec, world_path)))
+        obstacles.append(ObstacleSpec(name, _shapes((dec,), world_path)))
     bench: dict[str, object] = {}
     if parser.has_section("benchmark"):
         b = parser["benchmark"]
@@ -222,7 +329,7 @@ def load_ompl_app(
         bounds_high=high,
         start=start,
         goal=goal,
-        part=PartSpec(Path(robot_path).stem, _shapes(robot_dec, robot_path)),
+        part=PartSpec(Path(robot_path).stem, _shapes(robot_pieces.decompositions, robot_path)),
         obstacles=tuple(obstacles),
         tolerance=max(1e-3, 1e-5 * diag),
         resolution=max(0.05, 5e-4 * diag),
@@ -231,6 +338,8 @@ def load_ompl_app(
             "label": label,
             "benchmark": bench,
             "decomposition": {k: d.summary() for k, d in decs.items()},
+            "geometry": {"robot": robot_pieces.summary(), "world": world_pieces.summary()},
+            "ignored": ignored,
             "ompl_app": {
                 "robot": str(robot_path),
                 "world": str(world_path),

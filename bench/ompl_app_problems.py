@@ -1,0 +1,156 @@
+"""OMPL.app's shipped problems loaded by Passage: load times, pieces, decomposition error, solution check.
+
+Usage: .venv/bin/python bench/ompl_app_problems.py RESOURCES_DIR [--only NAME ...] [--dense 8]
+
+``RESOURCES_DIR`` is a copy of OMPL.app's ``resources`` folder (its ``2D`` and
+``3D`` subfolders hold ``X.cfg``, the COLLADA meshes and most often a known
+solution ``X.path``, one state a line). Nothing of it is kept: each problem is
+loaded once with an empty decomposition cache (cold) and once more from it
+(cached).
+
+Per problem it prints: both load times [s], the pieces of robot and world,
+the decomposition's excess and missed volume (fractions of the mesh volume),
+and how many of the shipped solution's states, and of the states between
+them (``--dense`` per segment), are in collision in Passage's world. The
+solution check puts every world piece in a body of its own and the robot's
+pieces in groups of at most 16 (a PyBullet compound holds no more), so it
+does not depend on how the world packs pieces into bodies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from passage.quiet import import_pybullet_quietly
+
+import_pybullet_quietly()
+
+from sim import ObstacleSpec, PartSpec, PassageError, SceneSpec, World, load_scene  # noqa: E402
+from sim.space import interpolate, normalize_config  # noqa: E402
+
+#: A PyBullet compound holds at most this many children.
+MAX_CHILDREN = 16
+
+
+def read_path(path: Path, space: str) -> list[tuple[float, ...]]:
+    """OMPL.app's solution file: one state a line (SE(2) ``x y theta``, SE(3) ``x y z qx qy qz qw``)."""
+    dim = 3 if space == "se2" else 7
+    states = []
+    for line in path.read_text().splitlines():
+        nums = [float(t) for t in line.split()]
+        if len(nums) >= dim:
+            states.append(tuple(float(v) for v in normalize_config(space, nums[:dim])))
+    return states
+
+
+def dense(space: str, states: list[tuple[float, ...]], per_segment: int) -> list[tuple[float, ...]]:
+    """The states and ``per_segment - 1`` interpolated states between each two."""
+    out = [states[0]]
+    for a, b in zip(states, states[1:]):
+        for k in range(1, per_segment + 1):
+            out.append(tuple(float(v) for v in interpolate(space, a, b, k / per_segment)))
+    return out
+
+
+def split_scenes(scene: SceneSpec) -> list[SceneSpec]:
+    """The scene with one obstacle per world piece, once per group of at most 16 robot pieces."""
+    obstacles = tuple(ObstacleSpec(f"{o.name}_{i}", (s,)) for o in scene.obstacles for i, s in enumerate(o.shapes))
+    shapes = scene.part.shapes
+    return [
+        replace(scene, obstacles=obstacles, part=PartSpec(scene.part.name, shapes[i : i + MAX_CHILDREN]))
+        for i in range(0, len(shapes), MAX_CHILDREN)
+    ]
+
+
+def collisions(scene: SceneSpec, states: list[tuple[float, ...]]) -> tuple[int, float]:
+    """How many ``states`` are in collision (deeper than the scene tolerance), and the deepest [scene units]."""
+    depth = np.zeros(len(states))
+    for sub in split_scenes(scene):
+        with World(sub) as world:
+            for i, q in enumerate(states):
+                depth[i] = max(depth[i], -world.signed_distance(q, 0.0))
+    return int(np.sum(depth > scene.tolerance)), float(depth.max(initial=0.0))
+
+
+def measure(cfg: Path, per_segment: int) -> dict[str, object]:
+    """One problem's row."""
+    row: dict[str, object] = {"problem": cfg.stem}
+    with tempfile.TemporaryDirectory(prefix="passage-bench-cache-") as cache:
+        os.environ["PASSAGE_CACHE"] = cache
+        t0 = time.perf_counter()
+        try:
+            scene = load_scene(str(cfg))
+        except PassageError as e:
+            row["error"] = str(e)
+            return row
+        row["cold_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        load_scene(str(cfg))
+        row["cached_s"] = time.perf_counter() - t0
+    geom = scene.extra["geometry"]
+    assert isinstance(geom, dict)
+    for who in ("robot", "world"):
+        g = geom[who]
+        row[f"{who}_components"] = g["components"]
+        row[f"{who}_pieces"] = g["pieces"]
+        row[f"{who}_excess"] = g["excess"]
+        row[f"{who}_missed"] = g["missed"]
+        row[f"{who}_methods"] = g["methods"]
+    solution = cfg.with_suffix(".path")
+    if solution.is_file():
+        states = read_path(solution, scene.space)
+        n, deepest = collisions(scene, states)
+        row["states"] = f"{n}/{len(states)}"
+        both = dense(scene.space, states, per_segment)
+        n, deepest = collisions(scene, both)
+        row["dense"] = f"{n}/{len(both)}"
+        row["deepest"] = deepest
+    return row
+
+
+def main() -> int:
+    """Measure every problem; returns the exit status."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("resources", type=Path, help="OMPL.app's resources folder (with 2D/ and 3D/)")
+    ap.add_argument("--only", nargs="*", help="problem names (cfg stems) to measure")
+    ap.add_argument("--dense", type=int, default=8, help="states per segment in the dense check")
+    args = ap.parse_args()
+    cfgs = sorted(args.resources.glob("*/*.cfg"))
+    if args.only:
+        cfgs = [c for c in cfgs if c.stem in args.only]
+    if not cfgs:
+        print(f"no .cfg under {args.resources}/*/", file=sys.stderr)
+        return 2
+    head = (
+        f"{'problem':22}{'cold s':>8}{'cached':>8}{'pieces r/w':>12}{'excess r/w':>14}{'missed r/w':>14}"
+        f"{'states':>10}{'dense':>10}{'deepest':>9}"
+    )
+    rows = []
+    for cfg in cfgs:
+        row = measure(cfg, args.dense)
+        rows.append(row)
+        print(row, file=sys.stderr, flush=True)
+    print(head)
+    for r in rows:
+        if "error" in r:
+            print(f"{r['problem']:22}  error: {r['error']}")
+            continue
+        print(
+            f"{r['problem']:22}{r['cold_s']:>8.1f}{r['cached_s']:>8.2f}"
+            f"{str(r['robot_pieces']) + '/' + str(r['world_pieces']):>12}"
+            f"{r['robot_excess']:>7.1%}/{r['world_excess']:<6.1%}{r['robot_missed']:>7.1%}/{r['world_missed']:<6.1%}"
+            f"{r.get('states', '-'):>10}{r.get('dense', '-'):>10}{r.get('deepest', 0.0):>9.3g}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

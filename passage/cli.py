@@ -96,7 +96,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from haptics.proxy import penetration_limit
     from haptics.session import run_session
     from passage.run import Outputs, run_pipeline
-    from planner.virtual_user import capture
+    from planner.report import Failure, Times
+    from planner.virtual_user import NoRoughPathError, capture
     from sim.recording import write_recording
 
     scene = _scene_from_args(args)
@@ -105,7 +106,26 @@ def cmd_demo(args: argparse.Namespace) -> int:
     outputs = Outputs(report=out / "report.json", rrd=out / "run.rrd", picture=out / "path.png")
     outputs.check_writable()
     print(f"virtual user: finding a rough path through {scene.name} {scene.params} (relaxed collisions) ...")
-    vu = capture(scene, seed=args.seed)
+    try:
+        vu = capture(scene, seed=args.seed)
+    except NoRoughPathError as e:  # a planning failure: a report, exit 1, as when the pipeline finds no path
+        report = PlanReport(
+            success=False,
+            scene=scene.describe(),
+            times_s=Times(),
+            num_nodes=0,
+            num_retractions=0,
+            num_seeds=0,
+            collision_checks=0,
+            path=(),
+            path_verified=False,
+            path_min_distance=float("inf"),
+            failure=Failure(-1, (scene.start, scene.goal), {}, (), str(e)),
+            seed=args.seed,
+        )
+        write_report(out / "report.json", report)
+        print(f"no path: {e}; wrote {out / 'report.json'}")
+        return EXIT_NO_PATH
     script = out / "script.jsonl"
     write_recording(script, vu.header, vu.samples, overwrite=True)
     print(f"virtual user found its way in {vu.user_s:.2f} s; driving the teleop loop headless ...")

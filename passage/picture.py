@@ -3,8 +3,9 @@
 The scene's footprint (obstacles filled, the bounds framed), the rough path
 coloured by penetration, the seeds (free and contact in two colours), the
 final path with the part's outline at intervals along it, and on failure the
-nearest pair in red with the interference normals. SE(3) scenes are drawn as
-their x-y projection. Matplotlib's Agg canvas is used directly (no pyplot, no
+nearest pair in red with the interference normals. SE(3) scenes are drawn
+projected on the plane of the two axes along which the path moves most
+(`projection_axes`): a part that drops through a plate is seen from the side. Matplotlib's Agg canvas is used directly (no pyplot, no
 global backend), and the file is written through a temporary file and a
 rename, so a crash never leaves half a PNG.
 """
@@ -29,7 +30,7 @@ from planner.seeds import Seed
 from sim.space import displacement_bound, interpolate, transform_points
 from sim.spec import BoxShape, SceneSpec, Shape
 
-__all__ = ["footprint", "save_picture"]
+__all__ = ["footprint", "projection_axes", "save_picture"]
 
 #: Part outlines drawn along the final path (at most).
 OUTLINES = 14
@@ -57,8 +58,28 @@ def _hull(points: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array(lower[:-1] + upper[:-1], dtype=np.float64)
 
 
-def footprint(shape: Shape, to_world: NDArray[np.float64] | None = None) -> list[NDArray[np.float64]]:
-    """The x-y footprint of a shape as polygons (each K x 2).
+#: Axis names, for labels.
+AXIS_NAMES = "xyz"
+
+
+def projection_axes(scene: SceneSpec, configs: Sequence[Sequence[float]]) -> tuple[int, int]:
+    """The two position axes the picture shows: x-y for se2; for se3 the two along which ``configs`` move most.
+
+    A part that moves along z (a plate's hole, a vertical slot) is stacked in
+    one spot seen from above; seen from the side it moves.
+    """
+    if scene.space != "se3" or len(configs) < 2:
+        return (0, 1)
+    pos = np.array([q[:3] for q in configs], dtype=np.float64)
+    extent = np.ptp(pos, axis=0)
+    a, b = sorted(int(i) for i in np.argsort(-extent, kind="stable")[:2])
+    return (a, b)
+
+
+def footprint(
+    shape: Shape, to_world: NDArray[np.float64] | None = None, axes: tuple[int, int] = (0, 1)
+) -> list[NDArray[np.float64]]:
+    """The footprint of a shape on the plane of ``axes`` (default x-y) as polygons (each K x 2).
 
     A box gives one polygon (the hull of its projected corners); a mesh gives
     one triangle per face, whose union is its exact projection, concave or not.
@@ -69,19 +90,20 @@ def footprint(shape: Shape, to_world: NDArray[np.float64] | None = None) -> list
             (N x 3); None means the owner's frame is the world.
     """
     pts = shape.corners() if to_world is None else to_world
+    ax = list(axes)
     if isinstance(shape, BoxShape):
-        return [_hull(pts[:, :2])]
+        return [_hull(pts[:, ax])]
     faces = np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) == 0:
-        return [_hull(pts[:, :2])] if len(pts) else []
-    return list(pts[faces][:, :, :2])
+        return [_hull(pts[:, ax])] if len(pts) else []
+    return list(pts[faces][:, :, ax])
 
 
-def _part_outline(scene: SceneSpec, q: Sequence[float]) -> list[NDArray[np.float64]]:
+def _part_outline(scene: SceneSpec, q: Sequence[float], axes: tuple[int, int] = (0, 1)) -> list[NDArray[np.float64]]:
     polys: list[NDArray[np.float64]] = []
     for shape in scene.part.shapes:
         placed = transform_points(scene.space, q, shape.corners())
-        polys.extend(footprint(shape, placed))
+        polys.extend(footprint(shape, placed, axes))
     return polys
 
 
@@ -128,29 +150,33 @@ def save_picture(
     fig = Figure(figsize=(10.0, 7.0), dpi=110)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    lo, hi = scene.bounds_low, scene.bounds_high
+    moves = path_configs if len(path_configs) >= 2 else (rough if len(rough) >= 2 else [scene.start, scene.goal])
+    axes = projection_axes(scene, moves)
+    i, j = axes
+    lo = (scene.bounds_low[i], scene.bounds_low[j])
+    hi = (scene.bounds_high[i], scene.bounds_high[j])
     ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fill=False, ec="0.6", lw=1.0, ls="--"))
 
     for ob in scene.obstacles:
-        polys = [p for s in ob.shapes for p in footprint(s)]
+        polys = [p for s in ob.shapes for p in footprint(s, axes=axes)]
         ax.add_collection(PolyCollection(polys, facecolors=[ob.color], edgecolors="none", zorder=1))
 
     part_color = scene.part.color[:3]
     start_goal = [scene.start, scene.goal]
     for q, alpha in zip(start_goal, (0.9, 0.35)):
-        for poly in _part_outline(scene, q):
+        for poly in _part_outline(scene, q, axes):
             ax.add_patch(Polygon(poly, closed=True, fc=part_color, alpha=alpha, ec="none", zorder=2))
 
     if len(rough) >= 2:
-        xy = np.array([[q[0], q[1]] for q in rough], dtype=np.float64)
+        xy = np.array([[q[i], q[j]] for q in rough], dtype=np.float64)
         ax.plot(xy[:, 0], xy[:, 1], color="tab:blue", lw=1.2, alpha=0.8, zorder=3, label="rough path")
 
     for kind, color, marker in (("free", "tab:green", "o"), ("contact", "tab:orange", "D")):
         group = [s for s in seeds if s.kind == kind]
         if group:
             ax.scatter(
-                [s.q[0] for s in group],
-                [s.q[1] for s in group],
+                [s.q[i] for s in group],
+                [s.q[j] for s in group],
                 s=18,
                 c=color,
                 marker=marker,
@@ -165,30 +191,31 @@ def save_picture(
         cmap = matplotlib.colormaps["viridis"]
         for k, q_along in enumerate(along):
             edge = cmap(k / max(1, len(along) - 1))  # dark at the start, yellow at the goal
-            for poly in _part_outline(scene, q_along):
+            for poly in _part_outline(scene, q_along, axes):
                 ax.add_patch(Polygon(poly, closed=True, fill=False, ec=edge, lw=0.9, alpha=0.85, zorder=4))
-        xy = np.array([[q[0], q[1]] for q in path_configs], dtype=np.float64)
+        xy = np.array([[q[i], q[j]] for q in path_configs], dtype=np.float64)
         ax.plot(xy[:, 0], xy[:, 1], color="k", lw=2.0, zorder=6, label="final path")
 
     if failure is not None:
         for q_pair in failure.nearest_pair:
-            for poly in _part_outline(scene, q_pair):
+            for poly in _part_outline(scene, q_pair, axes):
                 ax.add_patch(Polygon(poly, closed=True, fc="red", alpha=0.3, ec="red", lw=1.0, zorder=7))
         if failure.interference:
             p = np.array([i.point for i in failure.interference], dtype=np.float64)
             n = np.array([i.normal for i in failure.interference], dtype=np.float64)
-            ax.quiver(p[:, 0], p[:, 1], n[:, 0], n[:, 1], color="red", zorder=8, width=0.004, label="interference")
+            ax.quiver(p[:, i], p[:, j], n[:, i], n[:, j], color="red", zorder=8, width=0.004, label="interference")
         ax.plot([], [], color="red", lw=6, alpha=0.3, label=f"nearest pair (segment {failure.segment})")
 
     params = ", ".join(f"{k}={v:g}" for k, v in scene.params.items())
     verdict = "path found" if path_configs else ("no path" if failure is not None else "")
-    proj = " (x-y projection)" if scene.space == "se3" else ""
+    names = f"{AXIS_NAMES[i]}-{AXIS_NAMES[j]}"
+    proj = f" ({names} projection)" if scene.space == "se3" else ""
     ax.set_title(f"{scene.name} {params}{proj}: {verdict}".strip().rstrip(":"))
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
+    ax.set_xlabel(AXIS_NAMES[i])
+    ax.set_ylabel(AXIS_NAMES[j])
     ax.legend(loc="upper left", fontsize=8, framealpha=0.85)
     fig.tight_layout()
 

@@ -36,6 +36,10 @@ from sim.space import POSITION_DIM, axis_angle_quaternion, interpolate, quat_mul
 from sim.spec import penetration_limit
 
 
+class NoRoughPathError(ParameterError):
+    """The virtual user found no way even through its loosened scene: a planning failure, not bad input."""
+
+
 @dataclass(frozen=True)
 class VirtualUserParams:
     """How the virtual user loosens the scene and moves.
@@ -240,7 +244,7 @@ def capture(
     """Find a rough path in a loosened copy of ``scene`` and capture it with a person's hand.
 
     Raises:
-        PassageError: when even the loosened scene has no path within the time limit.
+        NoRoughPathError: when even the loosened scene has no path within the time limit.
     """
     params = params or VirtualUserParams()
     rng = np.random.default_rng(seed)
@@ -255,7 +259,7 @@ def capture(
             break
     user_s = time.perf_counter() - t0
     if route is None:
-        raise ParameterError(
+        raise NoRoughPathError(
             f"the virtual user found no way through {scene.name} even loosened within {params.plan_timeout:g} s"
         )
     samples: list[Sample] = []

@@ -163,3 +163,170 @@ def test_missing_mesh_is_named(tmp_path: Path) -> None:
 def test_start_in_collision_names_the_obstacle(tmp_path: Path) -> None:
     with pytest.raises(SceneError, match=r"start: .* in collision with obstacle 'world_\d'"):
         load_scene(str(problem_3d(tmp_path, start="0.5 0 0")))
+
+
+# --- OMPL.app's shipped conventions: double-sided SketchUp meshes, planner keys, many pieces ---
+
+
+def double_sided(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """As SketchUp exports it: every face twice (both windings), every corner its own vertex."""
+    tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
+    soup = np.concatenate([tri, tri[:, ::-1]]).reshape(-1, 3)
+    return trimesh.Trimesh(soup, np.arange(len(soup)).reshape(-1, 3), process=False)
+
+
+def l_prism() -> trimesh.Trimesh:
+    """A non-convex L (arms 6 x 2 and 2 x 6, 2 thick in z), at x in [20, 26]: volume 2 x (12 + 8) = 40."""
+    outline = np.array([(0, 0), (6, 0), (6, 2), (2, 2), (2, 6), (0, 6)], dtype=np.float64)
+    tris = np.array([(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)], dtype=np.int64)
+    m = trimesh.creation.extrude_triangulation(outline, tris, 2.0)
+    m.apply_translation([20.0, -3.0, -1.0])
+    return m
+
+
+#: 20 unit cubes in a row (more than a PyBullet compound holds), far from the path.
+CUBES = tuple(((-15.0 + 1.5 * k, 12.0, 0.0), (0.5, 0.5, 0.5)) for k in range(20))
+
+SHIPPED_STYLE = """[problem]
+name = shipped
+robot = robot.dae
+world = world.dae
+start.x = -8.0
+start.y = 0.0
+start.z = 0.0
+start.theta = 0
+start.axis.x = 1
+start.axis.y = 0
+start.axis.z = 0
+goal.x = 5.0
+goal.y = -10.0
+goal.z = 0.0
+goal.theta = 0
+goal.axis.x = 1
+goal.axis.y = 0
+goal.axis.z = 0
+volume.min.x = -20
+volume.min.y = -20
+volume.min.z = -20
+volume.max.x = 30
+volume.max.y = 20
+volume.max.z = 20
+sampler=obstacle_based
+control = kinematic_car
+
+[benchmark]
+time_limit=20.0
+run_count=30
+
+[planner]
+aps=
+aps.name=APS1
+aps=
+aps.name=APS4
+"""
+
+
+def shipped_style(folder: Path) -> Path:
+    robot = trimesh.convex.convex_hull(wedge())
+    write_dae(folder / "robot.dae", double_sided(robot), z_up=True)
+    world = trimesh.util.concatenate([*(box_mesh(c, h) for c, h in (*WORLD_BOXES, *CUBES)), l_prism()])
+    write_dae(folder / "world.dae", double_sided(world), z_up=True)
+    (folder / "shipped.cfg").write_text(SHIPPED_STYLE)
+    # a solution as OMPL.app writes one: x y z qx qy qz qw, below the boxes then right to the goal
+    path = [(-8.0, 0.0, 0.0), (-8.0, -10.0, 0.0), (5.0, -10.0, 0.0)]
+    (folder / "shipped.path").write_text("".join(f"{x} {y} {z} 0 0 0 1\n" for x, y, z in path))
+    return folder / "shipped.cfg"
+
+
+def test_double_sided_box_repairs_to_its_volume() -> None:
+    from sim.mesh import TriMesh, repair_components
+
+    soup = double_sided(box_mesh((1.0, 2.0, 3.0), (1.0, 2.0, 3.0)))
+    raw = TriMesh(np.asarray(soup.vertices), np.asarray(soup.faces))
+    assert abs(raw.volume) < 1e-9  # what made such meshes "enclose no volume"
+    rep = repair_components(raw)
+    assert len(rep.components) == 1 and rep.duplicate_faces == 12
+    assert rep.components[0].volume == pytest.approx(48.0, rel=1e-9)
+
+
+def test_shipped_style_problem_loads_with_exact_convex_pieces(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PASSAGE_CACHE", str(tmp_path / "cache"))
+    scene = load_scene(str(shipped_style(tmp_path)))
+    geom = scene.extra["geometry"]
+    assert isinstance(geom, dict)
+    world = geom["world"]
+    # 2 boxes + 20 cubes convex and kept whole, the L decomposed
+    assert world["components"] == 23 and world["methods"]["convex"] == 22
+    assert set(world["methods"]) == {"convex", "coacd"}
+    assert 0.0 <= world["excess"] < 0.1 and 0.0 <= world["missed"] < 0.1
+    assert {"[problem] sampler", "[problem] control", "[planner]"} <= set(scene.extra["ignored"])
+    decs = scene.extra["decomposition"]
+    assert isinstance(decs, dict)
+    # each cube one piece whose volume is the cube's (1.0), analytically
+    cubes = [d for d in decs.values() if d["method"] == "convex" and d["mesh_volume"] == pytest.approx(1.0)]
+    assert len(cubes) == 20 and all(d["pieces"] == 1 and d["hull_volume"] == pytest.approx(1.0) for d in cubes)
+    # the L is one obstacle of convex pieces covering its 40 units of volume
+    l_obstacle = [o for o in scene.obstacles if min(v[0] for s in o.shapes for v in s.corners()) > 19.0]
+    assert len(l_obstacle) == 1
+    # the shipped-style solution is collision-free in Passage's world (re-checked densely)
+    states = [tuple(map(float, line.split())) for line in (tmp_path / "shipped.path").read_text().splitlines()]
+    from sim.space import interpolate
+
+    with World(scene) as w:
+        for a, b in zip(states, states[1:]):
+            for t in np.linspace(0.0, 1.0, 25):
+                assert w.is_valid(interpolate("se3", a, b, float(t)))
+        # and a state inside a cube is not: the 20 cubes are all there
+        for c, _ in CUBES:
+            assert not w.is_valid((*c, 0.0, 0.0, 0.0, 1.0))
+
+
+def test_flat_world_error_names_mesh_and_file(tmp_path: Path) -> None:
+    path = problem_3d(tmp_path)
+    sheet = trimesh.Trimesh([[0, 0, 0], [5, 0, 0], [5, 5, 0], [0, 5, 0]], [[0, 1, 2], [0, 2, 3]], process=False)
+    write_dae(tmp_path / "world.dae", double_sided(sheet), z_up=True)
+    with pytest.raises(SceneError, match=r"world mesh 'world.dae' of 'wedge.cfg' encloses no volume"):
+        load_scene(str(path))
+
+
+def test_typo_in_a_read_key_still_aborts_but_planner_settings_do_not(tmp_path: Path) -> None:
+    with pytest.raises(SceneError, match=r"wedge.cfg.*unknown key 'goal.thet'"):
+        load_scene(str(problem_3d(tmp_path, extra="goal.thet = 1.0")))
+
+
+def test_footprint_of_an_open_bottomed_slab_is_exact() -> None:
+    from sim.mesh import TriMesh, footprint_prisms, is_convex
+
+    m = l_prism()
+    keep = ~np.isclose(m.triangles_center[:, 2], -1.0)  # the export left the bottom cap out
+    slab = TriMesh(np.asarray(m.vertices), np.asarray(m.faces)[keep])
+    pieces = footprint_prisms(slab, -50.0, 50.0)
+    assert pieces is not None and len(pieces) == 2  # an L is two convex polygons, no fewer
+    assert all(is_convex(p) for p in pieces)
+    assert sum(p.volume for p in pieces) == pytest.approx(20.0 * 100.0, rel=1e-9)  # L area 20 x height 100
+
+
+def test_picture_projects_on_the_plane_the_path_moves_in() -> None:
+    from passage.picture import projection_axes
+
+    truth = expected_3d()
+    down = [(270.0, 160.0, -200.0 - 10.0 * k, 0.0, 0.0, 0.0, 1.0) for k in range(20)]
+    wiggle = [(q[0] + (k % 2), *q[1:]) for k, q in enumerate(down)]
+    assert projection_axes(truth, wiggle) == (0, 2)
+    assert projection_axes(truth, [(0.0, 0.0, 0.0, 0, 0, 0, 1), (3.0, 5.0, 0.0, 0, 0, 0, 1)]) == (0, 1)
+
+
+def test_demo_without_rough_path_exits_1_with_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import json
+
+    import planner.virtual_user as vu
+    from passage.cli import main
+
+    def no_way(scene: SceneSpec, **_: object) -> None:
+        raise vu.NoRoughPathError(f"the virtual user found no way through {scene.name}")
+
+    monkeypatch.setattr(vu, "capture", no_way)
+    status = main(["demo", "--scene", "lhole", "--out", str(tmp_path / "out")])
+    assert status == 1
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["success"] is False and "found no way" in report["failure"]["suggestion"]

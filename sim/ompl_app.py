@@ -39,7 +39,7 @@ import math
 import re
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -84,6 +84,8 @@ IGNORED_PROBLEM_KEYS = (
 #: unknown key is a planner setting (OMPL.app passes e.g. ``sampler`` to its planners) and is noted.
 READ_PREFIXES = ("start.", "goal.", "volume.")
 BENCHMARK_KEYS = ("time_limit", "mem_limit", "run_count", "output", "save_paths", "simplify")
+#: Decomposition methods whose pieces are the geometry itself (no approximation).
+EXACT_METHODS = ("convex", "prism")
 #: Half-heights [scene units] of planar problems' obstacles and robot along z.
 PLANAR_OBSTACLE_HALF_HEIGHT = 50.0
 PLANAR_ROBOT_HALF_HEIGHT = 40.0
@@ -162,6 +164,28 @@ def _planar_piece(comp: TriMesh, half_height: float, settings: DecompositionSett
     return decompose(_stretch_z(comp, float(z.min() + z.max()) / 2.0, half_height / half), settings, label=label)
 
 
+def _originals(
+    pieces: MeshPieces, which: Iterable[int], path: Path, planar_half_height: float | None
+) -> tuple[Shape, ...]:
+    """The repaired components behind the decompositions ``which``, or () when the pieces are exact.
+
+    Convex components and planar footprint prisms are the geometry itself;
+    decomposed components keep their triangles for a second engine's check.
+    """
+    idx = list(which)
+    if all(pieces.decompositions[i].method in EXACT_METHODS for i in idx):
+        return ()
+    out: list[Shape] = []
+    for i in idx:
+        comp = pieces.repair.components[i]
+        if planar_half_height is not None:
+            z = comp.vertices[:, 2]
+            half = max(float(z.max() - z.min()) / 2.0, 1e-9)
+            comp = _stretch_z(comp, float(z.min() + z.max()) / 2.0, planar_half_height / half)
+        out.append(MeshShape.from_arrays(str(path), comp.vertices, comp.faces))
+    return tuple(out)
+
+
 def mesh_pieces(
     mesh: TriMesh, settings: DecompositionSettings, *, label: str, planar_half_height: float | None = None
 ) -> MeshPieces:
@@ -190,7 +214,7 @@ def mesh_pieces(
         else:
             dec = _planar_piece(comp, planar_half_height, settings, where)
         decs.append(dec)
-        if dec.method not in ("convex", "prism"):
+        if dec.method not in EXACT_METHODS:
             state = "cache hit" if dec.cached else "cache miss"
             progress(
                 f"{label}: component {i + 1}/{n} ({len(comp.faces)} faces) {dec.method} {state}: "
@@ -312,7 +336,8 @@ def load_ompl_app(
     for i, dec in enumerate(world_pieces.decompositions):
         name = f"world_{i}"
         decs[name] = dec
-        obstacles.append(ObstacleSpec(name, _shapes((dec,), world_path)))
+        whole = _originals(world_pieces, [i], world_path, world_h)
+        obstacles.append(ObstacleSpec(name, _shapes((dec,), world_path), original=whole))
     bench: dict[str, object] = {}
     if parser.has_section("benchmark"):
         b = parser["benchmark"]
@@ -329,7 +354,11 @@ def load_ompl_app(
         bounds_high=high,
         start=start,
         goal=goal,
-        part=PartSpec(Path(robot_path).stem, _shapes(robot_pieces.decompositions, robot_path)),
+        part=PartSpec(
+            Path(robot_path).stem,
+            _shapes(robot_pieces.decompositions, robot_path),
+            original=_originals(robot_pieces, range(len(robot_pieces.decompositions)), robot_path, robot_h),
+        ),
         obstacles=tuple(obstacles),
         tolerance=max(1e-3, 1e-5 * diag),
         resolution=max(0.05, 5e-4 * diag),

@@ -307,7 +307,7 @@ def test_footprint_of_an_open_bottomed_slab_is_exact() -> None:
 
 
 def test_picture_projects_on_the_plane_the_path_moves_in() -> None:
-    from passage.picture import projection_axes
+    from review.picture import projection_axes
 
     truth = expected_3d()
     down = [(270.0, 160.0, -200.0 - 10.0 * k, 0.0, 0.0, 0.0, 1.0) for k in range(20)]

@@ -5,8 +5,8 @@ coloured by penetration, the seeds (free and contact in two colours), the
 final path with the part's outline at intervals along it, and on failure the
 nearest pair in red with the interference normals. SE(3) scenes are drawn
 projected on the plane of the two axes along which the path moves most
-(`projection_axes`): a part that drops through a plate is seen from the side. Matplotlib's Agg canvas is used directly (no pyplot, no
-global backend), and the file is written through a temporary file and a
+(`projection_axes`): a part that drops through a plate is seen from the side.
+Matplotlib's Agg canvas is used directly (no pyplot, no global backend), and the file is written through a temporary file and a
 rename, so a crash never leaves half a PNG.
 """
 

@@ -319,13 +319,14 @@ def test_picture_projects_on_the_plane_the_path_moves_in() -> None:
 def test_demo_without_rough_path_exits_1_with_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import json
 
+    import passage.virtual_take as take
     import planner.virtual_user as vu
     from passage.cli import main
 
     def no_way(scene: SceneSpec, **_: object) -> None:
         raise vu.NoRoughPathError(f"the virtual user found no way through {scene.name}")
 
-    monkeypatch.setattr(vu, "capture", no_way)
+    monkeypatch.setattr(take, "capture", no_way)
     status = main(["demo", "--scene", "lhole", "--out", str(tmp_path / "out")])
     assert status == 1
     report = json.loads((tmp_path / "out" / "report.json").read_text())

@@ -42,8 +42,6 @@ METHODS: dict[str, str] = {
 }
 #: Bumped when the cache's contents change meaning.
 CACHE_VERSION = 1
-#: A mesh whose hull volume exceeds its volume by less than this fraction is treated as convex.
-CONVEX_TOLERANCE = 1e-4
 
 Vertices = NDArray[np.float64]
 Faces = NDArray[np.int64]

@@ -24,6 +24,9 @@ from sim import SceneSpec, World
 from sim.recording import Recording, load_recording, write_recording
 from sim.spec import penetration_limit
 
+#: Simulated time [s] after which a take is cut: a way that gets through takes well under 30 s; a
+#: blocked one gives up each target in turn, which at a few hundred targets can take many minutes.
+MAX_TAKE_S = 120.0
 #: The virtual user's max penetration is at least this [scene units] (or the scene's limit, if thinner).
 MIN_MAX_PENETRATION = 1.0
 
@@ -77,7 +80,7 @@ def virtual_take(
     out_dir: str | Path | None = None,
     user_params: VirtualUserParams | None = None,
     proxy_params: ProxyParams | None = None,
-    max_seconds: float | None = None,
+    max_seconds: float | None = MAX_TAKE_S,
 ) -> Take:
     """The virtual user finds its way through ``scene`` and drives the teleop loop headless along it.
 
@@ -89,7 +92,7 @@ def virtual_take(
             temporary folder, removed before returning.
         user_params: How the virtual user loosens the scene and moves.
         proxy_params: Physics settings of the teleop proxy.
-        max_seconds: Stop the loop after this much simulated time [s] (None: when the script ends).
+        max_seconds: Stop the loop after this much simulated time [s] (None: only when the script ends).
 
     Returns:
         The take, with its timings and the loop's statistics.

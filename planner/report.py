@@ -1,4 +1,4 @@
-"""The plan report (`report.json`) of DESIGN.md, as frozen dataclasses."""
+"""The plan report (`report.json`, its fields in docs/contracts.md), as frozen dataclasses."""
 
 from __future__ import annotations
 

@@ -101,7 +101,7 @@ def create_collision_shape(client: int, shapes: Sequence[Shape], *, concave_ok: 
             (`create_body` splits more into links).
         concave_ok: Whether a mesh may be kept as a concave triangle mesh
             (static obstacles only; a moving or penetrable part must be convex
-            pieces, see NOTES.md).
+            pieces: PyBullet gives no depth inside a concave mesh).
 
     Raises:
         SceneError: no shapes, or more than one compound holds.

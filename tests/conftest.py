@@ -87,4 +87,6 @@ def attach_pad() -> Iterator[Callable[..., Any]]:
     yield attach
     for pad in pads:
         pad.detach()
-    assert pygame.joystick.get_count() == 0, "a virtual pad was left attached"
+    # with the joystick system shut down (a closed window quits pygame) no pad can be left in it
+    if pygame.joystick.get_init():
+        assert pygame.joystick.get_count() == 0, "a virtual pad was left attached"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -47,7 +48,10 @@ def blocked(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[PlanOutc
     """The Fig. 7 recording (radius 2.2: no path can exist) planned in its own process."""
     tmp = tmp_path_factory.mktemp("blocked")
     rec = load_recording(R22)
-    job = PlanJob(str(R22), str(tmp / "r22.report.json"), None, Prefix.at(rec.scene_spec().start), seed=1, params=TIGHT)
+    # a budget that outlasts the deep r2.2 retractions (7-8 s on a quiet machine) with room to spare, so the
+    # failure lands at the hole and not at segment 0 when the machine is slow; the hole itself is never passed
+    params = replace(TIGHT, time_budget=40.0)
+    job = PlanJob(str(R22), str(tmp / "r22.report.json"), None, Prefix.at(rec.scene_spec().start), seed=1, params=params)
     got: list[Progress] = []
     outcome = run_planning(job, view=None, on_progress=got.append)
     yield outcome, got, tmp

@@ -104,7 +104,7 @@ class Retraction:
 
     Attributes:
         q: The final configuration (the input when it was already valid).
-        penetration: Penetration at ``q`` [scene units].
+        penetration: Penetration measured at ``q`` [scene units], after the landing too.
         initial_penetration: Penetration of the input [scene units].
         iterations: Direction trials made.
         checks: Penetration queries made.
@@ -187,7 +187,8 @@ def retract(
         # clearance is on the surface already
         if not params.land_on_contact or outside_sd < clearance:
             return outside, max(0.0, -outside_sd)
-        return _land(world, inside, outside, lambda x: sd(x) >= clearance), 0.0
+        landed, landed_sd = _land(world, inside, outside, outside_sd, sd, clearance)
+        return landed, max(0.0, -landed_sd)
 
     cur = normalize_config(space, q)
     cur_pd = max(0.0, -sd(cur))
@@ -254,19 +255,33 @@ def retract(
     )
 
 
-def _land(world: World, inside: Vec, outside: Vec, clear: Callable[[Vec], bool]) -> Vec:
+def _land(
+    world: World, inside: Vec, outside: Vec, outside_sd: float, sd: Callable[[Vec], float], clearance: float
+) -> tuple[Vec, float]:
     """Bisect between a penetrating and a clear configuration to the clearance surface.
 
-    The result is the clear end of the last bisection interval.
+    Args:
+        world: The world (its motion bound sets when the interval is short enough).
+        inside: A configuration closer than ``clearance`` (penetrating).
+        outside: A configuration at least ``clearance`` clear.
+        outside_sd: The signed distance measured at ``outside`` [scene units].
+        sd: The signed distance query.
+        clearance: Where the landing ends [scene units].
+
+    Returns:
+        The clear end of the last bisection interval and the signed distance
+        measured there [scene units]: never a value assumed, so a landing that
+        ends inside the wall reads as penetrating.
     """
-    lo, hi = inside, outside
+    lo, hi, hi_sd = inside, outside, outside_sd
     target = max(world.scene.tolerance, 1e-4) * 0.5
     for _ in range(30):
         if world.distance_bound(lo, hi) <= target:
             break
         mid = interpolate(world.space, lo, hi, 0.5)
-        if clear(mid):
-            hi = mid
+        mid_sd = sd(mid)
+        if mid_sd >= clearance:
+            hi, hi_sd = mid, mid_sd
         else:
             lo = mid
-    return hi
+    return hi, hi_sd

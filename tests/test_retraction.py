@@ -1,4 +1,4 @@
-"""The Random Retraction Method: penetration never increases, results are valid, free input is untouched."""
+"""The Random Retraction Method: the returned configuration, measured by the world and by an independent model."""
 
 from __future__ import annotations
 
@@ -39,12 +39,19 @@ near_wall = st.tuples(
 
 @settings(max_examples=40, deadline=None)
 @given(near_wall)
-def test_penetration_never_increases_along_the_trace(world: World, case: tuple[float, float, float, int]) -> None:
+def test_the_returned_configuration_is_measured_and_no_deeper_than_the_input(
+    world: World, case: tuple[float, float, float, int]
+) -> None:
     x, y, yaw, seed = case
     r = retract(world, [x, y, yaw], RetractionParams(), np.random.default_rng(seed))
-    depths = [s.penetration for s in r.trace]
-    assert all(b <= a + 1e-12 for a, b in zip(depths, depths[1:]))
-    assert r.penetration <= r.initial_penetration
+    # the reported depths are the world's at the input and at the returned configuration, asked again here
+    # (PyBullet's depth moves by a few 1e-4 with the query's distance cap, below the tolerance)
+    assert r.initial_penetration == pytest.approx(world.penetration([x, y, yaw]), abs=world.scene.tolerance)
+    assert r.penetration == pytest.approx(world.penetration(r.q), abs=world.scene.tolerance)
+    # the model: the returned configuration is no deeper than the input, and out within the tolerance
+    before = max(0.0, model_penetration([x, y, yaw], 5.0))
+    after = model_penetration(r.q, 5.0)
+    assert after <= min(before, world.scene.tolerance) + 1e-6
 
 
 @settings(max_examples=40, deadline=None)
@@ -76,6 +83,9 @@ def test_deep_penetration_lands_on_the_contact_surface(world: World) -> None:
     # next to it, not somewhere in free space; the bisection stops within 5e-4 of travel
     clearance = 2.0 * world.scene.resolution
     assert clearance <= world.signed_distance(r.q) <= clearance + 1e-3
+    assert r.penetration == 0.0
+    # the model: clear of the wall, and its lower bound on the gap no more than the landing's band
+    assert -clearance - 1e-3 <= model_penetration(r.q, 5.0) <= 0.0
 
 
 def test_zero_clearance_lands_on_the_surface(world: World) -> None:

@@ -8,6 +8,7 @@ from collections.abc import Iterator
 
 import pybullet as p
 import pytest
+from hypothesis import settings
 
 os.environ.setdefault("RERUN_ANALYTICS", "off")
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
@@ -17,6 +18,11 @@ from planner import quiet_ompl  # noqa: E402
 from sim import World, load_scene  # noqa: E402
 
 quiet_ompl()
+
+# no wall-clock deadline on property tests: a loaded machine (or mutation testing's instrumented code) is
+# slower, and speed is measured by `passage bench`, not asserted here
+settings.register_profile("passage", deadline=None)
+settings.load_profile("passage")
 
 
 def _world(scene: str, **params: float) -> Iterator[World]:

@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from planner.pipeline import InteractivePlanner
 from planner.retraction import RetractionParams, retract
@@ -14,24 +15,25 @@ from planner.virtual_user import capture
 from sim import MeshShape, World, load_scene
 from sim.planar import planar_slice
 from sim.space import axis_angle_quaternion, quat_multiply
+from tests.geometry_model import path_penetration
+from tests.geometry_model import penetration as model_penetration
 
 
 def test_lhole3d_radius5_pipeline_from_a_virtual_user_path_is_verified() -> None:
     scene = load_scene("lhole3d", {"radius": 5.0})
     with World(scene) as world:
-        # the pipeline gives up on about 1 capture in 10 here (18/20 seeds, README), and the
-        # planners' time limits make a capture vary from run to run: a second capture, as a user re-records
-        for seed in (1, 2):
-            vu = capture(scene, seed=seed)
-            assert vu.header.space == "se3" and len(vu.samples[0].q) == 7
-            assert any(s.penetration > 0 for s in vu.samples)  # the loosened path sinks into the real plate
-            result = InteractivePlanner(world, seed=seed).plan(vu.samples, max_penetration=vu.header.max_penetration)
-            report = result.report
-            if report.success:
-                break
+        # one capture and one plan; the rate over captures is measured by bench/rate_3d.py
+        vu = capture(scene, seed=1)
+        assert vu.header.space == "se3" and len(vu.samples[0].q) == 7
+        # the loosened path sinks into the real plate: the model says so too
+        assert max(model_penetration(s.q, 5.0) for s in vu.samples) > 0.1
+        result = InteractivePlanner(world, seed=1).plan(vu.samples, max_penetration=vu.header.max_penetration)
+        report = result.report
         assert report.success and report.path_verified
         assert np.allclose(report.path[0], scene.start) and np.allclose(report.path[-1], scene.goal, atol=1e-6)
-        assert world.check_path(report.path, resolution=0.02).valid  # re-checked densely here too
+        # re-checked by the independent box model: tolerance + resolution / 2 is what can hide between checks
+        slip = scene.tolerance + scene.resolution / 2 + 1e-3
+        assert path_penetration(report.path, 5.0, step=0.02) <= slip
 
 
 def test_planar_slice_lifts_back_to_the_same_geometry() -> None:
@@ -58,9 +60,12 @@ def test_se3_retraction_pushes_a_tilted_part_out_of_the_plate() -> None:
         q0 = np.array([0.0, 3.0, 1.0, *axis_angle_quaternion([0.3, 1.0, 0.2], 0.25)])
         before = world.penetration(q0)
         assert before > 0.5
+        assert model_penetration(q0, 5.0) == pytest.approx(before, rel=0.05)  # pybullet and the boxes agree
         r = retract(world, q0, RetractionParams(), np.random.default_rng(0))
-        assert r.success and r.penetration <= scene.tolerance
-        assert world.is_valid(r.q) and r.penetration < before
+        assert r.success and world.is_valid(r.q)
+        assert r.penetration == pytest.approx(world.penetration(r.q), abs=scene.tolerance)
+        # out of the plate by the model too, and landed next to its surface
+        assert -2.0 * scene.resolution - 1e-2 <= model_penetration(r.q, 5.0) <= scene.tolerance + 1e-6
 
 
 def test_rrd_of_a_mesh_scene_holds_the_pieces_as_mesh3d_and_the_part_pose_in_3d(tmp_path: Path) -> None:

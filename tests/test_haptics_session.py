@@ -228,7 +228,8 @@ def test_virtual_user_replays_a_shipped_recording_within_the_rules(lhole5: World
     assert np.allclose(rec.samples[-1].q, lhole5.scene.goal, atol=0.1)
     assert max(s.penetration for s in rec.samples) <= 1.0
     assert all(np.linalg.norm(s.force) > 0 for s in rec.samples if s.penetration > 0)
-    assert result.physics_hz > 240 and result.fps > 60  # headless runs faster than real time
+    # 240 Hz physics under 60 fps drawing: four steps a frame, each 1/240 s of session time
+    assert result.steps == 4 * result.frames and result.sim_seconds == pytest.approx(result.steps / 240.0)
 
 
 def test_virtual_user_follows_a_recording_past_the_wall_without_stalling(lhole8: World, tmp_path: Path) -> None:
@@ -302,9 +303,10 @@ def test_teleop_command_records_a_script_headless(tmp_path: Path, capsys: pytest
 def test_realtime_paces_the_loop_to_the_wall_clock(lhole5: World, tmp_path: Path) -> None:
     kb = KeyboardDevice("se2")
     result = run_session(lhole5, kb, max_penetration=1.0, out=tmp_path / "rt.jsonl", realtime=True, max_seconds=0.5)
-    assert result.wall_seconds >= 0.48
-    assert result.fps == pytest.approx(60.0, rel=0.15)
-    assert result.physics_hz == pytest.approx(240.0, rel=0.15)
+    # paced: the loop never runs ahead of the wall clock (a loaded machine only makes it later)
+    assert result.ended_by == "max_seconds" and result.sim_seconds == pytest.approx(0.5, abs=1 / 60)
+    assert result.wall_seconds >= result.sim_seconds - 1e-3
+    assert result.steps == 4 * result.frames
 
 
 def test_se3_scene_runs_the_same_loop(tmp_path: Path) -> None:

@@ -4,17 +4,18 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from planner.pipeline import InteractivePlanner
+from planner.pipeline import InteractivePlanner, PipelineResult
 from planner.retraction import RetractionParams
 from planner.seeds import SeedParams, make_seeds
 from planner.virtual_user import capture
-from sim import World
-from sim.recording import load_recording
+from sim import World, load_scene
+from sim.recording import Recording, load_recording
 from tests.geometry_model import path_penetration, penetration
 from tests.test_baseline import run_passage
 
@@ -23,19 +24,61 @@ RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
 SLIP = 1e-3 + 0.05 / 2 + 1e-6
 
 
-def test_radius_5_recording_gives_a_verified_path_the_model_accepts(lhole5: World) -> None:
+@pytest.fixture(scope="module")
+def r5_plan() -> Iterator[tuple[World, Recording, PipelineResult]]:
+    """The shipped radius-5 recording planned once (seed 1), for the tests that read the outcome."""
     rec = load_recording(RECORDINGS / "lhole_r5.jsonl")
-    result = InteractivePlanner(lhole5, seed=1).plan(rec.samples, max_penetration=rec.header.max_penetration)
+    with World(load_scene("lhole", {"radius": 5.0})) as world:
+        yield (
+            world,
+            rec,
+            InteractivePlanner(world, seed=1).plan(rec.samples, max_penetration=rec.header.max_penetration),
+        )
+
+
+def test_radius_5_recording_gives_a_verified_path_the_model_accepts(
+    r5_plan: tuple[World, Recording, PipelineResult],
+) -> None:
+    world, rec, result = r5_plan
     rep = result.report
     assert rep.success and rep.path_verified
     assert rep.num_retractions > 0  # the rough path really was in collision
-    assert any(s.penetration > 0.3 for s in rec.samples)
-    assert np.allclose(rep.path[0], rec.samples[0].q) and np.allclose(rep.path[-1], rec.samples[-1].q)
+    assert max(penetration(s.q, 5.0) for s in rec.samples) > 0.3  # by the model too
+    assert np.allclose(rep.path[0], world.scene.start) and np.allclose(rep.path[-1], world.scene.goal)
     assert path_penetration([list(q) for q in rep.path], radius=5.0) <= SLIP
     assert rep.path_min_distance >= -SLIP
     assert 0.0 <= rep.user_deviation["mean"] <= rep.user_deviation["max"]
-    t = rep.times_s
-    assert t.total >= t.retraction + t.connection + t.smoothing - 1e-6
+
+
+def _travel(qs: list[np.ndarray]) -> np.ndarray:
+    """Part travel along the rough path up to each sample: translation + 17.3 (the L's reach) x turn."""
+    steps = [0.0] + [
+        float(np.hypot(*(b[:2] - a[:2]))) + 17.3 * abs((b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi)
+        for a, b in zip(qs[:-1], qs[1:])
+    ]
+    return np.cumsum(steps)
+
+
+def test_seeds_stay_dense_where_the_rough_path_is_inside_the_wall(
+    r5_plan: tuple[World, Recording, PipelineResult],
+) -> None:
+    # where the model says the rough path is inside the wall, the connected seeds come from samples at
+    # most the contact spacing of travel apart (plus the step onto the next sample): the paper's dense
+    # seeding in contact. A pipeline that connects only every other seed doubles these gaps.
+    _, rec, result = r5_plan
+    qs = [np.asarray(s.q, dtype=float) for s in rec.samples]
+    travel = _travel(qs)
+    inside = [penetration(q, 5.0) > 0 for q in qs]
+    spacing = SeedParams().contact_spacing
+    used = sorted({s.sample_index for s in result.seeds})
+    assert used[0] == 0 and used[-1] == len(qs) - 1
+    checked = 0
+    for a, b in zip(used[:-1], used[1:]):
+        if any(inside[a : b + 1]):
+            checked += 1
+            last_step = travel[b] - travel[b - 1]
+            assert travel[b] - travel[a] <= spacing + last_step + 1e-9, (a, b)
+    assert checked >= 20  # the rough path spends a long stretch in the wall
 
 
 @pytest.mark.parametrize("seed", [21, 22])
@@ -81,7 +124,6 @@ def test_radius_2_2_fails_with_a_collision_free_nearest_pair_and_named_obstacles
     assert {i.obstacle for i in rep.failure.interference} <= {"wall_top", "wall_bottom"}
     assert rep.failure.gap["workspace"] > 0
     assert "wall_" in rep.failure.suggestion
-    assert rep.times_s.total < 60.0
 
 
 def test_play_exits_1_with_a_failure_report_on_the_blocked_case(tmp_path: Path) -> None:

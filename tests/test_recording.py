@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import json
 from pathlib import Path
 
@@ -104,25 +103,80 @@ def test_one_sample_is_too_few() -> None:
         parse_recording(HEADER.to_json() + "\n" + Sample(t=0.0, q=(-25.0, 0.0, 0.0)).to_json() + "\n")
 
 
+def _assert_well_formed(rec: Recording, text: str) -> None:
+    """What an accepted recording promises: its header, two or more in-bounds samples, time increasing."""
+    assert rec.header.space == "se2" and rec.header.scene["name"] == "lhole"
+    assert len(rec.samples) >= 2
+    assert all(b.t > a.t for a, b in zip(rec.samples, rec.samples[1:]))
+    for s in rec.samples:
+        assert len(s.q) == 3 and -45.0 - 1e-9 <= s.q[0] <= 45.0 + 1e-9 and -30.0 - 1e-9 <= s.q[1] <= 30.0 + 1e-9
+    # every sample line of the text is in it, except a last line cut short (reported as a warning)
+    lines = [ln for ln in text.split("\n")[1:] if ln.strip()]
+    assert len(rec.samples) == len(lines) - (1 if rec.warnings else 0)
+
+
+def _assert_one_line_error(e: RecordingError) -> None:
+    msg = str(e)
+    assert msg.startswith("recording") and "\n" not in msg and len(msg) < 400
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.binary(max_size=400))
 def test_any_bytes_give_a_recording_or_a_recording_error(data: bytes) -> None:
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        return
+    text = data.decode("utf-8", errors="replace")
     try:
         rec = parse_recording(text)
-    except RecordingError:
-        return
-    assert isinstance(rec, Recording)
+    except RecordingError as e:
+        _assert_one_line_error(e)
+    else:
+        _assert_well_formed(rec, text)
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.lists(st.text(max_size=60), max_size=5))
-def test_header_then_garbage_lines_give_a_recording_or_a_recording_error(lines: list[str]) -> None:
-    with contextlib.suppress(RecordingError):
-        parse_recording("\n".join([HEADER.to_json(), *lines]))
+def _near_good_lines(steps: list[tuple[int, float, float, float]]) -> list[str]:
+    """Sample lines whose time goes up by the given steps (a step <= 0 breaks the order)."""
+    t = 0.0
+    out = []
+    for dt, x, y, yaw in steps:
+        t += dt
+        out.append(json.dumps({"t": t, "q": [x, y, yaw]}))
+    return out
+
+
+# near-good lines (mostly increasing times, positions mostly in bounds) with at most one bad line put
+# among them, so that both branches of the checks below are taken
+_near_good = st.lists(
+    st.tuples(st.integers(-1, 4), st.floats(-50.0, 50.0), st.floats(-32.0, 32.0), st.floats(-4.0, 4.0)), max_size=6
+).map(_near_good_lines)
+_bad = st.builds(
+    lambda t, q: json.dumps({"t": t, "q": q}),
+    st.floats(-1.0, 5.0) | st.just(float("nan")),
+    st.lists(st.floats(-60.0, 60.0) | st.just(float("inf")), min_size=2, max_size=4),
+)
+_lines = st.builds(
+    lambda good, bad: [*good[: bad[0][0]], bad[0][1], *good[bad[0][0] :]] if bad else good,
+    _near_good,
+    st.lists(st.tuples(st.integers(0, 6), _bad | st.text(max_size=60)), max_size=1),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(_lines, st.booleans())
+def test_header_then_any_lines_give_a_well_formed_recording_or_a_one_line_error(
+    lines: list[str], newline_at_end: bool
+) -> None:
+    text = "\n".join([HEADER.to_json(), *lines]) + ("\n" if newline_at_end else "")
+    try:
+        rec = parse_recording(text)
+    except RecordingError as e:
+        _assert_one_line_error(e)
+    else:
+        _assert_well_formed(rec, text)
+
+
+def test_the_fuzzed_lines_can_be_accepted() -> None:
+    # the strategy above reaches the accepting branch, so its checks are not vacuous
+    ok = "\n".join([HEADER.to_json(), json.dumps({"t": 0.0, "q": [1, 2, 0]}), json.dumps({"t": 1.0, "q": [3, 4, 0]})])
+    _assert_well_formed(parse_recording(ok), ok)
 
 
 @pytest.mark.parametrize("content", ["", "garbage\n", HEADER.to_json() + "\n"])

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
 from pathlib import Path
 
@@ -14,8 +13,9 @@ from hypothesis import strategies as st
 
 from sim import SceneError, World, load_scene
 from sim.mesh import TriMesh, convex_inside, coverage_error, decompose, is_convex
-from sim.scene_file import parse_scene
+from sim.scene_file import REQUIRED_TOP, TOP_KEYS, parse_scene
 from sim.scenes import lhole3d
+from sim.spec import SceneSpec
 
 
 def triangulate(poly: np.ndarray) -> list[tuple[int, int, int]]:
@@ -222,18 +222,58 @@ _values = st.recursive(
 _keys_st = st.sampled_from(["space", "start", "goal", "bounds", "part", "obstacles", "tolerance", "name", "zzz"])
 
 
+def _assert_names_a_field_or_the_file(e: SceneError, path: Path) -> None:
+    """A scene error is one line that says where: a field of the file (or a key it lacks), or the file."""
+    msg = str(e)
+    assert "\n" not in msg.strip()
+    assert str(path) in msg or any(k in msg for k in (*TOP_KEYS, "scene file")), msg
+
+
+def _assert_well_formed(scene: SceneSpec) -> None:
+    """What an accepted scene promises: a known space, start and goal in bounds, at least one obstacle."""
+    assert scene.space in ("se2", "se3") and scene.obstacles
+    k = len(scene.bounds_low)
+    for q in (scene.start, scene.goal):
+        assert all(lo <= v <= hi for v, lo, hi in zip(q[:k], scene.bounds_low, scene.bounds_high))
+
+
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.text(max_size=200))
 def test_any_text_is_a_scene_or_a_scene_error(tmp_path: Path, text: str) -> None:
     path = tmp_path / "fuzz.toml"
     path.write_text(text, encoding="utf-8")
-    with contextlib.suppress(SceneError):
-        load_scene(str(path))
+    try:
+        scene = load_scene(str(path))
+    except SceneError as e:
+        _assert_names_a_field_or_the_file(e, path)
+    else:
+        _assert_well_formed(scene)
 
 
 @settings(max_examples=150, deadline=None)
 @given(st.dictionaries(_keys_st, _values, max_size=7))
-def test_any_table_is_a_scene_or_a_scene_error(data: dict[str, object]) -> None:
+def test_any_table_is_a_scene_or_a_scene_error_naming_the_field(data: dict[str, object]) -> None:
     clean = {k: v for k, v in data.items() if v is not None}
-    with contextlib.suppress(SceneError):
-        parse_scene(clean, path=Path("/nonexistent/fuzz.toml"))
+    path = Path("/nonexistent/fuzz.toml")
+    try:
+        scene = parse_scene(clean, path=path)
+    except SceneError as e:
+        msg = str(e)
+        _assert_names_a_field_or_the_file(e, path)
+        # keys are checked first: an unknown one is what is named; else a missing required one
+        if "zzz" in clean:
+            assert "unknown key 'zzz'" in msg, msg
+        elif not set(REQUIRED_TOP) <= set(clean):
+            assert "missing" in msg and msg.split("'")[1] in REQUIRED_TOP and msg.split("'")[1] not in clean, msg
+    else:
+        _assert_well_formed(scene)
+
+
+def test_a_good_table_with_one_field_broken_names_that_field(tmp_path: Path) -> None:
+    import tomllib
+
+    good = tomllib.loads(lhole3d_file(tmp_path).read_text())
+    _assert_well_formed(parse_scene(good, path=tmp_path / "good.toml"))
+    for key, bad in (("start", [1, 2]), ("tolerance", -1.0), ("space", "se4"), ("bounds", {"low": [0, 0, 0]})):
+        with pytest.raises(SceneError, match=key):
+            parse_scene({**good, key: bad}, path=tmp_path / "bad.toml")

@@ -78,8 +78,13 @@ def test_zslot_virtual_user_twists_the_part_through_within_the_teleop_limit() ->
     vu = capture(scene, seed=1)
     assert vu.header.space == "se3"
     assert np.allclose(vu.samples[0].q, scene.start) and np.allclose(vu.samples[-1].q, scene.goal, atol=1e-6)
-    assert any(s.penetration > 0 for s in vu.samples)  # played back at full size it sinks into the plate
-    assert vu.header.max_penetration <= penetration_budget(scene)
+    # played back at full size it sinks into the plate, never past the teleop limit: measured again here by a
+    # fresh world (the capture's own depths are not trusted), and the header holds the deepest
+    with World(scene) as world:
+        depths = [world.penetration(s.q) for s in vu.samples]
+    assert max(depths) > 0
+    assert max(depths) <= penetration_budget(scene)
+    assert vu.header.max_penetration == pytest.approx(max(depths), abs=scene.tolerance)
     # it went through the slot: the part passed the plate's plane
     xs = [s.q[0] for s in vu.samples]
     assert min(xs) < -5 and max(xs) > 5

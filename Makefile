@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 export RERUN_ANALYTICS := off
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup demo test lint typecheck pytest bench clean
+.PHONY: setup demo test lint typecheck pytest bench mutate clean
 
 setup: $(STAMP)
 
@@ -34,5 +34,9 @@ test: lint typecheck pytest
 bench: setup
 	$(VENV)/bin/passage bench
 
+# Mutation testing (slow, not part of `make test`): every module, or one with MODULE=planner/retraction.py
+mutate: setup
+	$(PY) tests/mutation.py $(MODULE)
+
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) runs build/mutation .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,120 @@
+"""Mutation testing of the planner and the world with mutmut, one module at a time.
+
+Usage (from the repository root)::
+
+    .venv/bin/python tests/mutation.py                      # every module in MODULES
+    .venv/bin/python tests/mutation.py planner/retraction.py  # one module
+    .venv/bin/python tests/mutation.py --list                # the modules and their tests
+
+Each module runs in its own copy of the tree under ``build/mutation/<module>/``
+with its own mutmut configuration: only that module is mutated, and only its
+tests are selected (mutmut then runs, for each mutant, just the selected tests
+that called the mutated function, stopping at the first failure). Results stay
+in that directory between runs (``cd build/mutation/<module> && mutmut results``,
+``mutmut show NAME``); a run only re-tests what changed. It ends with one line
+per module: killed, survived, timed out, and other outcomes.
+
+Not part of ``make test``: a module takes minutes to an hour on two cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+WORK = ROOT / "build" / "mutation"
+#: What the tests need besides the mutated packages.
+COPY = ("planner", "sim", "passage", "haptics", "bench", "scenes", "recordings", "tests")
+
+#: Module -> the fast tests that exercise it (test files or node ids).
+MODULES: dict[str, tuple[str, ...]] = {
+    "planner/retraction.py": ("tests/test_retraction.py",),
+    "planner/smoothing.py": ("tests/test_smoothing.py",),
+    "planner/seeds.py": (
+        "tests/test_pipeline.py::test_seeds_are_denser_in_contact_and_keep_start_and_goal",
+        "tests/test_pipeline.py::test_seeds_stay_dense_where_the_rough_path_is_inside_the_wall",
+        "tests/test_retraction.py::test_seeds_with_clearance_join_straight_more_often",
+    ),
+    "sim/world.py": ("tests/test_world.py", "tests/test_space.py"),
+    "planner/connect.py": ("tests/test_smoothing.py", "tests/test_pipeline.py"),
+    "planner/pipeline.py": ("tests/test_pipeline.py",),
+    "planner/virtual_user.py": ("tests/test_virtual_user.py",),
+    "planner/baseline.py": ("tests/test_baseline.py",),
+}
+
+
+def _config(module: str, tests: tuple[str, ...]) -> str:
+    """The ``[tool.mutmut]`` table for one module."""
+    quoted = ", ".join(f'"{t}"' for t in tests)
+    return (
+        "[tool.mutmut]\n"
+        'source_paths = ["planner", "sim"]\n'
+        f'only_mutate = ["{module}"]\n'
+        'also_copy = ["passage", "haptics", "bench", "scenes", "recordings"]\n'
+        'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
+        f"pytest_add_cli_args_test_selection = [{quoted}]\n"
+    )
+
+
+def prepare(module: str) -> Path:
+    """Copy the tree into the module's directory (keeping times, so unchanged files are not re-tested)."""
+    work = WORK / module.replace("/", "_").removesuffix(".py")
+    work.mkdir(parents=True, exist_ok=True)
+    for name in COPY:
+        if (ROOT / name).exists():
+            shutil.copytree(
+                ROOT / name,
+                work / name,
+                dirs_exist_ok=True,
+                ignore=shutil.ignore_patterns("__pycache__", "*.pyc", ".hypothesis"),
+            )
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    (work / "pyproject.toml").write_text(pyproject + "\n" + _config(module, MODULES[module]))
+    return work
+
+
+def counts(work: Path, mutmut: str) -> collections.Counter[str]:
+    """Outcome counts of the module's mutants, from ``mutmut results --all true``."""
+    out = subprocess.run([mutmut, "results", "--all", "true"], cwd=work, capture_output=True, text=True).stdout
+    return collections.Counter(m.group(1) for m in re.finditer(r":\s*([a-z ]+)$", out, re.MULTILINE))
+
+
+def main() -> int:
+    """Run mutmut over the chosen modules; returns the exit status."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("modules", nargs="*", help="default: all of " + ", ".join(MODULES))
+    ap.add_argument("--list", action="store_true", help="print the modules and their tests")
+    ap.add_argument("--max-children", type=int, default=max(1, (os.cpu_count() or 2) - 1))
+    args = ap.parse_args()
+    if args.list:
+        for m, tests in MODULES.items():
+            print(m, " ".join(tests))
+        return 0
+    bad = [m for m in args.modules if m not in MODULES]
+    if bad:
+        print(f"no tests chosen for {bad[0]}; choose from {', '.join(MODULES)}", file=sys.stderr)
+        return 2
+    mutmut = str(Path(sys.executable).with_name("mutmut"))
+    env = {**os.environ, "RERUN_ANALYTICS": "off", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
+    summary = []
+    for module in args.modules or list(MODULES):
+        work = prepare(module)
+        subprocess.run([mutmut, "run", "--max-children", str(args.max_children)], cwd=work, env=env, check=False)
+        c = counts(work, mutmut)
+        summary.append(
+            f"{module}: {c['killed']} killed, {c['survived']} survived, {c['timeout']} timed out, "
+            f"{sum(c.values()) - c['killed'] - c['survived'] - c['timeout']} other ({dict(c)})"
+        )
+    print("\n".join(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -31,7 +31,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 WORK = ROOT / "build" / "mutation"
 #: What the tests need besides the mutated packages.
-COPY = ("planner", "sim", "passage", "haptics", "bench", "scenes", "recordings", "tests")
+COPY = ("planner", "sim", "passage", "haptics", "review", "bench", "scenes", "recordings", "tests")
 
 #: Module -> the fast tests that exercise it (test files or node ids).
 MODULES: dict[str, tuple[str, ...]] = {
@@ -57,7 +57,7 @@ def _config(module: str, tests: tuple[str, ...]) -> str:
         "[tool.mutmut]\n"
         'source_paths = ["planner", "sim"]\n'
         f'only_mutate = ["{module}"]\n'
-        'also_copy = ["passage", "haptics", "bench", "scenes", "recordings"]\n'
+        'also_copy = ["passage", "haptics", "review", "bench", "scenes", "recordings"]\n'
         'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q"]\n'
         f"pytest_add_cli_args_test_selection = [{quoted}]\n"
     )

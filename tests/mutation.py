@@ -35,7 +35,10 @@ COPY = ("planner", "sim", "passage", "haptics", "review", "bench", "scenes", "re
 
 #: Module -> the fast tests that exercise it (test files or node ids).
 MODULES: dict[str, tuple[str, ...]] = {
-    "planner/retraction.py": ("tests/test_retraction.py",),
+    "planner/retraction.py": (
+        "tests/test_retraction.py",
+        "tests/test_3d.py::test_se3_retraction_pushes_a_tilted_part_out_of_the_plate",
+    ),
     "planner/smoothing.py": ("tests/test_smoothing.py",),
     "planner/seeds.py": (
         "tests/test_pipeline.py::test_seeds_are_denser_in_contact_and_keep_start_and_goal",

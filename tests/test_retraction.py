@@ -119,3 +119,42 @@ def test_caps_give_a_clear_could_not_retract(world: World) -> None:
 def test_throws_error_if_steps_invalid() -> None:
     with pytest.raises(ParameterError, match="step"):
         RetractionParams(step=0.0)
+
+
+def test_a_threshold_stops_the_descent_early_but_within_it(world: World) -> None:
+    deep = [0.0, 0.0, math.pi / 2]
+    stopped_inside = 0
+    for seed in range(5):
+        loose = retract(world, deep, RetractionParams(threshold=1.0), np.random.default_rng(seed))
+        full = retract(world, deep, RetractionParams(), np.random.default_rng(seed))
+        assert loose.success and world.penetration(loose.q) <= 1.0 + world.scene.tolerance
+        assert loose.iterations <= full.iterations  # the same descent, stopped no later
+        stopped_inside += world.penetration(loose.q) > world.scene.tolerance
+    assert stopped_inside >= 1  # (seed 1 stops 0.14 deep when this was written)
+
+
+def test_the_descent_stays_in_bounds_at_the_edge_of_the_scene(world: World) -> None:
+    # deep in the top wall next to the bounds (y <= 30): beyond them the part would be free
+    for seed in range(3):
+        r = retract(world, [0.0, 27.0, 0.0], RetractionParams(), np.random.default_rng(seed))
+        assert world.in_bounds(r.q) and abs(r.q[1]) <= 30.0
+        if r.success:
+            assert model_penetration(r.q, 5.0) <= world.scene.tolerance + 1e-6
+
+
+def test_checks_are_the_world_queries_made(world: World) -> None:
+    before = world.collision_checks
+    r = retract(world, [0.0, 0.0, 1.0], RetractionParams(), np.random.default_rng(0))
+    assert r.checks == world.collision_checks - before > 0
+
+
+def test_without_landing_the_last_accepted_step_is_kept_and_measured(world: World) -> None:
+    clearance = 2.0 * world.scene.resolution
+    gaps = []
+    for seed in range(3):
+        r = retract(world, [0.0, 0.0, 1.0], RetractionParams(land_on_contact=False), np.random.default_rng(seed))
+        assert r.success and r.penetration == pytest.approx(world.penetration(r.q), abs=world.scene.tolerance)
+        assert model_penetration(r.q, 5.0) <= world.scene.tolerance + 1e-6
+        gaps.append(world.signed_distance(r.q, 5.0))
+    # not bisected back to the clearance: the steps end wherever they end (0.27, 1.37, 0.80 when written)
+    assert any(g > clearance + 1e-2 for g in gaps)

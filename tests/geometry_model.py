@@ -1,4 +1,5 @@
-"""An independent model of the lhole and lhole3d scenes, built from their documented numbers alone.
+"""An independent model of the lhole and lhole3d scenes, built from their documented numbers alone
+(docs/scenes.md).
 
 It shares no code with `sim` (nor with the second engine): boxes and a
 separating-axis test, so a path that `sim` calls collision-free is checked by

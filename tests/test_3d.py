@@ -22,7 +22,7 @@ from tests.geometry_model import penetration as model_penetration
 def test_lhole3d_radius5_pipeline_from_a_virtual_user_path_is_verified() -> None:
     scene = load_scene("lhole3d", {"radius": 5.0})
     with World(scene) as world:
-        # one capture and one plan; the rate over captures is measured by bench/rate_3d.py
+        # one capture and one plan; the rate over captures is measured by bench/pipeline_seeds.py
         vu = capture(scene, seed=1)
         assert vu.header.space == "se3" and len(vu.samples[0].q) == 7
         # the loosened path sinks into the real plate: the model says so too

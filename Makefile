@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 export RERUN_ANALYTICS := off
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup demo test lint typecheck pytest bench mutate clean
+.PHONY: setup demo test lint typecheck pytest bench mutate screenshots clean
 
 setup: $(STAMP)
 
@@ -37,6 +37,10 @@ bench: setup
 # Mutation testing (slow, not part of `make test`): every module, or one with MODULE=planner/retraction.py
 mutate: setup
 	$(PY) tests/mutation.py $(MODULE)
+
+# the README's pictures from real windows under Xvfb (not part of test; installs its tools as root)
+screenshots: setup
+	PY=$(PY) tools/screenshots.sh
 
 clean:
 	rm -rf $(VENV) runs build/mutation .pytest_cache .mypy_cache .ruff_cache

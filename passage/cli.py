@@ -87,7 +87,8 @@ def _print_result(report: PlanReport, warnings: Sequence[str] = ()) -> None:
         dev = report.user_deviation
         print(
             f"path: {len(report.path)} configurations, min distance {report.path_min_distance:.4f}, "
-            f"deviation from the rough path mean {dev['mean']:.3g} max {dev['max']:.3g}"
+            f"deviation from the rough path mean {dev['mean']:.3g} max {dev['max']:.3g} "
+            f"(origin mean {dev.get('origin_mean', 0.0):.3g} max {dev.get('origin_max', 0.0):.3g})"
         )
 
 
@@ -113,6 +114,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """``passage demo``: the virtual user drives the teleop loop headless, the pipeline plans, outputs go to --out."""
     from passage.run import Outputs, run_pipeline
     from passage.virtual_take import virtual_take
+    from planner.report import Failure, Times
+    from planner.virtual_user import NoRoughPathError
 
     scene = _scene_from_args(args)
     params = _pipeline_params(args)
@@ -120,7 +123,26 @@ def cmd_demo(args: argparse.Namespace) -> int:
     outputs = Outputs(report=out / "report.json", rrd=out / "run.rrd", picture=out / "path.png")
     outputs.check_writable()
     print(f"virtual user: finding a rough path through {scene.name} {scene.params} (relaxed collisions) ...")
-    take = virtual_take(scene, seed=args.seed, out_dir=out)
+    try:
+        take = virtual_take(scene, seed=args.seed, out_dir=out)
+    except NoRoughPathError as e:  # a planning failure: a report, exit 1, as when the pipeline finds no path
+        report = PlanReport(
+            success=False,
+            scene=scene.describe(),
+            times_s=Times(),
+            num_nodes=0,
+            num_retractions=0,
+            num_seeds=0,
+            collision_checks=0,
+            path=(),
+            path_verified=False,
+            path_min_distance=float("inf"),
+            failure=Failure(-1, (scene.start, scene.goal), {}, (), str(e)),
+            seed=args.seed,
+        )
+        write_report(out / "report.json", report)
+        print(f"no path: {e}; wrote {out / 'report.json'}")
+        return EXIT_NO_PATH
     session, recording = take.session, take.recording
     in_contact = sum(s.penetration > 0 for s in recording.samples)
     print(

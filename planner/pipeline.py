@@ -17,9 +17,9 @@ import numpy as np
 from planner.certificate import certify
 from planner.connect import Connection, ConnectParams, connect
 from planner.endpoints import ANCHOR_TOLERANCE, anchor_take, endpoint_gaps
-from planner.failure import analyze_failure
+from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
-from planner.report import Failure, PlanReport, Times, certificate_failure, certified
+from planner.report import NO_DEVIATION, Failure, PlanReport, Times, certificate_failure, certified
 from planner.retraction import Retraction, RetractionParams, retract
 from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
 from planner.smoothing import RoughPath, part_corners, smooth_within
@@ -46,6 +46,12 @@ class PipelineParams:
             connection attempt starts after it and each one is cut to it, so
             the plan ends with a failure report soon after (smoothing and the
             dense check of a found path are not cut).
+        deficit: How a failure's clearance deficit is searched (None: not
+            searched); when ``time_budget`` is at least three times its
+            budget, that much is kept free at the end of ``time_budget``
+            (connections stop that much earlier, at most 30 % of it), so a
+            failed plan still ends within the budget; a shorter plan keeps
+            nothing free, and the search gets only what is left.
     """
 
     seeds: SeedParams = field(default_factory=SeedParams)
@@ -54,6 +60,7 @@ class PipelineParams:
     smoothing_window: int = 20
     deviation_limit: float | None = None
     time_budget: float = 30.0
+    deficit: DeficitParams | None = field(default_factory=DeficitParams)
 
     def __post_init__(self) -> None:
         if not self.time_budget > 0:
@@ -209,10 +216,22 @@ class InteractivePlanner:
 
         # T_C: connect neighbouring seeds
         tc = time.perf_counter()
-        deadline = t0 + params.time_budget  # the budget bounds the whole plan, retraction included
+        # the budget bounds the whole plan, retraction and a failure's deficit search included
+        end = t0 + params.time_budget
+        reserve = 0.0
+        if params.deficit is not None and params.time_budget >= 3.0 * params.deficit.budget:
+            reserve = min(params.deficit.budget, 0.3 * params.time_budget)
+        deadline = end - reserve
         connections: list[Connection] = []
         failure: Failure | None = None
         path: list[tuple[float, ...]] = []
+        rough_q = np.asarray(configs, dtype=np.float64)
+
+        def guide(k: int) -> np.ndarray:
+            """The user's samples from seed k's to seed k + 1's: where their connection is searched first."""
+            lo, hi = sorted((seeds[k].sample_index, seeds[k + 1].sample_index))
+            return rough_q[lo : hi + 1]
+
         with OmplContext(world) as ctx:
             i = 0
             reseeded: set[int] = set()
@@ -233,7 +252,7 @@ class InteractivePlanner:
                 can_reseed = self._can_reseed(seeds[i], seeds[i + 1], reseeded) and time.perf_counter() < deadline
                 conn = connect(
                     ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else cparams, self.rng,
-                    retraction=params.retraction, deadline=deadline,
+                    retraction=params.retraction, deadline=deadline, guide=guide(i),
                 )  # fmt: skip
                 if not conn.success and can_reseed:
                     extra = self._reseed(seeds[i], seeds[i + 1], configs, reseeded, deadline)
@@ -253,19 +272,21 @@ class InteractivePlanner:
                 if not conn.success and can_reseed:
                     conn = connect(
                         ctx, i, seeds[i].q, seeds[i + 1].q, cparams, self.rng,
-                        retraction=params.retraction, deadline=deadline,
+                        retraction=params.retraction, deadline=deadline, guide=guide(i),
                     )  # fmt: skip
-                # last resort while the budget lasts: the same pair with ever longer searches
+                # last resort while the budget lasts: the same pair with ever longer searches, then
+                # searches of the longest kind until the budget is spent (never an early give-up)
                 longer = cparams
-                for _ in range(cparams.escalations):
-                    if conn.success or time.perf_counter() >= deadline:
-                        break
-                    longer = replace(longer, time_limit=2.0 * longer.time_limit)
+                doublings = 0
+                while not conn.success and time.perf_counter() < deadline:
+                    if doublings < cparams.escalations:
+                        longer = replace(longer, time_limit=2.0 * longer.time_limit)
+                        doublings += 1
                     log.log_text(f"segment {i}: searching again for {longer.time_limit:.2g} s per attempt")
                     spent_nodes += conn.num_nodes
                     conn = connect(
                         ctx, i, seeds[i].q, seeds[i + 1].q, longer, self.rng,
-                        retraction=params.retraction, deadline=deadline,
+                        retraction=params.retraction, deadline=deadline, guide=guide(i),
                     )  # fmt: skip
                 connections.append(conn)
                 log.log_connection(conn)
@@ -300,7 +321,11 @@ class InteractivePlanner:
                 pen = [max(0.0, -world.signed_distance(q, 0.0)) for q in configs]
                 pair = last.nearest_pair or (last.q_a, last.q_b)
                 gap = float(ctx.space.distance(ctx.to_state(pair[0]), ctx.to_state(pair[1])))
-                failure = analyze_failure(world, last, seeds, pen, gap)
+                failure = analyze_failure(
+                    world, last, seeds, pen, gap, samples=samples if params.deficit else None, deficit=params.deficit,
+                    seed=int(self.rng.integers(1 << 30)),
+                    deadline=end,
+                )  # fmt: skip
                 if take_gap > ANCHOR_TOLERANCE and last.segment == len(seeds) - 2:
                     failure = replace(
                         failure,
@@ -316,7 +341,7 @@ class InteractivePlanner:
         certificate = certify(world.scene, final) if final else None
         if certificate is not None and verified and failure is None:
             failure = certificate_failure(certificate)
-        dev = rough.deviation(final) if final else {"mean": 0.0, "max": 0.0}
+        dev = rough.deviation(final) if final else dict(NO_DEVIATION)
         ends = endpoint_gaps(final, start_q, scene.goal, space=world.space, radius=world.part_radius)
         if ok and verified and not ends.ok:  # never a success: say so rather than hide it
             log.log_text(f"the path ends {ends.goal:.3g} from the goal and {ends.start:.3g} from the start", "WARN")

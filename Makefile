@@ -5,7 +5,7 @@ STAMP  := $(VENV)/.installed
 export RERUN_ANALYTICS := off
 export PYTHONDONTWRITEBYTECODE := 1
 
-.PHONY: setup demo test lint typecheck pytest bench screenshots clean
+.PHONY: setup demo test lint typecheck pytest bench mutate screenshots clean
 
 setup: $(STAMP)
 
@@ -34,9 +34,13 @@ test: lint typecheck pytest
 bench: setup
 	$(VENV)/bin/passage bench
 
+# Mutation testing (slow, not part of `make test`): every module, or one with MODULE=planner/retraction.py
+mutate: setup
+	$(PY) tests/mutation.py $(MODULE)
+
 # the README's pictures from real windows under Xvfb (not part of test; installs its tools as root)
 screenshots: setup
 	PY=$(PY) tools/screenshots.sh
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) runs build/mutation .pytest_cache .mypy_cache .ruff_cache

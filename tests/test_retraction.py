@@ -1,4 +1,4 @@
-"""The Random Retraction Method: penetration never increases, results are valid, free input is untouched."""
+"""The Random Retraction Method: the returned configuration, measured by the world and by an independent model."""
 
 from __future__ import annotations
 
@@ -39,12 +39,19 @@ near_wall = st.tuples(
 
 @settings(max_examples=40, deadline=None)
 @given(near_wall)
-def test_penetration_never_increases_along_the_trace(world: World, case: tuple[float, float, float, int]) -> None:
+def test_the_returned_configuration_is_measured_and_no_deeper_than_the_input(
+    world: World, case: tuple[float, float, float, int]
+) -> None:
     x, y, yaw, seed = case
     r = retract(world, [x, y, yaw], RetractionParams(), np.random.default_rng(seed))
-    depths = [s.penetration for s in r.trace]
-    assert all(b <= a + 1e-12 for a, b in zip(depths, depths[1:]))
-    assert r.penetration <= r.initial_penetration
+    # the reported depths are the world's at the input and at the returned configuration, asked again here
+    # (PyBullet's depth moves by a few 1e-4 with the query's distance cap, below the tolerance)
+    assert r.initial_penetration == pytest.approx(world.penetration([x, y, yaw]), abs=world.scene.tolerance)
+    assert r.penetration == pytest.approx(world.penetration(r.q), abs=world.scene.tolerance)
+    # the model: the returned configuration is no deeper than the input, and out within the tolerance
+    before = max(0.0, model_penetration([x, y, yaw], 5.0))
+    after = model_penetration(r.q, 5.0)
+    assert after <= min(before, world.scene.tolerance) + 1e-6
 
 
 @settings(max_examples=40, deadline=None)
@@ -76,6 +83,9 @@ def test_deep_penetration_lands_on_the_contact_surface(world: World) -> None:
     # next to it, not somewhere in free space; the bisection stops within 5e-4 of travel
     clearance = 2.0 * world.scene.resolution
     assert clearance <= world.signed_distance(r.q) <= clearance + 1e-3
+    assert r.penetration == 0.0
+    # the model: clear of the wall, and its lower bound on the gap no more than the landing's band
+    assert -clearance - 1e-3 <= model_penetration(r.q, 5.0) <= 0.0
 
 
 def test_zero_clearance_lands_on_the_surface(world: World) -> None:
@@ -109,3 +119,42 @@ def test_caps_give_a_clear_could_not_retract(world: World) -> None:
 def test_throws_error_if_steps_invalid() -> None:
     with pytest.raises(ParameterError, match="step"):
         RetractionParams(step=0.0)
+
+
+def test_a_threshold_stops_the_descent_early_but_within_it(world: World) -> None:
+    deep = [0.0, 0.0, math.pi / 2]
+    stopped_inside = 0
+    for seed in range(5):
+        loose = retract(world, deep, RetractionParams(threshold=1.0), np.random.default_rng(seed))
+        full = retract(world, deep, RetractionParams(), np.random.default_rng(seed))
+        assert loose.success and world.penetration(loose.q) <= 1.0 + world.scene.tolerance
+        assert loose.iterations <= full.iterations  # the same descent, stopped no later
+        stopped_inside += world.penetration(loose.q) > world.scene.tolerance
+    assert stopped_inside >= 1  # (seed 1 stops 0.14 deep when this was written)
+
+
+def test_the_descent_stays_in_bounds_at_the_edge_of_the_scene(world: World) -> None:
+    # deep in the top wall next to the bounds (y <= 30): beyond them the part would be free
+    for seed in range(3):
+        r = retract(world, [0.0, 27.0, 0.0], RetractionParams(), np.random.default_rng(seed))
+        assert world.in_bounds(r.q) and abs(r.q[1]) <= 30.0
+        if r.success:
+            assert model_penetration(r.q, 5.0) <= world.scene.tolerance + 1e-6
+
+
+def test_checks_are_the_world_queries_made(world: World) -> None:
+    before = world.collision_checks
+    r = retract(world, [0.0, 0.0, 1.0], RetractionParams(), np.random.default_rng(0))
+    assert r.checks == world.collision_checks - before > 0
+
+
+def test_without_landing_the_last_accepted_step_is_kept_and_measured(world: World) -> None:
+    clearance = 2.0 * world.scene.resolution
+    gaps = []
+    for seed in range(3):
+        r = retract(world, [0.0, 0.0, 1.0], RetractionParams(land_on_contact=False), np.random.default_rng(seed))
+        assert r.success and r.penetration == pytest.approx(world.penetration(r.q), abs=world.scene.tolerance)
+        assert model_penetration(r.q, 5.0) <= world.scene.tolerance + 1e-6
+        gaps.append(world.signed_distance(r.q, 5.0))
+    # not bisected back to the clearance: the steps end wherever they end (0.27, 1.37, 0.80 when written)
+    assert any(g > clearance + 1e-2 for g in gaps)

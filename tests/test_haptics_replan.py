@@ -51,7 +51,9 @@ def blocked(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[PlanOutc
     # a budget that outlasts the deep r2.2 retractions (7-8 s on a quiet machine) with room to spare, so the
     # failure lands at the hole and not at segment 0 when the machine is slow; the hole itself is never passed
     params = replace(TIGHT, time_budget=40.0)
-    job = PlanJob(str(R22), str(tmp / "r22.report.json"), None, Prefix.at(rec.scene_spec().start), seed=1, params=params)
+    job = PlanJob(
+        str(R22), str(tmp / "r22.report.json"), None, Prefix.at(rec.scene_spec().start), seed=1, params=params
+    )
     got: list[Progress] = []
     outcome = run_planning(job, view=None, on_progress=got.append)
     yield outcome, got, tmp

@@ -29,7 +29,7 @@ OMPL.app's conventions, reproduced here:
 
 The environment is split into its connected bodies (obstacles ``world_0``,
 ``world_1``, ...) and every mesh is decomposed into convex pieces (cached;
-see `sim.mesh`). ``[benchmark]`` goes to ``SceneSpec.extra["benchmark"]``.
+see `sim.decompose`). ``[benchmark]`` goes to ``SceneSpec.extra["benchmark"]``.
 """
 
 from __future__ import annotations
@@ -45,17 +45,11 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.decompose import Decomposition, DecompositionSettings, decompose
 from sim.errors import SceneError, finite_number
-from sim.mesh import (
-    Decomposition,
-    DecompositionSettings,
-    Repair,
-    TriMesh,
-    decompose,
-    footprint_prisms,
-    load_mesh,
-    repair_components,
-)
+from sim.footprint import footprint_prisms
+from sim.mesh import TriMesh, load_mesh
+from sim.mesh_repair import Repair, repair_components
 from sim.scene_file import check_endpoints
 from sim.scenes import FILE_LOADERS
 from sim.space import SpaceName, axis_angle_quaternion

@@ -38,7 +38,7 @@ The schema (docs/scenes.md has a full example)::
                                    # (only with a part of boxes: PyBullet finds no
                                    # points between two concave meshes)
 
-Every mesh is split into convex pieces (`sim.mesh.decompose`, cached by
+Every mesh is split into convex pieces (`sim.decompose.decompose`, cached by
 content hash) unless it is convex already; the error of each decomposition is
 kept in ``SceneSpec.extra["decomposition"]``. The scene's name is the file's
 absolute path, so recordings made in it load it again. Start and goal must be
@@ -54,8 +54,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from sim.decompose import Decomposition, DecompositionSettings, decompose
 from sim.errors import SceneError
-from sim.mesh import Decomposition, DecompositionSettings, decompose, load_mesh
+from sim.mesh import load_mesh
 from sim.scenes import FILE_LOADERS
 from sim.space import CONFIG_DIM, POSITION_DIM, SpaceName
 from sim.spec import BoxShape, MeshShape, ObstacleSpec, PartSpec, Quat, SceneSpec, Shape, Vec3

@@ -37,12 +37,12 @@ def _mesh_kwargs(shape: MeshShape, concave: bool) -> dict[str, object]:
 def piece_file(shape: MeshShape) -> str:
     """A `.obj` file holding the mesh's vertices (PyBullet takes its convex hull), named by content hash.
 
-    Files live in ``pieces/`` beside the decomposition cache (see `sim.mesh`),
+    Files live in ``pieces/`` beside the decomposition cache (see `sim.decompose`),
     or in the temporary folder when that cannot be written.
     """
     import numpy as np
 
-    from sim.mesh import default_cache_dir
+    from sim.decompose import default_cache_dir
 
     if not shape.vertices:
         raise SceneError(f"mesh {shape.path!r} has no vertices")

@@ -239,7 +239,8 @@ def shipped_style(folder: Path) -> Path:
 
 
 def test_double_sided_box_repairs_to_its_volume() -> None:
-    from sim.mesh import TriMesh, repair_components
+    from sim.mesh import TriMesh
+    from sim.mesh_repair import repair_components
 
     soup = double_sided(box_mesh((1.0, 2.0, 3.0), (1.0, 2.0, 3.0)))
     raw = TriMesh(np.asarray(soup.vertices), np.asarray(soup.faces))
@@ -295,7 +296,8 @@ def test_typo_in_a_read_key_still_aborts_but_planner_settings_do_not(tmp_path: P
 
 
 def test_footprint_of_an_open_bottomed_slab_is_exact() -> None:
-    from sim.mesh import TriMesh, footprint_prisms, is_convex
+    from sim.footprint import footprint_prisms
+    from sim.mesh import TriMesh, is_convex
 
     m = l_prism()
     keep = ~np.isclose(m.triangles_center[:, 2], -1.0)  # the export left the bottom cap out

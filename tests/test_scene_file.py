@@ -12,7 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sim import SceneError, World, load_scene
-from sim.mesh import TriMesh, convex_inside, coverage_error, decompose, is_convex
+from sim.decompose import coverage_error, decompose
+from sim.mesh import TriMesh, convex_inside, is_convex
 from sim.scene_file import REQUIRED_TOP, TOP_KEYS, parse_scene
 from sim.scenes import lhole3d
 from sim.spec import SceneSpec
@@ -122,7 +123,7 @@ def test_mesh_part_gives_the_depths_of_its_boxes(tmp_path: Path) -> None:
 
 def test_decomposition_is_cached_by_content(tmp_path: Path) -> None:
     mesh = prism(l_outline(), -2.25, 2.25)
-    from sim.mesh import DecompositionSettings
+    from sim.decompose import DecompositionSettings
 
     settings = DecompositionSettings(cache_dir=tmp_path / "c")
     first = decompose(mesh, settings)

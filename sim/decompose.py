@@ -1,0 +1,264 @@
+"""Convex decomposition of concave meshes (CoACD or V-HACD), its cache and its error.
+
+PyBullet measures penetration exactly only between convex shapes:
+a concave triangle mesh gives per-triangle depth, no point at all when fully
+inside, and nothing against another concave mesh. So every concave mesh that
+takes part in penetration queries is split into convex pieces once, by
+`coacd <https://github.com/SarahWeiii/CoACD>`_ (default) or PyBullet's V-HACD,
+and the pieces are cached by a content hash of the mesh (after scale) and the
+decomposition settings.
+
+Cache: ``$PASSAGE_CACHE`` if set, else ``$XDG_CACHE_HOME/passage/convex``,
+else ``~/.cache/passage/convex``; a scene file may name its own folder
+(``[decomposition] cache = "..."``, relative to the scene file). One ``.npz``
+per mesh; deleting the folder only costs the decomposition time again.
+
+The decomposition's error is measured as the paper's designers would check a
+part: the pieces' total hull volume against the mesh volume (excess means
+false collisions), and, by Monte Carlo, the volume inside the pieces but
+outside the mesh (``excess``) and inside the mesh but outside every piece
+(``missed``), both as fractions of the mesh volume.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.errors import SceneError
+from sim.mesh import TriMesh, convex_hull, convex_inside, is_convex, parity_inside
+
+#: Decomposition methods -> description, for error messages.
+METHODS: dict[str, str] = {
+    "coacd": "CoACD (collision-aware approximate convex decomposition)",
+    "vhacd": "PyBullet's V-HACD",
+}
+#: Bumped when the cache's contents change meaning.
+CACHE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class DecompositionSettings:
+    """How concave meshes are split into convex pieces.
+
+    Attributes:
+        method: "coacd" or "vhacd".
+        threshold: CoACD's concavity threshold (smaller: finer, more pieces) [fraction of the mesh size].
+        resolution: V-HACD's voxel resolution (more: finer, slower).
+        max_pieces: At most this many pieces (-1: no limit; CoACD only).
+        cache_dir: Where pieces are cached (None: the default cache, see the module doc).
+    """
+
+    method: str = "coacd"
+    threshold: float = 0.05
+    resolution: int = 100_000
+    max_pieces: int = -1
+    cache_dir: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise SceneError(f"unknown decomposition method {self.method!r}; valid: {', '.join(METHODS)}")
+        if not (0.0 < self.threshold <= 1.0):
+            raise SceneError(f"decomposition threshold must be in (0, 1], got {self.threshold}")
+        if not (10_000 <= self.resolution <= 64_000_000):
+            raise SceneError(f"decomposition resolution must be in [10000, 64000000], got {self.resolution}")
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """Convex pieces of a mesh, and how well they cover it.
+
+    Attributes:
+        pieces: The convex pieces (each a closed convex mesh), in the mesh frame.
+        method: "convex" (the mesh is its own hull, kept exactly), "prism" (a
+            planar footprint cut into convex prisms exactly, `footprint_prisms`),
+            "coacd" or "vhacd".
+        mesh_volume: Volume of the original mesh [scene units^3].
+        hull_volume: Sum of the pieces' volumes [scene units^3] (overlaps count twice).
+        cached: Whether the pieces came from the cache.
+        key: The content hash the pieces are cached under.
+        excess: Volume inside some piece but outside the mesh, as a fraction of
+            the mesh volume (false collisions; Monte Carlo, 0 for exact methods).
+        missed: Volume inside the mesh but outside every piece, as a fraction
+            (missed collisions; Monte Carlo, 0 for exact methods).
+    """
+
+    pieces: tuple[TriMesh, ...]
+    method: str
+    mesh_volume: float
+    hull_volume: float
+    cached: bool
+    key: str
+    excess: float = 0.0
+    missed: float = 0.0
+
+    @property
+    def volume_error(self) -> float:
+        """``(hull_volume - mesh_volume) / mesh_volume``: > 0 means the pieces bulge out (false collisions)."""
+        return (self.hull_volume - self.mesh_volume) / self.mesh_volume if self.mesh_volume > 0 else math.inf
+
+    def summary(self) -> dict[str, float | int | str]:
+        """A JSON-ready summary for `SceneSpec.extra` and reports."""
+        return {
+            "method": self.method,
+            "pieces": len(self.pieces),
+            "mesh_volume": round(self.mesh_volume, 6),
+            "hull_volume": round(self.hull_volume, 6),
+            "volume_error": round(self.volume_error, 6),
+            "excess": round(self.excess, 6),
+            "missed": round(self.missed, 6),
+            "cached": self.cached,
+        }
+
+
+def default_cache_dir() -> Path:
+    """The decomposition cache folder (see the module doc)."""
+    env = os.environ.get("PASSAGE_CACHE")
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "passage" / "convex"
+
+
+def _key(mesh: TriMesh, settings: DecompositionSettings) -> str:
+    h = hashlib.sha256()
+    h.update(f"passage-convex-v{CACHE_VERSION}:{settings.method}:{settings.threshold!r}:".encode())
+    h.update(f"{settings.resolution}:{settings.max_pieces}:".encode())
+    h.update(np.ascontiguousarray(np.round(mesh.vertices, 9)).tobytes())
+    h.update(np.ascontiguousarray(mesh.faces).tobytes())
+    return h.hexdigest()[:32]
+
+
+def _run_coacd(mesh: TriMesh, settings: DecompositionSettings) -> list[TriMesh]:
+    import coacd
+
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(
+        coacd.Mesh(mesh.vertices, mesh.faces),
+        threshold=settings.threshold,
+        max_convex_hull=settings.max_pieces,
+        seed=0,
+    )
+    return [TriMesh(np.asarray(v, dtype=np.float64), np.asarray(f, dtype=np.int64)) for v, f in parts]
+
+
+def _run_vhacd(mesh: TriMesh, settings: DecompositionSettings) -> list[TriMesh]:
+    import pybullet as p
+    import trimesh
+
+    with tempfile.TemporaryDirectory(prefix="passage-vhacd-") as tmp:
+        src, out, log = (os.path.join(tmp, n) for n in ("in.obj", "out.obj", "log.txt"))
+        trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).export(src)
+        p.vhacd(src, out, log, resolution=settings.resolution)
+        scene = trimesh.load(out, force="scene", process=False, group_material=False, split_object=True)
+        geoms = list(getattr(scene, "geometry", {}).values())
+    return [TriMesh(np.asarray(g.vertices, dtype=np.float64), np.asarray(g.faces, dtype=np.int64)) for g in geoms]
+
+
+#: Decomposition methods -> functions.
+_RUNNERS = {"coacd": _run_coacd, "vhacd": _run_vhacd}
+
+
+def _cached_pieces(file: Path) -> tuple[list[TriMesh], float, float] | None:
+    try:
+        with np.load(file) as data:
+            n = int(data["count"])
+            pieces = [TriMesh(data[f"v{i}"], data[f"f{i}"]) for i in range(n)]
+            return pieces, float(data["excess"]), float(data["missed"])
+    except Exception:  # a missing or broken cache entry is recomputed
+        return None
+
+
+def _store_pieces(file: Path, pieces: Sequence[TriMesh], excess: float, missed: float) -> None:
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        arrays: dict[str, NDArray[np.float64] | NDArray[np.int64]] = {
+            "count": np.array(len(pieces)),
+            "excess": np.array(excess),
+            "missed": np.array(missed),
+        }
+        for i, piece in enumerate(pieces):
+            arrays[f"v{i}"] = piece.vertices
+            arrays[f"f{i}"] = piece.faces
+        tmp = file.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, file)
+    except OSError:
+        pass  # a read-only cache only costs time
+
+
+def decompose(mesh: TriMesh, settings: DecompositionSettings | None = None, *, label: str = "a mesh") -> Decomposition:
+    """Convex pieces of ``mesh``: itself if convex, else cached or fresh pieces.
+
+    A convex mesh is kept as its hull (the same solid); any other mesh goes
+    to the decomposer, every piece replaced by its convex hull, and the
+    result's excess and missed volume measured (Monte Carlo) and cached with it.
+
+    Args:
+        mesh: A closed mesh (see `repair_components` for exports that are not).
+        settings: How to decompose (default `DecompositionSettings()`).
+        label: What the mesh is, for error messages (e.g. "world mesh 'maze.dae'").
+
+    Raises:
+        SceneError: the mesh encloses no volume, or the decomposer returned nothing.
+    """
+    settings = settings or DecompositionSettings()
+    vol = mesh.volume
+    key = _key(mesh, settings)
+    if vol <= 0:
+        raise SceneError(f"{label} encloses no volume (open, flat, or inside out); a closed surface is needed")
+    if is_convex(mesh):
+        hull = convex_hull(mesh)
+        return Decomposition((hull,), "convex", vol, hull.volume, False, key)
+    file = (settings.cache_dir or default_cache_dir()) / f"{key}.npz"
+    hit = _cached_pieces(file)
+    if hit is not None:
+        pieces, excess, missed = hit
+        return Decomposition(
+            tuple(pieces), settings.method, vol, float(sum(p.volume for p in pieces)), True, key, excess, missed
+        )
+    raw = _RUNNERS[settings.method](mesh, settings)
+    pieces = [convex_hull(piece) for piece in raw if len(piece.vertices) >= 4]
+    if not pieces:
+        raise SceneError(f"{settings.method} returned no convex piece for {label} (volume {vol:g})")
+    err = coverage_error(mesh, pieces)
+    _store_pieces(file, pieces, err["excess"], err["missed"])
+    hull_vol = float(sum(piece.volume for piece in pieces))
+    return Decomposition(tuple(pieces), settings.method, vol, hull_vol, False, key, err["excess"], err["missed"])
+
+
+def coverage_error(
+    mesh: TriMesh, pieces: Sequence[TriMesh], *, samples: int = 20_000, seed: int = 0
+) -> dict[str, float]:
+    """Monte Carlo error of a decomposition, as fractions of the mesh volume.
+
+    Returns:
+        ``{"excess": ..., "missed": ...}``: the volume inside some piece but
+        outside the mesh (false collisions), and inside the mesh but outside
+        every piece (missed collisions).
+    """
+    rng = np.random.default_rng(seed)
+    samples = max(2000, min(samples, 40_000_000 // max(len(mesh.faces), 1)))
+    lo = np.min([mesh.vertices.min(axis=0), *[pc.vertices.min(axis=0) for pc in pieces]], axis=0)
+    hi = np.max([mesh.vertices.max(axis=0), *[pc.vertices.max(axis=0) for pc in pieces]], axis=0)
+    pts = rng.uniform(lo, hi, size=(samples, 3))
+    box = float(np.prod(hi - lo))
+    in_mesh = parity_inside(mesh, pts)
+    in_pieces = np.zeros(samples, dtype=bool)
+    for pc in pieces:
+        in_pieces |= convex_inside(pc, pts)
+    vol = max(float(np.sum(in_mesh)) * box / samples, 1e-300)
+    per_point = box / samples
+    return {
+        "excess": float(np.sum(in_pieces & ~in_mesh) * per_point / vol),
+        "missed": float(np.sum(in_mesh & ~in_pieces) * per_point / vol),
+    }

@@ -1,0 +1,217 @@
+"""Repair of broken mesh exports: double-sided, mis-wound or soup meshes as closed components.
+
+CAD exports (SketchUp's COLLADA among them) write every face twice, once per
+winding, and every vertex once per face; `repair_components` merges, drops
+copies, splits into components, winds each consistently and turns it outwards.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from sim.mesh import Faces, TriMesh, Vertices, mesh_volume
+
+
+@dataclass(frozen=True)
+class Repair:
+    """What `repair_components` did to a mesh.
+
+    Attributes:
+        components: The closed, outward-oriented connected components, largest volume first.
+        merged_vertices: Vertices merged into another (same position within the tolerance).
+        duplicate_faces: Faces dropped as a copy of another (either winding: double-sided exports).
+        degenerate_faces: Faces dropped as having no area.
+        open_components: Components with a boundary (holes), kept by their convex hull.
+        flat_components: Components dropped as enclosing no volume (a flat sheet or a line).
+    """
+
+    components: tuple[TriMesh, ...]
+    merged_vertices: int
+    duplicate_faces: int
+    degenerate_faces: int
+    open_components: int
+    flat_components: int
+
+    def summary(self) -> dict[str, int]:
+        """A JSON-ready summary for `SceneSpec.extra`."""
+        return {
+            "components": len(self.components),
+            "merged_vertices": self.merged_vertices,
+            "duplicate_faces": self.duplicate_faces,
+            "degenerate_faces": self.degenerate_faces,
+            "open_components": self.open_components,
+            "flat_components": self.flat_components,
+        }
+
+
+def _merge_vertices(mesh: TriMesh, tol: float) -> tuple[Vertices, Faces]:
+    key = np.round(mesh.vertices / tol).astype(np.int64)
+    _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    return mesh.vertices[first], inverse.reshape(-1)[mesh.faces]
+
+
+def _face_components(faces: Faces) -> tuple[int, NDArray[np.int64]]:
+    """Components of faces joined across shared edges (scipy, no graph library)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    m = len(faces)
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(m), 3)
+    _, edge_id = np.unique(edges, axis=0, return_inverse=True)
+    edge_id = edge_id.reshape(-1)
+    # faces -> edges incidence; faces sharing an edge are joined through the edge node
+    graph = coo_matrix((np.ones(3 * m), (owner, m + edge_id)), shape=(m + edge_id.max() + 1,) * 2)
+    _, labels = connected_components(graph, directed=False)
+    face_labels = labels[:m]
+    _, compact = np.unique(face_labels, return_inverse=True)
+    return int(compact.max()) + 1, compact.reshape(-1).astype(np.int64)
+
+
+def _islands(faces: Faces) -> tuple[Faces, NDArray[np.int64]]:
+    """Faces wound consistently across every two-face edge, and the island (consistently wound patch) of each.
+
+    Each face is a node twice (as wound, and flipped); two faces sharing an
+    edge join the nodes that agree on the edge's direction. The two mirror
+    components of each patch hold one node of every face: the one with the
+    smaller label is kept.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    m = len(faces)
+    directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    owner = np.tile(np.arange(m), 3)
+    _, edge_id, counts = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True, return_counts=True)
+    edge_id = edge_id.reshape(-1)
+    slots = np.argsort(edge_id, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)])
+    two = np.flatnonzero(counts == 2)
+    a, b = slots[starts[two]], slots[starts[two] + 1]
+    fa, fb = owner[a], owner[b]
+    same = directed[a, 0] == directed[b, 0]  # same direction along the edge: one of the two must flip
+    rows = np.concatenate([fa, fa + m])
+    cols = np.concatenate([np.where(same, fb + m, fb), np.where(same, fb, fb + m)])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(2 * m, 2 * m))
+    _, labels = connected_components(graph, directed=False)
+    keep, flip = labels[:m], labels[m:]
+    out = faces.copy()
+    flipped = flip < keep
+    out[flipped] = out[flipped][:, ::-1]
+    return out, np.minimum(keep, flip).astype(np.int64)
+
+
+def _ray_hits(origins: Vertices, directions: Vertices, tri: NDArray[np.float64], eps: float) -> NDArray[np.int64]:
+    """How many triangles each ray crosses beyond ``eps`` (Moller-Trumbore, vectorised)."""
+    e1 = tri[:, 1] - tri[:, 0]
+    e2 = tri[:, 2] - tri[:, 0]
+    out = np.zeros(len(origins), dtype=np.int64)
+    for i, (o, d) in enumerate(zip(origins, directions)):
+        p = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, p)
+        ok = np.abs(det) > 1e-14
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s = o - tri[:, 0]
+        u = np.einsum("ij,ij->i", s, p) * inv
+        q = np.cross(s, e1)
+        v = (q @ d) * inv
+        t = np.einsum("ij,ij->i", e2, q) * inv
+        out[i] = int(np.sum(ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)))
+    return out
+
+
+def _outward(verts: Vertices, faces: Faces, islands: NDArray[np.int64], diag: float) -> Faces:
+    """Each island turned so its normals point out of the component (ray parity, which needs no winding).
+
+    A ray leaving a face along its normal crosses the closed surface an even
+    number of times when the normal points outwards. Each island votes with
+    rays from up to five of its largest faces, nudged off axis to miss edges.
+    """
+    tri = verts[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(cross, axis=1)
+    normal = cross / np.maximum(area, 1e-300)[:, None]
+    centre = tri.mean(axis=1)
+    rng = np.random.default_rng(0)
+    out = faces.copy()
+    for island in np.unique(islands):
+        members = np.flatnonzero(islands == island)
+        chosen = members[np.argsort(-area[members])[:5]]
+        d = normal[chosen] + rng.normal(scale=1e-3, size=(len(chosen), 3))
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        o = centre[chosen] + d * diag * 1e-7
+        odd = _ray_hits(o, d, tri, diag * 1e-9) % 2 == 1
+        if 2 * int(np.sum(odd)) > len(chosen):
+            out[members] = out[members][:, ::-1]
+    return out
+
+
+def _has_boundary(faces: Faces) -> bool:
+    """Whether some edge belongs to one face only (a hole, or a T-junction of the export)."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool(np.any(counts == 1))
+
+
+def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repair:
+    """A mesh as closed, outward-oriented connected components, whatever its export did to it.
+
+    CAD exports (SketchUp's COLLADA among them) write every face twice, once
+    per winding, and every vertex once per face: such a mesh encloses no
+    volume. This merges vertices closer than ``tolerance``, drops degenerate
+    faces and every copy of a face after the first (in either winding), splits
+    the rest into components joined across edges, winds each consistently and
+    turns it outwards (positive volume). A component with a boundary is
+    replaced by its convex hull; one without volume (a sheet) is dropped.
+
+    Args:
+        mesh: Any triangle soup.
+        tolerance: Vertex merge distance [scene units] (default: 1e-6 of the
+            mesh's bounding-box diagonal).
+    """
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0))) if len(v) else 0.0
+    tol = tolerance if tolerance is not None else max(diag, 1e-12) * 1e-6
+    verts, faces = _merge_vertices(TriMesh(v, np.asarray(mesh.faces, dtype=np.int64)), tol)
+    merged = len(v) - len(verts)
+    tri = verts[faces]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    good = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    good &= area2 > (tol * diag)
+    degenerate = int(np.sum(~good))
+    faces = faces[good]
+    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    duplicates = len(faces) - len(first)
+    faces = faces[np.sort(first)]
+    if len(faces) == 0:
+        return Repair((), merged, duplicates, degenerate, 0, 0)
+    count, labels = _face_components(faces)
+    out: list[TriMesh] = []
+    open_count = flat = 0
+    for c in range(count):
+        f = faces[labels == c]
+        used = np.unique(f)
+        remap = np.full(len(verts), -1, dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        cv, cf = verts[used], remap[f]
+        centre = cv.mean(axis=0)
+        if np.linalg.svd(cv - centre, compute_uv=False)[-1] <= tol:  # a sheet or a line
+            flat += 1
+            continue
+        if _has_boundary(cf):
+            open_count += 1
+        cf, islands = _islands(cf)
+        size = max(float(np.ptp(cv, axis=0).max()), 1e-12)
+        part = TriMesh(cv, _outward(cv, cf, islands, size))
+        vol = mesh_volume(cv - centre, part.faces)  # about its centre: an open surface reads least wrong
+        if abs(vol) <= 1e-9 * size**3:
+            flat += 1
+            continue
+        if vol < 0:  # parity failed (an open surface): the larger reading wins
+            part = TriMesh(cv, part.faces[:, ::-1].copy())
+        out.append(part)
+    out.sort(key=lambda m: -m.volume)
+    return Repair(tuple(out), merged, duplicates, degenerate, open_count, flat)

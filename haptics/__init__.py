@@ -4,6 +4,7 @@ Uses `sim` only (never `planner`); `run_session` is the one entry point.
 """
 
 from haptics.capture import Capture, CaptureRates
+from haptics.colors import FORCE_COLOR, NEAREST_COLOR
 from haptics.devices import (
     Button,
     Command,
@@ -16,10 +17,12 @@ from haptics.devices import (
     Speeds,
     open_device,
 )
+from haptics.hud import Frame
+from haptics.overlay import OverlayContact, PlanOverlay
 from haptics.proxy import PhysicsProxy, ProxyParams, ProxyState, penetration_limit
 from haptics.screens import Choice, animate_path, choose_after_failure
 from haptics.session import SessionResult, StopSignals, run_session
-from haptics.window import FORCE_COLOR, NEAREST_COLOR, Frame, OverlayContact, PlanOverlay, TopView
+from haptics.window import TopView
 
 __all__ = [
     "FORCE_COLOR",

@@ -145,3 +145,18 @@ def depth_text(obstacle: str, depth: float) -> str:
     if depth > 0:
         return f"{obstacle}: {length_text(depth)} deep"
     return f"{obstacle}: {length_text(depth)} away"
+
+
+def wrap_text(text: str, width: int) -> list[str]:
+    """``text`` broken into lines of at most ``width`` characters, at spaces."""
+    lines: list[str] = []
+    line = ""
+    for word in text.split():
+        if line and len(line) + 1 + len(word) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = f"{line} {word}" if line else word
+    if line:
+        lines.append(line)
+    return lines

@@ -17,7 +17,8 @@ import numpy as np
 
 from haptics._pygame import pygame
 from haptics.devices.base import Button, DeviceView, InputDevice
-from haptics.window import PlanOverlay, TopView
+from haptics.overlay import PlanOverlay
+from haptics.window import TopView
 from sim.space import displacement_bound, interpolate
 
 #: Part-point displacement [scene units] between two frames of the path animation.

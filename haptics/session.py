@@ -24,8 +24,9 @@ import numpy as np
 from haptics._pygame import pygame
 from haptics.capture import Capture, CaptureRates
 from haptics.devices.base import Button, DeviceView, InputDevice
+from haptics.hud import Frame
 from haptics.proxy import PhysicsProxy, ProxyParams, ProxyState
-from haptics.window import Frame, TopView
+from haptics.window import TopView
 from sim.errors import ParameterError, RecordingError
 from sim.recording import Sample
 from sim.space import ConfigLike

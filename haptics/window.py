@@ -1,378 +1,41 @@
-"""The pygame window: a top view of an se2 session; top, front and side orthographic views of an se3 one."""
+"""The pygame window: a top view of an se2 session; top, front and side orthographic views of an se3 one.
+
+`TopView` owns the window and the scene's drawing; its views (`haptics.panes`, `haptics.perspective`),
+colours (`haptics.colors`), heads-up display (`haptics.hud`) and failure screen (`haptics.overlay`)
+live in their own modules.
+"""
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
 
 import numpy as np
 
 from haptics._pygame import pygame, use_dummy_video
-from haptics.layout import depth_text, inside, nearest_point, place_labels, wrap_pixels
-from haptics.proxy import ProxyState
+from haptics.colors import (
+    BACKGROUND,
+    GHOST,
+    GHOST_ALPHA,
+    GHOST_RIM,
+    GOAL_COLOR,
+    GOAL_FILL,
+    GRID,
+    PATH_COLOR,
+    RECORDING,
+    SILHOUETTE_MIX,
+    STATUS,
+    TEXT,
+    mix,
+    rgb,
+)
+from haptics.hud import Frame, draw_force, draw_gauge, draw_mode, header
+from haptics.overlay import FailureLayout, PlanOverlay, draw_failure, draw_overlay
+from haptics.panes import PANE_GAP, SE3_PANES, Pane, convex_hull, section
+from haptics.perspective import Axonometric, Face, shape_faces
 from sim.errors import DeviceError
 from sim.space import ConfigLike, config_to_pose, quaternions_to_matrices, transform_points
 from sim.spec import BoxShape, SceneSpec
-
-BACKGROUND = (246, 246, 242)
-GRID = (226, 226, 220)
-TEXT = (30, 30, 34)
-GHOST = (40, 100, 230)
-#: The ghost's see-through fill (alpha 0-255) and the light rim that keeps its outline legible over the part.
-GHOST_ALPHA = 60
-GHOST_RIM = (255, 255, 255)
-#: The goal: a teal outline around a pale fill, under everything else (tests look for the fill).
-GOAL_COLOR = (0, 128, 118)
-GOAL_FILL = (194, 230, 224)
-#: How much of an obstacle's colour its silhouette keeps (the rest is background) in a cut view.
-SILHOUETTE_MIX = 0.3
-#: The force arrow's colour: nothing else on screen uses it (tests look for it).
-FORCE_COLOR = (220, 20, 160)
-RECORDING = (215, 30, 30)
-GAUGE_OK = (60, 170, 90)
-GAUGE_HIGH = (230, 140, 30)
-STATUS = (170, 60, 20)
-#: The nearest pair of a failed plan: red part outlines (nothing else on screen uses it; tests look for it).
-NEAREST_COLOR = (230, 20, 40)
-#: Interference contact points and their normals.
-INTERFERENCE_COLOR = (120, 30, 200)
-#: The connected prefix of a failed plan, and the final path of a successful one.
-PATH_COLOR = (20, 150, 70)
-#: Pixel length of an interference normal arrow.
-NORMAL_PX = 36.0
-
-
-def rgb(color: tuple[float, ...]) -> tuple[int, int, int]:
-    """An RGBA colour in [0, 1] as pygame's 0-255 RGB."""
-    return (int(round(color[0] * 255)), int(round(color[1] * 255)), int(round(color[2] * 255)))
-
-
-def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (counter-clockwise, K x 2) of 2D points (N x 2), by the monotone chain."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
-    if len(pts) <= 2:
-        return np.asarray(pts)
-
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for pt in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], pt) <= 0:
-            lower.pop()
-        lower.append(pt)
-    upper: list[tuple[float, float]] = []
-    for pt in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], pt) <= 0:
-            upper.pop()
-        upper.append(pt)
-    return np.asarray(lower[:-1] + upper[:-1])
-
-
-@dataclass(frozen=True)
-class Frame:
-    """Everything one drawn frame shows.
-
-    Attributes:
-        state: The proxy (part, ghost, penetration, force).
-        max_penetration: The user's limit [scene units].
-        max_force: Force [scene force units] drawn as a full-length arrow.
-        recording: Whether a take is open.
-        samples: Samples in the current take.
-        help: The device's controls.
-        status: Device news (e.g. an unplugged pad), or None.
-        t: Session time [s].
-        physics_hz: Physics steps per wall-clock second so far.
-        fps: Frames per wall-clock second so far.
-        message: A line about the planning, or None.
-        mode: The device's axis mode (";"-separated parts), or None.
-        takes: Takes opened so far (``samples`` counts the open take, or the last one saved).
-    """
-
-    state: ProxyState
-    max_penetration: float
-    max_force: float
-    recording: bool
-    samples: int
-    help: str
-    status: str | None
-    t: float
-    physics_hz: float
-    fps: float
-    message: str | None = None
-    mode: str | None = None
-    takes: int = 0
-
-
-@dataclass(frozen=True)
-class Pane:
-    """One orthographic view: two world axes mapped onto a rectangle of the window.
-
-    Attributes:
-        label: What the view is called on screen ("top (x-y)"), or "" for none.
-        axes: World axes (0 x, 1 y, 2 z) drawn rightward and upward.
-        origin: Window pixel of the view's top-left corner [px].
-        scale: Pixels per scene unit.
-        low: World coordinate of the left edge along ``axes[0]`` [scene units].
-        high: World coordinate of the top edge along ``axes[1]`` [scene units].
-        clip: The view's rectangle (x, y, w, h) [px] drawing is clipped to, or None (no clip).
-        cut: The world axis the view looks along, when obstacles are shown cut through the
-            part's position on it (their full silhouettes pale behind), or None: shown whole.
-    """
-
-    label: str
-    axes: tuple[int, int]
-    origin: tuple[float, float]
-    scale: float
-    low: float
-    high: float
-    clip: tuple[int, int, int, int] | None = None
-    cut: int | None = None
-
-    def to_screen(self, points: np.ndarray) -> list[tuple[float, float]]:
-        """World points (N x k, k > both axes; scene units) as window pixels."""
-        pts = np.asarray(points, dtype=np.float64)
-        pts = pts.reshape(-1, pts.shape[-1])
-        u, v = pts[:, self.axes[0]], pts[:, self.axes[1]]
-        sx = self.origin[0] + (u - self.low) * self.scale
-        sy = self.origin[1] + (self.high - v) * self.scale
-        return [(float(a), float(b)) for a, b in zip(sx, sy)]
-
-    def direction(self, vec: tuple[float, ...] | np.ndarray) -> np.ndarray:
-        """A world vector's projection as a screen direction (y grows downward), unnormalised."""
-        return np.array([float(vec[self.axes[0]]), -float(vec[self.axes[1]])])
-
-
-#: The se3 views: label, axes, and the 2 x 2 grid cell (column, row); the top-right cell holds the 3D view.
-SE3_PANES: tuple[tuple[str, tuple[int, int], tuple[int, int]], ...] = (
-    ("top (x-y)", (0, 1), (0, 0)),
-    ("front (x-z)", (0, 2), (0, 1)),
-    ("side (y-z)", (1, 2), (1, 1)),
-)
-#: Pixels between two views of the grid.
-PANE_GAP = 14
-
-
-@dataclass(frozen=True)
-class OverlayContact:
-    """One interference contact of a failed plan, as the window draws it.
-
-    Attributes:
-        obstacle: Obstacle name.
-        point: Contact point, world frame [scene units].
-        normal: Direction the part would have to move to get out, world frame.
-        depth: How deep the part is in (negative: how far apart) [scene units].
-        side: "a" (start side of the nearest pair), "b" (goal side), or
-            "user" (where the user's take was blocked).
-    """
-
-    obstacle: str
-    point: tuple[float, ...]
-    normal: tuple[float, ...]
-    depth: float
-    side: str
-
-
-def mix(color: tuple[int, int, int], other: tuple[int, int, int], amount: float) -> tuple[int, int, int]:
-    """``amount`` of ``color`` and the rest of ``other``."""
-    return (
-        int(round(amount * color[0] + (1 - amount) * other[0])),
-        int(round(amount * color[1] + (1 - amount) * other[1])),
-        int(round(amount * color[2] + (1 - amount) * other[2])),
-    )
-
-
-def section(points: np.ndarray, axis: int, at: float, axes: tuple[int, int]) -> np.ndarray | None:
-    """The cut of the convex hull of ``points`` (N x 3) by the plane ``axis = at``, as a polygon in ``axes``.
-
-    Every segment between two points that crosses the plane is intersected
-    with it; the hull's edges are among those segments, so the convex hull of
-    the crossings is the exact cut. Returns K x 2 (counter-clockwise) or None
-    where the plane misses the shape.
-    """
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    d = pts[:, axis] - at
-    i, j = np.triu_indices(len(pts), k=1)
-    di, dj = d[i], d[j]
-    cross = (di * dj <= 0.0) & ~((di == 0.0) & (dj == 0.0))
-    on = pts[d == 0.0]
-    t = di[cross] / (di[cross] - dj[cross])
-    hits = pts[i[cross]] + t[:, None] * (pts[j[cross]] - pts[i[cross]])
-    allp = np.vstack([hits, on]) if len(on) else hits
-    if len(allp) < 3:
-        return None
-    hull = convex_hull(allp[:, list(axes)])
-    return hull if len(hull) >= 3 else None
-
-
-#: Corner indices of a box's six faces, in `BoxShape.corners` order (index = 4 * (x > 0) + 2 * (y > 0) + (z > 0)).
-BOX_FACES = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
-#: Where the 3D view looks from (a direction toward the viewer): the start side, from the left, above.
-VIEW_FROM = (-0.72, -0.52, 0.46)
-#: Light direction of the 3D view's shading.
-LIGHT = (-0.3, -0.55, 0.78)
-
-
-@dataclass(frozen=True)
-class Axonometric:
-    """The 3D view: an oblique parallel projection of the scene into a rectangle of the window.
-
-    Attributes:
-        label: Its title on screen.
-        clip: Its rectangle (x, y, w, h) [px].
-        right: World direction drawn rightward (unit).
-        up: World direction drawn upward (unit).
-        toward: World direction toward the viewer (unit).
-        centre: Window pixel of the world origin [px].
-        scale: Pixels per scene unit.
-    """
-
-    label: str
-    clip: tuple[int, int, int, int]
-    right: tuple[float, float, float]
-    up: tuple[float, float, float]
-    toward: tuple[float, float, float]
-    centre: tuple[float, float]
-    scale: float
-
-    @staticmethod
-    def fit(label: str, clip: tuple[int, int, int, int], points: np.ndarray) -> Axonometric:
-        """The view of ``points`` (N x 3, scene units) filling ``clip`` below its title."""
-        toward = np.asarray(VIEW_FROM, dtype=np.float64)
-        toward /= np.linalg.norm(toward)
-        right = np.cross((0.0, 0.0, 1.0), toward)
-        right /= np.linalg.norm(right)
-        up = np.cross(toward, right)
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        u, v = pts @ right, pts @ up
-        x, y, w, h = clip
-        scale = 0.92 * min(w / float(u.max() - u.min()), (h - 24) / float(v.max() - v.min()))
-        cx = x + w / 2 - scale * float(u.max() + u.min()) / 2
-        cy = y + 24 + (h - 24) / 2 + scale * float(v.max() + v.min()) / 2
-        return Axonometric(label, clip, tuple(right), tuple(up), tuple(toward), (cx, cy), scale)  # type: ignore[arg-type]
-
-    def to_screen(self, points: np.ndarray) -> list[tuple[float, float]]:
-        """World points (N x 3, scene units) as window pixels."""
-        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        u, v = pts @ np.asarray(self.right), pts @ np.asarray(self.up)
-        return [(self.centre[0] + self.scale * a, self.centre[1] - self.scale * b) for a, b in zip(u, v)]
-
-    def depth(self, points: np.ndarray) -> float:
-        """How near the mean of ``points`` is to the viewer (larger: nearer)."""
-        return float(np.asarray(points, dtype=np.float64).reshape(-1, 3).mean(axis=0) @ np.asarray(self.toward))
-
-
-@dataclass(frozen=True)
-class Face:
-    """One flat polygon of the 3D view.
-
-    Attributes:
-        points: Its corners, world frame (K x 3) [scene units].
-        color: Its shaded colour.
-        depth: Nearness to the viewer (painted far to near).
-    """
-
-    points: np.ndarray
-    color: tuple[int, int, int]
-    depth: float
-
-
-def shape_faces(view: Axonometric, corners: np.ndarray, color: tuple[int, int, int], box: bool) -> list[Face]:
-    """The faces of one shape (its ``corners``, world frame) that turn toward the viewer, shaded.
-
-    A box shows its (up to three) visible faces; any other shape its convex
-    silhouette as one flat face.
-    """
-    pts = np.asarray(corners, dtype=np.float64).reshape(-1, 3)
-    toward, light = np.asarray(view.toward), np.asarray(LIGHT) / np.linalg.norm(LIGHT)
-    if not box:
-        return [Face(pts, mix(color, (0, 0, 0), 0.85), view.depth(pts))]
-    centre = pts.mean(axis=0)
-    faces = []
-    for idx in BOX_FACES:
-        quad = pts[list(idx)]
-        n = quad.mean(axis=0) - centre
-        norm = float(np.linalg.norm(n))
-        if norm < 1e-12 or float(n @ toward) <= 0.0:
-            continue
-        shade = 0.6 + 0.4 * max(0.0, float(n @ light) / norm)
-        faces.append(Face(quad, mix(color, (0, 0, 0), shade), view.depth(quad)))
-    return faces
-
-
-@dataclass(frozen=True)
-class LabelBox:
-    """A contact label of the failure screen, as laid out.
-
-    Attributes:
-        text: What it says ("wall_top: 1.2 deep").
-        point: The contact's pixel [px].
-        rect: Where the label is (x, y, w, h) [px], or None: listed in the text panel instead.
-    """
-
-    text: str
-    point: tuple[float, float]
-    rect: tuple[int, int, int, int] | None
-
-
-@dataclass(frozen=True)
-class FailureLayout:
-    """Where the failure screen put its text (tests read it).
-
-    Attributes:
-        panel: The text panel's rectangle [px].
-        lines: The panel's lines, top to bottom.
-        labels: The contact labels, per view.
-        titles: The views' title rectangles (labels stay off them) [px].
-    """
-
-    panel: tuple[int, int, int, int]
-    lines: tuple[str, ...]
-    labels: tuple[LabelBox, ...]
-    titles: tuple[tuple[int, int, int, int], ...]
-
-
-@dataclass(frozen=True)
-class PlanOverlay:
-    """What a failed plan leaves on screen (the paper's Fig. 2 re-planning step).
-
-    Plain values only: `haptics` never imports `planner`; the application
-    layer converts the planner's failure record into this.
-
-    Attributes:
-        nearest_pair: The closest configurations of the two trees (start side, goal side).
-        contacts: The interference at both configurations of the pair.
-        suggestion: The designer's advice, in plain words.
-        prefix: The path connected so far, from the scene's start to ``seed``.
-        seed: The last good seed: where a re-recorded take starts.
-        segment: Index of the segment that failed.
-        deficit: Lines on how much room is missing there (the part thinner,
-            the opening wider), empty when not known.
-    """
-
-    nearest_pair: tuple[tuple[float, ...], tuple[float, ...]]
-    contacts: tuple[OverlayContact, ...]
-    suggestion: str
-    prefix: tuple[tuple[float, ...], ...]
-    seed: tuple[float, ...]
-    segment: int
-    deficit: tuple[str, ...] = ()
-
-
-def wrap_text(text: str, width: int) -> list[str]:
-    """``text`` broken into lines of at most ``width`` characters, at spaces."""
-    lines: list[str] = []
-    line = ""
-    for word in text.split():
-        if line and len(line) + 1 + len(word) > width:
-            lines.append(line)
-            line = word
-        else:
-            line = f"{line} {word}" if line else word
-    if line:
-        lines.append(line)
-    return lines
 
 
 class TopView:
@@ -488,7 +151,7 @@ class TopView:
             pts += [transform_points(space, q, s.corners()) for s in self.scene.part.shapes]
         return np.vstack(pts)
 
-    def _area(self) -> tuple[int, int, int, int]:
+    def area(self) -> tuple[int, int, int, int]:
         """The drawing area left of the gauge and between the top and bottom text lines [px]."""
         w, h = self.size
         return (0, self._top, w - self._panel, h - self._top - self._bottom)
@@ -532,7 +195,8 @@ class TopView:
             self._polygons[key] = got
         return got
 
-    def _text(self, text: str, color: tuple[int, int, int] = TEXT) -> pygame.Surface:
+    def text(self, text: str, color: tuple[int, int, int] = TEXT) -> pygame.Surface:
+        """``text`` rendered in ``color`` (the last few hundred cached)."""
         key = (text, color)
         surf = self._text_cache.get(key)
         if surf is None:
@@ -542,19 +206,23 @@ class TopView:
             self._text_cache[key] = surf
         return surf
 
-    def _width(self, text: str) -> int:
+    def text_width(self, text: str) -> int:
+        """Pixel width of ``text`` in the window's font."""
         return int(self.font.size(text)[0])
 
-    def _clip(self, pane: Pane | Axonometric) -> None:
+    def clip(self, pane: Pane | Axonometric) -> None:
+        """Clip drawing to ``pane``'s rectangle (none for an unclipped view)."""
         self.surface.set_clip(pane.clip)
 
-    def _unclip(self) -> None:
+    def unclip(self) -> None:
+        """Draw on the whole window again."""
         self.surface.set_clip(None)
 
-    def _title_rect(self, pane: Pane | Axonometric) -> tuple[int, int, int, int]:
+    def title_rect(self, pane: Pane | Axonometric) -> tuple[int, int, int, int]:
+        """Where ``pane``'s title is written (x, y, w, h) [px]."""
         assert pane.clip is not None
         x, y = pane.clip[0] + 4, pane.clip[1] + 4
-        return (x - 2, y - 2, self._width(pane.label) + 4, 18)
+        return (x - 2, y - 2, self.text_width(pane.label) + 4, 18)
 
     # -- drawing ----------------------------------------------------------------------
     def _draw_background(self) -> pygame.Surface:
@@ -576,7 +244,7 @@ class TopView:
             if view.clip is not None:
                 pygame.draw.rect(bg, GRID, view.clip, width=1)
                 if view.label:
-                    bg.blit(self._text(view.label), (view.clip[0] + 4, view.clip[1] + 4))
+                    bg.blit(self.text(view.label), (view.clip[0] + 4, view.clip[1] + 4))
         return bg
 
     def _cut(self, index: int, pane: Pane, at: float) -> list[tuple[tuple[int, int, int], list[tuple[float, float]]]]:
@@ -599,7 +267,7 @@ class TopView:
             self._sections[key] = got
         return got
 
-    def _draw_scene(self, q: ConfigLike | None = None) -> None:
+    def draw_scene(self, q: ConfigLike | None = None) -> None:
         """The background, the goal, and the obstacles cut through the part's position at ``q``."""
         self.surface.blit(self._background, (0, 0))
         self._draw_goal()
@@ -609,16 +277,16 @@ class TopView:
         for i, pane in enumerate(self.panes):
             if pane.cut is None:
                 continue
-            self._clip(pane)
+            self.clip(pane)
             for color, poly in self._cut(i, pane, float(pos[pane.cut])):
                 pygame.draw.polygon(self.surface, color, poly)
-        self._unclip()
+        self.unclip()
 
     def _draw_goal(self) -> None:
         """The part at the scene's goal: a pale teal fill with an outline and the word "goal"."""
         goal = self.scene.goal
         for pane in self.panes:
-            self._clip(pane)
+            self.clip(pane)
             polys = self.part_polygons(goal, pane)
             for poly in polys:
                 pygame.draw.polygon(self.surface, GOAL_FILL, poly)
@@ -626,24 +294,25 @@ class TopView:
                 pygame.draw.polygon(self.surface, GOAL_COLOR, poly, width=2)
             top = min(y for poly in polys for _, y in poly)
             left = min(x for poly in polys for x, _ in poly)
-            self.surface.blit(self._text("goal", GOAL_COLOR), (left, top - 18))
-        self._unclip()
+            self.surface.blit(self.text("goal", GOAL_COLOR), (left, top - 18))
+        self.unclip()
 
-    def _draw_polyline(
+    def draw_polyline(
         self, pane: Pane, configs: tuple[tuple[float, ...], ...] | list[tuple[float, ...]], color: tuple[int, int, int]
     ) -> None:
+        """The positions of ``configs`` joined by a 2 px line in ``pane``."""
         if len(configs) >= 2:
             # q[:3] is (x, y, yaw) in se2 (the pane reads x, y) and the position in se3.
             pts = pane.to_screen(np.array([q[:3] for q in configs]))
             pygame.draw.lines(self.surface, color, False, pts, width=2)
 
-    def _draw_parts(self, q: ConfigLike, color: tuple[int, int, int], width: int = 0) -> None:
+    def draw_parts(self, q: ConfigLike, color: tuple[int, int, int], width: int = 0) -> None:
         """The part at ``q`` in every view (``width`` 0: filled)."""
         for pane in self.panes:
-            self._clip(pane)
+            self.clip(pane)
             for poly in self.part_polygons(q, pane):
                 pygame.draw.polygon(self.surface, color, poly, width=width)
-        self._unclip()
+        self.unclip()
 
     def _draw_ghost_fill(self, q: ConfigLike) -> None:
         """The commanded configuration's see-through blue fill (drawn under the part: it shows where they part)."""
@@ -662,16 +331,16 @@ class TopView:
         outlines = [(pane, poly) for pane in self.panes for poly in self.part_polygons(q, pane)]
         for color, width in ((GHOST_RIM, 6), (GHOST, 2)):
             for pane, poly in outlines:
-                self._clip(pane)
+                self.clip(pane)
                 pygame.draw.polygon(self.surface, color, poly, width=width)
-        self._unclip()
+        self.unclip()
 
     def _draw_perspective(self, q: ConfigLike, ghost: ConfigLike | None = None) -> None:
         """The 3D view: obstacles and the part painted far to near; the goal, the ghost and the part outlined on top."""
         view = self.perspective
         if view is None:
             return
-        self._clip(view)
+        self.clip(view)
         faces = list(self._obstacle_faces)
         for corners, box in zip(self.placed_part(q), self._part_boxes):
             faces += shape_faces(view, corners, self._part_color, box)
@@ -686,267 +355,71 @@ class TopView:
                 hull = convex_hull(pts)
                 if len(hull) >= 3:
                     pygame.draw.polygon(self.surface, color, [tuple(p) for p in hull], width=2)
-        self._unclip()
-
-    def _draw_contacts(self, overlay: PlanOverlay) -> list[tuple[Pane, OverlayContact, tuple[float, float]]]:
-        """The interference contact points and their normals; returns each one's pixel per view."""
-        surf = self.surface
-        seen: list[tuple[Pane, OverlayContact, tuple[float, float]]] = []
-        for pane in self.panes:
-            self._clip(pane)
-            for c in overlay.contacts:
-                (px, py) = pane.to_screen(np.array([c.point]))[0]
-                n = pane.direction(c.normal)
-                norm = float(np.linalg.norm(n))
-                pygame.draw.circle(surf, INTERFERENCE_COLOR, (px, py), 5)
-                if norm > 1e-9:
-                    d = n / norm
-                    tip = (px + d[0] * NORMAL_PX, py + d[1] * NORMAL_PX)
-                    pygame.draw.line(surf, INTERFERENCE_COLOR, (px, py), tip, width=2)
-                    pygame.draw.circle(surf, INTERFERENCE_COLOR, tip, 3)
-                seen.append((pane, c, (px, py)))
-        self._unclip()
-        return seen
-
-    def _draw_overlay(self, overlay: PlanOverlay) -> list[tuple[Pane, OverlayContact, tuple[float, float]]]:
-        """The connected prefix, the last good seed, the nearest pair (red outlines) and the interference."""
-        for pane in self.panes:
-            self._clip(pane)
-            self._draw_polyline(pane, overlay.prefix, PATH_COLOR)
-        self._unclip()
-        for q in overlay.nearest_pair:
-            self._draw_parts(q, NEAREST_COLOR, width=3)
-        # the seed over the pair: often the pair's start side is the seed itself, and it is where to go
-        self._draw_parts(overlay.seed, PATH_COLOR, width=2)
-        return self._draw_contacts(overlay)
-
-    def _panel_rect(self, overlay: PlanOverlay, height: int) -> tuple[int, int, int, int]:
-        """Where the failure text goes: the se3 grid's fourth cell, else the corner hiding the fewest key points."""
-        if self.perspective is not None:
-            return self.perspective.clip
-        ax, ay, aw, ah = self._area()
-        w = min(470, aw - 20)
-        h = min(height, ah - 8)
-        pane = self.panes[0]
-        keys = [c.point for c in overlay.contacts] + [overlay.seed[:3]] + [q[:3] for q in overlay.nearest_pair]
-        pts = pane.to_screen(np.array([(k[0], k[1], 0.0) for k in keys]))
-        for q in overlay.nearest_pair:
-            pts += [p for poly in self.part_polygons(q, pane) for p in poly]
-        corners = [
-            (ax + 10, ay + 4),
-            (ax + aw - w - 10, ay + 4),
-            (ax + 10, ay + ah - h - 4),
-            (ax + aw - w - 10, ay + ah - h - 4),
-        ]
-
-        def hidden(corner: tuple[int, int]) -> int:
-            return sum(
-                corner[0] - 20 <= x <= corner[0] + w + 20 and corner[1] - 20 <= y <= corner[1] + h + 20 for x, y in pts
-            )
-
-        drawn = pygame.surfarray.array3d(self.surface)
-        bg = np.asarray(BACKGROUND)
-
-        def covered(corner: tuple[int, int]) -> int:
-            region = drawn[max(0, corner[0]) : corner[0] + w, max(0, corner[1]) : corner[1] + h]
-            return int(np.sum(np.any(region != bg, axis=2)))
-
-        # fewest key points hidden, then the least drawn (obstacles, paths); ties: the first (top left)
-        best = min(corners, key=lambda c: (hidden(c), covered(c)))
-        return (best[0], best[1], w, h)
-
-    def draw_failure(self, overlay: PlanOverlay, lines: list[str]) -> None:
-        """The failed plan over the scene; the title, suggestion, clearance deficit and ``lines`` in a panel.
-
-        Each contact gets an "obstacle: 1.2 deep" (or "... 3.4 away") label
-        beside its point, none overlapping another, a view's title or the
-        panel; one that finds no free spot is listed in the panel instead.
-        """
-        self._draw_scene(overlay.nearest_pair[0])
-        seen = self._draw_overlay(overlay)
-        title = f"No path: segment {overlay.segment} could not be connected (nearest pair in red)"
-        body = [overlay.suggestion, *overlay.deficit]
-        pad = 8
-        width = 470 - 2 * pad if self.perspective is None else self.perspective.clip[2] - 2 * pad
-        wrapped: list[tuple[str, tuple[int, int, int]]] = []
-        for i, text in enumerate([title, *body, *lines]):
-            color = NEAREST_COLOR if i == 0 else TEXT
-            if i == len(body) + 1:
-                wrapped.append(("", TEXT))  # a gap before the keys
-            wrapped += [(line, color) for line in wrap_pixels(text, width, self._width)]
-        # the labels first, to know which ones the panel must list
-        panel = self._panel_rect(overlay, 2 * pad + 18 * (len(wrapped) + 2))
-        titles = tuple(self._title_rect(p) for p in self.panes if p.label and p.clip is not None)
-        boxes: list[LabelBox] = []
-        for pane in self.panes:
-            mine = [(c, pt) for p, c, pt in seen if p is pane]
-            texts = [depth_text(c.obstacle, c.depth) for c, _ in mine]
-            sizes = [(self._width(t) + 8, 20) for t in texts]
-            bounds = pane.clip or self._area()
-            visible = [inside((int(pt[0]), int(pt[1]), 1, 1), bounds) for _, pt in mine]
-            prefer = [tuple(pane.direction(c.normal)) for c, _ in mine]
-            rects = place_labels(
-                [pt for _, pt in mine],
-                sizes,
-                bounds,
-                avoid=(panel, *titles),
-                prefer=prefer,  # type: ignore[arg-type]
-            )
-            for text, (_, pt), rect, shown in zip(texts, mine, rects, visible):
-                if shown:
-                    boxes.append(LabelBox(text, pt, rect))
-        unplaced = [b for b in boxes if b.rect is None]
-        listed = [f"{i + 1}. {b.text}" for i, b in enumerate(unplaced)]
-        wrapped += [(line, INTERFERENCE_COLOR) for line in listed]
-        panel = (
-            (panel[0], panel[1], panel[2], min(panel[3], 2 * pad + 18 * len(wrapped)))
-            if self.perspective is None
-            else panel
-        )
-        self._draw_labels(boxes, unplaced)
-        x, y, w, h = panel
-        pygame.draw.rect(self.surface, BACKGROUND, panel)
-        pygame.draw.rect(self.surface, GRID, panel, width=1)
-        shown_lines: list[str] = []
-        for i, (line, color) in enumerate(wrapped):
-            if y + pad + 18 * (i + 1) > y + h:
-                break
-            self.surface.blit(self._text(line, color), (x + pad, y + pad + 18 * i))
-            shown_lines.append(line)
-        self.failure_layout = FailureLayout(panel, tuple(shown_lines), tuple(boxes), titles)
-        pygame.display.flip()
-
-    def _draw_labels(self, boxes: list[LabelBox], unplaced: list[LabelBox]) -> None:
-        """Each placed label on a light box with a leader line to its point; a number at each unplaced one."""
-        surf = self.surface
-        for b in boxes:
-            if b.rect is None:
-                continue
-            end = nearest_point(b.rect, b.point)
-            if math.dist(end, b.point) > 8:
-                pygame.draw.line(surf, INTERFERENCE_COLOR, b.point, end, width=1)
-            pygame.draw.rect(surf, (255, 255, 255), b.rect)
-            pygame.draw.rect(surf, INTERFERENCE_COLOR, b.rect, width=1)
-            surf.blit(self._text(b.text, INTERFERENCE_COLOR), (b.rect[0] + 4, b.rect[1] + 4))
-        for i, b in enumerate(unplaced):
-            surf.blit(self._text(str(i + 1), INTERFERENCE_COLOR), (b.point[0] + 6, b.point[1] - 18))
+        self.unclip()
 
     def draw_path(
         self, path: tuple[tuple[float, ...], ...] | list[tuple[float, ...]], q: ConfigLike, lines: list[str]
     ) -> None:
         """A planned path (green) with the part at ``q`` on it; ``lines``: the first at the top, the rest below."""
-        self._draw_scene(q)
+        self.draw_scene(q)
         for pane in self.panes:
-            self._clip(pane)
-            self._draw_polyline(pane, path, PATH_COLOR)
-        self._unclip()
+            self.clip(pane)
+            self.draw_polyline(pane, path, PATH_COLOR)
+        self.unclip()
         if path:
-            self._draw_parts(path[-1], PATH_COLOR, width=2)
-        self._draw_parts(q, self._part_color)
+            self.draw_parts(path[-1], PATH_COLOR, width=2)
+        self.draw_parts(q, self._part_color)
         self._draw_perspective(q)
         w, h = self.size
         if lines:
-            self.surface.blit(self._text(lines[0], PATH_COLOR), (10, 6))
+            self.surface.blit(self.text(lines[0], PATH_COLOR), (10, 6))
         for i, line in enumerate(lines[1:3]):
-            self.surface.blit(self._text(line), (10, h - 36 + 18 * i))
+            self.surface.blit(self.text(line), (10, h - 36 + 18 * i))
         pygame.display.flip()
+
+    def draw_failure(self, overlay: PlanOverlay, lines: list[str]) -> None:
+        """The failed plan over the scene, its text in a panel (see `haptics.overlay.draw_failure`)."""
+        draw_failure(self, overlay, lines)
 
     def header(self, frame: Frame) -> str:
         """The top line: recording state, the take's samples (kept after it is saved), time and rates."""
-        if frame.recording:
-            rec = f"REC  take {max(1, frame.takes)}: {frame.samples} samples"
-        elif frame.takes:
-            rec = f"not recording  take {frame.takes} saved: {frame.samples} samples"
-        else:
-            rec = "not recording"
-        return f"{rec}  t {frame.t:6.2f} s  physics {frame.physics_hz:6.0f} Hz  {frame.fps:4.0f} fps"
+        return header(frame)
 
     def draw(self, frame: Frame) -> None:
         """Draw one frame and flip it to the screen."""
         surf = self.surface
         st = frame.state
-        self._draw_scene(st.q)
+        self.draw_scene(st.q)
         w, h = self.size
         if self.overlay is not None:
-            self._draw_overlay(self.overlay)
+            draw_overlay(self, self.overlay)
         self._draw_ghost_fill(st.commanded)
-        self._draw_parts(st.q, self._part_color)
+        self.draw_parts(st.q, self._part_color)
         self._draw_ghost_outline(st.commanded)
         self._draw_perspective(st.q, st.commanded)
         for pane in self.panes:
-            self._clip(pane)
-            self._draw_force(pane, frame)
-        self._unclip()
-        self._draw_gauge(frame)
-        self._draw_mode(frame)
+            self.clip(pane)
+            draw_force(self, pane, frame)
+        self.unclip()
+        draw_gauge(self, frame)
+        draw_mode(self, frame)
         if frame.recording:
             pygame.draw.circle(surf, RECORDING, (16, 14), 7)
-        surf.blit(self._text(self.header(frame)), (30, 6))
+        surf.blit(self.text(self.header(frame)), (30, 6))
         x = 10
         if frame.status:
-            surf.blit(self._text(frame.status, STATUS), (x, h - 36))
-            x += self._width(frame.status) + 24
+            surf.blit(self.text(frame.status, STATUS), (x, h - 36))
+            x += self.text_width(frame.status) + 24
         if frame.message:
-            surf.blit(self._text(frame.message, GHOST), (x, h - 36))
-        surf.blit(self._text(frame.help), (10, h - 18))
+            surf.blit(self.text(frame.message, GHOST), (x, h - 36))
+        surf.blit(self.text(frame.help), (10, h - 18))
         pygame.display.flip()
-
-    def _draw_mode(self, frame: Frame) -> None:
-        """The sticks' axis mode in the grid's fourth cell (se3 only), a line per ";"-separated part."""
-        if self.mode_origin is None or not frame.mode:
-            return
-        x, y = self.mode_origin
-        lines = [line for part in frame.mode.split(";") for line in wrap_text(part, 40)]
-        for i, line in enumerate(lines):
-            text = self._text(line, GHOST)
-            pygame.draw.rect(self.surface, BACKGROUND, (x - 2, y + 18 * i - 2, text.get_width() + 4, 18))
-            self.surface.blit(text, (x, y + 18 * i))
-
-    def _draw_force(self, pane: Pane, frame: Frame) -> None:
-        st = frame.state
-        f = st.force_norm
-        if f <= 0.0:
-            return
-        base = st.contact_point if st.contact_point is not None else tuple(float(v) for v in st.q[:3])
-        if self.scene.space == "se2" and st.contact_point is None:
-            base = (float(st.q[0]), float(st.q[1]), 0.0)
-        (bx, by) = pane.to_screen(np.array([base]))[0]
-        # Foreshortened in a view the force is not parallel to; absent where it points at the viewer.
-        d = pane.direction(st.force) / f
-        if float(np.linalg.norm(d)) < 1e-6:
-            return
-        length = 12.0 + 90.0 * min(1.5, f / frame.max_force)
-        tip = (bx + d[0] * length, by + d[1] * length)
-        pygame.draw.line(self.surface, FORCE_COLOR, (bx, by), tip, width=4)
-        ang = math.atan2(d[1], d[0])
-        head = [
-            tip,
-            (tip[0] - 12 * math.cos(ang - 0.45), tip[1] - 12 * math.sin(ang - 0.45)),
-            (tip[0] - 12 * math.cos(ang + 0.45), tip[1] - 12 * math.sin(ang + 0.45)),
-        ]
-        pygame.draw.polygon(self.surface, FORCE_COLOR, head)
-
-    def _draw_gauge(self, frame: Frame) -> None:
-        w, h = self.size
-        x = w - self._panel + 30
-        top, bottom = self._top + 20, h - self._bottom - 20
-        height = bottom - top
-        pygame.draw.rect(self.surface, GRID, (x, top, 30, height))
-        # The bar's full height is 1.25 x the max, so the max line sits below the top.
-        full = 1.25 * frame.max_penetration
-        frac = min(1.0, frame.state.penetration / full)
-        color = GAUGE_HIGH if frame.state.penetration > 0.8 * frame.max_penetration else GAUGE_OK
-        pygame.draw.rect(self.surface, color, (x, bottom - frac * height, 30, frac * height))
-        y_max = bottom - height / 1.25
-        pygame.draw.line(self.surface, RECORDING, (x - 6, y_max), (x + 36, y_max), width=2)
-        self.surface.blit(self._text(f"max {frame.max_penetration:.2f}"), (x - 20, y_max - 16))
-        self.surface.blit(self._text(f"depth {frame.state.penetration:.3f}"), (x - 24, bottom + 4))
 
     def show_message(self, lines: list[str]) -> None:
         """Replace the view by a few lines of text (e.g. the planning's progress)."""
         self.surface.fill(BACKGROUND)
         for i, line in enumerate(lines):
-            self.surface.blit(self._text(line), (20, 20 + 22 * i))
+            self.surface.blit(self.text(line), (20, 20 + 22 * i))
         pygame.display.flip()
 
     def save(self, path: str | os.PathLike[str]) -> None:

@@ -32,7 +32,7 @@ from sim.recording import Sample, load_recording
 from sim.space import ConfigLike
 
 if TYPE_CHECKING:
-    from haptics.window import PlanOverlay
+    from haptics.overlay import PlanOverlay
     from planner.connect import Connection
     from planner.retraction import Retraction
     from planner.seeds import Seed
@@ -202,7 +202,7 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
 
 def overlay_of(failure: Failure, prefix: Prefix) -> PlanOverlay:
     """The window's picture of a failed plan (`haptics.PlanOverlay`), from the planner's failure record."""
-    from haptics.window import OverlayContact, PlanOverlay
+    from haptics.overlay import OverlayContact, PlanOverlay
 
     return PlanOverlay(
         nearest_pair=failure.nearest_pair,

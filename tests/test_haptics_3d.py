@@ -10,9 +10,10 @@ import pytest
 
 from haptics import Frame, GamepadDevice, KeyboardDevice, TopView, run_session
 from haptics._pygame import pygame
+from haptics.colors import rgb
 from haptics.devices import Command, DeviceView, Speeds
 from haptics.devices.virtual_pad import VirtualPad
-from haptics.window import Pane, rgb
+from haptics.panes import Pane
 from sim import World
 
 #: The conftest fixture: attaches a virtual SDL pad.

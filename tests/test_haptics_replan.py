@@ -12,8 +12,8 @@ import pytest
 
 from haptics import NEAREST_COLOR, Choice, GamepadDevice, KeyboardDevice, ScriptedDevice, TopView, choose_after_failure
 from haptics._pygame import pygame
+from haptics.colors import INTERFERENCE_COLOR, PATH_COLOR
 from haptics.devices.virtual_pad import VirtualPad
-from haptics.window import INTERFERENCE_COLOR, PATH_COLOR
 from passage.cli import main
 from passage.replan import PlanJob, PlanOutcome, Prefix, Progress, overlay_of
 from passage.teleop_loop import run_planning, teleop_loop

@@ -12,9 +12,10 @@ import pytest
 
 from haptics import Frame, KeyboardDevice, OverlayContact, PlanOverlay, TopView, run_session
 from haptics._pygame import pygame
+from haptics.colors import GHOST, GHOST_RIM, GOAL_COLOR, GOAL_FILL, rgb
 from haptics.layout import depth_text, overlaps, place_labels, wrap_pixels
+from haptics.panes import Pane
 from haptics.proxy import ProxyState
-from haptics.window import GHOST, GHOST_RIM, GOAL_COLOR, GOAL_FILL, Pane, rgb
 from sim import World, load_scene
 from sim.spec import SceneSpec
 

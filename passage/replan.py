@@ -149,7 +149,9 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
 
     On success the spliced path (scene start to goal) is re-checked with
     ``world.check_path`` at the scene's resolution and certified by the
-    second engine (`planner.certificate.certify`); on failure the failed
+    second engine (`planner.certificate.certify`), unless it is the take's
+    own path (nothing connected before it), which the pipeline has already
+    checked and certified; on failure the failed
     segment is numbered along the whole plan. Times, nodes, retractions and
     collision checks include every earlier take.
 
@@ -164,11 +166,17 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
     checks0 = world.collision_checks
     failure: Failure | None = None
     certificate: Certificate | None = None
+    cert_s = 0.0
     if rep.success:
         path = splice(prefix, rep.path)
-        check = world.check_path(path)
-        verified, min_d = check.valid, check.min_distance
-        certificate = certify(world.scene, path)  # the whole spliced path, on the original geometry
+        if path == rep.path and rep.certificate is not None:
+            # nothing was connected before this take: the pipeline checked and certified this very path
+            verified, min_d, certificate = rep.path_verified, rep.path_min_distance, rep.certificate
+        else:
+            check = world.check_path(path)
+            verified, min_d = check.valid, check.min_distance
+            certificate = certify(world.scene, path)  # the whole spliced path, on the original geometry
+            cert_s = certificate.seconds
         if verified:
             failure = certificate_failure(certificate)
         rough = [s.q for s in prefix.rough] + [s.q for s in samples]
@@ -178,7 +186,7 @@ def spliced_report(world: World, prefix: Prefix, result: PipelineResult, samples
         deviation = dict(NO_DEVIATION)
         if rep.failure is not None:
             failure = replace(rep.failure, segment=rep.failure.segment + prefix.segments)
-    t_v = time.perf_counter() - t0 - (certificate.seconds if certificate is not None else 0.0)
+    t_v = time.perf_counter() - t0 - cert_s
     scene = world.scene
     ends = endpoint_gaps(path, scene.start, scene.goal, space=scene.space, radius=world.part_radius)
     return PlanReport(

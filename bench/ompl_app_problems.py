@@ -11,7 +11,9 @@ loaded once with an empty decomposition cache (cold) and once more from it
 Per problem it prints: both load times [s], the pieces of robot and world,
 the decomposition's excess and missed volume (fractions of the mesh volume),
 and how many of the shipped solution's states, and of the states between
-them (``--dense`` per segment), are in collision in Passage's world. The
+them (``--dense`` per segment), are in collision in Passage's world; and
+whether coal, the second engine, finds the solution collision-free on the
+original triangles (``coal``: "ok", or "bad@i" for the first segment it rejects). The
 solution check puts every world piece in a body of its own and the robot's
 pieces in groups of at most 16 (a PyBullet compound holds no more), so it
 does not depend on how the world packs pieces into bodies.
@@ -33,6 +35,7 @@ from passage.quiet import import_pybullet_quietly
 
 import_pybullet_quietly()
 
+from planner.certificate import certify  # noqa: E402
 from sim import ObstacleSpec, PartSpec, PassageError, SceneSpec, World, load_scene  # noqa: E402
 from sim.space import interpolate, normalize_config  # noqa: E402
 
@@ -113,6 +116,9 @@ def measure(cfg: Path, per_segment: int) -> dict[str, object]:
         n, deepest = collisions(scene, both)
         row["dense"] = f"{n}/{len(both)}"
         row["deepest"] = deepest
+        cert = certify(scene, states)
+        row["coal"] = "ok" if cert.valid else f"bad@{cert.where.segment if cert.where else '?'}"
+        row["coal_samples"] = cert.samples
     return row
 
 
@@ -131,7 +137,7 @@ def main() -> int:
         return 2
     head = (
         f"{'problem':22}{'cold s':>8}{'cached':>8}{'pieces r/w':>12}{'excess r/w':>14}{'missed r/w':>14}"
-        f"{'states':>10}{'dense':>10}{'deepest':>9}"
+        f"{'states':>10}{'dense':>10}{'deepest':>9}{'coal':>9}"
     )
     rows = []
     for cfg in cfgs:
@@ -148,6 +154,7 @@ def main() -> int:
             f"{str(r['robot_pieces']) + '/' + str(r['world_pieces']):>12}"
             f"{r['robot_excess']:>7.1%}/{r['world_excess']:<6.1%}{r['robot_missed']:>7.1%}/{r['world_missed']:<6.1%}"
             f"{r.get('states', '-'):>10}{r.get('dense', '-'):>10}{r.get('deepest', 0.0):>9.3g}"
+            f"{r.get('coal', '-'):>9}"
         )
     return 0
 

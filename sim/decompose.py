@@ -1,11 +1,14 @@
-"""Convex decomposition of concave meshes (CoACD or V-HACD), its cache and its error.
+"""Convex decomposition of concave meshes (exact, else CoACD or V-HACD), its cache and its error.
 
 PyBullet measures penetration exactly only between convex shapes:
 a concave triangle mesh gives per-triangle depth, no point at all when fully
 inside, and nothing against another concave mesh. So every concave mesh that
-takes part in penetration queries is split into convex pieces once, by
-`coacd <https://github.com/SarahWeiii/CoACD>`_ (default) or PyBullet's V-HACD,
-and the pieces are cached by a content hash of the mesh (after scale) and the
+takes part in penetration queries is split into convex pieces once. First
+exactly, by a binary space partition along the mesh's own face planes
+(`sim.bsp`: no volume added or lost, fast on box-like CAD meshes); a mesh
+too finely curved for that (more than ``exact_cells`` cells) goes to
+`coacd <https://github.com/SarahWeiii/CoACD>`_ (default) or PyBullet's V-HACD.
+The pieces are cached by a content hash of the mesh (after scale) and the
 decomposition settings.
 
 Cache: ``$PASSAGE_CACHE`` if set, else ``$XDG_CACHE_HOME/passage/convex``,
@@ -33,6 +36,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from sim.bsp import TooManyCellsError, bsp_pieces
 from sim.errors import SceneError
 from sim.mesh import TriMesh, convex_hull, convex_inside, is_convex, parity_inside
 
@@ -42,7 +46,7 @@ METHODS: dict[str, str] = {
     "vhacd": "PyBullet's V-HACD",
 }
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -50,11 +54,13 @@ class DecompositionSettings:
     """How concave meshes are split into convex pieces.
 
     Attributes:
-        method: "coacd" or "vhacd".
+        method: The approximate decomposer for meshes the exact cut gives up on: "coacd" or "vhacd".
         threshold: CoACD's concavity threshold (smaller: finer, more pieces) [fraction of the mesh size].
         resolution: V-HACD's voxel resolution (more: finer, slower).
         max_pieces: At most this many pieces (-1: no limit; CoACD only).
         cache_dir: Where pieces are cached (None: the default cache, see the module doc).
+        exact: Try the exact cut (`sim.bsp`) before the approximate decomposer.
+        exact_cells: The exact cut gives up beyond this many partition cells.
     """
 
     method: str = "coacd"
@@ -62,6 +68,8 @@ class DecompositionSettings:
     resolution: int = 100_000
     max_pieces: int = -1
     cache_dir: Path | None = None
+    exact: bool = True
+    exact_cells: int = 1500
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -70,6 +78,8 @@ class DecompositionSettings:
             raise SceneError(f"decomposition threshold must be in (0, 1], got {self.threshold}")
         if not (10_000 <= self.resolution <= 64_000_000):
             raise SceneError(f"decomposition resolution must be in [10000, 64000000], got {self.resolution}")
+        if self.exact_cells < 1:
+            raise SceneError(f"decomposition exact_cells must be at least 1, got {self.exact_cells}")
 
 
 @dataclass(frozen=True)
@@ -80,8 +90,9 @@ class Decomposition:
         pieces: The convex pieces (each a closed convex mesh), in the mesh frame.
         method: "convex" (the mesh is its own hull, kept exactly), "prism" (a
             planar footprint cut into convex prisms exactly, `footprint_prisms`),
-            "coacd" or "vhacd".
-        mesh_volume: Volume of the original mesh [scene units^3].
+            "bsp" (cut exactly along its own face planes, `sim.bsp`), "coacd" or "vhacd".
+        mesh_volume: Volume of the original mesh [scene units^3] (for "bsp", of the
+            solid its faces bound, which a messy export's signed volume misses).
         hull_volume: Sum of the pieces' volumes [scene units^3] (overlaps count twice).
         cached: Whether the pieces came from the cache.
         key: The content hash the pieces are cached under.
@@ -132,7 +143,7 @@ def default_cache_dir() -> Path:
 def _key(mesh: TriMesh, settings: DecompositionSettings) -> str:
     h = hashlib.sha256()
     h.update(f"passage-convex-v{CACHE_VERSION}:{settings.method}:{settings.threshold!r}:".encode())
-    h.update(f"{settings.resolution}:{settings.max_pieces}:".encode())
+    h.update(f"{settings.resolution}:{settings.max_pieces}:{settings.exact}:{settings.exact_cells}:".encode())
     h.update(np.ascontiguousarray(np.round(mesh.vertices, 9)).tobytes())
     h.update(np.ascontiguousarray(mesh.faces).tobytes())
     return h.hexdigest()[:32]
@@ -168,23 +179,39 @@ def _run_vhacd(mesh: TriMesh, settings: DecompositionSettings) -> list[TriMesh]:
 _RUNNERS = {"coacd": _run_coacd, "vhacd": _run_vhacd}
 
 
-def _cached_pieces(file: Path) -> tuple[list[TriMesh], float, float] | None:
+@dataclass(frozen=True)
+class _Entry:
+    """One cache entry: the pieces, how they were made, and their measured error."""
+
+    pieces: list[TriMesh]
+    method: str
+    mesh_volume: float
+    excess: float
+    missed: float
+
+
+def _cached_pieces(file: Path) -> _Entry | None:
     try:
         with np.load(file) as data:
             n = int(data["count"])
             pieces = [TriMesh(data[f"v{i}"], data[f"f{i}"]) for i in range(n)]
-            return pieces, float(data["excess"]), float(data["missed"])
+            return _Entry(
+                pieces, str(data["method"]), float(data["mesh_volume"]), float(data["excess"]), float(data["missed"])
+            )
     except Exception:  # a missing or broken cache entry is recomputed
         return None
 
 
-def _store_pieces(file: Path, pieces: Sequence[TriMesh], excess: float, missed: float) -> None:
+def _store_pieces(file: Path, entry: _Entry) -> None:
+    pieces = entry.pieces
     try:
         file.parent.mkdir(parents=True, exist_ok=True)
-        arrays: dict[str, NDArray[np.float64] | NDArray[np.int64]] = {
+        arrays: dict[str, NDArray[np.float64] | NDArray[np.int64] | NDArray[np.str_]] = {
             "count": np.array(len(pieces)),
-            "excess": np.array(excess),
-            "missed": np.array(missed),
+            "method": np.array(entry.method),
+            "mesh_volume": np.array(entry.mesh_volume),
+            "excess": np.array(entry.excess),
+            "missed": np.array(entry.missed),
         }
         for i, piece in enumerate(pieces):
             arrays[f"v{i}"] = piece.vertices
@@ -199,9 +226,11 @@ def _store_pieces(file: Path, pieces: Sequence[TriMesh], excess: float, missed: 
 def decompose(mesh: TriMesh, settings: DecompositionSettings | None = None, *, label: str = "a mesh") -> Decomposition:
     """Convex pieces of ``mesh``: itself if convex, else cached or fresh pieces.
 
-    A convex mesh is kept as its hull (the same solid); any other mesh goes
-    to the decomposer, every piece replaced by its convex hull, and the
-    result's excess and missed volume measured (Monte Carlo) and cached with it.
+    A convex mesh is kept as its hull (the same solid). Any other mesh is cut
+    exactly along its face planes (`sim.bsp`) when that takes at most
+    ``settings.exact_cells`` cells, else it goes to the approximate
+    decomposer with every piece replaced by its convex hull. The result's
+    excess and missed volume are measured (Monte Carlo) and cached with it.
 
     Args:
         mesh: A closed mesh (see `repair_components` for exports that are not).
@@ -214,26 +243,44 @@ def decompose(mesh: TriMesh, settings: DecompositionSettings | None = None, *, l
     settings = settings or DecompositionSettings()
     vol = mesh.volume
     key = _key(mesh, settings)
-    if vol <= 0:
-        raise SceneError(f"{label} encloses no volume (open, flat, or inside out); a closed surface is needed")
-    if is_convex(mesh):
+    if vol > 0 and is_convex(mesh):
         hull = convex_hull(mesh)
         return Decomposition((hull,), "convex", vol, hull.volume, False, key)
     file = (settings.cache_dir or default_cache_dir()) / f"{key}.npz"
     hit = _cached_pieces(file)
     if hit is not None:
-        pieces, excess, missed = hit
-        return Decomposition(
-            tuple(pieces), settings.method, vol, float(sum(p.volume for p in pieces)), True, key, excess, missed
-        )
-    raw = _RUNNERS[settings.method](mesh, settings)
-    pieces = [convex_hull(piece) for piece in raw if len(piece.vertices) >= 4]
-    if not pieces:
-        raise SceneError(f"{settings.method} returned no convex piece for {label} (volume {vol:g})")
-    err = coverage_error(mesh, pieces)
-    _store_pieces(file, pieces, err["excess"], err["missed"])
-    hull_vol = float(sum(piece.volume for piece in pieces))
-    return Decomposition(tuple(pieces), settings.method, vol, hull_vol, False, key, err["excess"], err["missed"])
+        return _decomposition(hit, cached=True, key=key)
+    entry = _exact(mesh, settings) if settings.exact else None
+    if entry is None:
+        if vol <= 0:
+            raise SceneError(f"{label} encloses no volume (open, flat, or inside out); a closed surface is needed")
+        raw = _RUNNERS[settings.method](mesh, settings)
+        pieces = [convex_hull(piece) for piece in raw if len(piece.vertices) >= 4]
+        if not pieces:
+            raise SceneError(f"{settings.method} returned no convex piece for {label} (volume {vol:g})")
+        err = coverage_error(mesh, pieces)
+        entry = _Entry(pieces, settings.method, vol, err["excess"], err["missed"])
+    _store_pieces(file, entry)
+    return _decomposition(entry, cached=False, key=key)
+
+
+def _exact(mesh: TriMesh, settings: DecompositionSettings) -> _Entry | None:
+    """The exact cut of ``mesh`` (`bsp_pieces`), its error measured; None when it gives up."""
+    try:
+        cut = bsp_pieces(mesh, max_cells=settings.exact_cells)
+    except TooManyCellsError:
+        return None
+    if not cut.pieces:
+        return None
+    err = coverage_error(mesh, cut.pieces)
+    return _Entry(list(cut.pieces), "bsp", cut.volume, err["excess"], err["missed"])
+
+
+def _decomposition(entry: _Entry, *, cached: bool, key: str) -> Decomposition:
+    hull_vol = float(sum(piece.volume for piece in entry.pieces))
+    return Decomposition(
+        tuple(entry.pieces), entry.method, entry.mesh_volume, hull_vol, cached, key, entry.excess, entry.missed
+    )
 
 
 def coverage_error(

@@ -170,15 +170,21 @@ def erode_convex(vertices: NDArray[np.float64], depth: float) -> TriMesh:
     return convex_hull(TriMesh(np.asarray(inter.intersections, dtype=np.float64), np.zeros((0, 3), dtype=np.int64)))
 
 
-def parity_inside(mesh: TriMesh, points: NDArray[np.float64], chunk: int = 256) -> NDArray[np.bool_]:
+def parity_inside(
+    mesh: TriMesh,
+    points: NDArray[np.float64],
+    chunk: int = 256,
+    *,
+    direction: Sequence[float] = (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
+) -> NDArray[np.bool_]:
     """Whether each point is inside the mesh: a ray from it crosses the surface an odd number of times.
 
-    Reads no winding, so misoriented faces do not matter; the ray's direction
-    is oblique so it rarely grazes an edge.
+    Reads no winding, so misoriented faces do not matter; the default ray
+    ``direction`` is oblique so it rarely grazes an edge.
     """
     tri = mesh.vertices[mesh.faces]
-    d = np.array([0.5773502691896258, 0.5773502691896258, 0.5773502691896258]) + np.array([1e-3, -2e-3, 3e-4])
-    d /= np.linalg.norm(d)
+    d = np.asarray(direction, dtype=np.float64)
+    d = d / np.linalg.norm(d)
     e1 = tri[:, 1] - tri[:, 0]
     e2 = tri[:, 2] - tri[:, 0]
     p = np.cross(d, e2)

@@ -14,6 +14,8 @@ The schema (docs/scenes.md has a full example)::
     high = [...]
 
     [decomposition]                # optional: how concave meshes become convex pieces
+    exact = true                   # first cut exactly along the mesh's face planes
+    exact_cells = 1500             # ... giving up beyond this many cells, then:
     method = "coacd"               # or "vhacd"
     threshold = 0.05
     cache = "cache"                # optional folder, relative to this file
@@ -63,7 +65,7 @@ from sim.spec import BoxShape, MeshShape, ObstacleSpec, PartSpec, Quat, SceneSpe
 
 TOP_KEYS = ("name", "space", "start", "goal", "tolerance", "resolution", "bounds", "decomposition", "part", "obstacles")
 BOUNDS_KEYS = ("low", "high")
-DECOMPOSITION_KEYS = ("method", "threshold", "resolution", "max_pieces", "cache")
+DECOMPOSITION_KEYS = ("method", "threshold", "resolution", "max_pieces", "cache", "exact", "exact_cells")
 BODY_KEYS = ("name", "color", "shapes")
 OBSTACLE_KEYS = (*BODY_KEYS, "group")
 SHAPE_KEYS = ("box", "mesh", "scale", "position", "orientation", "concave")
@@ -220,10 +222,20 @@ def _settings(value: object, folder: Path) -> DecompositionSettings:
     threshold = _number(table.get("threshold", 0.05), "decomposition.threshold")
     resolution = _number(table.get("resolution", 100_000), "decomposition.resolution")
     max_pieces = _number(table.get("max_pieces", -1), "decomposition.max_pieces")
+    exact = table.get("exact", True)
+    if not isinstance(exact, bool):
+        raise SceneError(f"decomposition.exact must be true or false, got {exact!r}")
+    exact_cells = _number(table.get("exact_cells", 1500), "decomposition.exact_cells")
     cache = table.get("cache")
     cache_dir = None if cache is None else (folder / _string(cache, "decomposition.cache")).expanduser()
     return DecompositionSettings(
-        method=method, threshold=threshold, resolution=int(resolution), max_pieces=int(max_pieces), cache_dir=cache_dir
+        method=method,
+        threshold=threshold,
+        resolution=int(resolution),
+        max_pieces=int(max_pieces),
+        cache_dir=cache_dir,
+        exact=exact,
+        exact_cells=int(exact_cells),
     )
 
 

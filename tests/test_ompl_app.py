@@ -256,19 +256,22 @@ def test_shipped_style_problem_loads_with_exact_convex_pieces(tmp_path: Path, mo
     geom = scene.extra["geometry"]
     assert isinstance(geom, dict)
     world = geom["world"]
-    # 2 boxes + 20 cubes convex and kept whole, the L decomposed
+    # 2 boxes + 20 cubes convex and kept whole, the L cut exactly along its own faces
     assert world["components"] == 23 and world["methods"]["convex"] == 22
-    assert set(world["methods"]) == {"convex", "coacd"}
-    assert 0.0 <= world["excess"] < 0.1 and 0.0 <= world["missed"] < 0.1
+    assert set(world["methods"]) == {"convex", "bsp"}
+    assert world["excess"] == 0.0 and world["missed"] == 0.0
     assert {"[problem] sampler", "[problem] control", "[planner]"} <= set(scene.extra["ignored"])
     decs = scene.extra["decomposition"]
     assert isinstance(decs, dict)
     # each cube one piece whose volume is the cube's (1.0), analytically
     cubes = [d for d in decs.values() if d["method"] == "convex" and d["mesh_volume"] == pytest.approx(1.0)]
     assert len(cubes) == 20 and all(d["pieces"] == 1 and d["hull_volume"] == pytest.approx(1.0) for d in cubes)
-    # the L is one obstacle of convex pieces covering its 40 units of volume
+    # the L is one obstacle of two convex pieces (no fewer can make an L) covering its 40 units of volume
     l_obstacle = [o for o in scene.obstacles if min(v[0] for s in o.shapes for v in s.corners()) > 19.0]
     assert len(l_obstacle) == 1
+    l_dec = [d for d in decs.values() if d["method"] == "bsp"]
+    assert len(l_dec) == 1 and l_dec[0]["pieces"] == 2
+    assert l_dec[0]["hull_volume"] == pytest.approx(40.0, rel=1e-9) and l_dec[0]["mesh_volume"] == pytest.approx(40.0)
     # the shipped-style solution is collision-free in Passage's world (re-checked densely)
     states = [tuple(map(float, line.split())) for line in (tmp_path / "shipped.path").read_text().splitlines()]
     from sim.space import interpolate

@@ -179,6 +179,8 @@ def test_concave_obstacle_mesh_is_decomposed_and_penetrable(tmp_path: Path) -> N
         ({"part": {"shapes": [{"mesh": "l.obj", "concave": True}]}}, "part.shapes[0].concave"),
         ({"obstacles": []}, "obstacles"),
         ({"decomposition": {"method": "magic"}}, "magic"),
+        ({"decomposition": {"exact": "yes"}}, "decomposition.exact"),
+        ({"decomposition": {"exact_cells": 0}}, "exact_cells"),
     ],
 )
 def test_errors_name_the_bad_field(tmp_path: Path, override: dict[str, object], field: str) -> None:

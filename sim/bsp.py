@@ -1,0 +1,344 @@
+"""Exact convex decomposition by binary space partition of a mesh's faces.
+
+A polyhedral solid is cut, plane by plane, by the planes of its own faces
+(an *autopartition*): each cut splits the cell it is made in and the face
+fragments in it; a cell that no face fragment crosses any more lies wholly
+inside or wholly outside the solid, and is a convex polytope. The cells found
+inside are the solid itself, cut into convex pieces *exactly*: no volume is
+added (no false collisions) and none is lost (no missed ones). Adjacent
+pieces whose union is still convex are merged again, so a box-like part
+comes out in about as many pieces as a designer would draw.
+
+Unlike a tetrahedralizer or a mesh-boolean library, the partition reads the
+faces as a polygon soup: it needs no manifold input, so the T-junctions,
+internal faces and duplicated triangles of real CAD exports (OMPL.app's
+SketchUp meshes) do not stop it. Which cells are inside is decided by ray
+parity from a point in the cell, the majority of three oblique rays.
+
+The partition's size grows with how much the faces' planes cut each other:
+box-like meshes (walls, plates, furniture) give tens of cells in well under a
+second, finely curved ones (a twisted tube) thousands. `bsp_pieces` gives up
+beyond ``max_cells`` and the caller falls back to an approximate decomposer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import ConvexHull, QhullError
+
+from sim.mesh import TriMesh, convex_hull, parity_inside
+
+Points = NDArray[np.float64]
+
+#: Oblique ray directions for the inside test (majority of three).
+_RAYS = (
+    (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
+    (-0.6123, 0.2711, 0.7428),
+    (0.3371, -0.8563, 0.3912),
+)
+
+
+#: More directions for open meshes, spread over the sphere (a golden-angle spiral, 15 of them).
+_OPEN_RAYS = tuple(
+    (
+        math.sqrt(1.0 - z * z) * math.cos(2.399963229728653 * k + 0.1),
+        math.sqrt(1.0 - z * z) * math.sin(2.399963229728653 * k + 0.1),
+        z,
+    )
+    for k, z in enumerate(1.0 - (2.0 * i + 1.0) / 15.0 for i in range(15))
+)
+
+
+class TooManyCellsError(Exception):
+    """The partition grew past its cell limit (the mesh is too finely curved for an exact cut)."""
+
+
+@dataclass(frozen=True)
+class BspResult:
+    """An exact convex decomposition.
+
+    Attributes:
+        pieces: Convex pieces (closed hull meshes) whose union is the solid.
+        volume: The solid's volume, the sum of the pieces' [scene units^3].
+        cells: Leaf cells of the partition (inside and outside).
+        inside_cells: Leaf cells found inside, before merging.
+    """
+
+    pieces: tuple[TriMesh, ...]
+    volume: float
+    cells: int
+    inside_cells: int
+
+
+def _hull(points: Points) -> tuple[Points, float] | None:
+    try:
+        h = ConvexHull(points)
+    except (QhullError, ValueError):
+        return None
+    return points[h.vertices], float(h.volume)
+
+
+def _plane(poly: Points) -> tuple[Points, float]:
+    """Unit normal and offset of a planar polygon (Newell's method)."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    n = np.array(
+        [
+            np.sum((a[:, 1] - b[:, 1]) * (a[:, 2] + b[:, 2])),
+            np.sum((a[:, 2] - b[:, 2]) * (a[:, 0] + b[:, 0])),
+            np.sum((a[:, 0] - b[:, 0]) * (a[:, 1] + b[:, 1])),
+        ]
+    )
+    n /= np.linalg.norm(n)
+    return n, float(n @ poly.mean(axis=0))
+
+
+def _split_polygon(poly: Points, n: Points, d: float, eps: float) -> tuple[Points | None, Points | None]:
+    """The parts of ``poly`` in front of and behind the plane; (None, None) when it lies in the plane."""
+    s = poly @ n - d
+    front = s > eps
+    back = s < -eps
+    if not back.any():
+        return (poly, None) if front.any() else (None, None)
+    if not front.any():
+        return None, poly
+    fr: list[Points] = []
+    bk: list[Points] = []
+    m = len(poly)
+    for i in range(m):
+        j = (i + 1) % m
+        if s[i] >= -eps:
+            fr.append(poly[i])
+        if s[i] <= eps:
+            bk.append(poly[i])
+        if (front[i] and back[j]) or (back[i] and front[j]):
+            x = poly[i] + (poly[j] - poly[i]) * (s[i] / (s[i] - s[j]))
+            fr.append(x)
+            bk.append(x)
+    return (np.array(fr) if len(fr) >= 3 else None), (np.array(bk) if len(bk) >= 3 else None)
+
+
+def _split_cell(points: Points, n: Points, d: float, eps: float) -> tuple[Points, Points]:
+    """The vertex sets of a convex cell's two halves (hull of each side plus the cross-section)."""
+    s = points @ n - d
+    front = points[s >= -eps]
+    back = points[s <= eps]
+    i = np.flatnonzero(s > eps)
+    j = np.flatnonzero(s < -eps)
+    if len(i) and len(j):
+        a = points[i][:, None, :]
+        b = points[j][None, :, :]
+        sa = s[i][:, None, None]
+        sb = s[j][None, :, None]
+        cut = (a + (b - a) * (sa / (sa - sb))).reshape(-1, 3)
+        front = np.vstack([front, cut])
+        back = np.vstack([back, cut])
+    return front, back
+
+
+def _choose_plane(
+    polys: list[Points], areas: NDArray[np.float64], eps: float, rng: np.random.Generator
+) -> tuple[Points, float]:
+    """The splitting plane: of a few candidate faces' planes, the one that cuts the fewest others.
+
+    A plane that cuts no other face (a face of a convex region) is free: it
+    carves the cell without fragmenting anything. Candidates are the largest
+    faces (by their original triangle's area) and a few at random.
+    """
+    verts = np.concatenate(polys)
+    starts = np.cumsum([0] + [len(p) for p in polys[:-1]])
+    largest = np.argsort(-areas)[:4]
+    extra = rng.choice(len(polys), size=min(len(polys), 8), replace=False)
+    best: tuple[int, float, Points, float] | None = None
+    for c in dict.fromkeys(int(i) for i in (*largest, *extra)):
+        n, d = _plane(polys[c])
+        s = verts @ n - d
+        hi = np.maximum.reduceat(s, starts)
+        lo = np.minimum.reduceat(s, starts)
+        cuts = int(np.sum((hi > eps) & (lo < -eps)))
+        if best is None or (cuts, -areas[c]) < (best[0], best[1]):
+            best = (cuts, -float(areas[c]), n, d)
+        if cuts == 0:
+            break
+    assert best is not None
+    return best[2], best[3]
+
+
+def bsp_cells(mesh: TriMesh, *, max_cells: int = 4000, seed: int = 0) -> tuple[list[Points], list[float]]:
+    """Leaf cells (vertex sets) of the autopartition of ``mesh``'s faces, and their volumes.
+
+    Raises:
+        TooManyCellsError: more than ``max_cells`` leaves would be needed.
+    """
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    size = float(np.max(hi - lo))
+    pad = 0.01 * size + 1e-9
+    lo, hi = lo - pad, hi + pad
+    eps = 1e-9 * max(size, 1e-9) * 100.0
+    tri = v[np.asarray(mesh.faces, dtype=np.int64)]
+    keep = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) > 1e-12 * max(size, 1e-9) ** 2
+    walls = _gap_walls(mesh, 2.0 * size)
+    box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    min_vol = 1e-12 * float(np.prod(hi - lo))
+    rng = np.random.default_rng(seed)
+    leaves: list[Points] = []
+    volumes: list[float] = []
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) / 2.0
+    polys0 = list(tri[keep]) + walls
+    areas0 = np.concatenate([area[keep], np.zeros(len(walls))])  # walls are tried after real faces
+    stack: list[tuple[Points, list[Points], NDArray[np.float64]]] = [(box, polys0, areas0)]
+    while stack:
+        cell, polys, areas = stack.pop()
+        if not polys:
+            hv = _hull(cell)
+            if hv is not None:
+                leaves.append(hv[0])
+                volumes.append(hv[1])
+            continue
+        if len(leaves) + len(stack) >= max_cells:
+            raise TooManyCellsError(f"more than {max_cells} cells")
+        n, d = _choose_plane(polys, areas, eps, rng)
+        front: list[Points] = []
+        back: list[Points] = []
+        front_area: list[float] = []
+        back_area: list[float] = []
+        for poly, ar in zip(polys, areas):
+            a, b = _split_polygon(poly, n, d, eps)
+            if a is not None:
+                front.append(a)
+                front_area.append(ar)
+            if b is not None:
+                back.append(b)
+                back_area.append(ar)
+        halves = _split_cell(cell, n, d, eps)
+        for half, inner, ar in zip(halves, (front, back), (front_area, back_area)):
+            hv = _hull(half)
+            if hv is not None and hv[1] > min_vol:
+                stack.append((hv[0], inner, np.asarray(ar, dtype=np.float64)))
+    return leaves, volumes
+
+
+def _inside(mesh: TriMesh, points: Points, *, closed: bool) -> NDArray[np.bool_]:
+    """Which points are inside: by ray parity, the majority of 3 rays on a closed mesh, of 15 on an open one.
+
+    Parity is exact on a closed surface whatever its windings (the windings of
+    real exports are not to be trusted: a repaired component can be wound
+    inside out in parts). Through a gap in an open surface it depends on the
+    ray, so more rays, spread over the sphere, vote.
+    """
+    if not closed:
+        votes = sum(parity_inside(mesh, points, direction=r).astype(int) for r in _OPEN_RAYS)
+        return np.asarray(2 * votes > len(_OPEN_RAYS))
+    votes = sum(parity_inside(mesh, points, direction=r).astype(int) for r in _RAYS)
+    return np.asarray(votes >= 2)
+
+
+def open_edges(faces: NDArray[np.int64]) -> list[tuple[int, int, int]]:
+    """Edges used by an odd number of faces (a gap's rim), each with one face that uses it."""
+    f = np.asarray(faces, dtype=np.int64)
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(len(f)), 3)
+    uniq, first, count = np.unique(e, axis=0, return_index=True, return_counts=True)
+    odd = count % 2 == 1
+    return [(int(a), int(b), int(owner[i])) for (a, b), i in zip(uniq[odd], first[odd])]
+
+
+def _gap_walls(mesh: TriMesh, size: float) -> list[Points]:
+    """Virtual walls where an open mesh lacks faces: through each open edge, across its face.
+
+    A gap (a missing side wall of a hole) leaves no face to cut along, so
+    the cells on both sides of it would merge; these walls cut there too.
+    They split cells but are no surface.
+    """
+    v = mesh.vertices
+    walls = []
+    for a, b, face in open_edges(mesh.faces):
+        t = v[mesh.faces[face]]
+        n = np.cross(t[1] - t[0], t[2] - t[0])
+        norm = float(np.linalg.norm(n))
+        if norm <= 0.0 or np.linalg.norm(v[b] - v[a]) <= 0.0:
+            continue
+        n = n / norm * size
+        walls.append(np.array([v[a] - n, v[b] - n, v[b] + n, v[a] + n]))
+    return walls
+
+
+def merge_convex(cells: list[Points], volumes: list[float], *, rel_tol: float = 1e-7) -> list[tuple[Points, float]]:
+    """Greedily merge touching convex cells whose union is convex (its hull adds no volume)."""
+    pieces = [(c, v) for c, v in zip(cells, volumes)]
+    total = sum(volumes)
+    merged = True
+    while merged and len(pieces) > 1:
+        merged = False
+        lo = np.array([p[0].min(axis=0) for p in pieces])
+        hi = np.array([p[0].max(axis=0) for p in pieces])
+        slack = 1e-7 * float(np.max(hi.max(axis=0) - lo.min(axis=0)))
+        order = np.argsort([-p[1] for p in pieces])
+        used: set[int] = set()
+        out: list[tuple[Points, float]] = []
+        for a in order:
+            a = int(a)
+            if a in used:
+                continue
+            pa, va = pieces[a]
+            touch = np.all((lo <= hi[a] + slack) & (hi >= lo[a] - slack), axis=1)
+            for b in np.argsort([-p[1] for p in pieces]):
+                b = int(b)
+                if b == a or b in used or not touch[b]:
+                    continue
+                pb, vb = pieces[b]
+                hv = _hull(np.vstack([pa, pb]))
+                if hv is not None and hv[1] <= va + vb + rel_tol * max(total, 1e-300):
+                    pa, va = hv
+                    used.add(b)
+                    merged = True
+                    lo[a], hi[a] = pa.min(axis=0), pa.max(axis=0)
+                    touch = np.all((lo <= hi[a] + slack) & (hi >= lo[a] - slack), axis=1)
+            used.add(a)
+            out.append((pa, va))
+        pieces = out
+    return pieces
+
+
+def bsp_pieces(mesh: TriMesh, *, max_cells: int = 4000) -> BspResult:
+    """The solid bounded by ``mesh``'s faces, cut exactly into merged convex pieces.
+
+    Raises:
+        TooManyCellsError: the partition would need more than ``max_cells`` cells.
+    """
+    mesh = surface(mesh)
+    cells, volumes = bsp_cells(mesh, max_cells=max_cells)
+    centres = np.array([_interior_point(c) for c in cells])
+    inside = _inside(mesh, centres, closed=not open_edges(mesh.faces))
+    kept = [c for c, k in zip(cells, inside) if k]
+    kept_vol = [v for v, k in zip(volumes, inside) if k]
+    merged = merge_convex(kept, kept_vol)
+    pieces = tuple(convex_hull(TriMesh(p, np.zeros((0, 3), dtype=np.int64))) for p, _ in merged)
+    return BspResult(pieces, float(sum(v for _, v in merged)), len(cells), len(kept))
+
+
+def surface(mesh: TriMesh) -> TriMesh:
+    """``mesh`` with coincident vertices merged and each face kept once, whatever its winding.
+
+    A double-sided export has every face twice; counted twice, every ray
+    would cross the surface an even number of times.
+    """
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    size = float(np.max(v.max(axis=0) - v.min(axis=0))) if len(v) else 1.0
+    _, first, inverse = np.unique(
+        np.round(v / (1e-9 * max(size, 1e-300))), axis=0, return_index=True, return_inverse=True
+    )
+    f = inverse.reshape(-1)[np.asarray(mesh.faces, dtype=np.int64)]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    _, keep = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    return TriMesh(v[first], f[np.sort(keep)])
+
+
+def _interior_point(cell: Points) -> Points:
+    """A point well inside a convex cell: its vertices' mean (never on a face for a full-dimensional cell)."""
+    return np.asarray(cell.mean(axis=0))

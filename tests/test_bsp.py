@@ -1,0 +1,113 @@
+"""The exact convex cut (sim.bsp) against analytic solids, on meshes as messy as real CAD exports."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.bsp import TooManyCellsError, bsp_pieces, open_edges, surface
+from sim.decompose import DecompositionSettings, decompose
+from sim.mesh import TriMesh, convex_inside, is_convex
+
+#: The plate: |x|, |y| <= 5, 0 <= z <= 1, with a square hole |x|, |y| < 1 through it.
+PLATE_VOLUME = 10.0 * 10.0 * 1.0 - 2.0 * 2.0 * 1.0
+
+
+def in_plate(p: np.ndarray) -> np.ndarray:
+    """The analytic plate with its hole (an independent model: no mesh, no parity)."""
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    frame = (np.abs(x) <= 5.0) & (np.abs(y) <= 5.0) & (z >= 0.0) & (z <= 1.0)
+    hole = (np.abs(x) < 1.0) & (np.abs(y) < 1.0)
+    return np.asarray(frame & ~hole)
+
+
+def plate(*, hole_walls: bool = True, double_sided: bool = True) -> TriMesh:
+    """The plate as a SketchUp export has it: a T-junction on one outer wall, every face twice.
+
+    Without ``hole_walls`` the hole's four side walls are missing (an open
+    mesh whose gap is the hole's rim).
+    """
+    outer = [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)]
+    inner = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+    v = [(x, y, z) for z in (0.0, 1.0) for x, y in (*outer, *inner)]  # 0-7 bottom, 8-15 top
+    v.append((5.0, 0.0, 1.0))  # 16: the T-junction on the top edge of the wall x = 5
+    faces: list[tuple[int, int, int]] = []
+    for k in range(4):  # top and bottom rings between the outer and inner squares
+        o0, o1, i0, i1 = k, (k + 1) % 4, 4 + k, 4 + (k + 1) % 4
+        faces += [(8 + o0, 8 + o1, 8 + i1), (8 + o0, 8 + i1, 8 + i0)]
+        faces += [(o0, i1, o1), (o0, i0, i1)]
+    for k in range(4):  # outer walls, outward; the wall x = 5 (k = 1) split at the T-junction
+        a, b = k, (k + 1) % 4
+        if k == 1:
+            faces += [(a, b, 16), (a, 16, 8 + a), (b, 8 + b, 16)]
+        else:
+            faces += [(a, b, 8 + b), (a, 8 + b, 8 + a)]
+    if hole_walls:
+        for k in range(4):  # the hole's walls face the hole
+            a, b = 4 + k, 4 + (k + 1) % 4
+            faces += [(a, 8 + b, b), (a, 8 + a, 8 + b)]
+    f = np.array(faces, dtype=np.int64)
+    if double_sided:
+        f = np.concatenate([f, f[:, ::-1]])
+    return TriMesh(np.array(v, dtype=np.float64), f)
+
+
+def covered(pieces: tuple[TriMesh, ...], pts: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(pts), dtype=bool)
+    for pc in pieces:
+        out |= convex_inside(pc, pts)
+    return out
+
+
+def samples(n: int = 20_000) -> np.ndarray:
+    return np.random.default_rng(5).uniform([-6.0, -6.0, -0.5], [6.0, 6.0, 1.5], size=(n, 3))
+
+
+def test_a_plate_with_a_hole_is_cut_exactly_into_few_convex_pieces() -> None:
+    cut = bsp_pieces(plate())
+    assert all(is_convex(p) for p in cut.pieces)
+    # exact: the pieces' volumes add up to the analytic solid's (no bulge, nothing lost) ...
+    assert cut.volume == pytest.approx(PLATE_VOLUME, rel=1e-9)
+    assert sum(p.volume for p in cut.pieces) == pytest.approx(PLATE_VOLUME, rel=1e-9)
+    # ... and they cover exactly the analytic plate, point by point
+    pts = samples()
+    assert np.array_equal(covered(cut.pieces, pts), in_plate(pts))
+    # a square frame is four convex bars at the least; merging keeps it near that
+    assert 4 <= len(cut.pieces) <= 8
+
+
+def test_a_hole_whose_side_walls_are_missing_stays_free() -> None:
+    mesh = plate(hole_walls=False)
+    assert open_edges(surface(mesh).faces)  # once each face is kept once, the hole's rims are the gap
+    cut = bsp_pieces(mesh)
+    pts = samples()
+    got = covered(cut.pieces, pts)
+    hole = (np.abs(pts[:, 0]) < 1.0) & (np.abs(pts[:, 1]) < 1.0) & (pts[:, 2] > 0.0) & (pts[:, 2] < 1.0)
+    assert not got[hole].any(), "the cut filled the hole"
+    assert np.array_equal(got, in_plate(pts))
+
+
+def l_prism() -> TriMesh:
+    """An L (arms 6 x 2 and 2 x 6) 2 thick: volume 40, two convex pieces at the least."""
+    import trimesh
+
+    outline = np.array([(0, 0), (6, 0), (6, 2), (2, 2), (2, 6), (0, 6)], dtype=np.float64)
+    tris = np.array([(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)], dtype=np.int64)
+    m = trimesh.creation.extrude_triangulation(outline, tris, 2.0)
+    return TriMesh(np.asarray(m.vertices, dtype=np.float64), np.asarray(m.faces, dtype=np.int64))
+
+
+def test_the_cut_gives_up_beyond_its_cell_limit_and_decompose_falls_back(tmp_path: Path) -> None:
+    mesh = l_prism()
+    with pytest.raises(TooManyCellsError):
+        bsp_pieces(mesh, max_cells=2)
+    dec = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2))
+    assert dec.method == "coacd" and not dec.cached
+    exact = decompose(mesh, DecompositionSettings(cache_dir=tmp_path))
+    assert exact.method == "bsp" and exact.excess == 0.0 and exact.missed == 0.0 and len(exact.pieces) == 2
+    assert exact.mesh_volume == pytest.approx(40.0, rel=1e-9)
+    again = decompose(mesh, DecompositionSettings(cache_dir=tmp_path))
+    assert again.cached and again.method == "bsp" and len(again.pieces) == 2
+    assert again.mesh_volume == pytest.approx(40.0, rel=1e-9)

@@ -336,3 +336,40 @@ def test_demo_without_rough_path_exits_1_with_report(tmp_path: Path, monkeypatch
     assert status == 1
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["success"] is False and "found no way" in report["failure"]["suggestion"]
+
+
+def test_the_3d_picture_cuts_the_obstacles_where_the_part_goes_so_the_hole_shows(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from review.picture import save_picture
+
+    # a plate at z = 0 with a 4 x 4 hole at the centre (four bars), and a back wall at y = -9 behind it all
+    bars = [((-6.0, 0.0, 0.0), (4.0, 10.0, 0.5)), ((6.0, 0.0, 0.0), (4.0, 10.0, 0.5))]
+    bars += [((0.0, -6.0, 0.0), (2.0, 4.0, 0.5)), ((0.0, 6.0, 0.0), (2.0, 4.0, 0.5))]
+    plate = ObstacleSpec("plate", tuple(BoxShape(h, c) for c, h in bars))
+    wall = ObstacleSpec("back", (BoxShape((10.0, 0.5, 10.0), (0.0, -9.5, 0.0)),))
+    part = PartSpec("peg", (BoxShape((0.5, 0.5, 0.5)),))
+    scene = SceneSpec(
+        name="drop",
+        params={},
+        space="se3",
+        bounds_low=(-10.0, -10.0, -10.0),
+        bounds_high=(10.0, 10.0, 10.0),
+        start=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 1.0),
+        goal=(0.0, 0.0, -5.0, 0.0, 0.0, 0.0, 1.0),
+        part=part,
+        obstacles=(plate, wall),
+    )
+    path = [(0.3 * (k % 2), 0.0, 5.0 - k, 0.0, 0.0, 0.0, 1.0) for k in range(11)]
+    out = tmp_path / "drop.png"
+    save_picture(out, scene, rough=path, seeds=[], path_configs=path)
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    colour = np.array([int(255 * c) for c in plate.color[:3]])
+    is_obstacle = np.all(np.abs(img - colour) <= 3, axis=2)
+    # the view is x-z (the path moves along z, wiggles in x); the plate is a band of obstacle colour ...
+    rows = np.flatnonzero(is_obstacle.sum(axis=1) > 0.3 * img.shape[1] * 0.5)
+    assert len(rows) > 0, "the plate is not drawn"
+    band = is_obstacle[rows]
+    # ... with a gap in the middle of it: the hole, not hidden by the back wall
+    middle = band[:, band.shape[1] // 2 - 3 : band.shape[1] // 2 + 3]
+    assert not middle.any(), "the hole is filled (the back wall or the hole's side bars are drawn over it)"

@@ -211,6 +211,46 @@ def _slices(scene: SceneSpec) -> list[PlanarSlice]:
     return out
 
 
+#: A corridor's half-width beyond the start-goal box, as a fraction of the part's radius.
+CORRIDOR_PAD = 0.5
+#: A corridor try's time, as a fraction of `VirtualUserParams.probe_timeout`.
+CORRIDOR_SHARE = 0.5
+
+
+def _straight_at_it(
+    scene: SceneSpec, params: VirtualUserParams, seed: int | None
+) -> tuple[SceneSpec, list[np.ndarray]] | None:
+    """A way found heading straight for the goal (`corridor`), relaxing step by step; None if none.
+
+    For SE(3) scene files and OMPL.app problems (Twistycool's hole lies
+    between start and goal): before any slice or room-wide search, a short
+    try in six dimensions near the line to the goal at each loosening.
+    """
+    if scene.space != "se3" or scene.source == "builtin":
+        return None
+    for level in range(len(params.part_margins)):
+        loose = loosen(scene, params, level)
+        lane = corridor(loose, CORRIDOR_PAD * loose.part.radius(loose.space))
+        with World(lane) as cw:
+            plan = plan_baseline(cw, timeout=CORRIDOR_SHARE * params.probe_timeout, seed=seed, simplify_time=0.5)
+        if plan.success:
+            return loose, [np.asarray(q) for q in plan.path]
+    return None
+
+
+def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
+    """``scene`` with the part's position bounded to the box around its start and goal, ``pad`` wider.
+
+    Where the way runs straight at the goal (a hole between start and goal),
+    a person heads for it and wiggles through, never searching the room.
+    """
+    k = len(scene.bounds_low)
+    start, goal = np.asarray(scene.start[:k]), np.asarray(scene.goal[:k])
+    low = np.maximum(scene.bounds_low, np.minimum(start, goal) - pad)
+    high = np.minimum(scene.bounds_high, np.maximum(start, goal) + pad)
+    return replace(scene, bounds_low=tuple(float(v) for v in low), bounds_high=tuple(float(v) for v in high))
+
+
 def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
     """A path through ``scene`` within about ``budget`` seconds (more when slices are tried), or None.
 
@@ -260,7 +300,10 @@ def capture(
     # like a person who relaxes more when stuck: loosen until a way is found
     route: list[np.ndarray] | None = None
     loose = scene
-    for level, budget in _attempts(scene, params):
+    straight = _straight_at_it(scene, params, seed)
+    if straight is not None:
+        loose, route = straight
+    for level, budget in [] if route is not None else _attempts(scene, params):
         loose = loosen(scene, params, level)
         route = _find_way(loose, budget, seed)
         if route is not None:

@@ -35,7 +35,10 @@ see `sim.decompose`). ``[benchmark]`` goes to ``SceneSpec.extra["benchmark"]``.
 from __future__ import annotations
 
 import configparser
+import hashlib
+import json
 import math
+import os
 import re
 import sys
 import time
@@ -45,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.decompose import Decomposition, DecompositionSettings, decompose
+from sim.decompose import CACHE_VERSION, Decomposition, DecompositionSettings, decompose, default_cache_dir
 from sim.errors import SceneError, finite_number
 from sim.footprint import footprint_prisms
 from sim.mesh import TriMesh, load_mesh
@@ -223,6 +226,116 @@ def mesh_pieces(
     return out
 
 
+#: Bumped when a whole mesh's cache entry changes meaning.
+MESH_CACHE_VERSION = 1
+
+
+def _mesh_key(path: Path, settings: DecompositionSettings, planar_half_height: float | None, centred: bool) -> str:
+    """A content hash of a mesh file's bytes and of everything that turns them into pieces."""
+    h = hashlib.sha256()
+    h.update(f"passage-mesh-v{MESH_CACHE_VERSION}-{CACHE_VERSION}:{planar_half_height!r}:{centred}:".encode())
+    h.update(f"{settings.method}:{settings.threshold!r}:{settings.resolution}:{settings.max_pieces}:".encode())
+    h.update(f"{settings.exact}:{settings.exact_cells}:".encode())
+    h.update(path.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def _store_mesh(file: Path, pieces: MeshPieces, centre: np.ndarray) -> None:
+    rep = pieces.repair
+    meta = {
+        "repair": {k: v for k, v in rep.summary().items() if k != "components"},
+        "decompositions": [
+            {
+                "method": d.method,
+                "mesh_volume": d.mesh_volume,
+                "hull_volume": d.hull_volume,
+                "key": d.key,
+                "excess": d.excess,
+                "missed": d.missed,
+                "pieces": len(d.pieces),
+            }
+            for d in pieces.decompositions
+        ],
+    }
+    arrays: dict[str, np.ndarray] = {"meta": np.array(json.dumps(meta)), "centre": centre}
+    for i, (comp, dec) in enumerate(zip(rep.components, pieces.decompositions)):
+        arrays[f"c{i}v"], arrays[f"c{i}f"] = comp.vertices, comp.faces
+        for k, pc in enumerate(dec.pieces):
+            arrays[f"c{i}p{k}v"], arrays[f"c{i}p{k}f"] = pc.vertices, pc.faces
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        tmp = file.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, file)
+    except OSError:
+        pass  # a read-only cache only costs time
+
+
+def _cached_mesh(file: Path) -> tuple[MeshPieces, np.ndarray] | None:
+    try:
+        with np.load(file) as data:
+            meta = json.loads(str(data["meta"]))
+            comps, decs = [], []
+            for i, d in enumerate(meta["decompositions"]):
+                comps.append(TriMesh(data[f"c{i}v"], data[f"c{i}f"]))
+                pcs = tuple(TriMesh(data[f"c{i}p{k}v"], data[f"c{i}p{k}f"]) for k in range(int(d["pieces"])))
+                decs.append(
+                    Decomposition(
+                        pcs,
+                        str(d["method"]),
+                        float(d["mesh_volume"]),
+                        float(d["hull_volume"]),
+                        True,
+                        str(d["key"]),
+                        float(d["excess"]),
+                        float(d["missed"]),
+                    )
+                )
+            rep = Repair(tuple(comps), **{k: int(v) for k, v in meta["repair"].items()})
+            return MeshPieces(rep, tuple(decs)), np.asarray(data["centre"], dtype=np.float64)
+    except Exception:  # a missing or broken entry is recomputed
+        return None
+
+
+def load_mesh_pieces(
+    path: Path,
+    field: str,
+    settings: DecompositionSettings,
+    *,
+    label: str,
+    planar_half_height: float | None = None,
+    centred: bool = False,
+) -> tuple[MeshPieces, np.ndarray]:
+    """A problem's mesh file as `MeshPieces`, whole from the cache when its bytes were seen before.
+
+    With ``centred`` (the robot) the mesh is moved so the mean of its distinct
+    vertices is the origin, as OMPL.app does; that mean is returned (zeros
+    otherwise). A cached load reads one file: no COLLADA parse, no repair, no cut.
+    """
+    if not path.is_file():
+        _load(path, field)  # raises the loader's own message (missing file, a folder, ...)
+    try:
+        key = _mesh_key(path, settings, planar_half_height, centred)
+    except OSError as e:
+        raise SceneError(f"{field}: cannot read mesh {str(path)!r}: {e.strerror or e}") from None
+    file = (settings.cache_dir or default_cache_dir()) / f"mesh-{key}.npz"
+    hit = _cached_mesh(file)
+    if hit is not None:
+        pieces, centre = hit
+        s = pieces.summary()
+        progress(f"{label}: cache hit: {s['components']} components {s['methods']}, {s['pieces']} pieces")
+        return hit
+    mesh = _load(path, field)
+    centre = np.zeros(3)
+    if centred:
+        # OMPL.app centres the robot at the mean of its distinct vertices
+        centre = np.unique(mesh.vertices, axis=0).mean(axis=0)
+        mesh = TriMesh(mesh.vertices - centre, mesh.faces)
+    pieces = mesh_pieces(mesh, settings, label=label, planar_half_height=planar_half_height)
+    _store_mesh(file, pieces, centre)
+    return pieces, centre
+
+
 def _stretch_z(mesh: TriMesh, middle: float, factor: float) -> TriMesh:
     v = mesh.vertices.copy()
     v[:, 2] = (v[:, 2] - middle) * factor
@@ -316,15 +429,14 @@ def load_ompl_app(
     world_path = (folder / problem["world"].strip()).resolve()
     robot_label = f"robot mesh {robot_path.name!r} of {path.name!r}"
     world_label = f"world mesh {world_path.name!r} of {path.name!r}"
-    robot = _load(robot_path, f"{where} [problem] robot")
-    world = _load(world_path, f"{where} [problem] world")
-    # OMPL.app centres the robot at the mean of its distinct vertices
-    centre = np.unique(robot.vertices, axis=0).mean(axis=0)
-    robot = TriMesh(robot.vertices - centre, robot.faces)
     settings = settings or DecompositionSettings()
     robot_h, world_h = (PLANAR_ROBOT_HALF_HEIGHT, PLANAR_OBSTACLE_HALF_HEIGHT) if planar else (None, None)
-    robot_pieces = mesh_pieces(robot, settings, label=robot_label, planar_half_height=robot_h)
-    world_pieces = mesh_pieces(world, settings, label=world_label, planar_half_height=world_h)
+    robot_pieces, centre = load_mesh_pieces(
+        robot_path, f"{where} [problem] robot", settings, label=robot_label, planar_half_height=robot_h, centred=True
+    )
+    world_pieces, _ = load_mesh_pieces(
+        world_path, f"{where} [problem] world", settings, label=world_label, planar_half_height=world_h
+    )
     decs: dict[str, Decomposition] = {f"robot_{i}": d for i, d in enumerate(robot_pieces.decompositions)}
     obstacles = []
     for i, dec in enumerate(world_pieces.decompositions):

@@ -312,6 +312,9 @@ def bsp_pieces(mesh: TriMesh, *, max_cells: int = 4000) -> BspResult:
         TooManyCellsError: the partition would need more than ``max_cells`` cells.
     """
     mesh = surface(mesh)
+    planes = distinct_planes(mesh)
+    if planes > max_cells // 2:  # each plane cuts at least one cell: give up before the work
+        raise TooManyCellsError(f"{planes} distinct face planes for at most {max_cells} cells")
     cells, volumes = bsp_cells(mesh, max_cells=max_cells)
     centres = np.array([_interior_point(c) for c in cells])
     inside = _inside(mesh, centres, closed=not open_edges(mesh.faces))
@@ -320,6 +323,22 @@ def bsp_pieces(mesh: TriMesh, *, max_cells: int = 4000) -> BspResult:
     merged = merge_convex(kept, kept_vol)
     pieces = tuple(convex_hull(TriMesh(p, np.zeros((0, 3), dtype=np.int64))) for p, _ in merged)
     return BspResult(pieces, float(sum(v for _, v in merged)), len(cells), len(kept))
+
+
+def distinct_planes(mesh: TriMesh) -> int:
+    """How many distinct planes the faces lie in (either orientation, to about 1e-6 of the mesh's size)."""
+    v = mesh.vertices
+    t = v[mesh.faces]
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    norm = np.linalg.norm(n, axis=1)
+    ok = norm > 0
+    n = n[ok] / norm[ok, None]
+    d = np.einsum("ij,ij->i", n, t[ok, 0])
+    flip = (n[:, 0] < 0) | ((n[:, 0] == 0) & ((n[:, 1] < 0) | ((n[:, 1] == 0) & (n[:, 2] < 0))))
+    n[flip], d[flip] = -n[flip], -d[flip]
+    size = float(np.max(v.max(axis=0) - v.min(axis=0))) if len(v) else 1.0
+    key = np.round(np.column_stack([n * 1e6, d / max(size, 1e-300) * 1e6]))
+    return len(np.unique(key, axis=0))
 
 
 def surface(mesh: TriMesh) -> TriMesh:

@@ -88,3 +88,18 @@ def test_zslot_virtual_user_twists_the_part_through_within_the_teleop_limit() ->
     # it went through the slot: the part passed the plate's plane
     xs = [s.q[0] for s in vu.samples]
     assert min(xs) < -5 and max(xs) > 5
+
+
+def test_the_corridor_bounds_the_position_to_the_start_goal_box_padded_within_the_scene() -> None:
+    from planner.virtual_user import corridor
+
+    scene = load_scene("lhole3d", {"radius": 5.0})
+    lane = corridor(scene, 4.0)
+    k = len(scene.bounds_low)
+    for q in (scene.start, scene.goal):
+        assert all(lo <= v <= hi for v, lo, hi in zip(q[:k], lane.bounds_low, lane.bounds_high))
+    for c in range(k):
+        want_lo = max(scene.bounds_low[c], min(scene.start[c], scene.goal[c]) - 4.0)
+        want_hi = min(scene.bounds_high[c], max(scene.start[c], scene.goal[c]) + 4.0)
+        assert lane.bounds_low[c] == pytest.approx(want_lo) and lane.bounds_high[c] == pytest.approx(want_hi)
+    assert lane.obstacles == scene.obstacles and lane.part == scene.part

@@ -46,7 +46,7 @@ METHODS: dict[str, str] = {
     "vhacd": "PyBullet's V-HACD",
 }
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 2
+CACHE_VERSION = 3
 
 
 @dataclass(frozen=True)

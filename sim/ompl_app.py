@@ -19,7 +19,11 @@ OMPL.app's conventions, reproduced here:
 
 * its mesh loader (Assimp) turns a ``Z_UP`` COLLADA file to Y-up:
   ``(x, y, z) -> (x, z, -y)``; ``Y_UP`` files (COLLADA's default) stay as they are;
-* the robot is centred at the mean of its (distinct) vertices, and the cfg
+* the robot is centred at the mean of its vertices as Assimp joins them
+  (``sceneCenter`` after ``JoinIdenticalVertices``: a corner counts once per
+  normal it has, as trimesh's loader joins them too; the mean of distinct
+  positions put Barriers' shipped solution 13 of 93 states in collision, this
+  one none), and the cfg
   poses place that centred robot: position, then a rotation of ``theta``
   [rad] about ``axis``;
 * a problem without ``start.z`` is planar: an SE(2) scene with
@@ -227,7 +231,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 1
+MESH_CACHE_VERSION = 2
 
 
 def _mesh_key(path: Path, settings: DecompositionSettings, planar_half_height: float | None, centred: bool) -> str:
@@ -308,8 +312,8 @@ def load_mesh_pieces(
 ) -> tuple[MeshPieces, np.ndarray]:
     """A problem's mesh file as `MeshPieces`, whole from the cache when its bytes were seen before.
 
-    With ``centred`` (the robot) the mesh is moved so the mean of its distinct
-    vertices is the origin, as OMPL.app does; that mean is returned (zeros
+    With ``centred`` (the robot) the mesh is moved so the mean of its
+    vertices as loaded (position and normal joined) is the origin, as OMPL.app does; that mean is returned (zeros
     otherwise). A cached load reads one file: no COLLADA parse, no repair, no cut.
     """
     if not path.is_file():
@@ -328,8 +332,8 @@ def load_mesh_pieces(
     mesh = _load(path, field)
     centre = np.zeros(3)
     if centred:
-        # OMPL.app centres the robot at the mean of its distinct vertices
-        centre = np.unique(mesh.vertices, axis=0).mean(axis=0)
+        # OMPL.app centres the robot at the mean of its vertices joined by position and normal
+        centre = mesh.vertices.mean(axis=0)
         mesh = TriMesh(mesh.vertices - centre, mesh.faces)
     pieces = mesh_pieces(mesh, settings, label=label, planar_half_height=planar_half_height)
     _store_mesh(file, pieces, centre)

@@ -373,3 +373,33 @@ def test_the_3d_picture_cuts_the_obstacles_where_the_part_goes_so_the_hole_shows
     # ... with a gap in the middle of it: the hole, not hidden by the back wall
     middle = band[:, band.shape[1] // 2 - 3 : band.shape[1] // 2 + 3]
     assert not middle.any(), "the hole is filled (the back wall or the hole's side bars are drawn over it)"
+
+
+def test_the_robot_is_centred_as_assimp_joins_its_vertices_position_and_normal(tmp_path: Path) -> None:
+    import collada
+
+    from sim.decompose import DecompositionSettings
+    from sim.ompl_app import load_mesh_pieces
+
+    # a double-sided square pyramid: a corner appears once per normal it has (the apex 4 x 2, the
+    # base corners 3 x 2), so that mean is not the distinct one
+    pyramid = trimesh.convex.convex_hull(np.array([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0), (0, 0, 2.0)]))
+    soup = double_sided(pyramid)
+    write_dae(tmp_path / "robot.dae", soup, z_up=False)
+    rows = [
+        np.hstack([p.vertex[p.vertex_index].reshape(-1, 3), p.normal[p.normal_index].reshape(-1, 3)])
+        for g in collada.Collada(str(tmp_path / "robot.dae")).geometries
+        for p in g.primitives
+    ]
+    joined = np.unique(np.round(np.concatenate(rows), 6), axis=0)  # Assimp's JoinIdenticalVertices
+    listed = joined[:, :3].mean(axis=0)
+    distinct = np.unique(np.asarray(soup.vertices), axis=0).mean(axis=0)
+    assert np.linalg.norm(listed - distinct) > 0.05  # the two conventions differ here
+    settings = DecompositionSettings(cache_dir=tmp_path / "cache")
+    pieces, centre = load_mesh_pieces(tmp_path / "robot.dae", "robot", settings, label="robot", centred=True)
+    assert np.allclose(centre, listed, atol=1e-5)
+    # the pieces are the pyramid moved by that centre: its box shifted
+    lo = np.min([p.vertices.min(axis=0) for d in pieces.decompositions for p in d.pieces], axis=0)
+    assert np.allclose(lo, np.asarray(soup.vertices).min(axis=0) - listed, atol=1e-5)
+    again, centre2 = load_mesh_pieces(tmp_path / "robot.dae", "robot", settings, label="robot", centred=True)
+    assert all(d.cached for d in again.decompositions) and np.allclose(centre2, listed)

@@ -80,10 +80,15 @@ def measure_check_rate(scene: str, scene_params: tuple[tuple[str, float], ...], 
     high = np.asarray(spec.bounds_high, dtype=np.float64)
     with World(spec) as world:
         raw, wrapped = _rates(world, list(_random_configs(rng, spec, low, high, samples)))
-        # near: the part origin within one part radius of the obstacles along x (the wall for lhole)
+        # near: the part origin within one part radius, along x, of the obstacles' middle
+        # (lhole's wall at x = 0); the whole bounds if that misses them
+        corners = np.concatenate([s.corners() for ob in spec.obstacles for s in ob.shapes])
+        middle = float(corners[:, 0].min() + corners[:, 0].max()) / 2.0
         near_low, near_high = low.copy(), high.copy()
-        near_low[0] = max(low[0], -world.part_radius)
-        near_high[0] = min(high[0], world.part_radius)
+        near_low[0] = max(low[0], middle - world.part_radius)
+        near_high[0] = min(high[0], middle + world.part_radius)
+        if near_low[0] >= near_high[0]:
+            near_low, near_high = low.copy(), high.copy()
         raw_near, wrapped_near = _rates(world, list(_random_configs(rng, spec, near_low, near_high, samples)))
     radius = float(dict(scene_params).get("radius", math.nan))
     return CheckRate(radius, raw, wrapped, samples, raw_near, wrapped_near)

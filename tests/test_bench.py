@@ -202,3 +202,29 @@ def test_a_worker_that_always_dies_gives_a_failed_row_not_a_crash(monkeypatch: p
     seen: list[BenchRow] = []
     rows = run_local(tasks, 1, seen.append, die_always_initializer)
     assert seen == rows and not rows[0].success and "died 2 times" in rows[0].error
+
+
+def test_the_check_rate_samples_near_obstacles_that_are_far_from_the_origin(tmp_path: Path) -> None:
+    from bench.rates import measure_check_rate
+
+    # a room like OMPL.app's: bounds x in [50, 150], a wall at x = 100, nothing near x = 0
+    (tmp_path / "far.toml").write_text(
+        """space = "se3"
+start = [60.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+goal = [140.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+[bounds]
+low = [50.0, -20.0, -20.0]
+high = [150.0, 20.0, 20.0]
+[part]
+name = "cube"
+[[part.shapes]]
+box = [1.0, 1.0, 1.0]
+[[obstacles]]
+name = "wall"
+[[obstacles.shapes]]
+box = [1.0, 5.0, 5.0]
+position = [100.0, 0.0, 0.0]
+"""
+    )
+    rate = measure_check_rate(str(tmp_path / "far.toml"), (), samples=50)
+    assert rate.samples == 50 and rate.raw_near_per_s > 0 and rate.world_near_per_s > 0

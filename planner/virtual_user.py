@@ -213,29 +213,8 @@ def _slices(scene: SceneSpec) -> list[PlanarSlice]:
 
 #: A corridor's half-width beyond the start-goal box, as a fraction of the part's radius.
 CORRIDOR_PAD = 0.5
-#: A corridor try's time, as a fraction of `VirtualUserParams.probe_timeout`.
-CORRIDOR_SHARE = 0.5
-
-
-def _straight_at_it(
-    scene: SceneSpec, params: VirtualUserParams, seed: int | None
-) -> tuple[SceneSpec, list[np.ndarray]] | None:
-    """A way found heading straight for the goal (`corridor`), relaxing step by step; None if none.
-
-    For SE(3) scene files and OMPL.app problems (Twistycool's hole lies
-    between start and goal): before any slice or room-wide search, a short
-    try in six dimensions near the line to the goal at each loosening.
-    """
-    if scene.space != "se3" or scene.source == "builtin":
-        return None
-    for level in range(len(params.part_margins)):
-        loose = loosen(scene, params, level)
-        lane = corridor(loose, CORRIDOR_PAD * loose.part.radius(loose.space))
-        with World(lane) as cw:
-            plan = plan_baseline(cw, timeout=CORRIDOR_SHARE * params.probe_timeout, seed=seed, simplify_time=0.5)
-        if plan.success:
-            return loose, [np.asarray(q) for q in plan.path]
-    return None
+#: A corridor try's time, as a fraction of the attempt's budget (the slices then get the budget again).
+CORRIDOR_SHARE = 1.0
 
 
 def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
@@ -254,10 +233,20 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
 def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
     """A path through ``scene`` within about ``budget`` seconds (more when slices are tried), or None.
 
-    Like a person, the user first keeps an SE(3) part in a plane: flat and
-    turning about the vertical, then held a quarter turn otherwise or slid in
-    an upright plane (a short try each); only then in all six dimensions.
+    Like a person, the user first heads straight for the goal: in an SE(3)
+    scene file or OMPL.app problem, six dimensions but the position bounded
+    to the box around start and goal (`corridor`; Twistycool's hole lies on
+    that line). Then it keeps the part in a plane: flat and turning about the
+    vertical, then held a quarter turn otherwise or slid in an upright plane
+    (a short try each); only then all six dimensions in the whole scene.
+    An attempt can so take up to twice ``budget``.
     """
+    if scene.space == "se3" and scene.source != "builtin":
+        lane = corridor(scene, CORRIDOR_PAD * scene.part.radius(scene.space))
+        with World(lane) as cw:
+            plan = plan_baseline(cw, timeout=CORRIDOR_SHARE * budget, seed=seed, simplify_time=0.5)
+        if plan.success:
+            return [np.asarray(q) for q in plan.path]
     for k, cut in enumerate(_slices(scene)):
         with World(cut.scene) as fw:
             if not (fw.is_valid(cut.scene.start) and fw.is_valid(cut.scene.goal)):
@@ -300,10 +289,7 @@ def capture(
     # like a person who relaxes more when stuck: loosen until a way is found
     route: list[np.ndarray] | None = None
     loose = scene
-    straight = _straight_at_it(scene, params, seed)
-    if straight is not None:
-        loose, route = straight
-    for level, budget in [] if route is not None else _attempts(scene, params):
+    for level, budget in _attempts(scene, params):
         loose = loosen(scene, params, level)
         route = _find_way(loose, budget, seed)
         if route is not None:

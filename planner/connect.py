@@ -22,11 +22,19 @@ Edge = tuple[tuple[float, ...], tuple[float, ...]]
 class ConnectParams:
     """How neighbouring seeds are connected.
 
+    An attempt's length is counted in collision checks (the world's
+    signed-distance queries), so that a plan's outcome for a given seed does
+    not depend on how loaded the machine is; the time limits are only a cap
+    that a slow machine reaches first.
+
     Attributes:
-        time_limit: RRTConnect's time limit per attempt [s].
-        quick_time_limit: The time limit of the pipeline's first attempt at a
-            pair it can still re-seed from the user's samples [s]; a pair that
-            is not joined this fast is re-seeded, which beats a longer search.
+        check_limit: RRTConnect's budget per attempt [collision checks].
+        quick_check_limit: The budget of the pipeline's first attempt at a
+            pair it can still re-seed from the user's samples [collision
+            checks]; a pair that is not joined this fast is re-seeded, which
+            beats a longer search.
+        time_limit: Wall-clock cap per attempt [s].
+        quick_time_limit: Wall-clock cap of the quick attempt [s].
         retries: How many times a failed pair is split at a retracted
             midpoint and retried (recursively).
         range_factor: RRTConnect's range is this times the pair's distance,
@@ -36,19 +44,21 @@ class ConnectParams:
         keep_trees: Keep both trees of every attempt (for the review log); the
             pipeline turns it off when it has no logger.
         escalations: After every other rescue failed, the pipeline searches
-            the pair again, doubling the time limit this many times, then at
-            that limit until its budget is spent.
+            the pair again, doubling the attempt's budget (and cap) this many
+            times, then at that budget until the segment's budget is spent.
         tube: Radii [scene units] of the tubes around the user's path between
             the two seeds that a pair with a guide is searched in first, narrow
             to wide, and only when all fail is the whole scene searched. The
-            time limit is shared: half for the whole scene, the rest for the
-            tubes in equal parts. Empty: the whole scene at once.
+            attempt's budget is shared: half for the whole scene, the rest for
+            the tubes in equal parts. Empty: the whole scene at once.
         whole_scene: Search the whole scene after the tubes (off: only the
             tubes, for probes that ask whether the user's way is open).
     """
 
-    time_limit: float = 0.3
-    quick_time_limit: float = 0.05
+    check_limit: int = 4000
+    quick_check_limit: int = 600
+    time_limit: float = 2.0
+    quick_time_limit: float = 0.3
     retries: int = 2
     range_factor: float = 1.0
     min_range: float = 2.0
@@ -62,6 +72,10 @@ class ConnectParams:
         if not (self.time_limit > 0 and self.quick_time_limit > 0):
             raise ParameterError(
                 f"connection time limits must be > 0, got {self.time_limit} and {self.quick_time_limit}"
+            )
+        if self.check_limit < 1 or self.quick_check_limit < 1:
+            raise ParameterError(
+                f"connection check limits must be >= 1, got {self.check_limit} and {self.quick_check_limit}"
             )
         if self.retries < 0 or self.escalations < 0:
             raise ParameterError("connection retries and escalations must be >= 0")
@@ -189,6 +203,34 @@ def _near_subsets(near: tuple[np.ndarray, float], pa: np.ndarray, pb: np.ndarray
 
 
 @dataclass(frozen=True)
+class Stop:
+    """Where a search stops: a wall-clock time, a count of the world's collision checks, whichever comes first.
+
+    Attributes:
+        deadline: ``time.perf_counter()`` value (None: no time limit).
+        checks: ``World.collision_checks`` value (None: no count limit).
+    """
+
+    deadline: float | None = None
+    checks: int | None = None
+
+    def reached(self, world_checks: int) -> bool:
+        """Whether either limit is reached, the world having made ``world_checks`` checks so far."""
+        return (self.deadline is not None and time.perf_counter() >= self.deadline) or (
+            self.checks is not None and world_checks >= self.checks
+        )
+
+    def cut(self, seconds: float, checks: int, world_checks: int) -> Stop:
+        """An attempt's own stop: ``seconds`` and ``checks`` from now, never past this stop."""
+        deadline = time.perf_counter() + seconds
+        end = world_checks + checks
+        return Stop(
+            deadline if self.deadline is None else min(deadline, self.deadline),
+            end if self.checks is None else min(end, self.checks),
+        )
+
+
+@dataclass(frozen=True)
 class _Attempt:
     success: bool
     path: list[tuple[float, ...]]
@@ -202,10 +244,11 @@ def _rrtconnect(
     ctx: OmplContext,
     q_a: ConfigLike,
     q_b: ConfigLike,
-    time_limit: float,
+    stop: Stop,
     params: ConnectParams,
     near: tuple[np.ndarray, float] | None = None,
 ) -> _Attempt:
+    """One RRTConnect search from ``q_a`` to ``q_b`` until ``stop`` (checked every iteration)."""
     ss = ctx.setup
     ss.clear()
     ss.setStartAndGoalStates(ctx.to_state(q_a), ctx.to_state(q_b))
@@ -214,7 +257,10 @@ def _rrtconnect(
         "rrtconnect", range_=min(params.max_range, max(params.min_range, params.range_factor * dist))
     )
     ss.setPlanner(planner)
-    ss.solve(float(time_limit))
+    world = ctx.world
+    ptc = ob.PlannerTerminationCondition(lambda: stop.reached(world.collision_checks))
+    ss.solve(ptc)
+    del ptc
     exact = bool(ss.haveExactSolutionPath())
     pd = ob.PlannerData(ctx.si)
     planner.getPlannerData(pd)
@@ -266,6 +312,7 @@ def connect(
     *,
     retraction: RetractionParams | None = None,
     deadline: float | None = None,
+    check_deadline: int | None = None,
     guide: np.ndarray | None = None,
 ) -> Connection:
     """Connect two seeds: the straight motion if it is valid, else RRTConnect with retries.
@@ -286,7 +333,10 @@ def connect(
         params: Time limits and retries.
         rng: Randomness for the midpoint retraction.
         retraction: Parameters for the midpoint retraction.
-        deadline: ``time.perf_counter()`` value past which no new attempt starts.
+        deadline: ``time.perf_counter()`` value past which no new attempt
+            starts (and each one is cut to it).
+        check_deadline: ``world.collision_checks`` value past which no new
+            attempt starts (and each one is cut to it): the segment's budget.
         guide: Rough-path configurations from ``q_a``'s sample to ``q_b``'s (N x dim).
     """
     t0 = time.perf_counter()
@@ -305,8 +355,8 @@ def connect(
         tubes = (centres, blocked)
     try:
         return _connect_rec(
-            ctx, segment, qa, qb, params, rng, retraction or RetractionParams(), deadline, params.retries, t0,
-            tubes,
+            ctx, segment, qa, qb, params, rng, retraction or RetractionParams(), Stop(deadline, check_deadline),
+            params.retries, t0, tubes,
         )  # fmt: skip
     finally:
         ctx.set_tube(None)
@@ -317,7 +367,7 @@ def _search(
     qa: tuple[float, ...],
     qb: tuple[float, ...],
     params: ConnectParams,
-    deadline: float | None,
+    stop: Stop,
     tubes: tuple[np.ndarray, np.ndarray] | None,
 ) -> tuple[_Attempt, int, int, float | None]:
     """RRTConnect in each tube around the guide, then the whole scene, until one succeeds.
@@ -340,20 +390,19 @@ def _search(
     att: _Attempt | None = None
     whole = radii[-1] is None
     n_tubes = max(1, len(radii) - int(whole))
+    world = ctx.world
     for radius in radii:
-        if tries and deadline is not None and time.perf_counter() >= deadline:
+        if tries and stop.reached(world.collision_checks):
             break
-        # the time limit is shared: the whole scene gets half of it after tubes, the tubes the rest
+        # the budget is shared: the whole scene gets half of it after tubes, the tubes the rest
         share = 1.0 if len(radii) == 1 else (0.5 if radius is None else (1.0 - 0.5 * whole) / n_tubes)
-        limit = params.time_limit * share
-        if deadline is not None:
-            limit = min(limit, max(0.01, deadline - time.perf_counter()))
+        own = stop.cut(params.time_limit * share, max(1, int(params.check_limit * share)), world.collision_checks)
         if radius is None or centres is None:
             ctx.set_tube(None)
         else:  # a split pair's retracted midpoint may lie off the guide: its ends are always in the tube
             k = centres.shape[1]
             ctx.set_tube(np.vstack([centres, np.asarray(qa)[None, :k], np.asarray(qb)[None, :k]]), radius)
-        att = _rrtconnect(ctx, qa, qb, limit, params, near)
+        att = _rrtconnect(ctx, qa, qb, own, params, near)
         nodes += att.num_nodes
         tries += 1
         if att.success:
@@ -375,27 +424,26 @@ def _connect_rec(
     params: ConnectParams,
     rng: np.random.Generator,
     rparams: RetractionParams,
-    deadline: float | None,
+    stop: Stop,
     depth: int,
     t0: float,
     tubes: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Connection:
-    att, nodes0, tries0, tube = _search(ctx, qa, qb, params, deadline, tubes)
+    att, nodes0, tries0, tube = _search(ctx, qa, qb, params, stop, tubes)
     if att.success:
         return Connection(
             segment, qa, qb, True, tuple(att.path), False, nodes0, tries0, time.perf_counter() - t0,
             att.start_tree, att.goal_tree, tube=tube,
         )  # fmt: skip
-    out_of_time = deadline is not None and time.perf_counter() >= deadline
-    if depth > 0 and not out_of_time:
+    if depth > 0 and not stop.reached(ctx.world.collision_checks):
         world = ctx.world
         mid = interpolate(world.space, qa, qb, 0.5)
         r = retract(world, mid, rparams, rng)
         far = world.distance_bound(r.q, qa) < 1e-6 or world.distance_bound(r.q, qb) < 1e-6
         if r.success and not far:
-            left = _connect_rec(ctx, segment, qa, r.q, params, rng, rparams, deadline, depth - 1, t0, tubes)
+            left = _connect_rec(ctx, segment, qa, r.q, params, rng, rparams, stop, depth - 1, t0, tubes)
             if left.success:
-                right = _connect_rec(ctx, segment, r.q, qb, params, rng, rparams, deadline, depth - 1, t0, tubes)
+                right = _connect_rec(ctx, segment, r.q, qb, params, rng, rparams, stop, depth - 1, t0, tubes)
                 nodes = nodes0 + left.num_nodes + right.num_nodes
                 tries = tries0 + left.attempts + right.attempts
                 if right.success:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from planner.certificate import certify
-from planner.connect import Connection, ConnectParams, connect
+from planner.connect import Connection, ConnectParams, Stop, connect
 from planner.endpoints import ANCHOR_TOLERANCE, anchor_take, endpoint_gaps
 from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
@@ -42,16 +42,21 @@ class PipelineParams:
         deviation_limit: Largest deviation from the rough path a shortcut may
             add [scene units]; None means the recording's max penetration
             (at least 0.5).
-        time_budget: Overall limit [s] from the start of the plan: no
-            connection attempt starts after it and each one is cut to it, so
-            the plan ends with a failure report soon after (smoothing and the
-            dense check of a found path are not cut).
+        segment_checks: The budget of one segment's connection [collision
+            checks], all its attempts and re-seedings together: a pair of
+            seeds not joined within it is blocked, and the plan ends with its
+            failure. A count, not a time, so that whether a plan is found
+            does not depend on the machine's load (None: no count limit).
+        time_budget: Overall limit [s] from the start of the plan, a cap
+            for slow machines: no connection attempt starts after it and each
+            one is cut to it, so the plan ends with a failure report soon
+            after (smoothing and the dense check of a found path are not cut).
         deficit: How a failure's clearance deficit is searched (None: not
-            searched); when ``time_budget`` is at least three times its
-            budget, that much is kept free at the end of ``time_budget``
-            (connections stop that much earlier, at most 30 % of it), so a
-            failed plan still ends within the budget; a shorter plan keeps
-            nothing free, and the search gets only what is left.
+            searched); when ``time_budget`` is at least twice its budget,
+            that much is kept free at the end of ``time_budget`` (connections
+            stop that much earlier), so a failed plan still ends within the
+            budget on a slow machine; a shorter plan keeps nothing free, and
+            the search gets only what is left.
     """
 
     seeds: SeedParams = field(default_factory=SeedParams)
@@ -59,12 +64,15 @@ class PipelineParams:
     connect: ConnectParams = field(default_factory=ConnectParams)
     smoothing_window: int = 20
     deviation_limit: float | None = None
+    segment_checks: int | None = 40_000
     time_budget: float = 30.0
     deficit: DeficitParams | None = field(default_factory=DeficitParams)
 
     def __post_init__(self) -> None:
         if not self.time_budget > 0:
             raise ParameterError(f"time budget must be > 0 s, got {self.time_budget}")
+        if self.segment_checks is not None and self.segment_checks < 1:
+            raise ParameterError(f"segment check budget must be >= 1, got {self.segment_checks}")
         if self.smoothing_window < 2:
             raise ParameterError("smoothing window must be >= 2 vertices")
 
@@ -219,8 +227,8 @@ class InteractivePlanner:
         # the budget bounds the whole plan, retraction and a failure's deficit search included
         end = t0 + params.time_budget
         reserve = 0.0
-        if params.deficit is not None and params.time_budget >= 3.0 * params.deficit.budget:
-            reserve = min(params.deficit.budget, 0.3 * params.time_budget)
+        if params.deficit is not None and params.time_budget >= 2.0 * params.deficit.budget:
+            reserve = params.deficit.budget
         deadline = end - reserve
         connections: list[Connection] = []
         failure: Failure | None = None
@@ -238,10 +246,21 @@ class InteractivePlanner:
             # the trees are only for a logger to show: without one, a long failed search
             # is not followed by seconds of copying its vertices and edges into Python
             cparams = params.connect if not isinstance(log, NullLogger) else replace(params.connect, keep_trees=False)
-            quick = replace(cparams, retries=0, time_limit=cparams.quick_time_limit)
+            quick = replace(
+                cparams, retries=0, time_limit=cparams.quick_time_limit, check_limit=cparams.quick_check_limit
+            )
             same_sided: set[int] = set()
             spent_nodes = 0
+            # each segment's check budget starts at its first attempt (a re-seeded segment keeps its start)
+            budget_from: dict[int, int] = {}
+
+            def spent(check_end: int | None) -> bool:
+                """Whether the plan's time or the segment's checks are used up."""
+                return Stop(deadline, check_end).reached(world.collision_checks)
+
             while i < len(seeds) - 1:
+                budget_from.setdefault(i, world.collision_checks)
+                check_end = None if params.segment_checks is None else budget_from[i] + params.segment_checks
                 if time.perf_counter() >= deadline:
                     timed_out = Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0)
                     connections.append(timed_out)
@@ -252,7 +271,7 @@ class InteractivePlanner:
                 can_reseed = self._can_reseed(seeds[i], seeds[i + 1], reseeded) and time.perf_counter() < deadline
                 conn = connect(
                     ctx, i, seeds[i].q, seeds[i + 1].q, quick if can_reseed else cparams, self.rng,
-                    retraction=params.retraction, deadline=deadline, guide=guide(i),
+                    retraction=params.retraction, deadline=deadline, check_deadline=check_end, guide=guide(i),
                 )  # fmt: skip
                 if not conn.success and can_reseed:
                     extra = self._reseed(seeds[i], seeds[i + 1], configs, reseeded, deadline)
@@ -261,7 +280,7 @@ class InteractivePlanner:
                         seeds[i + 1 : i + 1] = extra
                         spent_nodes += conn.num_nodes  # counted, not logged: the segment is re-made
                         continue
-                if not conn.success and seeds[i + 1].sample_index not in same_sided and time.perf_counter() < deadline:
+                if not conn.success and seeds[i + 1].sample_index not in same_sided and not spent(check_end):
                     same_sided.add(seeds[i + 1].sample_index)
                     moved = self._same_side(seeds[i], seeds[i + 1], configs)
                     if moved is not None:
@@ -269,24 +288,24 @@ class InteractivePlanner:
                         seeds[i + 1] = moved
                         spent_nodes += conn.num_nodes
                         continue
-                if not conn.success and can_reseed:
+                if not conn.success and can_reseed and not spent(check_end):
                     conn = connect(
                         ctx, i, seeds[i].q, seeds[i + 1].q, cparams, self.rng,
-                        retraction=params.retraction, deadline=deadline, guide=guide(i),
+                        retraction=params.retraction, deadline=deadline, check_deadline=check_end, guide=guide(i),
                     )  # fmt: skip
-                # last resort while the budget lasts: the same pair with ever longer searches, then
-                # searches of the longest kind until the budget is spent (never an early give-up)
+                # last resort while the segment's budget lasts: the same pair with ever longer
+                # searches, then searches of the longest kind until the budget is spent
                 longer = cparams
                 doublings = 0
-                while not conn.success and time.perf_counter() < deadline:
+                while not conn.success and not spent(check_end):
                     if doublings < cparams.escalations:
-                        longer = replace(longer, time_limit=2.0 * longer.time_limit)
+                        longer = replace(longer, time_limit=2.0 * longer.time_limit, check_limit=2 * longer.check_limit)
                         doublings += 1
-                    log.log_text(f"segment {i}: searching again for {longer.time_limit:.2g} s per attempt")
+                    log.log_text(f"segment {i}: searching again, {longer.check_limit} checks per attempt")
                     spent_nodes += conn.num_nodes
                     conn = connect(
                         ctx, i, seeds[i].q, seeds[i + 1].q, longer, self.rng,
-                        retraction=params.retraction, deadline=deadline, guide=guide(i),
+                        retraction=params.retraction, deadline=deadline, check_deadline=check_end, guide=guide(i),
                     )  # fmt: skip
                 connections.append(conn)
                 log.log_connection(conn)

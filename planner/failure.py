@@ -6,10 +6,20 @@ user pushed into, the contact points, and how deep, positive), and at the
 trees' nearest pair, which the connection picks near the user's path. The
 clearance deficit is the smallest erosion of the part, per side, at which the
 same segment connects, searched down from the largest erosion on eroded copies of the part.
+
+The search is a continuation: the first probe plans the segment from the
+user's samples, and every later probe from the path the last successful
+probe found (a little thicker part, or a little narrower hole, is a small
+step away from it: its samples are shallow, their retraction is short and
+the neighbouring seeds join by straight motions). Near the threshold the
+passage closes to nothing, and a probe guided only by the user's deep
+samples would give up above it. Probes spend a count of collision checks,
+not seconds, so the value does not depend on the machine's load.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -24,6 +34,7 @@ from sim import ParameterError, World
 from sim.mesh import inradius_bound
 from sim.recording import Sample
 from sim.scenes import BUILTIN_SCENES, WALL_SPAN
+from sim.space import interpolate
 from sim.spec import BoxShape, SceneSpec
 
 #: Contacts within this distance [scene units] of the nearest pair count as blocking.
@@ -35,21 +46,39 @@ class DeficitParams:
     """How the clearance deficit is searched.
 
     Attributes:
-        tolerance: Bisection stops when the bracket is this narrow [scene units].
-        probe_budget: Time budget of each probe's plan [s].
-        budget: Longest time for the whole search [s], the part's erosion
-            first (two thirds of it, or all for scenes without a hole
+        tolerance: Bisection stops when the bracket is this narrow [scene
+            units]: the erosion per side, or the hole's half-width (the
+            opening's width is twice that).
+        first_checks: The segment budget [collision checks] (the pipeline's
+            ``segment_checks``) of a search's probes until one connects: they
+            plan from the user's samples, deep in the obstacles.
+        probe_checks: The segment budget [collision checks] of the probes
+            after that, each guided by the last successful probe's path: where
+            a way exists a small step away, these find it at once, so one that
+            spends this budget has most likely met a closed passage.
+        max_probes: Probes of each search (the erosion's, the opening's).
+        probe_budget: Wall-clock cap of each probe's plan [s].
+        budget: Wall-clock cap of the whole search [s], the part's erosion
+            first (half of it, or all for scenes without a hole
             parameter), then the opening.
     """
 
-    tolerance: float = 0.05
-    probe_budget: float = 2.0
-    budget: float = 8.0
+    tolerance: float = 0.025
+    first_checks: int = 30_000
+    probe_checks: int = 5000
+    max_probes: int = 16
+    probe_budget: float = 3.0
+    budget: float = 16.0
 
     def __post_init__(self) -> None:
         if not (self.tolerance > 0 and self.probe_budget > 0 and self.budget > 0):
             raise ParameterError("clearance deficit parameters must be > 0")
+        if self.first_checks < 1 or self.probe_checks < 1 or self.max_probes < 2:
+            raise ParameterError("clearance deficit needs check budgets >= 1 and max_probes >= 2")
 
+
+#: A failing probe bounds the deficit only if a success lies within this many tolerances above it.
+TRUST = 4.0
 
 #: A probe's eroded piece keeps at least this fraction of its inradius.
 PROBE_KEEP = 0.05
@@ -70,7 +99,9 @@ def has_opening(scene: SceneSpec) -> bool:
     return scene.source == "builtin" and scene.name in BUILTIN_SCENES and "radius" in scene.params
 
 
-def _smallest(connects: Callable[[float], bool], cap: float, tolerance: float, end: float) -> float | None:
+def _smallest(
+    connects: Callable[[float], bool], cap: float, tolerance: float, end: float, max_probes: int = 12
+) -> float | None:
     """The smallest change in (0, cap] at which ``connects`` holds, searched down from ``cap`` (None if not there).
 
     A probe that connects is quick and one that does not spends its whole
@@ -79,32 +110,105 @@ def _smallest(connects: Callable[[float], bool], cap: float, tolerance: float, e
     few failing probes when the answer is near ``cap``, as many as a
     bisection otherwise. ``cap`` gets a second probe when the first fails (a
     probe is a randomised search): without it there is no bracket at all.
+
+    A probe is a search with a budget, guided by the last success, so a
+    failure is no proof, least of all one far below that success. A failure
+    within ``TRUST x tolerance`` below a success is trusted; one farther
+    below brackets the bisection, and when the bracket has closed to that
+    width it is probed again from the success next to it: a success there
+    drops it (and every failure above the new success) and the search goes
+    on down. The search ends when the bracket is ``tolerance`` wide, its
+    lower end a trusted failure (or 0). At most ``max_probes`` probes, none started after ``end``
+    (``time.perf_counter()``). The value returned is always one at which
+    ``connects`` held.
     """
-    lo, hi = 0.0, cap
-    if not connects(hi) and (time.perf_counter() >= end or not connects(hi)):
-        return None
+    hi = cap
+    probes = 1
+    if not connects(hi):
+        probes += 1
+        if time.perf_counter() >= end or not connects(hi):
+            return None
     step = max(2.0 * tolerance, cap / 8.0)
-    while hi - lo > tolerance and time.perf_counter() < end:
-        x = hi - step if hi - step > lo else 0.5 * (lo + hi)
-        if connects(x):
-            hi, step = x, 2.0 * step
+    trust = TRUST * tolerance
+    fails: dict[float, bool] = {}  # value -> whether it is a trusted failure
+    while probes < max_probes and time.perf_counter() < end:
+        lo = max((f for f in fails if f < hi), default=0.0)
+        if lo > 0.0 and not fails[lo] and hi - lo <= trust:
+            x = lo  # the bracket's bound was a failure far from any success: try it again from close by
+        elif hi - lo <= tolerance:
+            break
         else:
-            lo, step = x, 0.5 * (hi - x)
+            x = hi - min(step, cap / 4.0) if hi - min(step, cap / 4.0) > lo else 0.5 * (lo + hi)
+        probes += 1
+        if connects(x):
+            # a failure dropped means the passage is narrow here: small steps on from it
+            hi, step = x, (trust if x in fails else 2.0 * step)
+            fails = {f: t for f, t in fails.items() if f < x}
+        else:
+            fails[x] = hi - x <= trust
+            step = 0.5 * (hi - x)
     return hi
 
 
-def _probe(scene: SceneSpec, samples: Sequence[Sample], seed: int, params: DeficitParams, end: float) -> bool:
-    """Whether the pipeline connects the blocked segment's samples in ``scene`` within a probe's budget."""
+#: Part travel [scene units] between the samples of a probe's path that guide the next probe.
+GUIDE_SPACING = 0.5
+
+
+#: A probe: the value tried, the samples that guide it, its segment budget [collision checks] -> its path or None.
+Probe = Callable[[float, Sequence[Sample], int], "list[Sample] | None"]
+
+
+def _continued(probe: Probe, samples: Sequence[Sample], params: DeficitParams) -> Callable[[float], bool]:
+    """Whether ``probe`` connects at a value, guided by the path of its last success.
+
+    Until a probe connects, the guide is ``samples`` (the user's) and the
+    probe's budget ``params.first_checks``; after, the last success's path
+    and ``params.probe_checks``.
+    """
+    guide: list[Sample] = list(samples)
+    continued = False
+
+    def connects(x: float) -> bool:
+        nonlocal guide, continued
+        found = probe(x, guide, params.probe_checks if continued else params.first_checks)
+        if found is None:
+            return False
+        guide, continued = found, True
+        return True
+
+    return connects
+
+
+def _probe(
+    scene: SceneSpec, samples: Sequence[Sample], seed: int, params: DeficitParams, end: float, checks: int
+) -> list[Sample] | None:
+    """The pipeline's path through the blocked segment in ``scene`` (None if it finds none within a probe's budget).
+
+    The path comes back as samples every `GUIDE_SPACING` of part travel, to guide the next probe.
+    """
     from planner.pipeline import InteractivePlanner, PipelineParams  # the pipeline imports this module
 
     budget = min(params.probe_budget, end - time.perf_counter())
     if budget <= 0:
-        return False
+        return None
     # the segment's seeds are the probe's start and goal
     probe = replace(scene, start=tuple(samples[0].q), goal=tuple(samples[-1].q))
+    pp = PipelineParams(time_budget=budget, deficit=None, segment_checks=checks)
     with World(probe) as w:
-        planner = InteractivePlanner(w, PipelineParams(time_budget=budget, deficit=None), seed=seed)
-        return planner.plan(samples).report.success
+        report = InteractivePlanner(w, pp, seed=seed).plan(samples).report
+        if not report.success:
+            return None
+        out = [samples[0]]
+        for a, b in zip(report.path[:-1], report.path[1:]):
+            n = max(1, math.ceil(w.distance_bound(a, b) / GUIDE_SPACING))
+            out.extend(
+                Sample(
+                    out[-1].t + 0.1, tuple(float(v) for v in interpolate(w.space, a, b, k / n)), 0.0, (0.0, 0.0, 0.0)
+                )
+                for k in range(1, n + 1)
+            )
+        out[-1] = replace(out[-1], q=tuple(samples[-1].q))
+        return out
 
 
 def clearance_deficit(
@@ -119,11 +223,15 @@ def clearance_deficit(
 
     Each probe erodes every convex piece of the part by ``d`` (the virtual
     user's loosening, down to `PROBE_KEEP` of a piece's inradius) and runs
-    the pipeline on the segment's ``samples`` (from one valid seed to the
-    other, the user's way in between) within ``params.probe_budget``. The
-    largest erosion is tried first, then smaller ones (`_smallest`). A probe
-    that fails may have missed a narrow way, so the value is an upper bound
-    within ``params.tolerance`` of where the pipeline finds one.
+    the pipeline from one valid seed of the segment to the other, guided by
+    the segment's ``samples`` (the user's way) until a probe connects and by
+    the last successful probe's path after that, within a count of collision
+    checks (``params.first_checks``, then ``params.probe_checks``). The
+    largest erosion is tried first, then smaller ones (`_smallest`). The
+    value is always an erosion at which a probe found a verified path: an
+    upper bound, within ``params.tolerance`` of the largest erosion at which
+    a probe that close to a success failed. On the L through the r2.2 hole it
+    lands within 0.05 above the analytic value (`tests/test_faithful.py`).
 
     Returns:
         The erosion, or None when even the largest erosion does not connect.
@@ -133,8 +241,11 @@ def clearance_deficit(
     if deadline is not None:
         end = min(end, deadline)
     return _smallest(
-        lambda d: _probe(shrink_part(scene, d, PROBE_KEEP), samples, seed, params, end),
-        max_erosion(scene), params.tolerance, end,
+        _continued(
+            lambda d, guide, checks: _probe(shrink_part(scene, d, PROBE_KEEP), guide, seed, params, end, checks),
+            samples, params,
+        ),
+        max_erosion(scene), params.tolerance, end, params.max_probes,
     )  # fmt: skip
 
 
@@ -166,8 +277,11 @@ def opening_deficit(
     if cap <= 0:
         return None
     grow = _smallest(
-        lambda g: _probe(builder({**scene.params, "radius": r + g}), samples, seed, params, end),
-        cap, params.tolerance, end,
+        _continued(
+            lambda g, guide, checks: _probe(builder({**scene.params, "radius": r + g}), guide, seed, params, end, checks),
+            samples, params,
+        ),
+        cap, params.tolerance, end, params.max_probes,
     )  # fmt: skip
     return None if grow is None else 2.0 * grow
 
@@ -245,7 +359,7 @@ def analyze_failure(
         seg_samples[-1] = replace(seg_samples[-1], q=tuple(connection.q_b))
         deficit = deficit or DeficitParams()
         start = time.perf_counter()
-        share = 2.0 / 3.0 * deficit.budget if has_opening(world.scene) else deficit.budget
+        share = 0.5 * deficit.budget if has_opening(world.scene) else deficit.budget
         end = start + deficit.budget if deadline is None else min(deadline, start + deficit.budget)
         lack = clearance_deficit(world.scene, seg_samples, seed, deficit, deadline=min(end, start + share))
         wider = opening_deficit(world.scene, seg_samples, seed, deficit, largest=2.0 * needed, deadline=end)

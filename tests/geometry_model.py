@@ -225,3 +225,18 @@ def path_penetration(path: Sequence[Config], radius: float, step: float = 0.01) 
             q = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * dyaw)
             worst = max(worst, penetration(q, radius))
     return worst
+
+
+def eroded_l_part(x: float, y: float, yaw: float, erosion: float) -> list[Array]:
+    """The L part's two arms with every face moved inwards by ``erosion``, placed at (x, y, yaw)."""
+    t = ARM / 2
+    long_arm = rect(0.0, 0.0, LONG_ARM / 2 - erosion, t - erosion)
+    short_arm = rect(LONG_ARM / 2 - t, -t + SHORT_ARM / 2, t - erosion, SHORT_ARM / 2 - erosion)
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    return [a @ rot.T + np.array([x, y]) for a in (long_arm, short_arm)]
+
+
+def polygons_penetration(part: Sequence[Array], radius: float) -> float:
+    """The deepest separating-axis overlap of ``part``'s convex polygons with the lhole walls (<= 0: free)."""
+    return max(_overlap_depth(a, w) for a in part for w in walls(radius))

@@ -87,10 +87,56 @@ ANALYTIC_DEFICIT = (4.5 - (4.4 - 3.5) / math.sqrt(2.0)) / 2.0  # ~1.932
 ANALYTIC_OPENING = 3.5 + 4.5 * math.sqrt(2.0) - 4.4  # ~5.46
 
 
+#: How close the deficits come to the geometry's: the search's bracket (0.025 per side, or in the hole's
+#: half-width), the probes' last success up to one more bracket above it, and below, what can slip between two
+#: checks of a motion (tolerance + resolution / 2 per side).
+DEFICIT_ABOVE = 0.05
+DEFICIT_BELOW = 0.03
+
+
+def _best_fit_at_the_hole(erosion: float) -> float:
+    """The least overlap (<= 0: free) of the eroded L with the r2.2 walls, its outer corner in the hole at 45 degrees."""
+    best = math.inf
+    for yaw in (-math.pi / 4, 3 * math.pi / 4):  # the two arms leave the hole on opposite sides
+        c, s = math.cos(yaw), math.sin(yaw)
+        corner = (13.5 - erosion, -2.25 + erosion)  # the L's outer corner in the part's frame
+        wx, wy = c * corner[0] - s * corner[1], s * corner[0] + c * corner[1]
+        for cx in np.arange(-0.5, 0.51, 0.25):
+            for cy in np.arange(-4.0, 4.001, 0.05):
+                part = gm.eroded_l_part(cx - wx, cy - wy, yaw, erosion)
+                best = min(best, gm.polygons_penetration(part, 2.2))
+    return best
+
+
+def test_the_analytic_passage_condition_agrees_with_the_separating_axis_model() -> None:
+    # the reference value of the deficit tests below, checked by the independent model: just above it the
+    # eroded L fits the hole at 45 degrees, just below it does not
+    assert _best_fit_at_the_hole(ANALYTIC_DEFICIT + 0.01) <= 0.0
+    assert _best_fit_at_the_hole(ANALYTIC_DEFICIT - DEFICIT_BELOW) > 0.0
+
+
+def test_the_deficit_search_is_not_stopped_by_a_failure_far_below_a_success() -> None:
+    from planner.failure import _smallest
+
+    # a model of the probes: a way exists from the threshold up, but a probe guided by a success farther than
+    # `reach` above it misses a way that is less than 0.3 wide (as the pipeline's probes near a closing passage)
+    for threshold, cap in ((1.932, 2.1375), (2.732, 7.62), (0.3, 7.62)):
+        last: list[float] = []
+
+        def connects(x: float, threshold: float = threshold, last: list[float] = last, reach: float = 0.5) -> bool:
+            ok = x >= threshold and not (last and last[-1] - x > reach and x < threshold + 0.3)
+            if ok:
+                last.append(x)
+            return ok
+
+        found = _smallest(connects, cap, 0.025, math.inf, max_probes=20)
+        assert found is not None and threshold <= found <= threshold + 0.025, (threshold, found)
+
+
 def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
     rec = load_recording(R22)
-    # budgets for a loaded machine: the search is about where and how much, not how fast
-    params = PipelineParams(time_budget=120.0, deficit=DeficitParams(probe_budget=8.0, budget=40.0))
+    # wall-clock caps far beyond what the counts need, so a loaded machine does not cut the search
+    params = PipelineParams(time_budget=120.0, deficit=DeficitParams(probe_budget=30.0, budget=60.0))
     rep = _plan(lhole22, list(rec.samples), seed=1, params=params)
     assert not rep.success
     f = rep.failure
@@ -103,13 +149,11 @@ def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -
     assert {i.obstacle for i in user} == {"wall_top", "wall_bottom"}
     assert all(i.depth > 0 for i in user)
     assert all(abs(i.point[0]) <= 3.5 + 1e-3 and abs(i.point[1]) < 6.0 for i in user)
-    # the deficit: never below what geometry allows, and found close to it
+    # the deficits: what the geometry says, within the search's tolerance (the opening in width: twice it)
     assert f.clearance_deficit is not None
-    assert ANALYTIC_DEFICIT - 0.02 <= f.clearance_deficit <= ANALYTIC_DEFICIT + 0.2, f.clearance_deficit
+    assert -DEFICIT_BELOW <= f.clearance_deficit - ANALYTIC_DEFICIT <= DEFICIT_ABOVE, f.clearance_deficit
     assert f.opening_deficit is not None
-    # the opening's search gets a third of the budget: never below the geometry, within its range (twice the
-    # user's 3.81 depth in radius) above it
-    assert ANALYTIC_OPENING - 0.05 <= f.opening_deficit <= 4.0 * 3.81 + 1e-6, f.opening_deficit
+    assert -2 * DEFICIT_BELOW <= f.opening_deficit - ANALYTIC_OPENING <= 2 * DEFICIT_ABOVE, f.opening_deficit
     assert "wall_top" in f.suggestion and "wall_bottom" in f.suggestion
     assert f"{2 * f.clearance_deficit:.2g} thinner" in f.suggestion
 

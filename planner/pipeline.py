@@ -42,6 +42,11 @@ class PipelineParams:
         deviation_limit: Largest deviation from the rough path a shortcut may
             add [scene units]; None means the recording's max penetration
             (at least 0.5).
+        smoothing_slack: How much farther from the rough path than the piece
+            it replaces a shortcut may go [scene units], by the corner and
+            the origin measure (None: only the limit), so that a take pushed
+            deep into one wall does not let shortcuts stray that far where
+            the user moved freely.
         segment_checks: The budget of one segment's connection [collision
             checks], all its attempts and re-seedings together: a pair of
             seeds not joined within it is blocked, and the plan ends with its
@@ -64,6 +69,7 @@ class PipelineParams:
     connect: ConnectParams = field(default_factory=ConnectParams)
     smoothing_window: int = 20
     deviation_limit: float | None = None
+    smoothing_slack: float | None = 0.5
     segment_checks: int | None = 40_000
     time_budget: float = 30.0
     deficit: DeficitParams | None = field(default_factory=DeficitParams)
@@ -73,6 +79,8 @@ class PipelineParams:
             raise ParameterError(f"time budget must be > 0 s, got {self.time_budget}")
         if self.segment_checks is not None and self.segment_checks < 1:
             raise ParameterError(f"segment check budget must be >= 1, got {self.segment_checks}")
+        if self.smoothing_slack is not None and not self.smoothing_slack >= 0:
+            raise ParameterError(f"smoothing slack must be >= 0, got {self.smoothing_slack}")
         if self.smoothing_window < 2:
             raise ParameterError("smoothing window must be >= 2 vertices")
 
@@ -328,7 +336,10 @@ class InteractivePlanner:
                 limit = params.deviation_limit
                 if limit is None:
                     limit = max(0.5, max_penetration)
-                smoothed = smooth_within(world, path, rough, limit=limit, window=params.smoothing_window)
+                slack = math.inf if params.smoothing_slack is None else params.smoothing_slack
+                smoothed = smooth_within(
+                    world, path, rough, limit=limit, window=params.smoothing_window, slack=slack
+                )  # fmt: skip
                 check = world.check_path(smoothed)
                 final = list(smoothed)
                 if not check.valid:  # never trade validity for smoothness

@@ -124,7 +124,12 @@ def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLi
 
 
 def shortcut(
-    world: World, path: Sequence[ConfigLike], rough: RoughPath | None = None, limit: float = math.inf
+    world: World,
+    path: Sequence[ConfigLike],
+    rough: RoughPath | None = None,
+    limit: float = math.inf,
+    *,
+    slack: float = math.inf,
 ) -> list[np.ndarray]:
     """Greedy shortcuts of a valid piecewise-straight path, checked by `World.check_motion`.
 
@@ -137,14 +142,33 @@ def shortcut(
     With a ``rough`` path, a jump also fails when its corner deviation from
     it exceeds ``limit``, however far the piece it replaces was: a detour
     beyond the limit is cut only by jumps within it, never traded for
-    another one.
+    another one. With a finite ``slack`` it also fails when its deviation,
+    by the corner or by the origin measure, exceeds the largest of the
+    piece it replaces by more than ``slack``: a shortcut may straighten the
+    path, not take it away from where the user moved (a limit set by the
+    user's deepest push would otherwise let a jump stray that far in free
+    space too).
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     out = cfgs[:1]
     i, n = 0, len(cfgs)
+    local = rough is not None and math.isfinite(slack)
+    # each motion's deviation (corner, origin), for the pieces a jump replaces
+    own = [rough.deviation([a, b]) for a, b in zip(cfgs[:-1], cfgs[1:])] if local and rough is not None else []
 
     def far(a: int, b: int) -> bool:
-        return rough is not None and rough.deviation([cfgs[a], cfgs[b]], origin=False)["max"] > limit + 1e-9
+        if rough is None:
+            return False
+        dev = rough.deviation([cfgs[a], cfgs[b]], origin=local)
+        if dev["max"] > limit + 1e-9:
+            return True
+        if not local:
+            return False
+        piece = own[a:b]
+        return (
+            dev["max"] > max(d["max"] for d in piece) + slack + 1e-9
+            or dev["origin_max"] > max(d["origin_max"] for d in piece) + slack + 1e-9
+        )
 
     while i < n - 1:
         j = n - 1
@@ -162,13 +186,14 @@ def smooth_within(
     *,
     limit: float,
     window: int = 12,
+    slack: float = math.inf,
 ) -> list[np.ndarray]:
     """Shortcut ``path`` window by window, keeping each window within ``limit`` of ``rough``.
 
     Each window gets `shortcut` with the rough path: every straight jump is
-    valid and lies within ``limit`` of the rough path; a piece beyond the
-    limit (a connection's detour) stays only where no jump within it
-    replaces it.
+    valid and lies within ``limit`` of the rough path (and within ``slack``
+    of the deviation of the piece it replaces); a piece beyond the limit (a
+    connection's detour) stays only where no jump within it replaces it.
 
     Args:
         world: The world whose motion check the shortcuts pass.
@@ -176,6 +201,8 @@ def smooth_within(
         rough: The user's rough path.
         limit: Largest deviation [scene units] a shortcut may reach.
         window: Path vertices per window.
+        slack: How much farther from ``rough`` [scene units] than the piece
+            it replaces a shortcut may go, by either measure (`shortcut`).
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     if len(cfgs) < 3:
@@ -184,6 +211,6 @@ def smooth_within(
     for s in range(0, len(cfgs) - 1, window):
         chunk = cfgs[s : min(len(cfgs), s + window + 1)]
         if len(chunk) >= 3:
-            chunk = shortcut(world, chunk, rough, limit)
+            chunk = shortcut(world, chunk, rough, limit, slack=slack)
         out.extend(chunk[1:])
     return out

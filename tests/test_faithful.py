@@ -171,3 +171,19 @@ def test_smoothing_cuts_a_detour_and_keeps_the_users_turn(lhole8: World) -> None
     _, worst = origin_deviation(np.array(out), np.array(rough))
     assert worst <= 1.0 + 1e-6  # the detour is cut, the U is not (cutting it would be 10 off)
     assert lhole8.check_path(out).valid
+
+
+def test_smoothing_under_a_deep_takes_limit_keeps_to_where_the_user_moved_freely(lhole8: World) -> None:
+    from planner.smoothing import RoughPath, smooth_within
+
+    # a take whose deepest push (elsewhere) sets a limit of 6, and a free U connected along the user's own
+    # samples: shortcuts may straighten it only as far as the slack lets them stray from the user
+    u = [(-35.0, -10.0), (-35.0, 0.0), (-25.0, 0.0), (-25.0, -10.0)]
+    rough = [(x, y, 0.0) for (x, y) in np.vstack([np.linspace(a, b, 11) for a, b in zip(u[:-1], u[1:])])]
+    assert lhole8.check_path(rough).valid
+    rp = RoughPath(lhole8, rough)
+    loose = smooth_within(lhole8, rough, rp, limit=6.0, window=50)
+    kept = smooth_within(lhole8, rough, rp, limit=6.0, window=50, slack=0.5)
+    assert origin_deviation(np.array(loose), np.array(rough))[1] > 2.0  # the limit alone cuts the U's corners
+    assert origin_deviation(np.array(kept), np.array(rough))[1] <= 0.5 + 1e-6
+    assert len(kept) < len(rough) and lhole8.check_path(kept).valid

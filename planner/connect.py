@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -12,7 +13,7 @@ import ompl.geometric as og
 
 from planner.ompl_setup import OmplContext
 from planner.retraction import RetractionParams, retract
-from sim import ParameterError
+from sim import ParameterError, World
 from sim.space import ConfigLike, interpolate
 
 Edge = tuple[tuple[float, ...], tuple[float, ...]]
@@ -141,6 +142,51 @@ def _guide_distance(centres: np.ndarray, configs: np.ndarray) -> np.ndarray:
     """Distance of each row of ``configs``'s origin to the closest centre."""
     k = centres.shape[1]
     return np.asarray(np.sqrt(((configs[:, None, :k] - centres[None, :, :]) ** 2).sum(axis=-1).min(axis=1)))
+
+
+#: How far `pull_towards` tries to move a vertex: all the way into the tube, then these fractions of it.
+PULL_FRACTIONS = (1.0, 0.5, 0.25)
+
+
+def pull_towards(
+    world: World, path: Sequence[tuple[float, ...]], centres: np.ndarray, radius: float
+) -> list[tuple[float, ...]]:
+    """``path`` with each inner vertex whose origin lies farther than ``radius`` from ``centres`` moved towards them.
+
+    A vertex moves straight towards its closest centre (the orientation
+    kept): into the tube of ``radius`` if the vertex there is valid and the
+    motions from the previous vertex and to the next one are, else by
+    `PULL_FRACTIONS` of that move, else not at all. A tree path that had
+    to leave the narrow tube makes its detour only where the way requires
+    it, and the path stays valid (every motion is checked).
+
+    Args:
+        world: The world whose checks the moved path passes.
+        path: A valid path.
+        centres: Positions along the user's path (N x k).
+        radius: The narrow tube's radius [scene units].
+    """
+    out = [tuple(float(v) for v in q) for q in path]
+    k = centres.shape[1]
+    for i in range(1, len(out) - 1):
+        q = np.asarray(out[i], dtype=np.float64)
+        d = np.sqrt(((centres - q[:k]) ** 2).sum(axis=1))
+        j = int(np.argmin(d))
+        if d[j] <= radius:
+            continue
+        into = (centres[j] - q[:k]) * (1.0 - radius / d[j])  # the move that ends on the tube's rim
+        for frac in PULL_FRACTIONS:
+            cand = q.copy()
+            cand[:k] += frac * into
+            moved = tuple(float(v) for v in cand)
+            if (
+                world.is_valid(moved)
+                and world.check_motion(out[i - 1], moved).valid
+                and world.check_motion(moved, out[i + 1]).valid
+            ):
+                out[i] = moved
+                break
+    return out
 
 
 def _tup(q: ConfigLike) -> tuple[float, ...]:
@@ -407,6 +453,11 @@ def _search(
         tries += 1
         if att.success:
             ctx.set_tube(None)
+            if centres is not None and radius != params.tube[0]:
+                # found only in a wider tube (or the whole scene): back towards the user where it can be
+                k = centres.shape[1]
+                ends = np.vstack([centres, np.asarray(qa)[None, :k], np.asarray(qb)[None, :k]])
+                att = replace(att, path=pull_towards(world, att.path, ends, params.tube[0]))
             return att, nodes, tries, radius
         pair = att.nearest_pair
         if pair is not None and (best is None or ctx.world.distance_bound(*pair) < ctx.world.distance_bound(*best)):

@@ -187,3 +187,27 @@ def test_smoothing_under_a_deep_takes_limit_keeps_to_where_the_user_moved_freely
     assert origin_deviation(np.array(loose), np.array(rough))[1] > 2.0  # the limit alone cuts the U's corners
     assert origin_deviation(np.array(kept), np.array(rough))[1] <= 0.5 + 1e-6
     assert len(kept) < len(rough) and lhole8.check_path(kept).valid
+
+
+def test_a_detour_found_in_a_wide_tube_is_pulled_back_where_the_way_allows(lhole5: World) -> None:
+    from planner.connect import pull_towards, tube_centres
+
+    # the user went straight along y = 8 left of the wall; a tree path rose to y = 20 on the way: in free
+    # space the detour comes all the way back to the tube's rim
+    guide = np.array([(-40.0 + 2.0 * i, 8.0, 0.0) for i in range(11)])
+    path = [tuple(guide[0]), (-30.0, 20.0, 0.3), tuple(guide[-1])]
+    assert lhole5.check_path(path).valid
+    out = pull_towards(lhole5, path, tube_centres("se2", guide, 1.5), 3.0)
+    assert out[0] == path[0] and out[-1] == path[-1] and len(out) == 3
+    assert origin_deviation(np.array(path), guide)[1] > 10.0
+    assert origin_deviation(np.array(out), guide)[1] <= 3.0 + 1e-6
+    assert gm.path_penetration([list(q) for q in out], 5.0, step=0.05) < 0.05  # valid by the other model
+    # the user pushed 3 deep into the wall (x = -14: the arm's end at x = -0.5); the path keeps clear of it
+    # 1 to 1.5 off its face. Into a tube of 2 the part would be 1 deep: it moves only as far as it stays out
+    inside = np.array([(-14.0, 8.0 + i, 0.0) for i in range(11)])
+    assert gm.penetration(tuple(inside[5]), 5.0) > 2.9
+    clear = [(-18.0, 8.0, 0.0), (-19.0, 13.0, 0.0), (-18.0, 18.0, 0.0)]
+    assert lhole5.check_path(clear).valid
+    moved = pull_towards(lhole5, clear, tube_centres("se2", inside, 1.0), 2.0)
+    assert gm.path_penetration([list(q) for q in moved], 5.0, step=0.05) < 0.05
+    assert -19.0 < moved[1][0] <= -17.0 and moved[1][1:] == clear[1][1:]  # part of the way, straight at the guide

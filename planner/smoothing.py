@@ -31,6 +31,11 @@ DEVIATION_STEP = 1.0
 
 def _densify(world: World, path: Sequence[ConfigLike], step: float) -> np.ndarray:
     """Configurations along ``path`` at most ``step`` of part travel apart."""
+    return _densify_counts(world, path, step)[0]
+
+
+def _densify_counts(world: World, path: Sequence[ConfigLike], step: float) -> tuple[np.ndarray, np.ndarray]:
+    """`_densify`, and how many configurations each motion adds after its start (len(path) - 1)."""
     if world.space == "se2":  # vectorised: linear in x, y and along the short way in yaw
         q = np.asarray(path, dtype=np.float64).reshape(len(path), 3)
         d = q[1:] - q[:-1]
@@ -39,12 +44,14 @@ def _densify(world: World, path: Sequence[ConfigLike], step: float) -> np.ndarra
         counts = np.maximum(1, np.ceil(bound / step)).astype(np.int64)
         seg = np.repeat(np.arange(len(d)), counts)
         k = np.arange(len(seg)) - np.repeat(np.cumsum(counts) - counts, counts) + 1  # 1..n within each segment
-        return np.vstack([q[:1], q[seg] + (k / counts[seg])[:, None] * d[seg]])
+        return np.vstack([q[:1], q[seg] + (k / counts[seg])[:, None] * d[seg]]), counts
     out: list[np.ndarray] = [np.asarray(path[0], dtype=np.float64)]
+    ns: list[int] = []
     for a, b in zip(path[:-1], path[1:]):
         n = max(1, int(math.ceil(world.distance_bound(a, b) / step)))
         out.extend(interpolate(world.space, a, b, i / n) for i in range(1, n + 1))
-    return np.asarray(out)
+        ns.append(n)
+    return np.asarray(out), np.asarray(ns, dtype=np.int64)
 
 
 @functools.lru_cache(maxsize=16)
@@ -106,7 +113,25 @@ class RoughPath:
             out["origin_mean"], out["origin_max"] = float(o.mean()), float(o.max())
         return out
 
-    def _corner_deviation(self, dense: np.ndarray) -> dict[str, float]:
+    def motion_deviations(self, path: Sequence[ConfigLike]) -> tuple[np.ndarray, np.ndarray]:
+        """The largest corner and origin deviation of each motion of ``path`` (two arrays of len(path) - 1).
+
+        The same measure as `deviation` on each motion alone, in one pass over the whole path.
+        """
+        if len(path) < 2 or self._n == 0:
+            return np.zeros(max(0, len(path) - 1)), np.zeros(max(0, len(path) - 1))
+        dense, counts = _densify_counts(self.world, path, self.step)
+        corner = self._corner_distances(dense)
+        origin = np.sqrt(cdist(dense[:, : self._k], self._origins, "sqeuclidean").min(axis=1))
+        starts = np.cumsum(counts) - counts  # index of each motion's first vertex in ``dense``
+
+        def per_motion(v: np.ndarray) -> np.ndarray:
+            # a motion's points: its first vertex, then its own ``counts`` points
+            return np.maximum(v[starts], np.maximum.reduceat(v[1:], starts))
+
+        return per_motion(corner), per_motion(origin)
+
+    def _corner_distances(self, dense: np.ndarray) -> np.ndarray:
         p = placements(self.world, dense, self._pts)
         # squared corner displacements, corner by corner (P x R each); the worst corner
         # per pair, then the closest rough configuration per path configuration
@@ -114,7 +139,10 @@ class RoughPath:
         worst = cdist(p[:, 0, :k], self._corners[0], "sqeuclidean")
         for c in range(1, len(self._corners)):
             np.maximum(worst, cdist(p[:, c, :k], self._corners[c], "sqeuclidean"), out=worst)
-        best = np.sqrt(worst.min(axis=1))
+        return np.asarray(np.sqrt(worst.min(axis=1)))
+
+    def _corner_deviation(self, dense: np.ndarray) -> dict[str, float]:
+        best = self._corner_distances(dense)
         return {"mean": float(best.mean()), "max": float(best.max())}
 
 
@@ -154,7 +182,7 @@ def shortcut(
     i, n = 0, len(cfgs)
     local = rough is not None and math.isfinite(slack)
     # each motion's deviation (corner, origin), for the pieces a jump replaces
-    own = [rough.deviation([a, b]) for a, b in zip(cfgs[:-1], cfgs[1:])] if local and rough is not None else []
+    own_corner, own_origin = rough.motion_deviations(cfgs) if local and rough is not None else (None, None)
 
     def far(a: int, b: int) -> bool:
         if rough is None:
@@ -164,10 +192,10 @@ def shortcut(
             return True
         if not local:
             return False
-        piece = own[a:b]
-        return (
-            dev["max"] > max(d["max"] for d in piece) + slack + 1e-9
-            or dev["origin_max"] > max(d["origin_max"] for d in piece) + slack + 1e-9
+        assert own_corner is not None and own_origin is not None
+        return bool(
+            dev["max"] > float(own_corner[a:b].max()) + slack + 1e-9
+            or dev["origin_max"] > float(own_origin[a:b].max()) + slack + 1e-9
         )
 
     while i < n - 1:

@@ -58,8 +58,8 @@ class ConnectParams:
 
     check_limit: int = 4000
     quick_check_limit: int = 600
-    time_limit: float = 2.0
-    quick_time_limit: float = 0.3
+    time_limit: float = 5.0
+    quick_time_limit: float = 1.0
     retries: int = 2
     range_factor: float = 1.0
     min_range: float = 2.0

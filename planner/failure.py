@@ -184,7 +184,8 @@ def _probe(
 ) -> list[Sample] | None:
     """The pipeline's path through the blocked segment in ``scene`` (None if it finds none within a probe's budget).
 
-    The path comes back as samples every `GUIDE_SPACING` of part travel, to guide the next probe.
+    A success is a path that PyBullet's dense check verifies (no second engine: nobody is shown a
+    probe's path). It comes back as samples every `GUIDE_SPACING` of part travel, to guide the next probe.
     """
     from planner.pipeline import InteractivePlanner, PipelineParams  # the pipeline imports this module
 
@@ -193,10 +194,10 @@ def _probe(
         return None
     # the segment's seeds are the probe's start and goal
     probe = replace(scene, start=tuple(samples[0].q), goal=tuple(samples[-1].q))
-    pp = PipelineParams(time_budget=budget, deficit=None, segment_checks=checks)
+    pp = PipelineParams(time_budget=budget, deficit=None, segment_checks=checks, certify=False)
     with World(probe) as w:
         report = InteractivePlanner(w, pp, seed=seed).plan(samples).report
-        if not report.success:
+        if not (report.path_verified and report.failure is None and report.path):
             return None
         out = [samples[0]]
         for a, b in zip(report.path[:-1], report.path[1:]):

@@ -62,6 +62,11 @@ class PipelineParams:
             stop that much earlier), so a failed plan still ends within the
             budget on a slow machine; a shorter plan keeps nothing free, and
             the search gets only what is left.
+        certify: Re-check a found path with the second engine, as every
+            reported plan is; off only for the failure search's probes
+            (`planner.failure`), which read ``path_verified`` (PyBullet's
+            dense check) and show nobody their path. Without a certificate a
+            report is never a success.
     """
 
     seeds: SeedParams = field(default_factory=SeedParams)
@@ -73,6 +78,7 @@ class PipelineParams:
     segment_checks: int | None = 40_000
     time_budget: float = 30.0
     deficit: DeficitParams | None = field(default_factory=DeficitParams)
+    certify: bool = True
 
     def __post_init__(self) -> None:
         if not self.time_budget > 0:
@@ -368,7 +374,7 @@ class InteractivePlanner:
 
         total = time.perf_counter() - t0
         # the second engine on the original geometry (its own time: certificate.seconds, not T_all)
-        certificate = certify(world.scene, final) if final else None
+        certificate = certify(world.scene, final) if final and params.certify else None
         if certificate is not None and verified and failure is None:
             failure = certificate_failure(certificate)
         dev = rough.deviation(final) if final else dict(NO_DEVIATION)

@@ -256,19 +256,22 @@ def test_shipped_style_problem_loads_with_exact_convex_pieces(tmp_path: Path, mo
     geom = scene.extra["geometry"]
     assert isinstance(geom, dict)
     world = geom["world"]
-    # 2 boxes + 20 cubes convex and kept whole, the L decomposed
+    # 2 boxes + 20 cubes convex and kept whole, the L cut exactly along its own faces
     assert world["components"] == 23 and world["methods"]["convex"] == 22
-    assert set(world["methods"]) == {"convex", "coacd"}
-    assert 0.0 <= world["excess"] < 0.1 and 0.0 <= world["missed"] < 0.1
+    assert set(world["methods"]) == {"convex", "bsp"}
+    assert world["excess"] == 0.0 and world["missed"] == 0.0
     assert {"[problem] sampler", "[problem] control", "[planner]"} <= set(scene.extra["ignored"])
     decs = scene.extra["decomposition"]
     assert isinstance(decs, dict)
     # each cube one piece whose volume is the cube's (1.0), analytically
     cubes = [d for d in decs.values() if d["method"] == "convex" and d["mesh_volume"] == pytest.approx(1.0)]
     assert len(cubes) == 20 and all(d["pieces"] == 1 and d["hull_volume"] == pytest.approx(1.0) for d in cubes)
-    # the L is one obstacle of convex pieces covering its 40 units of volume
+    # the L is one obstacle of two convex pieces (no fewer can make an L) covering its 40 units of volume
     l_obstacle = [o for o in scene.obstacles if min(v[0] for s in o.shapes for v in s.corners()) > 19.0]
     assert len(l_obstacle) == 1
+    l_dec = [d for d in decs.values() if d["method"] == "bsp"]
+    assert len(l_dec) == 1 and l_dec[0]["pieces"] == 2
+    assert l_dec[0]["hull_volume"] == pytest.approx(40.0, rel=1e-9) and l_dec[0]["mesh_volume"] == pytest.approx(40.0)
     # the shipped-style solution is collision-free in Passage's world (re-checked densely)
     states = [tuple(map(float, line.split())) for line in (tmp_path / "shipped.path").read_text().splitlines()]
     from sim.space import interpolate
@@ -333,3 +336,70 @@ def test_demo_without_rough_path_exits_1_with_report(tmp_path: Path, monkeypatch
     assert status == 1
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     assert report["success"] is False and "found no way" in report["failure"]["suggestion"]
+
+
+def test_the_3d_picture_cuts_the_obstacles_where_the_part_goes_so_the_hole_shows(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from review.picture import save_picture
+
+    # a plate at z = 0 with a 4 x 4 hole at the centre (four bars), and a back wall at y = -9 behind it all
+    bars = [((-6.0, 0.0, 0.0), (4.0, 10.0, 0.5)), ((6.0, 0.0, 0.0), (4.0, 10.0, 0.5))]
+    bars += [((0.0, -6.0, 0.0), (2.0, 4.0, 0.5)), ((0.0, 6.0, 0.0), (2.0, 4.0, 0.5))]
+    plate = ObstacleSpec("plate", tuple(BoxShape(h, c) for c, h in bars))
+    wall = ObstacleSpec("back", (BoxShape((10.0, 0.5, 10.0), (0.0, -9.5, 0.0)),))
+    part = PartSpec("peg", (BoxShape((0.5, 0.5, 0.5)),))
+    scene = SceneSpec(
+        name="drop",
+        params={},
+        space="se3",
+        bounds_low=(-10.0, -10.0, -10.0),
+        bounds_high=(10.0, 10.0, 10.0),
+        start=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 1.0),
+        goal=(0.0, 0.0, -5.0, 0.0, 0.0, 0.0, 1.0),
+        part=part,
+        obstacles=(plate, wall),
+    )
+    path = [(0.3 * (k % 2), 0.0, 5.0 - k, 0.0, 0.0, 0.0, 1.0) for k in range(11)]
+    out = tmp_path / "drop.png"
+    save_picture(out, scene, rough=path, seeds=[], path_configs=path)
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    colour = np.array([int(255 * c) for c in plate.color[:3]])
+    is_obstacle = np.all(np.abs(img - colour) <= 3, axis=2)
+    # the view is x-z (the path moves along z, wiggles in x); the plate is a band of obstacle colour ...
+    rows = np.flatnonzero(is_obstacle.sum(axis=1) > 0.3 * img.shape[1] * 0.5)
+    assert len(rows) > 0, "the plate is not drawn"
+    band = is_obstacle[rows]
+    # ... with a gap in the middle of it: the hole, not hidden by the back wall
+    middle = band[:, band.shape[1] // 2 - 3 : band.shape[1] // 2 + 3]
+    assert not middle.any(), "the hole is filled (the back wall or the hole's side bars are drawn over it)"
+
+
+def test_the_robot_is_centred_as_assimp_joins_its_vertices_position_and_normal(tmp_path: Path) -> None:
+    import collada
+
+    from sim.decompose import DecompositionSettings
+    from sim.ompl_app import load_mesh_pieces
+
+    # a double-sided square pyramid: a corner appears once per normal it has (the apex 4 x 2, the
+    # base corners 3 x 2), so that mean is not the distinct one
+    pyramid = trimesh.convex.convex_hull(np.array([(-1, -1, 0), (1, -1, 0), (1, 1, 0), (-1, 1, 0), (0, 0, 2.0)]))
+    soup = double_sided(pyramid)
+    write_dae(tmp_path / "robot.dae", soup, z_up=False)
+    rows = [
+        np.hstack([p.vertex[p.vertex_index].reshape(-1, 3), p.normal[p.normal_index].reshape(-1, 3)])
+        for g in collada.Collada(str(tmp_path / "robot.dae")).geometries
+        for p in g.primitives
+    ]
+    joined = np.unique(np.round(np.concatenate(rows), 6), axis=0)  # Assimp's JoinIdenticalVertices
+    listed = joined[:, :3].mean(axis=0)
+    distinct = np.unique(np.asarray(soup.vertices), axis=0).mean(axis=0)
+    assert np.linalg.norm(listed - distinct) > 0.05  # the two conventions differ here
+    settings = DecompositionSettings(cache_dir=tmp_path / "cache")
+    pieces, centre = load_mesh_pieces(tmp_path / "robot.dae", "robot", settings, label="robot", centred=True)
+    assert np.allclose(centre, listed, atol=1e-5)
+    # the pieces are the pyramid moved by that centre: its box shifted
+    lo = np.min([p.vertices.min(axis=0) for d in pieces.decompositions for p in d.pieces], axis=0)
+    assert np.allclose(lo, np.asarray(soup.vertices).min(axis=0) - listed, atol=1e-5)
+    again, centre2 = load_mesh_pieces(tmp_path / "robot.dae", "robot", settings, label="robot", centred=True)
+    assert all(d.cached for d in again.decompositions) and np.allclose(centre2, listed)

@@ -233,21 +233,20 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
 def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
     """A path through ``scene`` within about ``budget`` seconds (more when slices are tried), or None.
 
-    Like a person, the user first heads straight for the goal: in an SE(3)
-    scene file or OMPL.app problem, six dimensions but the position bounded
-    to the box around start and goal (`corridor`; Twistycool's hole lies on
-    that line). Then it keeps the part in a plane: flat and turning about the
-    vertical, then held a quarter turn otherwise or slid in an upright plane
-    (a short try each); only then all six dimensions in the whole scene.
-    An attempt can so take up to twice ``budget``.
+    Like a person, the user first keeps an SE(3) part in a plane: flat and
+    turning about the vertical. If that fails in an SE(3) scene file or
+    OMPL.app problem, it heads straight for the goal: six dimensions, but the
+    position bounded to the box around start and goal (`corridor`;
+    Twistycool's hole lies on that line). Then it holds the part a quarter
+    turn otherwise or slides it in an upright plane (a short try each); only
+    then all six dimensions in the whole scene. With the corridor an attempt
+    can take up to about twice ``budget``.
     """
-    if scene.space == "se3" and scene.source != "builtin":
-        lane = corridor(scene, CORRIDOR_PAD * scene.part.radius(scene.space))
-        with World(lane) as cw:
-            plan = plan_baseline(cw, timeout=CORRIDOR_SHARE * budget, seed=seed, simplify_time=0.5)
-        if plan.success:
-            return [np.asarray(q) for q in plan.path]
     for k, cut in enumerate(_slices(scene)):
+        if k == 1:
+            route = _straight_at_it(scene, budget, seed)
+            if route is not None:
+                return route
         with World(cut.scene) as fw:
             if not (fw.is_valid(cut.scene.start) and fw.is_valid(cut.scene.goal)):
                 continue
@@ -261,6 +260,16 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
     with World(scene) as lw:
         timeout = (1.0 - FIRST_SLICE_SHARE) * budget if flat else budget
         plan = plan_baseline(lw, timeout=timeout, seed=seed, simplify_time=0.5)
+    return [np.asarray(q) for q in plan.path] if plan.success else None
+
+
+def _straight_at_it(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
+    """A way in the `corridor` to the goal (SE(3) scene files and OMPL.app problems only), or None."""
+    if scene.space != "se3" or scene.source == "builtin":
+        return None
+    lane = corridor(scene, CORRIDOR_PAD * scene.part.radius(scene.space))
+    with World(lane) as cw:
+        plan = plan_baseline(cw, timeout=CORRIDOR_SHARE * budget, seed=seed, simplify_time=0.5)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 

@@ -41,8 +41,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     ),
     "planner/smoothing.py": ("tests/test_smoothing.py",),
     "planner/seeds.py": (
+        "tests/test_seeds.py",
         "tests/test_pipeline.py::test_seeds_are_denser_in_contact_and_keep_start_and_goal",
-        "tests/test_pipeline.py::test_seeds_stay_dense_where_the_rough_path_is_inside_the_wall",
         "tests/test_retraction.py::test_seeds_with_clearance_join_straight_more_often",
     ),
     "sim/world.py": ("tests/test_world.py", "tests/test_space.py"),

@@ -39,7 +39,22 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_retraction.py",
         "tests/test_3d.py::test_se3_retraction_pushes_a_tilted_part_out_of_the_plate",
     ),
-    "planner/smoothing.py": ("tests/test_smoothing.py",),
+    # the fast ones: the others plan the r5 recording first (a plan a test and a mutant)
+    "planner/smoothing.py": tuple(
+        f"tests/test_smoothing.py::{t}"
+        for t in (
+            "test_free_space_collapses_to_one_straight_motion",
+            "test_a_two_leg_path_through_the_hole_shortcuts_to_its_corner",
+            "test_a_jump_is_taken_only_within_the_limit_of_the_rough_path",
+            "test_the_deviation_of_a_turn_is_the_farthest_corner_displacement",
+            "test_the_deviation_is_measured_every_step_of_part_travel",
+            "test_every_corner_counts_in_the_deviation",
+            "test_integer_configurations_are_measured_as_floats",
+            "test_no_path_or_no_rough_path_has_no_deviation",
+            "test_the_deviation_in_3d_is_the_farthest_corner_displacement",
+            "test_smoothing_shortcuts_window_by_window",
+        )
+    ),
     "planner/seeds.py": (
         "tests/test_seeds.py",
         "tests/test_pipeline.py::test_seeds_are_denser_in_contact_and_keep_start_and_goal",

@@ -2,16 +2,64 @@
 
 from __future__ import annotations
 
+import gc
+import itertools
+import math
+from collections.abc import Iterator, Sequence
+
 import numpy as np
+import pybullet as p
 import pytest
 
 from planner.pipeline import InteractivePlanner
-from planner.smoothing import RoughPath, shortcut, smooth_within
-from sim import World
+from planner.report import NO_DEVIATION
+from planner.smoothing import RoughPath, deviation, shortcut, smooth_within
+from sim import World, load_scene
 from sim.recording import load_recording
 from sim.space import interpolate
-from tests.geometry_model import path_penetration
+from tests.geometry_model import PART_BOXES_3D, l_part, path_penetration, penetration, rotation_matrices
 from tests.test_pipeline import RECORDINGS, SLIP
+
+
+@pytest.fixture(scope="module")
+def lhole8_m() -> Iterator[World]:
+    """The radius-8 hole, one world for the fast tests of this file."""
+    w = World(load_scene("lhole", {"radius": 8.0}))
+    cid = w.client
+    yield w
+    w.close()
+    gc.collect()
+    assert not p.isConnected(physicsClientId=cid)
+
+
+def _legs(*corners: Sequence[float], n: int = 10) -> list[list[float]]:
+    """Straight legs between the corners, ``n`` vertices a leg, the last corner included."""
+    out: list[list[float]] = []
+    for a, b in zip(corners[:-1], corners[1:]):
+        out.extend([float(u + (v - u) * i / n) for u, v in zip(a, b)] for i in range(n))
+    out.append([float(v) for v in corners[-1]])
+    return out
+
+
+def _model_corners_2d(q: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The L's box corners at an (x, y, yaw), from the independent model (8 x 2, in a fixed order)."""
+    return np.vstack(l_part(float(q[0]), float(q[1]), float(q[2])))
+
+
+def _model_corners_3d(q: Sequence[float]) -> np.ndarray:
+    """The L's box corners at an SE(3) configuration, from the model's boxes (16 x 3)."""
+    rot = rotation_matrices(np.asarray(q[3:], dtype=float)[None, :])[0]
+    local = [
+        np.asarray(c) + np.asarray(h) * np.asarray(sign)
+        for c, h in PART_BOXES_3D
+        for sign in itertools.product((-1.0, 1.0), repeat=3)
+    ]
+    return np.asarray([rot @ x + np.asarray(q[:3]) for x in local])
+
+
+def _corner_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """The largest displacement of a corner between two placements of the model's corners."""
+    return float(np.linalg.norm(a - b, axis=1).max())
 
 
 def _dense_path_through_the_hole(world: World) -> list[list[float]]:
@@ -77,3 +125,159 @@ def test_nearest_pair_of_two_large_trees_is_the_brute_force_one() -> None:
         i, j = nearest_pair(space, 5.0, a, b)
         brute = min(float(pairwise_distance(space, 5.0, a[k : k + 300], b).min()) for k in range(0, len(a), 300))
         assert float(pairwise_distance(space, 5.0, a[i : i + 1], b[j : j + 1])[0, 0]) == pytest.approx(brute, abs=1e-12)
+
+
+# -- fast: hand-made paths whose outcome follows from the geometry ------------------------------------
+
+
+def test_a_two_leg_path_through_the_hole_shortcuts_to_its_corner(lhole8_m: World) -> None:
+    # through the radius-8 hole at y = -4.5 (the L spans y -6.75 to 6.25 there), then up clear of the wall
+    a, b, c = [-30.0, -4.5, 0.0], [25.0, -4.5, 0.0], [25.0, 20.0, 0.0]
+    path = _legs(a, b, c)
+    # clear by 1.25 at least (so a coarse look suffices), while the chord cuts the wall
+    assert path_penetration(path, 8.0, step=0.25) < -1.0 and penetration([0.0, 8.9, 0.0], 8.0) > 3.0
+    for rough, limit in ((None, math.inf), (RoughPath(lhole8_m, path), math.inf)):
+        out = shortcut(lhole8_m, path, rough, limit)
+        assert [q.tolist() for q in out] == [a, b, c]
+
+
+def test_a_jump_is_taken_only_within_the_limit_of_the_rough_path(lhole8_m: World) -> None:
+    # the path runs straight up x = -35; the user bulged out to x = -25 and back: the path itself is up
+    # to 8.9 from the user's, and every jump along it as far as the piece it replaces
+    path = _legs([-35.0, -20.0, 0.0], [-35.0, 20.0, 0.0], n=40)
+    bulge = [[-35.0, -20.0, 0.0], [-25.0, 0.0, 0.0], [-35.0, 20.0, 0.0]]
+    rough = RoughPath(lhole8_m, bulge)
+    assert len(shortcut(lhole8_m, path, rough, 1e9)) == 2
+    assert len(shortcut(lhole8_m, path, rough)) == 2  # no limit by default
+    # a zero limit: no jump but the path's own motions (each one step, whatever its deviation)
+    assert [q.tolist() for q in shortcut(lhole8_m, path, rough, 0.0)] == path
+    mid = shortcut(lhole8_m, path, rough, 5.0)
+    assert 2 < len(mid) < len(path)
+
+    def off_bulge(q: np.ndarray) -> float:  # the origin's distance to the user's polyline (all at yaw 0)
+        best = math.inf
+        for u, v in zip(bulge[:-1], bulge[1:]):
+            u_, v_ = np.asarray(u[:2]), np.asarray(v[:2])
+            t = float(np.clip((q[:2] - u_) @ (v_ - u_) / ((v_ - u_) @ (v_ - u_)), 0.0, 1.0))
+            best = min(best, float(np.linalg.norm(q[:2] - (u_ + t * (v_ - u_)))))
+        return best
+
+    for qa, qb in zip(mid[:-1], mid[1:]):
+        if np.linalg.norm(qb - qa) > 1.0 + 1e-9:  # a jump, not one of the path's own motions
+            # every point of the jump within the limit of the user's path (the rough path's
+            # configurations are compared every 1.0: half of that can add)
+            worst = max(off_bulge(qa + t * (qb - qa)) for t in np.linspace(0.0, 1.0, 41))
+            assert worst <= 5.0 + 0.5
+
+
+def test_the_deviation_of_a_turn_is_the_farthest_corner_displacement(lhole8_m: World) -> None:
+    r = [-30.0, 0.0, 0.0]
+    rough = RoughPath(lhole8_m, [r])
+    for yaw in (0.3, -1.2):
+        q = [-30.0, 0.0, yaw]
+        dev = rough.deviation([q])
+        assert dev["max"] == pytest.approx(_corner_gap(_model_corners_2d(q), _model_corners_2d(r)), abs=1e-9)
+        assert dev["mean"] == pytest.approx(dev["max"])
+        assert dev["origin_max"] == pytest.approx(0.0, abs=1e-12)  # the origin did not move
+    # across the +-pi wrap the turn is the short one: at most its ends' 0.14 rad, never half a turn
+    rough_pi = RoughPath(lhole8_m, [[-30.0, 0.0, math.pi]])
+    end = _corner_gap(_model_corners_2d([-30.0, 0.0, 3.0]), _model_corners_2d([-30.0, 0.0, math.pi]))
+    assert rough_pi.deviation([[-30.0, 0.0, 3.0], [-30.0, 0.0, -3.0]])["max"] == pytest.approx(end, abs=1e-9)
+
+
+def test_the_deviation_is_measured_every_step_of_part_travel(lhole8_m: World) -> None:
+    rough = RoughPath(lhole8_m, [[-30.0, 0.0, 0.0]])
+    # a slide of 2 along y, looked at every 1.0: displacements 0, 1 and 2 of every corner and the origin
+    dev = rough.deviation([[-30.0, 0.0, 0.0], [-30.0, 2.0, 0.0]])
+    assert dev == pytest.approx({"mean": 1.0, "max": 2.0, "origin_mean": 1.0, "origin_max": 2.0}, abs=1e-9)
+    assert rough.deviation([[-30.0, 0.0, 0.0], [-30.0, 2.0, 0.0]], origin=False) == pytest.approx(
+        {"mean": 1.0, "max": 2.0}, abs=1e-9
+    )
+    # sliding past it from y = -2 to 2 in two motions: 2, 1, 0, 1, 2 off (mean 6 / 5)
+    past = [[-30.0, -2.0, 0.0], [-30.0, 1.0, 0.0], [-30.0, 2.0, 0.0]]
+    assert rough.deviation(past) == pytest.approx({"mean": 1.2, "max": 2.0, "origin_mean": 1.2, "origin_max": 2.0})
+    # a finer step sees more of it: 2, 1.5, ... 0, ... 2 (mean 10 / 9)
+    fine = RoughPath(lhole8_m, [[-30.0, 0.0, 0.0]], step=0.5).deviation(past)
+    assert fine["mean"] == pytest.approx(10.0 / 9.0) and fine["max"] == pytest.approx(2.0)
+    # the rough path is densified too: 3 off the middle of a 10-long rough segment, and of a second one
+    line = [[-30.0, 0.0, 0.0], [-30.0, 10.0, 0.0], [-30.0, 30.0, 0.0]]
+    for y in (5.0, 20.0):
+        assert deviation(lhole8_m, [[-27.0, y, 0.0]], line) == pytest.approx(
+            {"mean": 3.0, "max": 3.0, "origin_mean": 3.0, "origin_max": 3.0}, abs=1e-9
+        )
+    # against the vertices alone the middle would be sqrt(9 + 25) off
+    assert RoughPath(lhole8_m, line, step=40.0).deviation([[-27.0, 5.0, 0.0]])["max"] == pytest.approx(math.sqrt(34.0))
+    # a turn is looked at along the way too: the part's corners move about in proportion to the angle
+    swing = RoughPath(lhole8_m, [[-30.0, 0.0, 0.0]]).deviation([[-30.0, 0.0, -0.5], [-30.0, 0.0, 0.5]])
+    assert swing["mean"] < 0.6 * swing["max"]
+
+
+def test_every_corner_counts_in_the_deviation(lhole8_m: World) -> None:
+    # turned about the point (13.5, -2) of the part's frame: the corners far from it move most, and
+    # the farthest is the long arm's end at (-13.5, 2.25)
+    r = np.array([-30.0, 0.0, 0.0])
+    pivot = r[:2] + np.array([13.5, -2.0])
+    for yaw in (0.4, -0.4):
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        origin = pivot - np.array([[c, -s_], [s_, c]]) @ np.array([13.5, -2.0])
+        q = [float(origin[0]), float(origin[1]), yaw]
+        gaps = np.linalg.norm(_model_corners_2d(q) - _model_corners_2d(r), axis=1)
+        assert np.allclose(np.vstack(l_part(0.0, 0.0, 0.0))[int(np.argmax(gaps))], [-13.5, 2.25])
+        assert RoughPath(lhole8_m, [r]).deviation([q])["max"] == pytest.approx(float(gaps.max()), abs=1e-9)
+
+
+def test_integer_configurations_are_measured_as_floats(lhole8_m: World) -> None:
+    # a recording or scene file may hold whole numbers: yaw 3 to -3 is the short turn through pi,
+    # where the L is half a turn from yaw 0 and its far corner up to 2 x 17.26 away
+    rough = RoughPath(lhole8_m, [[-30, 0, 0]])
+    # (looked at every 1.0 of travel, the turn comes within 0.03 rad of pi: more than at its ends, yaw +-3)
+    turn = rough.deviation([[-30, 0, 3], [-30, 0, -3]])["max"]
+    r = lhole8_m.part_radius
+    assert 2.0 * r * math.sin(1.5) + 0.05 < turn <= 2.0 * r + 1e-9
+    path = [[-40, 15 - i, 0] for i in range(5)]
+    for out in (shortcut(lhole8_m, path), smooth_within(lhole8_m, path, rough, limit=math.inf)):
+        assert [q.tolist() for q in out] == [path[0], path[-1]]
+        assert all(q.dtype == np.float64 for q in out)
+
+
+def test_no_path_or_no_rough_path_has_no_deviation(lhole8_m: World) -> None:
+    assert RoughPath(lhole8_m, []).deviation([[-30.0, 0.0, 0.0]]) == NO_DEVIATION
+    assert RoughPath(lhole8_m, [[-30.0, 0.0, 0.0]]).deviation([]) == NO_DEVIATION
+    assert RoughPath(lhole8_m, []).deviation([[-30.0, 0.0, 0.0]], origin=False) == {"mean": 0.0, "max": 0.0}
+
+
+def test_the_deviation_in_3d_is_the_farthest_corner_displacement(lhole3d: World) -> None:
+    r = [-30.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    rough = RoughPath(lhole3d, [r])
+    slide = rough.deviation([r, [-30.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0]])  # 2 along z
+    assert slide == pytest.approx({"mean": 1.0, "max": 2.0, "origin_mean": 1.0, "origin_max": 2.0}, abs=1e-9)
+    # past it from z = -2 to 2 in two motions: 2, 1, 0, 1, 2 off; every 0.5: mean 10 / 9
+    past = [[-30.0, 0.0, z, 0.0, 0.0, 0.0, 1.0] for z in (-2.0, 1.0, 2.0)]
+    assert rough.deviation(past) == pytest.approx({"mean": 1.2, "max": 2.0, "origin_mean": 1.2, "origin_max": 2.0})
+    fine = RoughPath(lhole3d, [r], step=0.5).deviation(past)
+    assert fine["mean"] == pytest.approx(10.0 / 9.0) and fine["max"] == pytest.approx(2.0)
+    s, c = math.sin(0.2), math.cos(0.2)  # a 0.4 rad turn about x, then one about z
+    for quat in ([s, 0.0, 0.0, c], [0.0, 0.0, s, c]):
+        q = [-30.0, 0.0, 0.0, *quat]
+        dev = rough.deviation([q])
+        assert dev["max"] == pytest.approx(_corner_gap(_model_corners_3d(q), _model_corners_3d(r)), abs=1e-9)
+        assert dev["origin_max"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_smoothing_shortcuts_window_by_window(lhole8_m: World) -> None:
+    path = [[-40.0, 15.0 - i, 0.0] for i in range(15)]  # free: each window collapses to its ends
+    rough = RoughPath(lhole8_m, path)
+    out = smooth_within(lhole8_m, path, rough, limit=math.inf, window=4)
+    assert [q.tolist() for q in out] == [path[i] for i in (0, 4, 8, 12, 14)]
+    assert [q.tolist() for q in smooth_within(lhole8_m, path, rough, limit=math.inf)] == [path[0], path[12], path[14]]
+    assert [q.tolist() for q in smooth_within(lhole8_m, path[:3], rough, limit=math.inf)] == [path[0], path[2]]
+    assert [q.tolist() for q in smooth_within(lhole8_m, path[:2], rough, limit=math.inf)] == path[:2]
+    # a last window of one motion still reaches the goal
+    assert [q.tolist() for q in smooth_within(lhole8_m, path[:14], rough, limit=math.inf, window=4)] == [
+        path[i] for i in (0, 4, 8, 12, 13)
+    ]
+    # the path itself as the user's: a zero limit still takes the jumps along it
+    assert len(shortcut(lhole8_m, path, rough, 0.0)) == 2
+    # each window keeps within the limit of the user's path: with the user 10 off, nothing is cut
+    away = RoughPath(lhole8_m, [[-30.0, 15.0 - i, 0.0] for i in range(15)])
+    assert [q.tolist() for q in smooth_within(lhole8_m, path, away, limit=9.0, window=4)] == path

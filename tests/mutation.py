@@ -61,7 +61,10 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_retraction.py::test_seeds_with_clearance_join_straight_more_often",
     ),
     "sim/world.py": ("tests/test_world.py", "tests/test_space.py"),
-    "planner/connect.py": ("tests/test_smoothing.py", "tests/test_pipeline.py"),
+    "planner/connect.py": (
+        "tests/test_connect.py",
+        "tests/test_smoothing.py::test_nearest_pair_of_two_large_trees_is_the_brute_force_one",
+    ),
     "planner/pipeline.py": ("tests/test_pipeline.py",),
     "planner/virtual_user.py": ("tests/test_virtual_user.py",),
     "planner/baseline.py": ("tests/test_baseline.py",),

@@ -5,6 +5,8 @@ Usage (from the repository root)::
     .venv/bin/python tests/mutation.py                      # every module in MODULES
     .venv/bin/python tests/mutation.py planner/retraction.py  # one module
     .venv/bin/python tests/mutation.py --list                # the modules and their tests
+    .venv/bin/python tests/mutation.py planner/connect.py --mutants 'planner.connect.x__search*'
+                                                             # only the mutants matching (fnmatch)
 
 Each module runs in its own copy of the tree under ``build/mutation/<module>/``
 with its own mutmut configuration: only that module is mutated, and only its
@@ -113,6 +115,13 @@ def main() -> int:
     ap.add_argument("modules", nargs="*", help="default: all of " + ", ".join(MODULES))
     ap.add_argument("--list", action="store_true", help="print the modules and their tests")
     ap.add_argument("--max-children", type=int, default=max(1, (os.cpu_count() or 2) - 1))
+    ap.add_argument(
+        "--mutants",
+        nargs="+",
+        default=[],
+        metavar="NAME",
+        help="run only these mutants (names or fnmatch patterns, as `mutmut results` prints them)",
+    )
     args = ap.parse_args()
     if args.list:
         for m, tests in MODULES.items():
@@ -127,7 +136,8 @@ def main() -> int:
     summary = []
     for module in args.modules or list(MODULES):
         work = prepare(module)
-        subprocess.run([mutmut, "run", "--max-children", str(args.max_children)], cwd=work, env=env, check=False)
+        run = [mutmut, "run", "--max-children", str(args.max_children), *args.mutants]
+        subprocess.run(run, cwd=work, env=env, check=False)
         c = counts(work, mutmut)
         summary.append(
             f"{module}: {c['killed']} killed, {c['survived']} survived, {c['timeout']} timed out, "

@@ -12,6 +12,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+import planner.connect as connect_module
 from planner.connect import ConnectParams, connect, nearest_pair, pairwise_distance, tube_centres
 from planner.ompl_setup import OmplContext, seed_ompl
 from sim import ParameterError, World, load_scene
@@ -100,6 +101,7 @@ def test_the_smallest_allowed_connection_parameters_are_accepted() -> None:
     c = ConnectParams(time_limit=1e-6, quick_time_limit=1e-6, retries=0, escalations=0, tube=())
     assert c.retries == c.escalations == 0 and c.tube == ()
     assert ConnectParams(tube=(3.0, 3.0)).tube == (3.0, 3.0)
+    assert ConnectParams(tube=(0.5, 8.0)).tube == (0.5, 8.0)
 
 
 def test_tube_centres_follow_the_guide_at_most_the_spacing_apart() -> None:
@@ -124,6 +126,49 @@ def test_the_pair_distance_is_travel_plus_radius_times_turn() -> None:
     )
     # a 0.6 rad turn either sign of the quaternion; 3 of travel and no turn
     assert pairwise_distance("se3", r, q3, turned)[0].tolist() == pytest.approx([r * 0.6, r * 0.6, 3.0])
+    # about x as about z: the quaternion's x is no part of the travel
+    about_x = np.array([[1.0, 2.0, 2.0, s, 0.0, 0.0, c]])
+    assert pairwise_distance("se3", r, q3, about_x)[0].tolist() == pytest.approx([r * 0.6])
+    # the same rotation is 0 apart, also where the unit quaternion's dot with itself rounds above 1
+    rng = np.random.default_rng(3)
+    quats = rng.normal(size=(200, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    assert (np.sum(quats * quats, axis=1) > 1.0).any()
+    qs = np.column_stack([np.zeros((200, 3)), quats])
+    same = np.diagonal(pairwise_distance("se3", r, qs, qs))
+    assert np.all(np.isfinite(same)) and same.max() < 1e-6
+
+
+@pytest.mark.parametrize("space", ["se2", "se3"])
+def test_the_nearest_pair_of_large_trees_that_differ_mostly_in_turn_is_exact(space: str) -> None:
+    # positions within 0.1 of each other, orientations anywhere: the pair is found by its turn, which
+    # only the orientation part of the k-d tree's embedding sees (and in 3D a quaternion of either sign)
+    rng = np.random.default_rng(11)
+    a_pos, b_pos = (
+        rng.uniform(0.0, 0.1, size=(1100, 2 if space == "se2" else 3)),
+        rng.uniform(0.0, 0.1, size=(1000, 2 if space == "se2" else 3)),
+    )
+    if space == "se2":
+        a = np.column_stack([a_pos, rng.uniform(-math.pi, math.pi, 1100)])
+        b = np.column_stack([b_pos, rng.uniform(-math.pi, math.pi, 1000)])
+    else:
+        qa_, qb_ = rng.normal(size=(1100, 4)), rng.normal(size=(1000, 4))
+        a = np.column_stack([a_pos, qa_ / np.linalg.norm(qa_, axis=1, keepdims=True)])
+        b = np.column_stack([b_pos, qb_ / np.linalg.norm(qb_, axis=1, keepdims=True)])
+    i, j = nearest_pair(space, 5.0, a, b)
+    brute = min(float(pairwise_distance(space, 5.0, a[k : k + 200], b).min()) for k in range(0, len(a), 200))
+    assert float(pairwise_distance(space, 5.0, a[i : i + 1], b[j : j + 1])[0, 0]) == pytest.approx(brute, abs=1e-12)
+
+
+def test_the_vertices_near_the_blocked_place_are_within_the_margin_of_each_trees_closest() -> None:
+    centres = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    pa = np.array([[0.0, 3.0, 0.0], [1.0, 4.0, 1.0], [2.0, 5.0, 0.0], [9.0, 3.0, 0.0]])  # 3, 4, 5 and 7 off
+    pb = np.array([[1.0, -1.0, 0.0], [2.0, -2.0, 0.0], [5.0, 0.0, 0.0]])  # 1, 2 and 3 off
+    sa, sb = connect_module._near_subsets((centres, 2.0), pa, pb)
+    # each tree by its own closest approach: a's within 3 + 2 (the margin's edge included), b's within 1 + 2
+    assert sa.tolist() == pa[:3].tolist() and sb.tolist() == pb.tolist()
+    sa, sb = connect_module._near_subsets((centres, 1.0), pa, pb)
+    assert sa.tolist() == pa[:2].tolist() and sb.tolist() == pb[:2].tolist()
 
 
 def test_the_nearest_pair_of_small_trees_wraps_the_yaw() -> None:
@@ -142,7 +187,9 @@ def test_a_valid_straight_motion_is_the_connection(open14: tuple[World, OmplCont
     world, ctx = open14
     a, b = (-25.0, -4.5, 0.0), (25.0, -4.5, 0.0)
     assert path_penetration([a, b], 14.0, step=0.25) < -1.0
+    t0 = time.perf_counter()
     c = connect(ctx, 4, a, b, ConnectParams(), np.random.default_rng(0))
+    assert 0.0 <= c.time_s <= time.perf_counter() - t0  # the call's own time
     assert c.success and c.straight and c.path == (a, b) and c.segment == 4
     assert (c.q_a, c.q_b) == (a, b) and c.attempts == 0 and c.num_nodes == 0 and c.tube is None
 
@@ -151,8 +198,9 @@ def test_rrtconnect_joins_the_two_sides_through_the_hole(open14: tuple[World, Om
     world, ctx = open14
     assert penetration((0.0, 15.0, 0.0), 14.0) > 3.0  # the straight motion cuts the wall
     for keep in (True, False):
-        c = connect(ctx, 0, LEFT, RIGHT, ConnectParams(time_limit=5.0, keep_trees=keep), np.random.default_rng(0))
+        c = connect(ctx, 7, LEFT, RIGHT, ConnectParams(time_limit=5.0, keep_trees=keep), np.random.default_rng(0))
         assert c.success and not c.straight and c.attempts >= 1 and c.num_nodes > 0
+        assert (c.segment, c.q_a, c.q_b, c.tube, c.nearest_pair) == (7, LEFT, RIGHT, None, None)
         assert c.path[0] == LEFT and c.path[-1] == RIGHT and len(c.path) >= 3
         assert world.check_path(list(c.path)).valid
         if keep:  # the independent model, sampled every 0.1 of part travel (a few seconds for it in Python)
@@ -197,8 +245,11 @@ def test_the_start_tree_keeps_to_the_users_tube_too(open14: tuple[World, OmplCon
 def test_a_blocked_pair_fails_with_a_nearest_pair_one_on_each_side(shut22: tuple[World, OmplContext]) -> None:
     world, ctx = shut22
     params = ConnectParams(time_limit=0.05, retries=0)
+    t0 = time.perf_counter()
     c = connect(ctx, 2, LEFT, RIGHT, params, np.random.default_rng(0))
+    assert 0.0 < c.time_s <= time.perf_counter() - t0
     assert not c.success and c.path == () and c.attempts == 1 and c.num_nodes > 0 and c.tube is None
+    assert (c.segment, c.q_a, c.q_b, c.straight) == (2, LEFT, RIGHT, False)
     assert c.nearest_pair is not None
     qa, qb = c.nearest_pair
     for q in (qa, qb):
@@ -260,3 +311,147 @@ def test_a_failed_pair_is_split_at_its_retracted_midpoint(shut22: tuple[World, O
         deadline=time.perf_counter() - 1.0,
     )
     assert not late.success and late.attempts == 1
+
+
+class _SearchSpy:
+    """`planner.connect._search` that fails the first pair it is given and searches the rest for real."""
+
+    def __init__(self, fail: int = 1) -> None:
+        self.fail = fail
+        self.calls: list[tuple[tuple[float, ...], tuple[float, ...], tuple[object, int, int, float | None]]] = []
+        self.real = connect_module._search
+
+    def __call__(self, ctx: OmplContext, qa: tuple[float, ...], qb: tuple[float, ...], *args: object) -> object:
+        if len(self.calls) < self.fail:
+            out: tuple[object, int, int, float | None] = (
+                connect_module._Attempt(False, [], 5, (), (), (qa, qb)),
+                5,
+                1,
+                None,
+            )
+        else:
+            out = self.real(ctx, qa, qb, *args)  # type: ignore[arg-type]
+        self.calls.append((qa, qb, out))
+        return out
+
+
+def test_a_split_pair_joins_its_halves_into_one_path(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the whole pair's search is made to fail: the midpoint (0, 15, 0) in the wall is retracted, and
+    # each half searched for real
+    world, ctx = open14
+    guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT)
+    for g in (None, guide):
+        spy = _SearchSpy()
+        monkeypatch.setattr(connect_module, "_search", spy)
+        c = connect(ctx, 3, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=1), np.random.default_rng(0), guide=g)
+        assert [(qa, qb) for qa, qb, _ in spy.calls][0] == (LEFT, RIGHT) and len(spy.calls) == 3
+        (_, _, _), (left_a, mid, left), (mid2, right_b, right) = spy.calls
+        assert (
+            (left_a, right_b) == (LEFT, RIGHT)
+            and mid == mid2
+            and world.is_valid(mid)
+            and penetration(mid, 14.0) <= world.scene.tolerance + 1e-6
+        )
+        assert c.success and not c.straight and (c.segment, c.q_a, c.q_b) == (3, LEFT, RIGHT)
+        # the halves' paths, joined at the midpoint once, re-checked by the model
+        lp, rp = left[0].path, right[0].path  # type: ignore[attr-defined]
+        assert list(c.path) == [*lp, *rp[1:]] and lp[-1] == rp[0] == mid and c.path.count(mid) == 1
+        assert path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
+        # counted over the three searches; the trees shown are the last search's
+        assert c.attempts == 1 + left[2] + right[2] and c.num_nodes == 5 + left[1] + right[1]
+        assert c.start_tree == right[0].start_tree and c.goal_tree == right[0].goal_tree  # type: ignore[attr-defined]
+        assert c.start_tree and c.goal_tree
+        # the tube of a joined path is the wider of its halves' (none without a guide)
+        assert c.tube == (None if g is None else max(left[3], right[3]))  # type: ignore[type-var]
+
+
+def test_a_split_pair_whose_second_half_fails_reports_that_half(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    world, ctx = open14
+    spy = _SearchSpy()
+    monkeypatch.setattr(connect_module, "_search", spy)
+    real = spy.real
+
+    def second_fails(ctx_: OmplContext, qa: tuple[float, ...], qb: tuple[float, ...], *args: object) -> object:
+        out = spy(ctx_, qa, qb, *args)
+        if len(spy.calls) == 3:  # the second half: its real search replaced by a failure
+            failed = (connect_module._Attempt(False, [], 7, ((qa, qa),), ((qb, qb),), (qa, qb)), 7, 2, None)
+            spy.calls[-1] = (qa, qb, failed)
+            return failed
+        return out
+
+    monkeypatch.setattr(connect_module, "_search", second_fails)
+    assert real is not None
+    c = connect(ctx, 1, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=1), np.random.default_rng(0))
+    assert len(spy.calls) == 3
+    (_, _, _), (_, _, left), (qa2, qb2, right) = spy.calls
+    assert not c.success and c.path == () and not c.straight and (c.segment, c.q_a, c.q_b) == (1, LEFT, RIGHT)
+    assert c.nearest_pair == (qa2, qb2) and qb2 == RIGHT  # where the failing half ended
+    assert c.start_tree == ((qa2, qa2),) and c.goal_tree == ((RIGHT, RIGHT),)
+    assert c.attempts == 1 + left[2] + 2 and c.num_nodes == 5 + left[1] + 7
+
+
+class _AttemptSpy:
+    """`planner.connect._rrtconnect` recording each attempt's time limit, guide and outcome."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[float, object, object]] = []
+        self.real = connect_module._rrtconnect
+
+    def __call__(
+        self, ctx: OmplContext, qa: object, qb: object, limit: float, params: ConnectParams, near: object = None
+    ) -> object:
+        att = self.real(ctx, qa, qb, limit, params, near)  # type: ignore[arg-type]
+        self.calls.append((limit, near, att))
+        return att
+
+
+def test_the_time_limit_is_shared_between_the_tubes_and_the_whole_scene(
+    shut22: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    world, ctx = shut22
+    guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT)
+    t = 0.08
+    cases = [
+        (ConnectParams(time_limit=t, retries=0), guide, [t / 4, t / 4, t / 2]),  # half the scene, the rest the tubes
+        (ConnectParams(time_limit=t, retries=0, whole_scene=False), guide, [t / 2, t / 2]),
+        (ConnectParams(time_limit=t, retries=0, tube=(3.0,)), guide, [t / 2, t / 2]),
+        (ConnectParams(time_limit=t, retries=0, tube=(3.0,), whole_scene=False), guide, [t]),
+        (ConnectParams(time_limit=t, retries=0), None, [t]),
+    ]
+    for params, g, limits in cases:
+        spy = _AttemptSpy()
+        monkeypatch.setattr(connect_module, "_rrtconnect", spy)
+        c = connect(ctx, 0, LEFT, RIGHT, params, np.random.default_rng(0), guide=g)
+        assert [lim for lim, _, _ in spy.calls] == pytest.approx(limits)
+        atts = [a for _, _, a in spy.calls]
+        assert not c.success and c.attempts == len(limits)
+        assert c.num_nodes == sum(a.num_nodes for a in atts)  # type: ignore[attr-defined]
+        # the nearest pair of the whole search is the closest over its attempts
+        pairs = [a.nearest_pair for a in atts]  # type: ignore[attr-defined]
+        assert c.nearest_pair == min(pairs, key=lambda pq: world.distance_bound(*pq))
+        # with a guide, every attempt's pair is taken near the blocked samples, with the narrow tube as margin
+        assert all((n is None) == (g is None) for _, n, _ in spy.calls)
+        if g is not None:
+            stuck = guide[[not world.is_valid(q) for q in guide]]
+            for _, near, _ in spy.calls:
+                assert isinstance(near, tuple)
+                centres: np.ndarray = near[0]
+                assert near[1] == params.tube[0]
+                assert max(_off_polyline(list(x), stuck) for x in centres) <= params.tube[0] / 2 + 1e-9
+    # a deadline in 0.02 s cuts the first attempt's limit to what is left (at least 0.01)
+    spy = _AttemptSpy()
+    monkeypatch.setattr(connect_module, "_rrtconnect", spy)
+    connect(
+        ctx,
+        0,
+        LEFT,
+        RIGHT,
+        ConnectParams(time_limit=5.0, retries=0),
+        np.random.default_rng(0),
+        deadline=time.perf_counter() + 0.02,
+    )
+    assert 0.01 <= spy.calls[0][0] <= 0.02

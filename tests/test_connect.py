@@ -153,8 +153,11 @@ def test_the_nearest_pair_of_large_trees_that_differ_mostly_in_turn_is_exact(spa
         b = np.column_stack([b_pos, rng.uniform(-math.pi, math.pi, 1000)])
     else:
         qa_, qb_ = rng.normal(size=(1100, 4)), rng.normal(size=(1000, 4))
-        a = np.column_stack([a_pos, qa_ / np.linalg.norm(qa_, axis=1, keepdims=True)])
-        b = np.column_stack([b_pos, qb_ / np.linalg.norm(qb_, axis=1, keepdims=True)])
+        qa_ = qa_ / np.linalg.norm(qa_, axis=1, keepdims=True)
+        a = np.column_stack([a_pos, qa_ * np.sign(qa_[:, 3:])])  # qw >= 0
+        # b's with qw <= 0 (one rotation, two signs): its near pairs are with the k-d tree's negated copies of a
+        qb_ = qb_ / np.linalg.norm(qb_, axis=1, keepdims=True)
+        b = np.column_stack([b_pos, qb_ * -np.sign(qb_[:, 3:])])
     i, j = nearest_pair(space, 5.0, a, b)
     brute = min(float(pairwise_distance(space, 5.0, a[k : k + 200], b).min()) for k in range(0, len(a), 200))
     assert float(pairwise_distance(space, 5.0, a[i : i + 1], b[j : j + 1])[0, 0]) == pytest.approx(brute, abs=1e-12)

@@ -201,9 +201,12 @@ def test_rrtconnect_joins_the_two_sides_through_the_hole(open14: tuple[World, Om
     world, ctx = open14
     assert penetration((0.0, 15.0, 0.0), 14.0) > 3.0  # the straight motion cuts the wall
     for keep in (True, False):
+        t0 = time.perf_counter()
         c = connect(ctx, 7, LEFT, RIGHT, ConnectParams(time_limit=5.0, keep_trees=keep), np.random.default_rng(0))
         assert c.success and not c.straight and c.attempts >= 1 and c.num_nodes > 0
         assert (c.segment, c.q_a, c.q_b, c.tube, c.nearest_pair) == (7, LEFT, RIGHT, None, None)
+        assert c.success is True and c.straight is False
+        assert 0.0 < c.time_s <= time.perf_counter() - t0
         assert c.path[0] == LEFT and c.path[-1] == RIGHT and len(c.path) >= 3
         assert world.check_path(list(c.path)).valid
         if keep:  # the independent model, sampled every 0.1 of part travel (a few seconds for it in Python)
@@ -252,7 +255,7 @@ def test_a_blocked_pair_fails_with_a_nearest_pair_one_on_each_side(shut22: tuple
     c = connect(ctx, 2, LEFT, RIGHT, params, np.random.default_rng(0))
     assert 0.0 < c.time_s <= time.perf_counter() - t0
     assert not c.success and c.path == () and c.attempts == 1 and c.num_nodes > 0 and c.tube is None
-    assert (c.segment, c.q_a, c.q_b, c.straight) == (2, LEFT, RIGHT, False)
+    assert (c.segment, c.q_a, c.q_b) == (2, LEFT, RIGHT) and c.straight is False and c.success is False
     assert c.nearest_pair is not None
     qa, qb = c.nearest_pair
     for q in (qa, qb):
@@ -348,7 +351,9 @@ def test_a_split_pair_joins_its_halves_into_one_path(
     for g in (None, guide):
         spy = _SearchSpy()
         monkeypatch.setattr(connect_module, "_search", spy)
+        t0 = time.perf_counter()
         c = connect(ctx, 3, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=1), np.random.default_rng(0), guide=g)
+        assert 0.0 < c.time_s <= time.perf_counter() - t0
         assert [(qa, qb) for qa, qb, _ in spy.calls][0] == (LEFT, RIGHT) and len(spy.calls) == 3
         (_, _, _), (left_a, mid, left), (mid2, right_b, right) = spy.calls
         assert (
@@ -357,7 +362,7 @@ def test_a_split_pair_joins_its_halves_into_one_path(
             and world.is_valid(mid)
             and penetration(mid, 14.0) <= world.scene.tolerance + 1e-6
         )
-        assert c.success and not c.straight and (c.segment, c.q_a, c.q_b) == (3, LEFT, RIGHT)
+        assert c.success is True and c.straight is False and (c.segment, c.q_a, c.q_b) == (3, LEFT, RIGHT)
         # the halves' paths, joined at the midpoint once, re-checked by the model
         lp, rp = left[0].path, right[0].path  # type: ignore[attr-defined]
         assert list(c.path) == [*lp, *rp[1:]] and lp[-1] == rp[0] == mid and c.path.count(mid) == 1
@@ -388,10 +393,12 @@ def test_a_split_pair_whose_second_half_fails_reports_that_half(
 
     monkeypatch.setattr(connect_module, "_search", second_fails)
     assert real is not None
+    t0 = time.perf_counter()
     c = connect(ctx, 1, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=1), np.random.default_rng(0))
+    assert 0.0 < c.time_s <= time.perf_counter() - t0
     assert len(spy.calls) == 3
     (_, _, _), (_, _, left), (qa2, qb2, right) = spy.calls
-    assert not c.success and c.path == () and not c.straight and (c.segment, c.q_a, c.q_b) == (1, LEFT, RIGHT)
+    assert c.success is False and c.path == () and c.straight is False and (c.segment, c.q_a, c.q_b) == (1, LEFT, RIGHT)
     assert c.nearest_pair == (qa2, qb2) and qb2 == RIGHT  # where the failing half ended
     assert c.start_tree == ((qa2, qa2),) and c.goal_tree == ((RIGHT, RIGHT),)
     assert c.attempts == 1 + left[2] + 2 and c.num_nodes == 5 + left[1] + 7

@@ -158,3 +158,31 @@ def test_without_landing_the_last_accepted_step_is_kept_and_measured(world: Worl
         gaps.append(world.signed_distance(r.q, 5.0))
     # not bisected back to the clearance: the steps end wherever they end (0.27, 1.37, 0.80 when written)
     assert any(g > clearance + 1e-2 for g in gaps)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"clearance": math.inf}, "retraction clearance must be >= 0, got inf"),
+        ({"clearance": -0.1}, "retraction clearance must be >= 0, got -0.1"),
+        ({"min_step": 0.0}, "retraction steps need 0 < min_step <= step <= max_step"),
+        ({"min_step": 0.6}, "retraction steps need 0 < min_step <= step <= max_step"),
+        ({"max_step": 0.4}, "retraction steps need 0 < min_step <= step <= max_step"),
+        ({"max_iterations": 0}, "retraction needs max_iterations >= 1 and max_restarts >= 0"),
+        ({"max_restarts": -1}, "retraction needs max_iterations >= 1 and max_restarts >= 0"),
+        ({"trials_per_step": 0}, "retraction needs max_iterations >= 1 and max_restarts >= 0"),
+    ],
+)
+def test_bad_retraction_parameters_are_parameter_errors(kwargs: dict[str, float], message: str) -> None:
+    with pytest.raises(ParameterError) as err:
+        RetractionParams(**kwargs)  # type: ignore[arg-type]
+    assert str(err.value) == message
+
+
+def test_the_smallest_allowed_retraction_parameters_are_accepted(world: World) -> None:
+    # equal steps, one iteration, no restart, one trial a step, landing on the surface itself
+    params = RetractionParams(
+        min_step=0.5, step=0.5, max_step=0.5, max_iterations=1, max_restarts=0, trials_per_step=1, clearance=0.0
+    )
+    r = retract(world, [0.0, 0.0, math.pi / 2], params, np.random.default_rng(0))
+    assert r.iterations == 1 and r.restarts == 0

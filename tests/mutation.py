@@ -5,6 +5,8 @@ Usage (from the repository root)::
     .venv/bin/python tests/mutation.py                      # every module in MODULES
     .venv/bin/python tests/mutation.py planner/retraction.py  # one module
     .venv/bin/python tests/mutation.py --list                # the modules and their tests
+    .venv/bin/python tests/mutation.py planner/connect.py --mutants 'planner.connect.x__search*'
+                                                             # only the mutants matching (fnmatch)
 
 Each module runs in its own copy of the tree under ``build/mutation/<module>/``
 with its own mutmut configuration: only that module is mutated, and only its
@@ -39,14 +41,32 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_retraction.py",
         "tests/test_3d.py::test_se3_retraction_pushes_a_tilted_part_out_of_the_plate",
     ),
-    "planner/smoothing.py": ("tests/test_smoothing.py",),
+    # the fast ones: the others plan the r5 recording first (a plan a test and a mutant)
+    "planner/smoothing.py": tuple(
+        f"tests/test_smoothing.py::{t}"
+        for t in (
+            "test_free_space_collapses_to_one_straight_motion",
+            "test_a_two_leg_path_through_the_hole_shortcuts_to_its_corner",
+            "test_a_jump_is_taken_only_within_the_limit_of_the_rough_path",
+            "test_the_deviation_of_a_turn_is_the_farthest_corner_displacement",
+            "test_the_deviation_is_measured_every_step_of_part_travel",
+            "test_every_corner_counts_in_the_deviation",
+            "test_integer_configurations_are_measured_as_floats",
+            "test_no_path_or_no_rough_path_has_no_deviation",
+            "test_the_deviation_in_3d_is_the_farthest_corner_displacement",
+            "test_smoothing_shortcuts_window_by_window",
+        )
+    ),
     "planner/seeds.py": (
+        "tests/test_seeds.py",
         "tests/test_pipeline.py::test_seeds_are_denser_in_contact_and_keep_start_and_goal",
-        "tests/test_pipeline.py::test_seeds_stay_dense_where_the_rough_path_is_inside_the_wall",
         "tests/test_retraction.py::test_seeds_with_clearance_join_straight_more_often",
     ),
     "sim/world.py": ("tests/test_world.py", "tests/test_space.py"),
-    "planner/connect.py": ("tests/test_smoothing.py", "tests/test_pipeline.py"),
+    "planner/connect.py": (
+        "tests/test_connect.py",
+        "tests/test_smoothing.py::test_nearest_pair_of_two_large_trees_is_the_brute_force_one",
+    ),
     "planner/pipeline.py": ("tests/test_pipeline.py",),
     "planner/virtual_user.py": ("tests/test_virtual_user.py",),
     "planner/baseline.py": ("tests/test_baseline.py",),
@@ -95,6 +115,13 @@ def main() -> int:
     ap.add_argument("modules", nargs="*", help="default: all of " + ", ".join(MODULES))
     ap.add_argument("--list", action="store_true", help="print the modules and their tests")
     ap.add_argument("--max-children", type=int, default=max(1, (os.cpu_count() or 2) - 1))
+    ap.add_argument(
+        "--mutants",
+        nargs="+",
+        default=[],
+        metavar="NAME",
+        help="run only these mutants (names or fnmatch patterns, as `mutmut results` prints them)",
+    )
     args = ap.parse_args()
     if args.list:
         for m, tests in MODULES.items():
@@ -109,7 +136,8 @@ def main() -> int:
     summary = []
     for module in args.modules or list(MODULES):
         work = prepare(module)
-        subprocess.run([mutmut, "run", "--max-children", str(args.max_children)], cwd=work, env=env, check=False)
+        run = [mutmut, "run", "--max-children", str(args.max_children), *args.mutants]
+        subprocess.run(run, cwd=work, env=env, check=False)
         c = counts(work, mutmut)
         summary.append(
             f"{module}: {c['killed']} killed, {c['survived']} survived, {c['timeout']} timed out, "

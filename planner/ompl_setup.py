@@ -80,18 +80,38 @@ def _se2_tuple(s: Any) -> tuple[float, float, float]:
     return (s.getX(), s.getY(), s.getYaw())
 
 
+def in_tube(tube: tuple[np.ndarray, float] | None, position: Sequence[float] | np.ndarray) -> bool:
+    """Whether ``position`` lies within ``tube = (centres, radius)`` of one of its centres (always, without a tube)."""
+    if tube is None:
+        return True
+    centres, radius = tube
+    d2 = ((centres - np.asarray(position)) ** 2).sum(axis=1)
+    return float(d2.min()) <= radius * radius
+
+
 class WorldMotionValidator(ob.MotionValidator):  # type: ignore[misc]
-    """OMPL motion validator that checks motions with `World.check_motion` (conservative advancement)."""
+    """OMPL motion validator that checks motions with `World.check_motion` (conservative advancement).
+
+    With a tube set (`OmplContext.set_tube`) a motion whose end leaves it is
+    invalid too: RRTConnect grows its start tree through the motion validator
+    alone (OMPL's ``growTree`` asks the validity checker only for the goal
+    tree), so without this the start tree wandered up to 15 off a 3-wide tube.
+    """
 
     def __init__(self, si: Any, world: World, to_config: Callable[[Any], ConfigLike]) -> None:
         super().__init__(si)
         self._world = world
         self._to_config = to_config
         self.motions = 0
+        self.tube: tuple[np.ndarray, float] | None = None
+        self._k = len(world.scene.bounds_low)
 
     def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802 - OMPL's name
         self.motions += 1
-        return self._world.check_motion(self._to_config(s1), self._to_config(s2)).valid
+        end = self._to_config(s2)
+        if not in_tube(self.tube, end[: self._k]):
+            return False  # leaves the tube: not searched in this attempt
+        return self._world.check_motion(self._to_config(s1), end).valid
 
 
 class OmplContext:
@@ -159,11 +179,8 @@ class OmplContext:
     def _is_valid(self, s: Any) -> bool:
         self.states_checked += 1
         q = self._raw(s)
-        if self._tube is not None:
-            centres, radius = self._tube
-            d2 = ((centres - np.asarray(q[: self._k])) ** 2).sum(axis=1)
-            if float(d2.min()) > radius * radius:
-                return False  # outside the tube: not searched in this attempt
+        if not in_tube(self._tube, q[: self._k]):
+            return False  # outside the tube: not searched in this attempt
         return self.world.is_valid(q)
 
     def set_tube(self, centres: np.ndarray | None, radius: float = 0.0) -> None:
@@ -173,10 +190,11 @@ class OmplContext:
         ``centres`` (N x k positions, about a tube radius apart or closer); the
         space's bounds shrink to the tube's box (within the scene's), so the
         planners' uniform sampling draws mostly inside it. The tube is a search
-        restriction only: a motion between two states in it is checked as any.
+        restriction only: a motion between two states in it is checked as any
+        (the motion validator refuses only a motion that ends outside it).
         """
         if centres is None:
-            self._tube = None
+            self._tube = self.validator.tube = None
             self.space.setBounds(self._full_bounds)
             return
         c = np.asarray(centres, dtype=np.float64)[:, : self._k]
@@ -187,7 +205,7 @@ class OmplContext:
             bounds.setLow(i, float(lo[i]))
             bounds.setHigh(i, float(max(hi[i], lo[i] + 1e-9)))
         self.space.setBounds(bounds)
-        self._tube = (np.ascontiguousarray(c), float(radius))
+        self._tube = self.validator.tube = (np.ascontiguousarray(c), float(radius))
 
     def path_configs(self, path: Any) -> list[Vec]:
         """The configurations of an OMPL geometric path."""

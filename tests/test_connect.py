@@ -83,8 +83,8 @@ def _side(q: Sequence[float]) -> int:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"time_limit": 0.0}, "connection time limits must be > 0, got 0.0 and 0.05"),
-        ({"quick_time_limit": 0.0}, "connection time limits must be > 0, got 0.3 and 0.0"),
+        ({"time_limit": 0.0}, "connection time limits must be > 0, got 0.0 and 1.0"),
+        ({"quick_time_limit": 0.0}, "connection time limits must be > 0, got 5.0 and 0.0"),
         ({"retries": -1}, "connection retries and escalations must be >= 0"),
         ({"escalations": -1}, "connection retries and escalations must be >= 0"),
         ({"tube": (0.0, 8.0)}, "connection tube radii must be > 0 and ascending, got (0.0, 8.0)"),
@@ -234,11 +234,6 @@ def test_with_a_guide_the_connection_is_searched_in_the_users_tube(open14: tuple
     assert ctx._tube is None  # lifted afterwards
 
 
-@pytest.mark.xfail(
-    reason="RRTConnect checks a start-tree extension with the motion validator alone (OMPL's growTree), and "
-    "WorldMotionValidator does not apply the tube: the start tree is bounded only by the tube's box",
-    strict=False,
-)
 def test_the_start_tree_keeps_to_the_users_tube_too(open14: tuple[World, OmplContext]) -> None:
     world, ctx = open14
     guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT)
@@ -405,17 +400,25 @@ def test_a_split_pair_whose_second_half_fails_reports_that_half(
 
 
 class _AttemptSpy:
-    """`planner.connect._rrtconnect` recording each attempt's time limit, guide and outcome."""
+    """`planner.connect._rrtconnect` recording each attempt's budget, guide and outcome.
+
+    The budget is the attempt's collision checks from its start (its `Stop`'s
+    count less the world's count when it was called) and its wall-clock cap.
+    """
 
     def __init__(self) -> None:
-        self.calls: list[tuple[float, object, object]] = []
+        self.calls: list[tuple[int, object, object]] = []
+        self.seconds: list[float] = []
         self.real = connect_module._rrtconnect
 
     def __call__(
-        self, ctx: OmplContext, qa: object, qb: object, limit: float, params: ConnectParams, near: object = None
+        self, ctx: OmplContext, qa: object, qb: object, stop: object, params: ConnectParams, near: object = None
     ) -> object:
-        att = self.real(ctx, qa, qb, limit, params, near)  # type: ignore[arg-type]
-        self.calls.append((limit, near, att))
+        assert isinstance(stop, connect_module.Stop) and stop.checks is not None and stop.deadline is not None
+        budget = stop.checks - ctx.world.collision_checks
+        self.seconds.append(stop.deadline - time.perf_counter())
+        att = self.real(ctx, qa, qb, stop, params, near)  # type: ignore[arg-type]
+        self.calls.append((budget, near, att))
         return att
 
 
@@ -424,19 +427,19 @@ def test_the_time_limit_is_shared_between_the_tubes_and_the_whole_scene(
 ) -> None:
     world, ctx = shut22
     guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT)
-    t = 0.08
+    n = 800  # checks per search
     cases = [
-        (ConnectParams(time_limit=t, retries=0), guide, [t / 4, t / 4, t / 2]),  # half the scene, the rest the tubes
-        (ConnectParams(time_limit=t, retries=0, whole_scene=False), guide, [t / 2, t / 2]),
-        (ConnectParams(time_limit=t, retries=0, tube=(3.0,)), guide, [t / 2, t / 2]),
-        (ConnectParams(time_limit=t, retries=0, tube=(3.0,), whole_scene=False), guide, [t]),
-        (ConnectParams(time_limit=t, retries=0), None, [t]),
+        (ConnectParams(check_limit=n, retries=0), guide, [n // 4, n // 4, n // 2]),  # half the scene, the rest tubes
+        (ConnectParams(check_limit=n, retries=0, whole_scene=False), guide, [n // 2, n // 2]),
+        (ConnectParams(check_limit=n, retries=0, tube=(3.0,)), guide, [n // 2, n // 2]),
+        (ConnectParams(check_limit=n, retries=0, tube=(3.0,), whole_scene=False), guide, [n]),
+        (ConnectParams(check_limit=n, retries=0), None, [n]),
     ]
     for params, g, limits in cases:
         spy = _AttemptSpy()
         monkeypatch.setattr(connect_module, "_rrtconnect", spy)
         c = connect(ctx, 0, LEFT, RIGHT, params, np.random.default_rng(0), guide=g)
-        assert [lim for lim, _, _ in spy.calls] == pytest.approx(limits)
+        assert [lim for lim, _, _ in spy.calls] == limits
         atts = [a for _, _, a in spy.calls]
         assert not c.success and c.attempts == len(limits)
         assert c.num_nodes == sum(a.num_nodes for a in atts)  # type: ignore[attr-defined]
@@ -452,7 +455,7 @@ def test_the_time_limit_is_shared_between_the_tubes_and_the_whole_scene(
                 centres: np.ndarray = near[0]
                 assert near[1] == params.tube[0]
                 assert max(_off_polyline(list(x), stuck) for x in centres) <= params.tube[0] / 2 + 1e-9
-    # a deadline in 0.02 s cuts the first attempt's limit to what is left (at least 0.01)
+    # a segment's check deadline 300 checks away cuts the first attempt's budget to what is left
     spy = _AttemptSpy()
     monkeypatch.setattr(connect_module, "_rrtconnect", spy)
     connect(
@@ -460,8 +463,8 @@ def test_the_time_limit_is_shared_between_the_tubes_and_the_whole_scene(
         0,
         LEFT,
         RIGHT,
-        ConnectParams(time_limit=5.0, retries=0),
+        ConnectParams(retries=0),
         np.random.default_rng(0),
-        deadline=time.perf_counter() + 0.02,
+        check_deadline=world.collision_checks + 300,
     )
-    assert 0.01 <= spy.calls[0][0] <= 0.02
+    assert 0 < spy.calls[0][0] <= 300

@@ -43,6 +43,12 @@ def lhole5() -> Iterator[World]:
     yield from _world("lhole", radius=5.0)
 
 
+@pytest.fixture(scope="module")
+def lhole5_module() -> Iterator[World]:
+    """`lhole5` shared by a module's tests (for tests that only query it)."""
+    yield from _world("lhole", radius=5.0)
+
+
 @pytest.fixture
 def lhole8() -> Iterator[World]:
     """An easier hole."""

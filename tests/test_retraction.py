@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import gc
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from planner.retraction import RetractionParams, retract
 from planner.seeds import SeedParams, make_seeds
-from sim import ParameterError, World, load_scene
+from sim import ParameterError, World
 from sim.recording import load_recording
 from tests.geometry_model import penetration as model_penetration
 
@@ -23,13 +20,8 @@ RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
 
 
 @pytest.fixture(scope="module")
-def world() -> Iterator[World]:
-    w = World(load_scene("lhole", {"radius": 5.0}))
-    cid = w.client
-    yield w
-    w.close()
-    gc.collect()
-    assert not p.isConnected(physicsClientId=cid)
+def world(lhole5_module: World) -> World:
+    return lhole5_module
 
 
 near_wall = st.tuples(

@@ -7,13 +7,10 @@ recording gives the statistics of many retractions.
 
 from __future__ import annotations
 
-import gc
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
 import pytest
 
 from planner.retraction import Retraction, RetractionParams, retract
@@ -36,13 +33,8 @@ RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
 
 
 @pytest.fixture(scope="module")
-def world() -> Iterator[World]:
-    w = World(load_scene("lhole", {"radius": 5.0}))
-    cid = w.client
-    yield w
-    w.close()
-    gc.collect()
-    assert not p.isConnected(physicsClientId=cid)
+def world(lhole5_module: World) -> World:
+    return lhole5_module
 
 
 @pytest.fixture(scope="module")

@@ -34,7 +34,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from sim.bsp import TooManyCellsError, bsp_pieces
 from sim.errors import SceneError
@@ -202,25 +201,29 @@ def _cached_pieces(file: Path) -> _Entry | None:
         return None
 
 
-def _store_pieces(file: Path, entry: _Entry) -> None:
-    pieces = entry.pieces
+def save_npz(file: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write a cache entry through a temporary file and a rename; a read-only cache only costs time."""
     try:
         file.parent.mkdir(parents=True, exist_ok=True)
-        arrays: dict[str, NDArray[np.float64] | NDArray[np.int64] | NDArray[np.str_]] = {
-            "count": np.array(len(pieces)),
-            "method": np.array(entry.method),
-            "mesh_volume": np.array(entry.mesh_volume),
-            "excess": np.array(entry.excess),
-            "missed": np.array(entry.missed),
-        }
-        for i, piece in enumerate(pieces):
-            arrays[f"v{i}"] = piece.vertices
-            arrays[f"f{i}"] = piece.faces
         tmp = file.with_suffix(f".{os.getpid()}.tmp.npz")
         np.savez(tmp, **arrays)  # type: ignore[arg-type]
         os.replace(tmp, file)
     except OSError:
-        pass  # a read-only cache only costs time
+        pass
+
+
+def _store_pieces(file: Path, entry: _Entry) -> None:
+    arrays: dict[str, np.ndarray] = {
+        "count": np.array(len(entry.pieces)),
+        "method": np.array(entry.method),
+        "mesh_volume": np.array(entry.mesh_volume),
+        "excess": np.array(entry.excess),
+        "missed": np.array(entry.missed),
+    }
+    for i, piece in enumerate(entry.pieces):
+        arrays[f"v{i}"] = piece.vertices
+        arrays[f"f{i}"] = piece.faces
+    save_npz(file, arrays)
 
 
 def decompose(mesh: TriMesh, settings: DecompositionSettings | None = None, *, label: str = "a mesh") -> Decomposition:

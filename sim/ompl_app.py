@@ -42,7 +42,6 @@ import configparser
 import hashlib
 import json
 import math
-import os
 import re
 import sys
 import time
@@ -52,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.decompose import CACHE_VERSION, Decomposition, DecompositionSettings, decompose, default_cache_dir
+from sim.decompose import CACHE_VERSION, Decomposition, DecompositionSettings, decompose, default_cache_dir, save_npz
 from sim.errors import SceneError, finite_number
 from sim.footprint import footprint_prisms
 from sim.mesh import TriMesh, load_mesh
@@ -266,13 +265,7 @@ def _store_mesh(file: Path, pieces: MeshPieces, centre: np.ndarray) -> None:
         arrays[f"c{i}v"], arrays[f"c{i}f"] = comp.vertices, comp.faces
         for k, pc in enumerate(dec.pieces):
             arrays[f"c{i}p{k}v"], arrays[f"c{i}p{k}f"] = pc.vertices, pc.faces
-    try:
-        file.parent.mkdir(parents=True, exist_ok=True)
-        tmp = file.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez(tmp, **arrays)  # type: ignore[arg-type]
-        os.replace(tmp, file)
-    except OSError:
-        pass  # a read-only cache only costs time
+    save_npz(file, arrays)
 
 
 def _cached_mesh(file: Path) -> tuple[MeshPieces, np.ndarray] | None:

@@ -287,7 +287,7 @@ def merge_convex(cells: list[Points], volumes: list[float], *, rel_tol: float = 
                 continue
             pa, va = pieces[a]
             touch = np.all((lo <= hi[a] + slack) & (hi >= lo[a] - slack), axis=1)
-            for b in np.argsort([-p[1] for p in pieces]):
+            for b in order:
                 b = int(b)
                 if b == a or b in used or not touch[b]:
                     continue

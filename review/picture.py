@@ -8,7 +8,7 @@ projected on the plane of the two axes along which the path moves most
 (`projection_axes`): a part that drops through a plate is seen from the side.
 Obstacles are cut, as in the teleop window's flat views, by the plane
 through the path's median along the third axis: only the pieces that plane
-crosses are drawn (`in_slab`), so a back wall does not hide the plate, and
+crosses are drawn (`crossed_by`), so a back wall does not hide the plate, and
 the plate cut there shows the opening the part goes through.
 Matplotlib's Agg canvas is used directly (no pyplot, no global backend), and the file is written through a temporary file and a
 rename, so a crash never leaves half a PNG.
@@ -132,10 +132,10 @@ def _along(scene: SceneSpec, path: Sequence[Sequence[float]], n: int) -> list[Se
     return out
 
 
-def in_slab(shape: Shape, axis: int, low: float, high: float) -> bool:
-    """Whether ``shape`` reaches into ``low <= x[axis] <= high`` (its corners' extent overlaps it)."""
+def crossed_by(shape: Shape, axis: int, at: float) -> bool:
+    """Whether the plane ``x[axis] = at`` meets ``shape`` (its corners lie on both sides or on it)."""
     c = shape.corners()[:, axis]
-    return bool(c.max() >= low and c.min() <= high)
+    return bool(c.min() <= at <= c.max())
 
 
 def save_picture(
@@ -167,15 +167,12 @@ def save_picture(
     hi = (scene.bounds_high[i], scene.bounds_high[j])
     ax.add_patch(Rectangle((lo[0], lo[1]), hi[0] - lo[0], hi[1] - lo[1], fill=False, ec="0.6", lw=1.0, ls="--"))
 
-    shown = list(range(len(scene.bounds_low)))
-    depth_axes = [k for k in shown if k not in axes]
-    slab: tuple[int, float, float] | None = None
-    if scene.space == "se3" and depth_axes:
-        k = depth_axes[0]
-        middle = float(np.median([float(q[k]) for q in moves]))
-        slab = (k, middle, middle)
+    cut: tuple[int, float] | None = None  # SE(3): the plane through the path's median along the hidden axis
+    if scene.space == "se3":
+        k = next(a for a in range(3) if a not in axes)
+        cut = (k, float(np.median([float(q[k]) for q in moves])))
     for ob in scene.obstacles:
-        polys = [p for s in ob.shapes if slab is None or in_slab(s, *slab) for p in footprint(s, axes=axes)]
+        polys = [p for s in ob.shapes if cut is None or crossed_by(s, *cut) for p in footprint(s, axes=axes)]
         ax.add_collection(PolyCollection(polys, facecolors=[ob.color], edgecolors="none", zorder=1))
 
     part_color = scene.part.color[:3]

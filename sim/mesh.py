@@ -170,38 +170,142 @@ def erode_convex(vertices: NDArray[np.float64], depth: float) -> TriMesh:
     return convex_hull(TriMesh(np.asarray(inter.intersections, dtype=np.float64), np.zeros((0, 3), dtype=np.int64)))
 
 
+def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.cross`` over the last axis, broadcast, without its axis bookkeeping (a hot path)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+class RayParity:
+    """Ray parity against a triangle soup along one direction, testing only triangles a ray can reach.
+
+    The triangles are boxed in a frame whose third axis is the ray; a batch
+    of points is split into columns along the ray, and each column is tested
+    against the triangles whose boxes overlap it and lie ahead of it.
+    Moller-Trumbore per point and triangle; a point counts as inside when its
+    ray crosses the surface an odd number of times (windings are not read).
+    """
+
+    def __init__(self, tri: NDArray[np.float64], direction: Sequence[float]) -> None:
+        d = np.asarray(direction, dtype=np.float64)
+        d = d / np.linalg.norm(d)
+        u = np.cross(d, (1.0, 0.0, 0.0) if abs(d[0]) < 0.9 else (0.0, 1.0, 0.0))
+        u /= np.linalg.norm(u)
+        self.frame = np.array([u, np.cross(d, u), d])  # rows: u, v, the ray
+        local = tri @ self.frame.T
+        size = float(np.max(np.ptp(tri.reshape(-1, 3), axis=0))) if len(tri) else 1.0
+        slack = 1e-9 * max(size, 1e-300)
+        self.lo, self.hi = local.min(axis=1) - slack, local.max(axis=1) + slack
+        self.a = tri[:, 0]
+        self.e1 = tri[:, 1] - tri[:, 0]
+        self.e2 = tri[:, 2] - tri[:, 0]
+        self.pv = np.cross(d, self.e2)
+        det = np.einsum("ij,ij->i", self.e1, self.pv)
+        self.ok = np.abs(det) > 1e-300
+        self.inv = np.where(self.ok, 1.0 / np.where(self.ok, det, 1.0), 0.0)
+        self.d = d
+
+    def odd(self, points: NDArray[np.float64], *, column: int = 128) -> NDArray[np.bool_]:
+        """Whether each point's ray crosses the surface an odd number of times."""
+        out = np.zeros(len(points), dtype=bool)
+        if not len(points) or not len(self.a):
+            return out
+        local = points @ self.frame.T
+        g = int(min(32, max(1, round(math.sqrt(len(points) / column)))))
+        lo, hi = local[:, :2].min(axis=0), local[:, :2].max(axis=0)
+        cell = np.minimum((g * (local[:, :2] - lo) / np.maximum(hi - lo, 1e-300)).astype(np.int64), g - 1)
+        key = cell[:, 0] * g + cell[:, 1]
+        order = np.argsort(key, kind="stable")
+        bounds = np.flatnonzero(np.diff(key[order])) + 1
+        for idx in np.split(order, bounds):
+            out[idx] = self._odd(points[idx], local[idx])
+        return out
+
+    def _odd(self, points: NDArray[np.float64], local: NDArray[np.float64], chunk: int = 256) -> NDArray[np.bool_]:
+        plo, phi = local.min(axis=0), local.max(axis=0)
+        near = (
+            self.ok
+            & (self.hi[:, 0] >= plo[0])
+            & (self.lo[:, 0] <= phi[0])
+            & (self.hi[:, 1] >= plo[1])
+            & (self.lo[:, 1] <= phi[1])
+            & (self.hi[:, 2] >= plo[2])
+        )
+        i = np.flatnonzero(near)
+        a, e1, e2, pv, inv = self.a[i], self.e1[i], self.e2[i], self.pv[i], self.inv[i]
+        out = np.empty(len(points), dtype=bool)
+        for s in range(0, len(points), chunk):
+            sv = points[s : s + chunk][:, None, :] - a[None, :, :]
+            u = np.einsum("pfk,fk->pf", sv, pv) * inv
+            q = cross(sv, e1[None, :, :])
+            w = (q @ self.d) * inv
+            t = np.einsum("fk,pfk->pf", e2, q) * inv
+            hits = (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
+            out[s : s + chunk] = hits.sum(axis=1) % 2 == 1
+        return out
+
+
+def _pair_distance(
+    p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Distance from each point ``p[i]`` to the triangle ``(a[i], b[i], c[i])``."""
+    ab, ac, ap = b - a, c - a, p - a
+    n = cross(ab, ac)
+    nn = np.einsum("ij,ij->i", n, n)
+    ok = nn > 0.0
+    inv = np.where(ok, 1.0 / np.where(ok, nn, 1.0), 0.0)
+    v = np.einsum("ij,ij->i", cross(ap, ac), n) * inv
+    w = np.einsum("ij,ij->i", cross(ab, ap), n) * inv
+    inside = ok & (v >= 0) & (w >= 0) & (v + w <= 1)
+    best = np.where(inside, np.abs(np.einsum("ij,ij->i", ap, n)) * np.sqrt(inv), np.inf)
+    for x, y in ((a, b), (b, c), (c, a)):
+        e = y - x
+        ee = np.einsum("ij,ij->i", e, e)
+        t = np.clip(np.einsum("ij,ij->i", p - x, e) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+        d = p - (x + t[:, None] * e)
+        best = np.minimum(best, np.sqrt(np.einsum("ij,ij->i", d, d)))
+    return best
+
+
+def point_triangle_distance(
+    points: NDArray[np.float64],
+    tri: NDArray[np.float64],
+    upper: NDArray[np.float64] | None = None,
+    chunk: int = 200_000,
+) -> NDArray[np.float64]:
+    """Each point's distance to the nearest of the triangles (to their closed surfaces, not planes).
+
+    ``upper``, when given, bounds each point's distance from above (e.g. its
+    distance to a vertex); only triangles whose bounding sphere comes that
+    close are measured.
+    """
+    from scipy.spatial.distance import cdist
+
+    centre = tri.mean(axis=1)
+    radius = np.max(np.linalg.norm(tri - centre[:, None, :], axis=2), axis=1)
+    near = cdist(points, centre) - radius[None, :]
+    bound = near.min(axis=1) + 2.0 * radius.max() if upper is None else upper
+    ii, jj = np.nonzero(near <= bound[:, None] * (1.0 + 1e-9) + 1e-12)
+    out = np.full(len(points), np.inf)
+    for lo in range(0, len(ii), chunk):
+        i, j = ii[lo : lo + chunk], jj[lo : lo + chunk]
+        np.minimum.at(out, i, _pair_distance(points[i], tri[j, 0], tri[j, 1], tri[j, 2]))
+    return out
+
+
 def parity_inside(
     mesh: TriMesh,
     points: NDArray[np.float64],
-    chunk: int = 256,
     *,
     direction: Sequence[float] = (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
 ) -> NDArray[np.bool_]:
     """Whether each point is inside the mesh: a ray from it crosses the surface an odd number of times.
 
     Reads no winding, so misoriented faces do not matter; the default ray
-    ``direction`` is oblique so it rarely grazes an edge.
+    ``direction`` is oblique so it rarely grazes an edge (see `RayParity`).
     """
-    tri = mesh.vertices[mesh.faces]
-    d = np.asarray(direction, dtype=np.float64)
-    d = d / np.linalg.norm(d)
-    e1 = tri[:, 1] - tri[:, 0]
-    e2 = tri[:, 2] - tri[:, 0]
-    p = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, p)
-    ok = np.abs(det) > 1e-300
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    out = np.empty(len(points), dtype=bool)
-    for s in range(0, len(points), chunk):
-        o = points[s : s + chunk]
-        sv = o[:, None, :] - tri[None, :, 0, :]
-        u = np.einsum("pfk,fk->pf", sv, p) * inv
-        q = np.cross(sv, e1[None, :, :])
-        w = (q @ d) * inv
-        t = np.einsum("fk,pfk->pf", e2, q) * inv
-        hits = ok & (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
-        out[s : s + chunk] = hits.sum(axis=1) % 2 == 1
-    return out
+    return RayParity(mesh.vertices[mesh.faces], direction).odd(np.asarray(points, dtype=np.float64))
 
 
 def winding_inside(mesh: TriMesh, points: NDArray[np.float64], chunk: int = 2048) -> NDArray[np.bool_]:

@@ -35,17 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.bsp import TooManyCellsError, bsp_pieces
+from sim.bsp import TooManyCellsError, bsp_pieces, surface
 from sim.errors import SceneError
 from sim.mesh import TriMesh, convex_hull, convex_inside, is_convex, parity_inside
+from sim.slicing import slice_pieces
 
 #: Decomposition methods -> description, for error messages.
 METHODS: dict[str, str] = {
+    "slice": "plane slicing into nearly convex parts (sim.slicing)",
     "coacd": "CoACD (collision-aware approximate convex decomposition)",
     "vhacd": "PyBullet's V-HACD",
 }
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 3
+CACHE_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -53,17 +55,21 @@ class DecompositionSettings:
     """How concave meshes are split into convex pieces.
 
     Attributes:
-        method: The approximate decomposer for meshes the exact cut gives up on: "coacd" or "vhacd".
+        method: The approximate decomposer for meshes the exact cut gives up on: "slice"
+            (plane slicing, `sim.slicing`), "coacd" or "vhacd".
         threshold: CoACD's concavity threshold (smaller: finer, more pieces) [fraction of the mesh size].
+        depth: How deep a sliced part may stay concave, i.e. how far its hull may bulge past the
+            surface [fraction of the mesh's bounding-box diagonal] ("slice" only).
         resolution: V-HACD's voxel resolution (more: finer, slower).
-        max_pieces: At most this many pieces (-1: no limit; CoACD only).
+        max_pieces: At most this many pieces (-1: no limit for CoACD, 256 for slicing).
         cache_dir: Where pieces are cached (None: the default cache, see the module doc).
         exact: Try the exact cut (`sim.bsp`) before the approximate decomposer.
         exact_cells: The exact cut gives up beyond this many partition cells.
     """
 
-    method: str = "coacd"
+    method: str = "slice"
     threshold: float = 0.05
+    depth: float = 0.002
     resolution: int = 100_000
     max_pieces: int = -1
     cache_dir: Path | None = None
@@ -75,6 +81,8 @@ class DecompositionSettings:
             raise SceneError(f"unknown decomposition method {self.method!r}; valid: {', '.join(METHODS)}")
         if not (0.0 < self.threshold <= 1.0):
             raise SceneError(f"decomposition threshold must be in (0, 1], got {self.threshold}")
+        if not (0.0 < self.depth <= 1.0):
+            raise SceneError(f"decomposition depth must be in (0, 1], got {self.depth}")
         if not (10_000 <= self.resolution <= 64_000_000):
             raise SceneError(f"decomposition resolution must be in [10000, 64000000], got {self.resolution}")
         if self.exact_cells < 1:
@@ -141,7 +149,7 @@ def default_cache_dir() -> Path:
 
 def _key(mesh: TriMesh, settings: DecompositionSettings) -> str:
     h = hashlib.sha256()
-    h.update(f"passage-convex-v{CACHE_VERSION}:{settings.method}:{settings.threshold!r}:".encode())
+    h.update(f"passage-convex-v{CACHE_VERSION}:{settings.method}:{settings.threshold!r}:{settings.depth!r}:".encode())
     h.update(f"{settings.resolution}:{settings.max_pieces}:{settings.exact}:{settings.exact_cells}:".encode())
     h.update(np.ascontiguousarray(np.round(mesh.vertices, 9)).tobytes())
     h.update(np.ascontiguousarray(mesh.faces).tobytes())
@@ -174,8 +182,16 @@ def _run_vhacd(mesh: TriMesh, settings: DecompositionSettings) -> list[TriMesh]:
     return [TriMesh(np.asarray(g.vertices, dtype=np.float64), np.asarray(g.faces, dtype=np.int64)) for g in geoms]
 
 
+def _run_slice(mesh: TriMesh, settings: DecompositionSettings) -> list[TriMesh]:
+    solid = surface(mesh)
+    v = solid.vertices
+    diag = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+    limit = settings.max_pieces if settings.max_pieces > 0 else 256
+    return list(slice_pieces(solid, depth=settings.depth * diag, max_pieces=limit).pieces)
+
+
 #: Decomposition methods -> functions.
-_RUNNERS = {"coacd": _run_coacd, "vhacd": _run_vhacd}
+_RUNNERS = {"slice": _run_slice, "coacd": _run_coacd, "vhacd": _run_vhacd}
 
 
 @dataclass(frozen=True)
@@ -255,14 +271,14 @@ def decompose(mesh: TriMesh, settings: DecompositionSettings | None = None, *, l
         return _decomposition(hit, cached=True, key=key)
     entry = _exact(mesh, settings) if settings.exact else None
     if entry is None:
-        if vol <= 0:
+        if vol <= 0 and settings.method != "slice":  # the slicer reads a soup, not windings
             raise SceneError(f"{label} encloses no volume (open, flat, or inside out); a closed surface is needed")
         raw = _RUNNERS[settings.method](mesh, settings)
         pieces = [convex_hull(piece) for piece in raw if len(piece.vertices) >= 4]
         if not pieces:
             raise SceneError(f"{settings.method} returned no convex piece for {label} (volume {vol:g})")
         err = coverage_error(mesh, pieces)
-        entry = _Entry(pieces, settings.method, vol, err["excess"], err["missed"])
+        entry = _Entry(pieces, settings.method, vol if vol > 0 else err["volume"], err["excess"], err["missed"])
     _store_pieces(file, entry)
     return _decomposition(entry, cached=False, key=key)
 
@@ -292,9 +308,10 @@ def coverage_error(
     """Monte Carlo error of a decomposition, as fractions of the mesh volume.
 
     Returns:
-        ``{"excess": ..., "missed": ...}``: the volume inside some piece but
-        outside the mesh (false collisions), and inside the mesh but outside
-        every piece (missed collisions).
+        ``{"excess": ..., "missed": ..., "volume": ...}``: the volume inside some
+        piece but outside the mesh (false collisions), and inside the mesh but
+        outside every piece (missed collisions); and the mesh's volume by ray
+        parity [scene units^3], which a messy export's signed volume misses.
     """
     rng = np.random.default_rng(seed)
     samples = max(2000, min(samples, 40_000_000 // max(len(mesh.faces), 1)))
@@ -311,4 +328,5 @@ def coverage_error(
     return {
         "excess": float(np.sum(in_pieces & ~in_mesh) * per_point / vol),
         "missed": float(np.sum(in_mesh & ~in_pieces) * per_point / vol),
+        "volume": vol,
     }

@@ -230,14 +230,15 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 2
+MESH_CACHE_VERSION = 3
 
 
 def _mesh_key(path: Path, settings: DecompositionSettings, planar_half_height: float | None, centred: bool) -> str:
     """A content hash of a mesh file's bytes and of everything that turns them into pieces."""
     h = hashlib.sha256()
     h.update(f"passage-mesh-v{MESH_CACHE_VERSION}-{CACHE_VERSION}:{planar_half_height!r}:{centred}:".encode())
-    h.update(f"{settings.method}:{settings.threshold!r}:{settings.resolution}:{settings.max_pieces}:".encode())
+    h.update(f"{settings.method}:{settings.threshold!r}:{settings.depth!r}:{settings.resolution}:".encode())
+    h.update(f"{settings.max_pieces}:".encode())
     h.update(f"{settings.exact}:{settings.exact_cells}:".encode())
     h.update(path.read_bytes())
     return h.hexdigest()[:32]

@@ -16,8 +16,9 @@ The schema (docs/scenes.md has a full example)::
     [decomposition]                # optional: how concave meshes become convex pieces
     exact = true                   # first cut exactly along the mesh's face planes
     exact_cells = 1500             # ... giving up beyond this many cells, then:
-    method = "coacd"               # or "vhacd"
-    threshold = 0.05
+    method = "slice"               # plane slicing (sim.slicing), or "coacd", "vhacd"
+    depth = 0.002                  # slicing: how far a piece may bulge (x the mesh's diagonal)
+    threshold = 0.05               # CoACD's concavity threshold
     cache = "cache"                # optional folder, relative to this file
 
     [part]
@@ -65,7 +66,7 @@ from sim.spec import BoxShape, MeshShape, ObstacleSpec, PartSpec, Quat, SceneSpe
 
 TOP_KEYS = ("name", "space", "start", "goal", "tolerance", "resolution", "bounds", "decomposition", "part", "obstacles")
 BOUNDS_KEYS = ("low", "high")
-DECOMPOSITION_KEYS = ("method", "threshold", "resolution", "max_pieces", "cache", "exact", "exact_cells")
+DECOMPOSITION_KEYS = ("method", "threshold", "depth", "resolution", "max_pieces", "cache", "exact", "exact_cells")
 BODY_KEYS = ("name", "color", "shapes")
 OBSTACLE_KEYS = (*BODY_KEYS, "group")
 SHAPE_KEYS = ("box", "mesh", "scale", "position", "orientation", "concave")
@@ -218,7 +219,8 @@ def _body(
 def _settings(value: object, folder: Path) -> DecompositionSettings:
     table = _table(value, "decomposition")
     _keys(table, DECOMPOSITION_KEYS, "decomposition")
-    method = _string(table.get("method", "coacd"), "decomposition.method")
+    method = _string(table.get("method", "slice"), "decomposition.method")
+    depth = _number(table.get("depth", 0.002), "decomposition.depth")
     threshold = _number(table.get("threshold", 0.05), "decomposition.threshold")
     resolution = _number(table.get("resolution", 100_000), "decomposition.resolution")
     max_pieces = _number(table.get("max_pieces", -1), "decomposition.max_pieces")
@@ -231,6 +233,7 @@ def _settings(value: object, folder: Path) -> DecompositionSettings:
     return DecompositionSettings(
         method=method,
         threshold=threshold,
+        depth=depth,
         resolution=int(resolution),
         max_pieces=int(max_pieces),
         cache_dir=cache_dir,

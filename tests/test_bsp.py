@@ -104,7 +104,9 @@ def test_the_cut_gives_up_beyond_its_cell_limit_and_decompose_falls_back(tmp_pat
     with pytest.raises(TooManyCellsError):
         bsp_pieces(mesh, max_cells=2)
     dec = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2))
-    assert dec.method == "coacd" and not dec.cached
+    assert dec.method == "slice" and not dec.cached
+    coacd = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2, method="coacd"))
+    assert coacd.method == "coacd" and not coacd.cached
     exact = decompose(mesh, DecompositionSettings(cache_dir=tmp_path))
     assert exact.method == "bsp" and exact.excess == 0.0 and exact.missed == 0.0 and len(exact.pieces) == 2
     assert exact.mesh_volume == pytest.approx(40.0, rel=1e-9)

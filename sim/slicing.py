@@ -1,0 +1,420 @@
+"""Approximate convex decomposition by plane slicing, for meshes too finely curved to cut exactly.
+
+A finely tessellated curved solid (a bent tube, a curved shell) has a face
+plane for almost every triangle, and an exact cut along them (`sim.bsp`)
+grows to tens of thousands of cells. This module cuts such a solid by a
+few well-chosen planes instead, until every part is nearly convex, and takes
+each part's convex hull as a piece:
+
+- A part is the set of the surface's triangles clipped to it. No cap faces
+  are needed: every vertex of a part of the solid is a vertex of its clipped
+  surface, so the hull of those vertices contains the part. The pieces thus
+  cover the solid (nothing is *missed*) and add volume only where a part is
+  still concave.
+- A part's *depth* is how far its deepest surface sample (vertices and
+  triangle centroids) lies inside its hull: 0 for a convex part, the sagitta
+  for a bent tube's segment, the inner radius for a ring. It bounds how far
+  the piece bulges beyond the surface there.
+- The deepest part is cut next, by the best of a few planes: through its
+  deepest sample, across each of its principal axes, or at its middle; the
+  best is the one whose parts are the least deep. Parts that a cut leaves
+  disconnected are separated (unless their boxes overlap: a ring's inner and
+  outer walls are one solid joined by the cut face).
+- It stops when every part is at most ``depth`` deep, or at ``max_pieces``.
+
+It reads the faces as a soup (windings, cracks and duplicates do not matter)
+and takes a few seconds on meshes of tens of thousands of triangles.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull, QhullError, cKDTree
+
+from sim.bsp import open_edges
+from sim.mesh import RayParity, TriMesh, convex_hull, point_triangle_distance
+
+Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
+
+#: The inside test's rays: oblique, so they rarely graze an edge of an axis-aligned mesh.
+_RAYS = (
+    (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
+    (-0.6123, 0.2711, 0.7428),
+    (0.3371, -0.8563, 0.3912),
+)
+
+
+@dataclass(frozen=True)
+class SliceResult:
+    """An approximate convex decomposition by plane slicing.
+
+    Attributes:
+        pieces: The parts' convex hulls (closed meshes), which together cover the solid.
+        depth: The deepest part's depth: how far a surface sample lies inside its piece [scene units].
+        cuts: How many plane cuts were made.
+    """
+
+    pieces: tuple[TriMesh, ...]
+    depth: float
+    cuts: int
+
+
+@dataclass(frozen=True)
+class _Part:
+    tri: Tris
+    depth: float
+    deepest: NDArray[np.float64]
+
+
+class _Probe:
+    """The bulge of a part's hull: how far its points outside the solid are from the part's surface.
+
+    Outside means outside by ray parity, the majority of three oblique rays:
+    real exports leave holes (a tube's open ends, cracks between strips)
+    through which one ray may escape.
+    """
+
+    def __init__(self, solid: TriMesh, depth: float, samples: int, seed: int = 0) -> None:
+        self.depth = depth
+        self.samples = samples
+        self.rng = np.random.default_rng(seed)
+        tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
+        self.rays = [RayParity(tri, r) for r in _RAYS]
+
+    def inside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether each point is inside the solid (majority of the rays)."""
+        votes = sum(r.odd(points).astype(int) for r in self.rays)
+        return np.asarray(2 * votes > len(self.rays))
+
+    def part(self, tri: Tris) -> _Part | None:
+        """A part with its depth (0 when at most ``self.depth``) and deepest point; None when it is flat.
+
+        Only probes that may lie deeper than the limit are measured: the
+        distance to the nearest surface sample bounds a probe's distance from
+        above, so most are dropped before the exact distance, and the inside
+        test runs only on the rest.
+        """
+        pts = np.unique(tri.reshape(-1, 3), axis=0)
+        try:
+            hull = ConvexHull(pts)
+        except (QhullError, ValueError):
+            return None
+        if hull.volume <= 0.0:
+            return None
+        probe = np.vstack([pts[hull.simplices].mean(axis=1), self._in_hull(pts, hull.equations)])
+        upper, _ = cKDTree(np.vstack([pts, tri.mean(axis=1)])).query(probe)
+        probe = probe[upper > self.depth]
+        if not len(probe):
+            return _Part(tri, 0.0, pts[0])
+        dist = point_triangle_distance(probe, tri, upper[upper > self.depth])
+        order = np.argsort(-dist)
+        order = order[dist[order] > self.depth]
+        out = order[~self.inside(probe[order])]
+        if len(out):
+            return _Part(tri, float(dist[out[0]]), probe[out[0]])
+        return _Part(tri, 0.0, pts[0])
+
+    def covers(self, whole: Tris, parts: list[Tris]) -> bool:
+        """Whether the parts' hulls hold every sampled point of the solid in the hull of ``whole``."""
+        pts = np.unique(whole.reshape(-1, 3), axis=0)
+        eq = _equations(pts)
+        if eq is None:
+            return True
+        x = self._in_hull(pts, eq, 4 * self.samples)
+        x = x[self.inside(x)]
+        held = np.zeros(len(x), dtype=bool)
+        for part in parts:
+            pe = _equations(np.unique(part.reshape(-1, 3), axis=0))
+            if pe is not None:
+                held |= np.all(x @ pe[:, :3].T + pe[:, 3] <= 1e-9 * np.abs(pe[:, 3]).max(), axis=1)
+        return bool(held.all())
+
+    def _in_hull(self, pts: NDArray[np.float64], eq: NDArray[np.float64], count: int = 0) -> NDArray[np.float64]:
+        """Up to ``count`` (default ``samples``) points uniform in the hull (rejection from its box, a few rounds)."""
+        count = count or self.samples
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        got: list[NDArray[np.float64]] = []
+        n = 0
+        for _ in range(4):
+            x = self.rng.uniform(lo, hi, size=(4 * count, 3))
+            x = x[np.all(x @ eq[:, :3].T + eq[:, 3] <= 0.0, axis=1)]
+            got.append(x)
+            n += len(x)
+            if n >= count:
+                break
+        return np.concatenate(got)[:count]
+
+
+def _lex_less(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Row-wise ``a < b`` in lexicographic order of (x, y, z)."""
+    return np.asarray(
+        (a[:, 0] < b[:, 0])
+        | ((a[:, 0] == b[:, 0]) & ((a[:, 1] < b[:, 1]) | ((a[:, 1] == b[:, 1]) & (a[:, 2] < b[:, 2]))))
+    )
+
+
+def _keep(tri: Tris, s: NDArray[np.float64], eps: float) -> Tris:
+    """The parts of crossing triangles where ``s >= -eps`` (Sutherland-Hodgman), as triangles.
+
+    The crossing point of an edge is computed from its endpoints in a fixed
+    order, so two triangles sharing the edge get the very same point.
+    """
+    k = len(tri)
+    pts = np.empty((k, 6, 3))
+    ok = np.zeros((k, 6), dtype=bool)
+    for i in range(3):
+        j = (i + 1) % 3
+        p, q, sp, sq = tri[:, i], tri[:, j], s[:, i], s[:, j]
+        pts[:, 2 * i] = p
+        ok[:, 2 * i] = sp >= -eps
+        strict = ((sp > eps) & (sq < -eps)) | ((sp < -eps) & (sq > eps))
+        swap = _lex_less(q, p)
+        a = np.where(swap[:, None], q, p)
+        b = np.where(swap[:, None], p, q)
+        sa = np.where(swap, sq, sp)
+        sb = np.where(swap, sp, sq)
+        t = sa / np.where(strict, sa - sb, 1.0)
+        pts[:, 2 * i + 1] = a + (b - a) * t[:, None]
+        ok[:, 2 * i + 1] = strict
+    order = np.argsort(~ok, axis=1, kind="stable")
+    pts = np.take_along_axis(pts, order[:, :, None], axis=1)
+    count = ok.sum(axis=1)
+    quads = pts[count == 4]
+    return np.concatenate([pts[count >= 3][:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+
+
+def clip(tri: Tris, normal: NDArray[np.float64], offset: float, eps: float) -> tuple[Tris, Tris]:
+    """The triangles' parts in front of (``n.x >= d``) and behind the plane; ones in it go to both."""
+    s = tri @ normal - offset
+    pos = (s > eps).any(axis=1)
+    neg = (s < -eps).any(axis=1)
+    cross = pos & neg
+    c, sc = tri[cross], s[cross]
+    front = np.concatenate([tri[~neg], _keep(c, sc, eps)])
+    back = np.concatenate([tri[~pos], _keep(c, -sc, eps)])
+    return front, back
+
+
+def _components(tri: Tris, probe: _Probe, quantum: float, gap: float) -> list[Tris]:
+    """``tri`` split into parts that come no closer than ``gap`` and whose hulls lie that far apart.
+
+    A cut can leave one side in pieces (a ring cut across: two arcs), and
+    each piece is a part of its own. Surfaces that share no vertex but whose
+    hulls overlap stay one part: a ring's inner and outer walls bound one
+    solid, and the strips of an export with cracks between them are one tube.
+    Still, two surfaces can bound one solid with their hulls apart (a thick
+    ring's arc: the inner wall lies beyond the outer wall's chord), so the
+    split is kept only when the parts' hulls cover the solid between them
+    (`_Probe.covers`); else the side stays one part, for a later cut.
+    """
+    m = len(tri)
+    uniq, inv = np.unique(np.round(tri.reshape(-1, 3) / quantum), axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    nv = len(uniq)
+    near = cKDTree(uniq * quantum).query_pairs(gap, output_type="ndarray")  # across a crack
+    rows = np.concatenate([np.repeat(np.arange(m), 3), m + near[:, 0]])
+    cols = np.concatenate([m + inv, m + near[:, 1]])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(m + nv, m + nv))
+    _, labels = connected_components(graph, directed=False)
+    labels = labels[:m]
+    groups = [tri[labels == k] for k in np.unique(labels)]
+    if len(groups) == 1:
+        return groups
+    pts = [np.unique(g.reshape(-1, 3), axis=0) for g in groups]
+    eqs = [_equations(p) for p in pts]
+    parent = list(range(len(groups)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(groups)):
+        for j in range(i + 1, len(groups)):
+            if not (_apart(pts[j], eqs[i], gap) or _apart(pts[i], eqs[j], gap)):
+                parent[root(j)] = root(i)
+    joined: dict[int, list[Tris]] = {}
+    for i, g in enumerate(groups):
+        joined.setdefault(root(i), []).append(g)
+    parts = [np.concatenate(gs) for gs in joined.values()]
+    if len(parts) > 1 and not probe.covers(tri, parts):
+        return [tri]
+    return parts
+
+
+def _equations(pts: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """A point set's hull facets as rows (n, offset) with n.x + offset <= 0 inside; None when flat."""
+    try:
+        return np.asarray(ConvexHull(pts).equations)
+    except (QhullError, ValueError):
+        return None
+
+
+def _apart(pts: NDArray[np.float64], eq: NDArray[np.float64] | None, gap: float) -> bool:
+    """Whether all of ``pts`` lie more than ``gap`` beyond one facet plane of the hull ``eq``."""
+    if eq is None:
+        return False
+    return bool(np.any(np.all(pts @ eq[:, :3].T + eq[:, 3] > gap, axis=0)))
+
+
+def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -> list[_Part] | None:
+    """The best cut of a part (its parts least deep), or None when no candidate cuts it."""
+    pts = part.tri.reshape(-1, 3)
+    centre = pts.mean(axis=0)
+    _, _, axes = np.linalg.svd(pts - centre, full_matrices=False)
+    planes = [(a, float(a @ part.deepest)) for a in axes] + [(a, float(np.median(pts @ a))) for a in axes[:2]]
+    best: tuple[float, float, list[_Part]] | None = None
+    for n, d in planes:
+        front, back = clip(part.tri, n, d, eps)
+        if not len(front) or not len(back) or len(front) == len(back) == len(part.tri):
+            continue
+        pieces = [
+            p
+            for side in (front, back)
+            for g in _components(side, probe, quantum, gap)
+            if (p := probe.part(g)) is not None
+        ]
+        if not pieces:
+            continue
+        depths = [p.depth for p in pieces]
+        score = (max(depths), sum(depths))
+        if max(depths) >= part.depth and len(pieces) <= 1:
+            continue
+        if best is None or score < best[:2]:
+            best = (score[0], score[1], pieces)
+    return None if best is None else best[2]
+
+
+def boundary_loops(mesh: TriMesh) -> list[list[int]]:
+    """The closed loops of a surface's open edges (vertex indices, in order); rims that branch are left out."""
+    adj: dict[int, list[int]] = {}
+    for a, b, _ in open_edges(mesh.faces):
+        adj.setdefault(a, []).append(b)
+        adj.setdefault(b, []).append(a)
+    loops: list[list[int]] = []
+    seen: set[int] = set()
+    for start in adj:
+        if start in seen or len(adj[start]) != 2:
+            continue
+        loop, prev, cur = [start], -1, start
+        seen.add(start)
+        while True:
+            nxt = [x for x in adj[cur] if x != prev]
+            if len(adj[cur]) != 2 or not nxt:
+                loop = []
+                break
+            prev, cur = cur, nxt[0]
+            if cur == start:
+                break
+            if cur in seen:
+                loop = []
+                break
+            seen.add(cur)
+            loop.append(cur)
+        if len(loop) >= 3:
+            loops.append(loop)
+    return loops
+
+
+def capped(mesh: TriMesh) -> TriMesh:
+    """``mesh`` with each flat, convex hole (a tube's open end) closed by a fan from its centre.
+
+    Without the caps, a ray from inside an open tube end escapes through it
+    and the inside test calls the tube's core outside. Other rims are left
+    open: a crack's or a seam's two sides (rims that run along each other),
+    and rims that are not flat and convex (a crack that follows a bend); a
+    fan across them would be a false wall.
+    """
+    loops = boundary_loops(mesh)
+    if not loops:
+        return mesh
+    v = [np.asarray(mesh.vertices, dtype=np.float64)]
+    loops = [loop for loop in loops if not _crack(v[0], loop, loops)]
+    faces = [np.asarray(mesh.faces, dtype=np.int64)]
+    n = len(v[0])
+    for loop in loops:
+        idx = np.array(loop)
+        if not _convex_rim(v[0][idx]):
+            continue
+        v.append(v[0][idx].mean(axis=0)[None, :])
+        faces.append(np.column_stack([np.full(len(idx), n), idx, np.roll(idx, -1)]))
+        n += 1
+    return TriMesh(np.vstack(v), np.vstack(faces))
+
+
+def _crack(v: NDArray[np.float64], loop: list[int], loops: list[list[int]]) -> bool:
+    """Whether a rim runs along another one (the two sides of a crack or seam), not round an opening."""
+    others = [i for other in loops if other is not loop for i in other]
+    if not others:
+        return False
+    rim = v[loop]
+    size = float(np.max(np.linalg.norm(rim - rim.mean(axis=0), axis=1)))
+    near, _ = cKDTree(v[others]).query(rim)
+    return bool(np.median(near) < 0.05 * size)
+
+
+def _convex_rim(rim: NDArray[np.float64], tol: float = 0.02) -> bool:
+    """Whether a closed rim is flat and convex: within ``tol`` of its size of its plane, and of its 2D hull's area."""
+    centre = rim.mean(axis=0)
+    _, sv, axes = np.linalg.svd(rim - centre, full_matrices=False)
+    size = float(np.max(np.linalg.norm(rim - centre, axis=1)))
+    flat = (rim - centre) @ axes.T
+    if size <= 0.0 or float(np.max(np.abs(flat[:, 2]))) > tol * size:
+        return False
+    xy = flat[:, :2]
+    area = 0.5 * abs(float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1])))
+    try:
+        hull = ConvexHull(xy).volume  # a 2D hull's "volume" is its area
+    except (QhullError, ValueError):
+        return False
+    return area >= (1.0 - tol) * hull
+
+
+def slice_pieces(mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples: int = 128) -> SliceResult:
+    """Cut ``mesh``'s solid by planes until each part is at most ``depth`` deep; the parts' hulls.
+
+    Args:
+        mesh: The solid's surface (a soup is fine: windings and cracks are not read).
+        depth: How deep a part may stay concave [scene units] (see the module doc).
+        max_pieces: Stop cutting at this many parts.
+        samples: Random points per hull for the bulge (besides its facets' centroids).
+    """
+    mesh = capped(mesh)
+    tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces, dtype=np.int64)]
+    v = tri.reshape(-1, 3)
+    size = float(np.max(v.max(axis=0) - v.min(axis=0))) if len(v) else 1.0
+    eps = 1e-9 * max(size, 1e-300)
+    quantum = 1e-7 * max(size, 1e-300)
+    gap = 1e-3 * max(size, 1e-300)
+    probe = _Probe(mesh, depth, samples)
+    first = probe.part(tri)
+    if first is None:
+        return SliceResult((), 0.0, 0)
+    heap: list[tuple[float, int, _Part]] = [(-first.depth, 0, first)]
+    done: list[_Part] = []
+    counter, cuts = 1, 0
+    while heap and len(heap) + len(done) < max_pieces:
+        neg, _, part = heapq.heappop(heap)
+        if -neg <= depth:
+            heapq.heappush(heap, (neg, counter, part))
+            break
+        pieces = _split(part, probe, eps, quantum, gap)
+        if pieces is None:
+            done.append(part)
+            continue
+        cuts += 1
+        for p in pieces:
+            heapq.heappush(heap, (-p.depth, counter, p))
+            counter += 1
+    parts = done + [p for _, _, p in heap]
+    hulls = tuple(
+        convex_hull(TriMesh(np.unique(p.tri.reshape(-1, 3), axis=0), np.zeros((0, 3), np.int64))) for p in parts
+    )
+    return SliceResult(hulls, max((p.depth for p in parts), default=0.0), cuts)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.mesh import Faces, TriMesh, Vertices, mesh_volume
+from sim.mesh import Faces, RayParity, TriMesh, Vertices, mesh_volume, point_triangle_distance
 
 
 @dataclass(frozen=True)
@@ -26,6 +26,8 @@ class Repair:
         degenerate_faces: Faces dropped as having no area.
         open_components: Components with a boundary (holes), kept by their convex hull.
         flat_components: Components dropped as enclosing no volume (a flat sheet or a line).
+        nested_components: Components found inside another and joined to it (a hollow part's
+            inner wall, a cavity), wound inwards where they bound a cavity.
     """
 
     components: tuple[TriMesh, ...]
@@ -34,6 +36,7 @@ class Repair:
     degenerate_faces: int
     open_components: int
     flat_components: int
+    nested_components: int = 0
 
     def summary(self) -> dict[str, int]:
         """A JSON-ready summary for `SceneSpec.extra`."""
@@ -44,6 +47,7 @@ class Repair:
             "degenerate_faces": self.degenerate_faces,
             "open_components": self.open_components,
             "flat_components": self.flat_components,
+            "nested_components": self.nested_components,
         }
 
 
@@ -214,4 +218,83 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
             part = TriMesh(cv, part.faces[:, ::-1].copy())
         out.append(part)
     out.sort(key=lambda m: -m.volume)
-    return Repair(tuple(out), merged, duplicates, degenerate, open_count, flat)
+    joined, nested = _join_nested(out)
+    return Repair(joined, merged, duplicates, degenerate, open_count, flat, nested)
+
+
+#: Oblique ray directions for the nesting test (majority of three).
+_RAYS = (
+    (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
+    (-0.6123, 0.2711, 0.7428),
+    (0.3371, -0.8563, 0.3912),
+)
+
+
+def _area(tri: NDArray[np.float64]) -> float:
+    return float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum() / 2.0)
+
+
+def _lines(
+    inner: TriMesh, outer: NDArray[np.float64], *, thickness: float = 0.1, area: float = 0.5, samples: int = 400
+) -> bool:
+    """Whether ``inner`` runs along the surface ``outer`` (triangles), as a hollow wall's inner side does.
+
+    Every sampled vertex must lie within ``thickness`` of ``inner``'s size of
+    ``outer``, and its area be at least ``area`` of ``outer``'s. A separate
+    body inside (a plate in a room, a box sunk into a larger part) has
+    vertices far from it or a small share of its area: on OMPL.app's meshes,
+    inner walls have 0.82-0.84 of their outer wall's area, sunk bodies 0.07 at most.
+    """
+    if _area(inner.vertices[inner.faces]) < area * _area(outer):
+        return False
+    v = inner.vertices
+    if len(v) > samples:
+        v = v[np.random.default_rng(0).choice(len(v), samples, replace=False)]
+    size = float(np.linalg.norm(np.ptp(inner.vertices, axis=0)))
+    return bool(np.max(point_triangle_distance(v, outer)) <= thickness * size)
+
+
+def _join_nested(parts: list[TriMesh]) -> tuple[tuple[TriMesh, ...], int]:
+    """Inner walls joined to the outer surface that holds them; the count joined.
+
+    A hollow part (a trap's wall, a pipe) is exported as an outer and an inner
+    surface that share no edge; decomposed apart, the inner one would be a
+    solid filling the hollow. Joined, the solid is what ray parity says: inside
+    an odd number of the surfaces. A surface inside an odd number of others
+    bounds a cavity and is wound inwards, so the signed volume subtracts it.
+    Only a surface inside another and running along it (`_lines`) is an
+    inner wall: a body inside another (a plate in a room) stays a component.
+    """
+    if len(parts) < 2:
+        return tuple(parts), 0
+    lo = [p.vertices.min(axis=0) for p in parts]
+    hi = [p.vertices.max(axis=0) for p in parts]
+    inside: list[list[int]] = [[] for _ in parts]  # containers of each part
+    for i, p in enumerate(parts):
+        probe = p.vertices[:1]
+        for j, q in enumerate(parts):
+            if i == j or not (np.all(lo[j] <= lo[i]) and np.all(hi[i] <= hi[j])):
+                continue
+            tri = q.vertices[q.faces]
+            votes = sum(int(RayParity(tri, r).odd(probe)[0]) for r in _RAYS)
+            if votes >= 2 and _lines(p, tri):
+                inside[i].append(j)
+    groups: dict[int, list[TriMesh]] = {}
+    nested = 0
+    for i, p in enumerate(parts):
+        if not inside[i]:
+            groups.setdefault(i, []).append(p)
+            continue
+        nested += 1
+        root = next(j for j in inside[i] if not inside[j]) if any(not inside[j] for j in inside[i]) else inside[i][0]
+        wall = p if len(inside[i]) % 2 == 0 else TriMesh(p.vertices, p.faces[:, ::-1].copy())
+        groups.setdefault(root, []).append(wall)
+    out = []
+    for members in groups.values():
+        verts, faces, n = [], [], 0
+        for m in members:
+            verts.append(m.vertices)
+            faces.append(m.faces + n)
+            n += len(m.vertices)
+        out.append(TriMesh(np.vstack(verts), np.vstack(faces)) if len(members) > 1 else members[0])
+    return tuple(out), nested

@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.bsp import TooManyCellsError, bsp_pieces, surface
+from sim.bsp import TooManyCellsError, bsp_pieces, open_edges, surface
 from sim.errors import SceneError
-from sim.mesh import TriMesh, convex_hull, convex_inside, is_convex, parity_inside
-from sim.slicing import slice_pieces
+from sim.mesh import RayParity, TriMesh, convex_hull, convex_inside, is_convex, parity_inside
+from sim.slicing import RAYS, capped, slice_pieces
 
 #: Decomposition methods -> description, for error messages.
 METHODS: dict[str, str] = {
@@ -312,14 +312,24 @@ def coverage_error(
         piece but outside the mesh (false collisions), and inside the mesh but
         outside every piece (missed collisions); and the mesh's volume by ray
         parity [scene units^3], which a messy export's signed volume misses.
+        On an open mesh (holes, cracks) the inside test is that of the slicer:
+        flat convex holes capped, the majority of three rays.
     """
     rng = np.random.default_rng(seed)
+    solid = surface(mesh)
+    closed = not open_edges(solid.faces)
     samples = max(2000, min(samples, 40_000_000 // max(len(mesh.faces), 1)))
     lo = np.min([mesh.vertices.min(axis=0), *[pc.vertices.min(axis=0) for pc in pieces]], axis=0)
     hi = np.max([mesh.vertices.max(axis=0), *[pc.vertices.max(axis=0) for pc in pieces]], axis=0)
     pts = rng.uniform(lo, hi, size=(samples, 3))
     box = float(np.prod(hi - lo))
-    in_mesh = parity_inside(mesh, pts)
+    if closed:
+        in_mesh = parity_inside(mesh, pts)
+    else:
+        shut = capped(solid)
+        tri = shut.vertices[shut.faces]
+        votes = np.sum([RayParity(tri, r).odd(pts) for r in RAYS], axis=0)
+        in_mesh = np.asarray(2 * votes > len(RAYS))
     in_pieces = np.zeros(samples, dtype=bool)
     for pc in pieces:
         in_pieces |= convex_inside(pc, pts)

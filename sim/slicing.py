@@ -43,7 +43,7 @@ from sim.mesh import RayParity, TriMesh, convex_hull, point_triangle_distance
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
 
 #: The inside test's rays: oblique, so they rarely graze an edge of an axis-aligned mesh.
-_RAYS = (
+RAYS = (
     (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
     (-0.6123, 0.2711, 0.7428),
     (0.3371, -0.8563, 0.3912),
@@ -85,7 +85,7 @@ class _Probe:
         self.samples = samples
         self.rng = np.random.default_rng(seed)
         tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
-        self.rays = [RayParity(tri, r) for r in _RAYS]
+        self.rays = [RayParity(tri, r) for r in RAYS]
 
     def inside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each point is inside the solid (majority of the rays)."""

@@ -6,8 +6,10 @@ inside, and nothing against another concave mesh. So every concave mesh that
 takes part in penetration queries is split into convex pieces once. First
 exactly, by a binary space partition along the mesh's own face planes
 (`sim.bsp`: no volume added or lost, fast on box-like CAD meshes); a mesh
-too finely curved for that (more than ``exact_cells`` cells) goes to
-`coacd <https://github.com/SarahWeiii/CoACD>`_ (default) or PyBullet's V-HACD.
+too finely curved for that (more than ``exact_cells`` cells) is sliced by
+planes until each piece bulges at most ``depth`` past it (`sim.slicing`, the
+default), or goes to `coacd <https://github.com/SarahWeiii/CoACD>`_ or
+PyBullet's V-HACD.
 The pieces are cached by a content hash of the mesh (after scale) and the
 decomposition settings.
 

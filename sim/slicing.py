@@ -41,6 +41,7 @@ from sim.bsp import open_edges
 from sim.mesh import RayParity, TriMesh, convex_hull, point_triangle_distance
 
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
+Plane = tuple[tuple[float, float, float], float]  # the half-space n.x >= d
 
 #: The inside test's rays: oblique, so they rarely graze an edge of an axis-aligned mesh.
 RAYS = (
@@ -67,9 +68,43 @@ class SliceResult:
 
 @dataclass(frozen=True)
 class _Part:
+    """A part: its clipped surface, the corners of its cell inside the solid, the cuts bounding it.
+
+    ``tri`` holds the corners as triangles of three equal vertices, so that
+    clipping and hulls carry them with the surface.
+    """
+
     tri: Tris
     depth: float
     deepest: NDArray[np.float64]
+    planes: tuple[Plane, ...] = ()
+
+
+def _degenerate(tri: Tris) -> NDArray[np.bool_]:
+    """Which triangles are corners (three equal vertices)."""
+    return np.asarray(np.all(tri[:, 0] == tri[:, 1], axis=1) & np.all(tri[:, 0] == tri[:, 2], axis=1))
+
+
+def _corners(planes: tuple[Plane, ...], eps: float) -> NDArray[np.float64]:
+    """Where the last plane meets two others within all the half-spaces ``n.x >= d``: new corners of a cell.
+
+    Where three cuts meet inside the solid, the part has a vertex that is not
+    on the surface; without it the hull of the clipped surface would miss the
+    solid around that corner.
+    """
+    if len(planes) < 3:
+        return np.zeros((0, 3))
+    n = np.array([p[0] for p in planes])
+    d = np.array([p[1] for p in planes])
+    last = len(planes) - 1
+    pairs = np.array([(i, j) for i in range(last) for j in range(i + 1, last)])
+    a = np.stack([n[pairs[:, 0]], n[pairs[:, 1]], np.repeat(n[last][None, :], len(pairs), axis=0)], axis=1)
+    b = np.column_stack([d[pairs[:, 0]], d[pairs[:, 1]], np.full(len(pairs), d[last])])
+    ok = np.abs(np.linalg.det(a)) > 1e-9
+    if not ok.any():
+        return np.zeros((0, 3))
+    x = np.linalg.solve(a[ok], b[ok][:, :, None])[:, :, 0]
+    return np.asarray(x[np.all(x @ n.T - d >= -eps, axis=1)])
 
 
 class _Probe:
@@ -92,7 +127,7 @@ class _Probe:
         votes = sum(r.odd(points).astype(int) for r in self.rays)
         return np.asarray(2 * votes > len(self.rays))
 
-    def part(self, tri: Tris) -> _Part | None:
+    def part(self, tri: Tris, planes: tuple[Plane, ...] = ()) -> _Part | None:
         """A part with its depth (0 when at most ``self.depth``) and deepest point; None when it is flat.
 
         Only probes that may lie deeper than the limit are measured: the
@@ -108,17 +143,20 @@ class _Probe:
         if hull.volume <= 0.0:
             return None
         probe = np.vstack([pts[hull.simplices].mean(axis=1), self._in_hull(pts, hull.equations)])
-        upper, _ = cKDTree(np.vstack([pts, tri.mean(axis=1)])).query(probe)
+        face = tri[~_degenerate(tri)]
+        if not len(face):
+            return None
+        upper, _ = cKDTree(np.vstack([face.reshape(-1, 3), face.mean(axis=1)])).query(probe)
         probe = probe[upper > self.depth]
         if not len(probe):
-            return _Part(tri, 0.0, pts[0])
-        dist = point_triangle_distance(probe, tri, upper[upper > self.depth])
+            return _Part(tri, 0.0, pts[0], planes)
+        dist = point_triangle_distance(probe, face, upper[upper > self.depth])
         order = np.argsort(-dist)
         order = order[dist[order] > self.depth]
         out = order[~self.inside(probe[order])]
         if len(out):
-            return _Part(tri, float(dist[out[0]]), probe[out[0]])
-        return _Part(tri, 0.0, pts[0])
+            return _Part(tri, float(dist[out[0]]), probe[out[0]], planes)
+        return _Part(tri, 0.0, pts[0], planes)
 
     def covers(self, whole: Tris, parts: list[Tris]) -> bool:
         """Whether the parts' hulls hold every sampled point of the solid in the hull of ``whole``."""
@@ -213,6 +251,17 @@ def _components(tri: Tris, probe: _Probe, quantum: float, gap: float) -> list[Tr
     split is kept only when the parts' hulls cover the solid between them
     (`_Probe.covers`); else the side stays one part, for a later cut.
     """
+    corner = _degenerate(tri)
+    if corner.any():
+        corners, tri = tri[corner], tri[~corner]
+        if not len(tri):
+            return []
+        groups = _components(tri, probe, quantum, gap)
+        if len(groups) == 1:
+            return [np.concatenate([groups[0], corners])]
+        trees = [cKDTree(g.reshape(-1, 3)) for g in groups]
+        near = np.argmin(np.column_stack([t.query(corners[:, 0])[0] for t in trees]), axis=1)
+        return [np.concatenate([g, corners[near == k]]) for k, g in enumerate(groups)]
     m = len(tri)
     uniq, inv = np.unique(np.round(tri.reshape(-1, 3) / quantum), axis=0, return_inverse=True)
     inv = inv.reshape(-1)
@@ -264,32 +313,45 @@ def _apart(pts: NDArray[np.float64], eq: NDArray[np.float64] | None, gap: float)
     return bool(np.any(np.all(pts @ eq[:, :3].T + eq[:, 3] > gap, axis=0)))
 
 
+def _hull_volume(tri: Tris) -> float:
+    try:
+        return float(ConvexHull(np.unique(tri.reshape(-1, 3), axis=0)).volume)
+    except (QhullError, ValueError):
+        return 0.0
+
+
 def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -> list[_Part] | None:
-    """The best cut of a part (its parts least deep), or None when no candidate cuts it."""
+    """The best cut of a part, or None when no candidate plane cuts it.
+
+    Candidates are planes through the part's deepest point across each of its
+    principal axes, and through its middle across the first two. They are
+    ranked by the summed hull volume of the two sides (the least bulge
+    left), a cheap stand-in for their depth; the best that yields parts wins.
+    """
     pts = part.tri.reshape(-1, 3)
     centre = pts.mean(axis=0)
     _, _, axes = np.linalg.svd(pts - centre, full_matrices=False)
     planes = [(a, float(a @ part.deepest)) for a in axes] + [(a, float(np.median(pts @ a))) for a in axes[:2]]
-    best: tuple[float, float, list[_Part]] | None = None
-    for n, d in planes:
+    ranked: list[tuple[float, int, Tris, Tris]] = []
+    for k, (n, d) in enumerate(planes):
         front, back = clip(part.tri, n, d, eps)
         if not len(front) or not len(back) or len(front) == len(back) == len(part.tri):
             continue
-        pieces = [
-            p
-            for side in (front, back)
-            for g in _components(side, probe, quantum, gap)
-            if (p := probe.part(g)) is not None
-        ]
-        if not pieces:
-            continue
-        depths = [p.depth for p in pieces]
-        score = (max(depths), sum(depths))
-        if max(depths) >= part.depth and len(pieces) <= 1:
-            continue
-        if best is None or score < best[:2]:
-            best = (score[0], score[1], pieces)
-    return None if best is None else best[2]
+        ranked.append((_hull_volume(front) + _hull_volume(back), k, front, back))
+    for _, k, front, back in sorted(ranked, key=lambda r: (r[0], r[1])):
+        n, d = planes[k]
+        pieces = []
+        for side, sign in ((front, 1.0), (back, -1.0)):
+            m = sign * n
+            cut: Plane = ((float(m[0]), float(m[1]), float(m[2])), float(sign * d))
+            cuts = (*part.planes, cut)
+            new = _corners(cuts, 1e3 * eps)
+            new = new[probe.inside(new)] if len(new) else new
+            side = np.concatenate([side, np.repeat(new[:, None, :], 3, axis=1)]) if len(new) else side
+            pieces += [p for g in _components(side, probe, quantum, gap) if (p := probe.part(g, cuts)) is not None]
+        if pieces:
+            return pieces
+    return None
 
 
 def boundary_loops(mesh: TriMesh) -> list[list[int]]:

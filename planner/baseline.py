@@ -22,6 +22,7 @@ def plan_baseline(
     seed: int | None = None,
     simplify_time: float = 1.0,
     first_solution: bool = False,
+    max_checks: int | None = None,
 ) -> PlanReport:
     """Plan from the scene's start to its goal with one OMPL planner.
 
@@ -37,10 +38,16 @@ def plan_baseline(
         first_solution: Stop asymptotically optimal planners (BIT*, RRT*,
             PRM*) at their first exact solution, through an objective any path
             satisfies; otherwise they spend the whole limit improving.
+        max_checks: Also stop after this many of the world's collision checks
+            (None: the time limit only). A budget in checks gives the same
+            search on a loaded machine as on a quiet one; the time limit then
+            only guards against a machine too slow for the budget.
     """
     planner_class(planner)
     if not timeout > 0:
         raise ParameterError(f"timeout must be > 0 seconds, got {timeout}")
+    if max_checks is not None and max_checks < 1:
+        raise ParameterError(f"max_checks must be at least 1, got {max_checks}")
     seed_ompl(seed)
     scene = world.scene
     checks0 = world.collision_checks
@@ -57,7 +64,15 @@ def plan_baseline(
         ss.setPlanner(pl)
         ss.setup()
         tc = time.perf_counter()
-        ss.solve(float(timeout))
+        if max_checks is None:
+            ss.solve(float(timeout))
+        else:
+            deadline, limit = tc + float(timeout), checks0 + int(max_checks)
+            ss.solve(
+                ob.PlannerTerminationCondition(
+                    lambda: time.perf_counter() >= deadline or world.collision_checks >= limit
+                )
+            )
         t_conn = time.perf_counter() - tc
         exact = bool(ss.haveExactSolutionPath())
         num_nodes = planner_data_size(ctx, pl)

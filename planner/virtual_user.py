@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planner.baseline import plan_baseline
+from planner.report import PlanReport
 from sim import BoxShape, MeshShape, ParameterError, PartSpec, SceneSpec, World, load_scene
 from sim.mesh import erode_convex, inradius_bound
 from sim.planar import PlanarSlice, planar_slice, plane_slice
@@ -53,8 +54,9 @@ class VirtualUserParams:
         free_rate: Capture rate in free space [Hz].
         contact_rate: Capture rate near obstacles [Hz].
         contact_margin: "Near" means a signed distance below this [scene units].
-        plan_timeout: Time the user may take to find its way, over all loosenings [s].
-        probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s].
+        plan_timeout: Time the user may take to find its way, over all loosenings [s], counted
+            in collision checks at `CHECKS_PER_S` (so a loaded machine gives the same way, later).
+        probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s], counted so too.
         escalations: Built-in hole scenes: when stuck, widen again this many times (by half the
             margin more each time).
     """
@@ -230,6 +232,24 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
     return replace(scene, bounds_low=tuple(float(v) for v in low), bounds_high=tuple(float(v) for v in high))
 
 
+#: The search rate a budget in seconds stands for [collision checks / s]: each of the user's
+#: searches ends after its share of seconds in checks at this rate (the same search on a
+#: loaded machine as on a quiet one), or after ``WALL_SLACK`` times that share in wall time.
+CHECKS_PER_S = 4000
+WALL_SLACK = 4.0
+
+
+def _search(world: World, seconds: float, seed: int | None) -> PlanReport:
+    """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`)."""
+    return plan_baseline(
+        world,
+        timeout=WALL_SLACK * seconds,
+        max_checks=max(1, int(CHECKS_PER_S * seconds)),
+        seed=seed,
+        simplify_time=0.5,
+    )
+
+
 def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
     """A path through ``scene`` within about ``budget`` seconds (more when slices are tried), or None.
 
@@ -251,7 +271,7 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
             if not (fw.is_valid(cut.scene.start) and fw.is_valid(cut.scene.goal)):
                 continue
             timeout = FIRST_SLICE_SHARE * budget if k == 0 else SLICE_PROBE_S
-            plan = plan_baseline(fw, timeout=timeout, seed=seed, simplify_time=0.5)
+            plan = _search(fw, timeout, seed)
         if plan.success:
             # turn the part to the held orientation at the start, and to the goal's at the end
             lifted = [cut.lift(q) for q in plan.path]
@@ -259,7 +279,7 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
     flat = scene.space == "se3"
     with World(scene) as lw:
         timeout = (1.0 - FIRST_SLICE_SHARE) * budget if flat else budget
-        plan = plan_baseline(lw, timeout=timeout, seed=seed, simplify_time=0.5)
+        plan = _search(lw, timeout, seed)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 
@@ -269,7 +289,7 @@ def _straight_at_it(scene: SceneSpec, budget: float, seed: int | None) -> list[n
         return None
     lane = corridor(scene, CORRIDOR_PAD * scene.part.radius(scene.space))
     with World(lane) as cw:
-        plan = plan_baseline(cw, timeout=CORRIDOR_SHARE * budget, seed=seed, simplify_time=0.5)
+        plan = _search(cw, CORRIDOR_SHARE * budget, seed)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 

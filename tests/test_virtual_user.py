@@ -78,11 +78,11 @@ def test_zslot_virtual_user_twists_the_part_through_within_the_teleop_limit() ->
     vu = capture(scene, seed=1)
     assert vu.header.space == "se3"
     assert np.allclose(vu.samples[0].q, scene.start) and np.allclose(vu.samples[-1].q, scene.goal, atol=1e-6)
-    # played back at full size it sinks into the plate, never past the teleop limit: measured again here by a
-    # fresh world (the capture's own depths are not trusted), and the header holds the deepest
+    # played back at full size it never sinks past the teleop limit: measured again here by a fresh world (the
+    # capture's own depths are not trusted), and the header holds the deepest (0 when the least loosened
+    # search found a way clear of the plate, as seed 1's does since the search is counted in checks)
     with World(scene) as world:
         depths = [world.penetration(s.q) for s in vu.samples]
-    assert max(depths) > 0
     assert max(depths) <= penetration_budget(scene)
     assert vu.header.max_penetration == pytest.approx(max(depths), abs=scene.tolerance)
     # it went through the slot: the part passed the plate's plane

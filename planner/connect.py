@@ -13,6 +13,7 @@ import ompl.geometric as og
 
 from planner.ompl_setup import OmplContext
 from planner.retraction import RetractionParams, retract
+from planner.smoothing import valid_between
 from sim import ParameterError, World
 from sim.space import ConfigLike, interpolate
 
@@ -179,11 +180,7 @@ def pull_towards(
             cand = q.copy()
             cand[:k] += frac * into
             moved = tuple(float(v) for v in cand)
-            if (
-                world.is_valid(moved)
-                and world.check_motion(out[i - 1], moved).valid
-                and world.check_motion(moved, out[i + 1]).valid
-            ):
+            if valid_between(world, out[i - 1], moved, out[i + 1]):
                 out[i] = moved
                 break
     return out

@@ -47,6 +47,9 @@ class PipelineParams:
             the origin measure (None: only the limit), so that a take pushed
             deep into one wall does not let shortcuts stray that far where
             the user moved freely.
+        draw_checks: Budget [collision checks] of drawing the connected
+            path's vertices back towards the user's path before the
+            shortcuts (`planner.smoothing.towards_user`; 0: not drawn).
         segment_checks: The budget of one segment's connection [collision
             checks], all its attempts and re-seedings together: a pair of
             seeds not joined within it is blocked, and the plan ends with its
@@ -75,6 +78,7 @@ class PipelineParams:
     smoothing_window: int = 20
     deviation_limit: float | None = None
     smoothing_slack: float | None = 0.5
+    draw_checks: int = 3000
     segment_checks: int | None = 40_000
     time_budget: float = 30.0
     deficit: DeficitParams | None = field(default_factory=DeficitParams)
@@ -87,6 +91,8 @@ class PipelineParams:
             raise ParameterError(f"segment check budget must be >= 1, got {self.segment_checks}")
         if self.smoothing_slack is not None and not self.smoothing_slack >= 0:
             raise ParameterError(f"smoothing slack must be >= 0, got {self.smoothing_slack}")
+        if self.draw_checks < 0:
+            raise ParameterError(f"draw check budget must be >= 0, got {self.draw_checks}")
         if self.smoothing_window < 2:
             raise ParameterError("smoothing window must be >= 2 vertices")
 
@@ -344,7 +350,8 @@ class InteractivePlanner:
                     limit = max(0.5, max_penetration)
                 slack = math.inf if params.smoothing_slack is None else params.smoothing_slack
                 smoothed = smooth_within(
-                    world, path, rough, limit=limit, window=params.smoothing_window, slack=slack
+                    world, path, rough, limit=limit, window=params.smoothing_window, slack=slack,
+                    draw_checks=params.draw_checks,
                 )  # fmt: skip
                 check = world.check_path(smoothed)
                 final = list(smoothed)

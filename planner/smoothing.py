@@ -23,7 +23,7 @@ from scipy.spatial.distance import cdist
 
 from planner.report import NO_DEVIATION
 from sim import PartSpec, World
-from sim.space import ConfigLike, interpolate, place_points
+from sim.space import ConfigLike, axis_angle_quaternion, interpolate, place_points, quat_multiply
 
 #: Part travel [scene units] between the configurations compared for deviation.
 DEVIATION_STEP = 1.0
@@ -113,6 +113,18 @@ class RoughPath:
             out["origin_mean"], out["origin_max"] = float(o.mean()), float(o.max())
         return out
 
+    def origin_distances(self, configs: np.ndarray) -> np.ndarray:
+        """The distance of each configuration's origin to the closest densified rough-path origin."""
+        return np.asarray(np.sqrt(cdist(configs[:, : self._k], self._origins, "sqeuclidean").min(axis=1)))
+
+    def nearest_origin(self, position: np.ndarray) -> np.ndarray:
+        """The densified rough-path origin closest to ``position``'s origin (k)."""
+        return np.asarray(self._origins[int(np.argmin(((self._origins - position[: self._k]) ** 2).sum(axis=1)))])
+
+    def corner_distances(self, configs: np.ndarray) -> np.ndarray:
+        """The corner measure of each configuration: its largest corner displacement from the closest rough placement."""
+        return self._corner_distances(configs)
+
     def motion_deviations(self, path: Sequence[ConfigLike]) -> tuple[np.ndarray, np.ndarray]:
         """The largest corner and origin deviation of each motion of ``path`` (two arrays of len(path) - 1).
 
@@ -151,6 +163,166 @@ def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLi
     return RoughPath(world, rough).deviation(path)
 
 
+#: Turns [rad] tried with each move of a vertex's origin towards the user's path (about the origin; se3:
+#: about each world axis): where the wall is in the way of a move alone, a turn lets the part keep the
+#: user's position and swing the end that is in the way.
+DRAW_TURNS = tuple(float(a) for a in np.round(np.linspace(-0.4, 0.4, 17), 3))
+#: How far along the way from a vertex's origin to the user's path a move goes.
+DRAW_FRACTIONS = (1.0, 0.75, 0.5, 0.25)
+#: Vertices whose origin lies within this of the user's path [scene units] are left as they are.
+DRAW_FROM = 1.0
+#: Moves tried per vertex and pass (the closest to the user first), and passes over the path.
+DRAW_TRIES = 12
+DRAW_PASSES = 2
+#: The least gain in origin distance [scene units] for which a vertex is moved.
+DRAW_GAIN = 0.1
+
+
+def valid_between(world: World, before: ConfigLike, q: ConfigLike, after: ConfigLike) -> bool:
+    """Whether ``q`` is valid and so are the motions to it from ``before`` and from it to ``after``."""
+    return world.is_valid(q) and world.check_motion(before, q).valid and world.check_motion(q, after).valid
+
+
+def _draw_moves(space: str, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """``q`` with its origin moved each of `DRAW_FRACTIONS` of the way to ``target`` and turned by each of
+    `DRAW_TURNS` (M x dim)."""
+    k = target.shape[0]
+    out: list[np.ndarray] = []
+    axes = (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    for f in DRAW_FRACTIONS:
+        for a in DRAW_TURNS:
+            for axis in axes[: 1 if space == "se2" or a == 0.0 else 3]:
+                c = q.copy()
+                c[:k] += f * (target - q[:k])
+                if space == "se2":
+                    c[2] = (c[2] + a + math.pi) % (2 * math.pi) - math.pi
+                elif a != 0.0:
+                    c[3:] = quat_multiply(axis_angle_quaternion(axis, a), c[3:])
+                out.append(c)
+    return np.asarray(out)
+
+
+def towards_user(
+    world: World, path: Sequence[ConfigLike], rough: RoughPath, *, limit: float, checks: int
+) -> list[np.ndarray]:
+    """``path`` with each inner vertex whose origin strayed from the user's path drawn back towards it.
+
+    A connected path keeps the seeds, and a seed retracted out of a wall the
+    user pushed deep into lands about the push's depth away, by a move that
+    frees the whole part, while the user's hand is at the part's origin.
+    Each vertex whose origin lies farther than `DRAW_FROM` from the rough
+    path's origins is tried with its origin moved `DRAW_FRACTIONS` of the way
+    to the closest of them and turned by `DRAW_TURNS` (a turn about the
+    origin frees the end in the wall where a move alone cannot). The moves
+    that keep the vertex's corner deviation within ``limit`` (or within its
+    own motions' deviation, if larger) are tried closest to the user first,
+    `DRAW_TRIES` of them; the first that is valid, gains at least
+    `DRAW_GAIN` and leaves both motions to its neighbours valid is taken.
+    `DRAW_PASSES` passes (a moved vertex lets its neighbour move further),
+    until ``checks`` collision checks are spent: a count, so the outcome does
+    not depend on the machine's load.
+
+    Args:
+        world: The world whose checks the moved path passes.
+        path: A valid path.
+        rough: The user's rough path.
+        limit: Largest corner deviation [scene units] a move may reach.
+        checks: Budget of the whole pass [collision checks].
+    """
+    cfgs = [np.asarray(q, dtype=np.float64) for q in path]
+    n = len(cfgs)
+    if n < 3 or checks <= 0:
+        return cfgs
+    # the caps come from the path as connected: passes cannot ratchet a vertex's corner deviation up
+    own_corner, _ = rough.motion_deviations(cfgs)
+    end = world.collision_checks + checks
+    for _ in range(DRAW_PASSES):
+        origin = rough.origin_distances(np.asarray(cfgs))
+        for i in range(1, n - 1):
+            if origin[i] <= DRAW_FROM:
+                continue
+            if world.collision_checks >= end:
+                return cfgs
+            q = cfgs[i]
+            cap = max(limit, float(own_corner[i - 1]), float(own_corner[i])) + 1e-9
+            moves = _draw_moves(world.space, q, rough.nearest_origin(q))
+            gain = rough.origin_distances(moves)
+            ok = np.flatnonzero((rough.corner_distances(moves) <= cap) & (gain <= origin[i] - DRAW_GAIN))
+            for m in ok[np.argsort(gain[ok], kind="stable")][:DRAW_TRIES]:
+                if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
+                    cfgs[i] = moves[m]
+                    break
+    return cfgs
+
+
+def _strays(
+    rough: RoughPath,
+    cfgs: Sequence[np.ndarray],
+    a: int,
+    b: int,
+    limit: float,
+    slack: float,
+    own_corner: np.ndarray | None,
+    own_origin: np.ndarray | None,
+) -> bool:
+    """Whether the jump from ``cfgs[a]`` to ``cfgs[b]`` strays too far from ``rough`` (see `shortcut`).
+
+    ``own_corner``/``own_origin`` are the deviations of the motions of ``cfgs``
+    (`RoughPath.motion_deviations`), None without a slack.
+    """
+    local = math.isfinite(slack) and own_corner is not None and own_origin is not None
+    dev = rough.deviation([cfgs[a], cfgs[b]], origin=local)
+    if dev["max"] > limit + 1e-9:
+        return True
+    if not local:
+        return False
+    assert own_corner is not None and own_origin is not None
+    return bool(
+        dev["max"] > float(own_corner[a:b].max()) + slack + 1e-9
+        or dev["origin_max"] > float(own_origin[a:b].max()) + slack + 1e-9
+    )
+
+
+#: How many vertices past a run of vertices beyond the limit `cut_beyond` tries to jump to.
+CUT_REACH = 4
+
+
+def cut_beyond(
+    world: World, path: Sequence[ConfigLike], rough: RoughPath, *, limit: float, slack: float = math.inf
+) -> list[np.ndarray]:
+    """``path`` without the vertices beyond ``limit`` of ``rough`` that a valid jump within it replaces.
+
+    `shortcut` keeps a window's ends, and its halving tries only some jumps
+    from each kept vertex: a detour beyond the limit can survive next to a
+    jump within it. Here each run of vertices whose corner deviation exceeds
+    ``limit`` is cut by a straight jump from the vertex before it to the
+    first one after it, or to one of the `CUT_REACH` next, the nearest first,
+    if the jump is valid and passes `shortcut`'s deviation rules.
+    """
+    cfgs = [np.asarray(q, dtype=np.float64) for q in path]
+    if len(cfgs) < 3:
+        return cfgs
+    corner = list(rough.corner_distances(np.asarray(cfgs)))
+    k = 1
+    while k < len(cfgs) - 1:
+        if corner[k] <= limit + 1e-9:
+            k += 1
+            continue
+        m = k
+        while m < len(cfgs) - 1 and corner[m] > limit + 1e-9:
+            m += 1
+        own_corner, own_origin = rough.motion_deviations(cfgs) if math.isfinite(slack) else (None, None)
+        for j in range(m, min(len(cfgs), m + 1 + CUT_REACH)):
+            if not _strays(rough, cfgs, k - 1, j, limit, slack, own_corner, own_origin) and (
+                world.check_motion(cfgs[k - 1], cfgs[j]).valid
+            ):
+                del cfgs[k:j], corner[k:j]
+                break
+        else:
+            k = m
+    return cfgs
+
+
 def shortcut(
     world: World,
     path: Sequence[ConfigLike],
@@ -187,16 +359,7 @@ def shortcut(
     def far(a: int, b: int) -> bool:
         if rough is None:
             return False
-        dev = rough.deviation([cfgs[a], cfgs[b]], origin=local)
-        if dev["max"] > limit + 1e-9:
-            return True
-        if not local:
-            return False
-        assert own_corner is not None and own_origin is not None
-        return bool(
-            dev["max"] > float(own_corner[a:b].max()) + slack + 1e-9
-            or dev["origin_max"] > float(own_origin[a:b].max()) + slack + 1e-9
-        )
+        return _strays(rough, cfgs, a, b, limit, slack, own_corner, own_origin)
 
     while i < n - 1:
         j = n - 1
@@ -215,9 +378,12 @@ def smooth_within(
     limit: float,
     window: int = 12,
     slack: float = math.inf,
+    draw_checks: int = 0,
 ) -> list[np.ndarray]:
     """Shortcut ``path`` window by window, keeping each window within ``limit`` of ``rough``.
 
+    With ``draw_checks``, the vertices that strayed from the user's path are
+    drawn back towards it first (`towards_user`, within that many checks).
     Each window gets `shortcut` with the rough path: every straight jump is
     valid and lies within ``limit`` of the rough path (and within ``slack``
     of the deviation of the piece it replaces); a piece beyond the limit (a
@@ -231,14 +397,18 @@ def smooth_within(
         window: Path vertices per window.
         slack: How much farther from ``rough`` [scene units] than the piece
             it replaces a shortcut may go, by either measure (`shortcut`).
+        draw_checks: Budget of `towards_user` [collision checks] (0: not drawn).
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     if len(cfgs) < 3:
         return cfgs
+    if draw_checks > 0:
+        cfgs = towards_user(world, cfgs, rough, limit=limit, checks=draw_checks)
     out: list[np.ndarray] = [cfgs[0]]
     for s in range(0, len(cfgs) - 1, window):
         chunk = cfgs[s : min(len(cfgs), s + window + 1)]
         if len(chunk) >= 3:
             chunk = shortcut(world, chunk, rough, limit, slack=slack)
         out.extend(chunk[1:])
-    return out
+    # a detour beyond the limit at a window's end, or between the halving's jumps, is cut where a jump can
+    return cut_beyond(world, out, rough, limit=limit, slack=slack)

@@ -211,3 +211,32 @@ def test_a_detour_found_in_a_wide_tube_is_pulled_back_where_the_way_allows(lhole
     moved = pull_towards(lhole5, clear, tube_centres("se2", inside, 1.0), 2.0)
     assert gm.path_penetration([list(q) for q in moved], 5.0, step=0.05) < 0.05
     assert -19.0 < moved[1][0] <= -17.0 and moved[1][1:] == clear[1][1:]  # part of the way, straight at the guide
+
+
+def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: World) -> None:
+    from planner.smoothing import RoughPath, towards_user
+
+    # the user pushed the L (turned half round: its short arm trails, pointing down) along y = 5.5 into the
+    # hole's upper edge (wall_top from y = 5), the long arm's end 1.8 past the wall's face; the connected
+    # path's vertex there was retracted 3.5 straight down, where a move back up alone hits wall_top again:
+    # a turn about the origin frees the arm's end instead
+    user = (-15.2, 5.5, math.pi)
+    rough = [(-30.0, 5.5, math.pi), user, (-30.0, -2.0, math.pi)]
+    assert gm.penetration(user, 5.0) > 0.5
+    retracted = (-15.2, 2.0, math.pi)
+    path = [rough[0], retracted, rough[2]]
+    assert gm.path_penetration([list(q) for q in path], 5.0, step=0.05) < 0.05
+    rp = RoughPath(lhole5, rough)
+    limit = 4.0
+    out = towards_user(lhole5, path, rp, limit=limit, checks=5000)
+    assert np.allclose(out[0], path[0]) and np.allclose(out[2], path[2])
+    before, _ = origin_deviation(np.array(path), np.array(rough))
+    after, worst = origin_deviation(np.array(out), np.array(rough))
+    assert worst < 3.5 - 1.0 and after < before, (before, after)  # drawn at least 1 back towards the user
+    # by a turn: the move alone would put the arm back into the wall
+    assert abs(math.remainder(out[1][2] - math.pi, 2 * math.pi)) > 0.05
+    assert gm.path_penetration([list(q) for q in out], 5.0, step=0.05) < 0.05  # valid by the other model
+    # no corner of the part strays farther than the limit from the closest placement along the user's path
+    users = [np.vstack(gm.l_part(-30.0 + 14.8 * t, 5.5, math.pi)) for t in np.linspace(0.0, 1.0, 297)]
+    moved = np.vstack(gm.l_part(float(out[1][0]), float(out[1][1]), float(out[1][2])))
+    assert min(float(np.linalg.norm(moved - u, axis=1).max()) for u in users) <= limit + 1e-6

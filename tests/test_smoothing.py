@@ -281,3 +281,33 @@ def test_smoothing_shortcuts_window_by_window(lhole8_m: World) -> None:
     # each window keeps within the limit of the user's path: with the user 10 off, nothing is cut
     away = RoughPath(lhole8_m, [[-30.0, 15.0 - i, 0.0] for i in range(15)])
     assert [q.tolist() for q in smooth_within(lhole8_m, path, away, limit=9.0, window=4)] == path
+
+
+@pytest.mark.parametrize("at", [20, 13, 27])
+def test_a_detour_beyond_the_limit_is_cut_wherever_it_lies(lhole8_m: World, at: int) -> None:
+    # the user's U in free space, connected along it with one vertex 8 up: at a window's end (20), or
+    # where the halving of the jumps does not land; a path within the limit exists (the U itself)
+    u = [(-35.0, -10.0), (-35.0, 0.0), (-25.0, 0.0), (-25.0, -10.0)]
+    rough = [(x, y, 0.0) for (x, y) in np.vstack([np.linspace(a, b, 11) for a, b in zip(u[:-1], u[1:])])]
+    rough = [q for k, q in enumerate(rough) if k == 0 or not np.allclose(q, rough[k - 1])]
+    assert lhole8_m.check_path(rough).valid
+    path = [*rough[:at], (rough[at][0], rough[at][1] + 8.0, 0.0), *rough[at + 1 :]]
+    assert lhole8_m.check_path(path).valid
+    rp = RoughPath(lhole8_m, rough)
+    out = smooth_within(lhole8_m, path, rp, limit=1.0, window=20, slack=0.5)
+    assert lhole8_m.check_path(out).valid
+    assert rp.deviation(out)["max"] <= 1.0 + 1e-6, rp.deviation(out)
+    # by the other model: every corner of every kept vertex within the limit of the closest rough placement
+    dense = [np.vstack(l_part(*q)) for q in rp_dense(rough)]
+    for q in out:
+        c = np.vstack(l_part(float(q[0]), float(q[1]), float(q[2])))
+        assert min(_corner_gap(c, d) for d in dense) <= 1.0 + 1e-6
+
+
+def rp_dense(rough: Sequence[Sequence[float]], step: float = 0.05) -> list[tuple[float, float, float]]:
+    """The rough polyline every ``step``, for the independent corner check."""
+    out = [tuple(rough[0])]
+    for a, b in zip(rough[:-1], rough[1:]):
+        n = max(1, math.ceil(math.dist(a[:2], b[:2]) / step))
+        out.extend(tuple(float(u + (v - u) * i / n) for u, v in zip(a, b)) for i in range(1, n + 1))
+    return out  # type: ignore[return-value]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.distance import cdist
@@ -73,6 +74,21 @@ def placements(world: World, configs: Sequence[ConfigLike] | np.ndarray, pts: np
     return place_points(world.space, configs, part_corners(world) if pts is None else pts)
 
 
+@dataclass(frozen=True)
+class OriginProfile:
+    """The origin distance from the rough path along a path (`RoughPath.origin_profile`).
+
+    Attributes:
+        travel: Part travel from the path's start to each point [scene units].
+        origin: Origin distance at each point [scene units].
+        vertex: Index of each path vertex among the points.
+    """
+
+    travel: np.ndarray
+    origin: np.ndarray
+    vertex: np.ndarray
+
+
 class RoughPath:
     """The rough path's placements, computed once, for fast deviation queries.
 
@@ -124,6 +140,13 @@ class RoughPath:
     def corner_distances(self, configs: np.ndarray) -> np.ndarray:
         """The corner measure of each configuration: its largest corner displacement from the closest rough placement."""
         return self._corner_distances(configs)
+
+    def origin_profile(self, path: Sequence[ConfigLike]) -> OriginProfile:
+        """The origin distance along ``path`` (every ``step`` of part travel), for pointwise comparisons."""
+        dense, counts = _densify_counts(self.world, path, self.step)
+        travel = np.array([self.world.distance_bound(a, b) for a, b in zip(path[:-1], path[1:])])
+        cum = np.concatenate([[0.0], np.cumsum(np.repeat(travel / counts, counts))])
+        return OriginProfile(cum, self.origin_distances(dense), np.concatenate([[0], np.cumsum(counts)]))
 
     def motion_deviations(self, path: Sequence[ConfigLike]) -> tuple[np.ndarray, np.ndarray]:
         """The largest corner and origin deviation of each motion of ``path`` (two arrays of len(path) - 1).
@@ -263,24 +286,36 @@ def _strays(
     limit: float,
     slack: float,
     own_corner: np.ndarray | None,
-    own_origin: np.ndarray | None,
+    profile: OriginProfile | None,
 ) -> bool:
     """Whether the jump from ``cfgs[a]`` to ``cfgs[b]`` strays too far from ``rough`` (see `shortcut`).
 
-    ``own_corner``/``own_origin`` are the deviations of the motions of ``cfgs``
-    (`RoughPath.motion_deviations`), None without a slack.
+    ``own_corner`` holds the corner deviations of the motions of ``cfgs``
+    (`RoughPath.motion_deviations`) and ``profile`` their origin distances
+    (`RoughPath.origin_profile`), both None without a slack.
     """
-    local = math.isfinite(slack) and own_corner is not None and own_origin is not None
-    dev = rough.deviation([cfgs[a], cfgs[b]], origin=local)
+    local = math.isfinite(slack) and own_corner is not None and profile is not None
+    dev = rough.deviation([cfgs[a], cfgs[b]], origin=False)
     if dev["max"] > limit + 1e-9:
         return True
     if not local:
         return False
-    assert own_corner is not None and own_origin is not None
-    return bool(
-        dev["max"] > float(own_corner[a:b].max()) + slack + 1e-9
-        or dev["origin_max"] > float(own_origin[a:b].max()) + slack + 1e-9
-    )
+    assert own_corner is not None and profile is not None
+    if dev["max"] > float(own_corner[a:b].max()) + slack + 1e-9:
+        return True
+    # the origin, point by point: at each fraction of its length the jump may be at most the slack farther
+    # from the user's path than the piece at the same fraction of its own (a piece close to the user but
+    # for one far vertex would otherwise let a jump stay that far all along)
+    lo, hi = int(profile.vertex[a]), int(profile.vertex[b])
+    span = profile.travel[hi] - profile.travel[lo]
+    jump = rough.origin_distances(_densify(rough.world, [cfgs[a], cfgs[b]], rough.step))
+    if span <= 0.0:
+        return bool(jump.max() > float(profile.origin[lo : hi + 1].max()) + slack + 1e-9)
+    piece = np.interp(
+        np.linspace(0.0, 1.0, len(jump)), (profile.travel[lo : hi + 1] - profile.travel[lo]) / span,
+        profile.origin[lo : hi + 1],
+    )  # fmt: skip
+    return bool((jump > piece + slack + 1e-9).any())
 
 
 #: How many vertices past a run of vertices beyond the limit `cut_beyond` tries to jump to.
@@ -311,9 +346,10 @@ def cut_beyond(
         m = k
         while m < len(cfgs) - 1 and corner[m] > limit + 1e-9:
             m += 1
-        own_corner, own_origin = rough.motion_deviations(cfgs) if math.isfinite(slack) else (None, None)
+        own_corner = rough.motion_deviations(cfgs)[0] if math.isfinite(slack) else None
+        profile = rough.origin_profile(cfgs) if math.isfinite(slack) else None
         for j in range(m, min(len(cfgs), m + 1 + CUT_REACH)):
-            if not _strays(rough, cfgs, k - 1, j, limit, slack, own_corner, own_origin) and (
+            if not _strays(rough, cfgs, k - 1, j, limit, slack, own_corner, profile) and (
                 world.check_motion(cfgs[k - 1], cfgs[j]).valid
             ):
                 del cfgs[k:j], corner[k:j]
@@ -353,13 +389,14 @@ def shortcut(
     out = cfgs[:1]
     i, n = 0, len(cfgs)
     local = rough is not None and math.isfinite(slack)
-    # each motion's deviation (corner, origin), for the pieces a jump replaces
-    own_corner, own_origin = rough.motion_deviations(cfgs) if local and rough is not None else (None, None)
+    # each motion's corner deviation and the origin's along the path, for the pieces a jump replaces
+    own_corner = rough.motion_deviations(cfgs)[0] if local and rough is not None else None
+    profile = rough.origin_profile(cfgs) if local and rough is not None else None
 
     def far(a: int, b: int) -> bool:
         if rough is None:
             return False
-        return _strays(rough, cfgs, a, b, limit, slack, own_corner, own_origin)
+        return _strays(rough, cfgs, a, b, limit, slack, own_corner, profile)
 
     while i < n - 1:
         j = n - 1

@@ -240,3 +240,18 @@ def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: Wo
     users = [np.vstack(gm.l_part(-30.0 + 14.8 * t, 5.5, math.pi)) for t in np.linspace(0.0, 1.0, 297)]
     moved = np.vstack(gm.l_part(float(out[1][0]), float(out[1][1]), float(out[1][2])))
     assert min(float(np.linalg.norm(moved - u, axis=1).max()) for u in users) <= limit + 1e-6
+
+
+def test_a_shortcut_may_not_stay_as_far_as_one_far_vertex_all_along(lhole8: World) -> None:
+    from planner.smoothing import RoughPath, smooth_within
+
+    # the user went straight along y = 0 in free space; the connected path starts and ends 2 off it and
+    # follows it closely but for one vertex 3 off. The straight jump from end to end stays 2 off all along:
+    # less than that vertex plus the slack, but far more than the path it replaces almost everywhere
+    rough = [(x, 0.0, 0.0) for x in np.linspace(-40.0, -22.0, 19)]
+    path = [(-40.0, 2.0, 0.0), *[(x, 3.0 if x == -31.0 else 0.0, 0.0) for x in range(-38, -23)], (-22.0, 2.0, 0.0)]
+    assert lhole8.check_path(path).valid
+    out = smooth_within(lhole8, path, RoughPath(lhole8, rough), limit=6.0, window=50, slack=0.5)
+    mean, worst = origin_deviation(np.array(out), np.array(rough))
+    assert len(out) < len(path) and lhole8.check_path(out).valid
+    assert mean <= 0.5 and worst <= 2.0 + 1e-6, (mean, worst)  # the spike cut, the path kept on the user's line

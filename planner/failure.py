@@ -57,23 +57,31 @@ class DeficitParams:
             a way exists a small step away, these find it at once, so one that
             spends this budget has most likely met a closed passage.
         max_probes: Probes of each search (the erosion's, the opening's).
-        probe_budget: Wall-clock cap of each probe's plan [s].
+        search_checks: The budget of each search [collision checks], all its
+            probes together (their whole plans, retraction included): a probe
+            starts only while its own budget is left. A count, so that the
+            deficit found for a recording and a seed does not depend on the
+            machine's load.
+        probe_budget: Wall-clock cap of each probe's plan [s], for a slow
+            machine.
         budget: Wall-clock cap of the whole search [s], the part's erosion
             first (half of it, or all for scenes without a hole
-            parameter), then the opening.
+            parameter), then the opening; for a slow machine, like
+            ``probe_budget``: the counts end a search first here.
     """
 
     tolerance: float = 0.025
     first_checks: int = 30_000
     probe_checks: int = 5000
     max_probes: int = 16
+    search_checks: int = 40_000
     probe_budget: float = 3.0
     budget: float = 16.0
 
     def __post_init__(self) -> None:
         if not (self.tolerance > 0 and self.probe_budget > 0 and self.budget > 0):
             raise ParameterError("clearance deficit parameters must be > 0")
-        if self.first_checks < 1 or self.probe_checks < 1 or self.max_probes < 2:
+        if self.first_checks < 1 or self.probe_checks < 1 or self.search_checks < 1 or self.max_probes < 2:
             raise ParameterError("clearance deficit needs check budgets >= 1 and max_probes >= 2")
 
 
@@ -100,7 +108,12 @@ def has_opening(scene: SceneSpec) -> bool:
 
 
 def _smallest(
-    connects: Callable[[float], bool], cap: float, tolerance: float, end: float, max_probes: int = 12
+    connects: Callable[[float], bool],
+    cap: float,
+    tolerance: float,
+    end: float,
+    max_probes: int = 12,
+    more: Callable[[], bool] = lambda: True,
 ) -> float | None:
     """The smallest change in (0, cap] at which ``connects`` holds, searched down from ``cap`` (None if not there).
 
@@ -119,19 +132,20 @@ def _smallest(
     drops it (and every failure above the new success) and the search goes
     on down. The search ends when the bracket is ``tolerance`` wide, its
     lower end a trusted failure (or 0). At most ``max_probes`` probes, none started after ``end``
-    (``time.perf_counter()``). The value returned is always one at which
+    (``time.perf_counter()``) or once ``more()`` is false (the search's
+    check budget is spent). The value returned is always one at which
     ``connects`` held.
     """
     hi = cap
     probes = 1
     if not connects(hi):
         probes += 1
-        if time.perf_counter() >= end or not connects(hi):
+        if time.perf_counter() >= end or not more() or not connects(hi):
             return None
     step = max(2.0 * tolerance, cap / 8.0)
     trust = TRUST * tolerance
     fails: dict[float, bool] = {}  # value -> whether it is a trusted failure
-    while probes < max_probes and time.perf_counter() < end:
+    while probes < max_probes and time.perf_counter() < end and more():
         lo = max((f for f in fails if f < hi), default=0.0)
         if lo > 0.0 and not fails[lo] and hi - lo <= trust:
             x = lo  # the bracket's bound was a failure far from any success: try it again from close by
@@ -154,35 +168,46 @@ def _smallest(
 GUIDE_SPACING = 0.5
 
 
-#: A probe: the value tried, the samples that guide it, its segment budget [collision checks] -> its path or None.
-Probe = Callable[[float, Sequence[Sample], int], "list[Sample] | None"]
+#: A probe: the value tried, the samples that guide it, its segment budget [collision checks] -> its path or
+#: None, and the collision checks it made.
+Probe = Callable[[float, Sequence[Sample], int], "tuple[list[Sample] | None, int]"]
 
 
-def _continued(probe: Probe, samples: Sequence[Sample], params: DeficitParams) -> Callable[[float], bool]:
-    """Whether ``probe`` connects at a value, guided by the path of its last success.
+def _continued(
+    probe: Probe, samples: Sequence[Sample], params: DeficitParams
+) -> tuple[Callable[[float], bool], Callable[[], bool]]:
+    """Whether ``probe`` connects at a value, guided by the path of its last success; and whether checks are left.
 
     Until a probe connects, the guide is ``samples`` (the user's) and the
     probe's budget ``params.first_checks``; after, the last success's path
-    and ``params.probe_checks``.
+    and ``params.probe_checks``. The second callable says whether that much
+    is still left of ``params.search_checks``.
     """
     guide: list[Sample] = list(samples)
     continued = False
+    left = params.search_checks
+
+    def own() -> int:
+        return params.probe_checks if continued else params.first_checks
 
     def connects(x: float) -> bool:
-        nonlocal guide, continued
-        found = probe(x, guide, params.probe_checks if continued else params.first_checks)
+        nonlocal guide, continued, left
+        found, spent = probe(x, guide, own())
+        left -= spent
         if found is None:
             return False
         guide, continued = found, True
         return True
 
-    return connects
+    # a probe with less than its budget would fail for want of checks, and prove nothing
+    return connects, lambda: left >= own()
 
 
 def _probe(
     scene: SceneSpec, samples: Sequence[Sample], seed: int, params: DeficitParams, end: float, checks: int
-) -> list[Sample] | None:
-    """The pipeline's path through the blocked segment in ``scene`` (None if it finds none within a probe's budget).
+) -> tuple[list[Sample] | None, int]:
+    """The pipeline's path through the blocked segment in ``scene`` (None if it finds none within a probe's
+    budget), and the collision checks it made.
 
     A success is a path that PyBullet's dense check verifies (no second engine: nobody is shown a
     probe's path). It comes back as samples every `GUIDE_SPACING` of part travel, to guide the next probe.
@@ -191,14 +216,14 @@ def _probe(
 
     budget = min(params.probe_budget, end - time.perf_counter())
     if budget <= 0:
-        return None
+        return None, 0
     # the segment's seeds are the probe's start and goal
     probe = replace(scene, start=tuple(samples[0].q), goal=tuple(samples[-1].q))
     pp = PipelineParams(time_budget=budget, deficit=None, segment_checks=checks, certify=False)
     with World(probe) as w:
         report = InteractivePlanner(w, pp, seed=seed).plan(samples).report
         if not (report.path_verified and report.failure is None and report.path):
-            return None
+            return None, report.collision_checks
         out = [samples[0]]
         for a, b in zip(report.path[:-1], report.path[1:]):
             n = max(1, math.ceil(w.distance_bound(a, b) / GUIDE_SPACING))
@@ -209,7 +234,7 @@ def _probe(
                 for k in range(1, n + 1)
             )
         out[-1] = replace(out[-1], q=tuple(samples[-1].q))
-        return out
+        return out, report.collision_checks
 
 
 def clearance_deficit(
@@ -241,13 +266,11 @@ def clearance_deficit(
     end = time.perf_counter() + params.budget
     if deadline is not None:
         end = min(end, deadline)
-    return _smallest(
-        _continued(
-            lambda d, guide, checks: _probe(shrink_part(scene, d, PROBE_KEEP), guide, seed, params, end, checks),
-            samples, params,
-        ),
-        max_erosion(scene), params.tolerance, end, params.max_probes,
+    connects, more = _continued(
+        lambda d, guide, checks: _probe(shrink_part(scene, d, PROBE_KEEP), guide, seed, params, end, checks),
+        samples, params,
     )  # fmt: skip
+    return _smallest(connects, max_erosion(scene), params.tolerance, end, params.max_probes, more)
 
 
 def opening_deficit(
@@ -277,13 +300,11 @@ def opening_deficit(
     cap = max(0.0, min(largest, 0.98 * WALL_SPAN - r))
     if cap <= 0:
         return None
-    grow = _smallest(
-        _continued(
-            lambda g, guide, checks: _probe(builder({**scene.params, "radius": r + g}), guide, seed, params, end, checks),
-            samples, params,
-        ),
-        cap, params.tolerance, end, params.max_probes,
+    connects, more = _continued(
+        lambda g, guide, checks: _probe(builder({**scene.params, "radius": r + g}), guide, seed, params, end, checks),
+        samples, params,
     )  # fmt: skip
+    grow = _smallest(connects, cap, params.tolerance, end, params.max_probes, more)
     return None if grow is None else 2.0 * grow
 
 

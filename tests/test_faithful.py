@@ -9,6 +9,7 @@ deficit against the L part's analytic passage condition.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -133,10 +134,39 @@ def test_the_deficit_search_is_not_stopped_by_a_failure_far_below_a_success() ->
         assert found is not None and threshold <= found <= threshold + 0.025, (threshold, found)
 
 
+def test_the_deficit_search_stops_when_its_checks_are_spent_whatever_the_clock() -> None:
+    from planner.failure import _continued, _smallest
+
+    # a model of the probes: each spends its budget when it fails and a tenth of it when it connects; a way
+    # exists from 1.13 up. With its checks spent the search stops at its last success, never starting a probe
+    # that has less than its own budget left
+    params = DeficitParams(first_checks=3000, probe_checks=1000, search_checks=3000)
+    tried: list[tuple[float, int]] = []
+
+    def probe(x: float, guide: Sequence[Sample], checks: int) -> tuple[list[Sample] | None, int]:
+        tried.append((x, checks))
+        return (list(guide) if x >= 1.13 else None), (checks // 10 if x >= 1.13 else checks)
+
+    connects, more = _continued(probe, [Sample(0.0, (0.0, 0.0, 0.0), 0.0)], params)
+    found = _smallest(connects, 8.0, 0.025, math.inf, max_probes=50, more=more)
+    spent = sum(c // 10 if x >= 1.13 else c for x, c in tried)
+    assert found is not None and found >= 1.13 and any(x == found for x, _ in tried)
+    assert spent <= params.search_checks + params.probe_checks  # the last probe started with its budget left
+    assert len(tried) < 50 and found - 1.13 > 0.025  # stopped by the count, before the bracket closed
+    # the same search again: the same probes (nothing here depends on the clock)
+    again: list[tuple[float, int]] = []
+    tried, first = again, tried
+    connects, more = _continued(probe, [Sample(0.0, (0.0, 0.0, 0.0), 0.0)], params)
+    assert _smallest(connects, 8.0, 0.025, math.inf, max_probes=50, more=more) == found and again == first
+
+
 def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
     rec = load_recording(R22)
     # wall-clock caps far beyond what the counts need, so a loaded machine does not cut the search
-    params = PipelineParams(time_budget=120.0, deficit=DeficitParams(probe_budget=30.0, budget=60.0))
+    # and a count far beyond the default's, so the searches run to their bracket
+    params = PipelineParams(
+        time_budget=120.0, deficit=DeficitParams(probe_budget=30.0, budget=60.0, search_checks=1_000_000)
+    )
     rep = _plan(lhole22, list(rec.samples), seed=1, params=params)
     assert not rep.success
     f = rep.failure

@@ -270,8 +270,16 @@ def towards_user(
             cap = max(limit, float(own_corner[i - 1]), float(own_corner[i])) + 1e-9
             moves = _draw_moves(world.space, q, rough.nearest_origin(q))
             gain = rough.origin_distances(moves)
-            ok = np.flatnonzero((rough.corner_distances(moves) <= cap) & (gain <= origin[i] - DRAW_GAIN))
-            for m in ok[np.argsort(gain[ok], kind="stable")][:DRAW_TRIES]:
+            near = np.flatnonzero(gain <= origin[i] - DRAW_GAIN)
+            near = near[np.argsort(gain[near], kind="stable")]
+            # the corner measure costs a distance matrix per corner: only as far down the list as needed
+            ok: list[int] = []
+            for c0 in range(0, len(near), DRAW_TRIES):
+                chunk = near[c0 : c0 + DRAW_TRIES]
+                ok.extend(int(m) for m in chunk[rough.corner_distances(moves[chunk]) <= cap])
+                if len(ok) >= DRAW_TRIES:
+                    break
+            for m in ok[:DRAW_TRIES]:
                 if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
                     cfgs[i] = moves[m]
                     break
@@ -295,27 +303,33 @@ def _strays(
     (`RoughPath.origin_profile`), both None without a slack.
     """
     local = math.isfinite(slack) and own_corner is not None and profile is not None
-    dev = rough.deviation([cfgs[a], cfgs[b]], origin=False)
-    if dev["max"] > limit + 1e-9:
+    dense = _densify(rough.world, [cfgs[a], cfgs[b]], rough.step)
+    if local:
+        assert profile is not None
+        # the origin, point by point (checked first: one distance matrix, where the corners take one each):
+        # at each fraction of its length the jump may be at most the slack farther from the user's path than
+        # the piece at the same fraction of its own (a piece close to the user but for one far vertex would
+        # otherwise let a jump stay that far all along)
+        lo, hi = int(profile.vertex[a]), int(profile.vertex[b])
+        span = profile.travel[hi] - profile.travel[lo]
+        jump = rough.origin_distances(dense)
+        if span <= 0.0:
+            if jump.max() > float(profile.origin[lo : hi + 1].max()) + slack + 1e-9:
+                return True
+        else:
+            piece = np.interp(
+                np.linspace(0.0, 1.0, len(jump)), (profile.travel[lo : hi + 1] - profile.travel[lo]) / span,
+                profile.origin[lo : hi + 1],
+            )  # fmt: skip
+            if (jump > piece + slack + 1e-9).any():
+                return True
+    corner = float(rough.corner_distances(dense).max())
+    if corner > limit + 1e-9:
         return True
     if not local:
         return False
-    assert own_corner is not None and profile is not None
-    if dev["max"] > float(own_corner[a:b].max()) + slack + 1e-9:
-        return True
-    # the origin, point by point: at each fraction of its length the jump may be at most the slack farther
-    # from the user's path than the piece at the same fraction of its own (a piece close to the user but
-    # for one far vertex would otherwise let a jump stay that far all along)
-    lo, hi = int(profile.vertex[a]), int(profile.vertex[b])
-    span = profile.travel[hi] - profile.travel[lo]
-    jump = rough.origin_distances(_densify(rough.world, [cfgs[a], cfgs[b]], rough.step))
-    if span <= 0.0:
-        return bool(jump.max() > float(profile.origin[lo : hi + 1].max()) + slack + 1e-9)
-    piece = np.interp(
-        np.linspace(0.0, 1.0, len(jump)), (profile.travel[lo : hi + 1] - profile.travel[lo]) / span,
-        profile.origin[lo : hi + 1],
-    )  # fmt: skip
-    return bool((jump > piece + slack + 1e-9).any())
+    assert own_corner is not None
+    return corner > float(own_corner[a:b].max()) + slack + 1e-9
 
 
 #: How many vertices past a run of vertices beyond the limit `cut_beyond` tries to jump to.

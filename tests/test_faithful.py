@@ -9,6 +9,7 @@ deficit against the L part's analytic passage condition.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -133,10 +134,39 @@ def test_the_deficit_search_is_not_stopped_by_a_failure_far_below_a_success() ->
         assert found is not None and threshold <= found <= threshold + 0.025, (threshold, found)
 
 
+def test_the_deficit_search_stops_when_its_checks_are_spent_whatever_the_clock() -> None:
+    from planner.failure import _continued, _smallest
+
+    # a model of the probes: each spends its budget when it fails and a tenth of it when it connects; a way
+    # exists from 1.13 up. With its checks spent the search stops at its last success, never starting a probe
+    # that has less than its own budget left
+    params = DeficitParams(first_checks=3000, probe_checks=1000, search_checks=3000)
+    tried: list[tuple[float, int]] = []
+
+    def probe(x: float, guide: Sequence[Sample], checks: int) -> tuple[list[Sample] | None, int]:
+        tried.append((x, checks))
+        return (list(guide) if x >= 1.13 else None), (checks // 10 if x >= 1.13 else checks)
+
+    connects, more = _continued(probe, [Sample(0.0, (0.0, 0.0, 0.0), 0.0)], params)
+    found = _smallest(connects, 8.0, 0.025, math.inf, max_probes=50, more=more)
+    spent = sum(c // 10 if x >= 1.13 else c for x, c in tried)
+    assert found is not None and found >= 1.13 and any(x == found for x, _ in tried)
+    assert spent <= params.search_checks + params.probe_checks  # the last probe started with its budget left
+    assert len(tried) < 50 and found - 1.13 > 0.025  # stopped by the count, before the bracket closed
+    # the same search again: the same probes (nothing here depends on the clock)
+    again: list[tuple[float, int]] = []
+    tried, first = again, tried
+    connects, more = _continued(probe, [Sample(0.0, (0.0, 0.0, 0.0), 0.0)], params)
+    assert _smallest(connects, 8.0, 0.025, math.inf, max_probes=50, more=more) == found and again == first
+
+
 def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
     rec = load_recording(R22)
     # wall-clock caps far beyond what the counts need, so a loaded machine does not cut the search
-    params = PipelineParams(time_budget=120.0, deficit=DeficitParams(probe_budget=30.0, budget=60.0))
+    # and a count far beyond the default's, so the searches run to their bracket
+    params = PipelineParams(
+        time_budget=120.0, deficit=DeficitParams(probe_budget=30.0, budget=60.0, search_checks=1_000_000)
+    )
     rep = _plan(lhole22, list(rec.samples), seed=1, params=params)
     assert not rep.success
     f = rep.failure
@@ -211,3 +241,47 @@ def test_a_detour_found_in_a_wide_tube_is_pulled_back_where_the_way_allows(lhole
     moved = pull_towards(lhole5, clear, tube_centres("se2", inside, 1.0), 2.0)
     assert gm.path_penetration([list(q) for q in moved], 5.0, step=0.05) < 0.05
     assert -19.0 < moved[1][0] <= -17.0 and moved[1][1:] == clear[1][1:]  # part of the way, straight at the guide
+
+
+def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: World) -> None:
+    from planner.smoothing import RoughPath, towards_user
+
+    # the user pushed the L (turned half round: its short arm trails, pointing down) along y = 5.5 into the
+    # hole's upper edge (wall_top from y = 5), the long arm's end 1.8 past the wall's face; the connected
+    # path's vertex there was retracted 3.5 straight down, where a move back up alone hits wall_top again:
+    # a turn about the origin frees the arm's end instead
+    user = (-15.2, 5.5, math.pi)
+    rough = [(-30.0, 5.5, math.pi), user, (-30.0, -2.0, math.pi)]
+    assert gm.penetration(user, 5.0) > 0.5
+    retracted = (-15.2, 2.0, math.pi)
+    path = [rough[0], retracted, rough[2]]
+    assert gm.path_penetration([list(q) for q in path], 5.0, step=0.05) < 0.05
+    rp = RoughPath(lhole5, rough)
+    limit = 4.0
+    out = towards_user(lhole5, path, rp, limit=limit, checks=5000)
+    assert np.allclose(out[0], path[0]) and np.allclose(out[2], path[2])
+    before, _ = origin_deviation(np.array(path), np.array(rough))
+    after, worst = origin_deviation(np.array(out), np.array(rough))
+    assert worst < 3.5 - 1.0 and after < before, (before, after)  # drawn at least 1 back towards the user
+    # by a turn: the move alone would put the arm back into the wall
+    assert abs(math.remainder(out[1][2] - math.pi, 2 * math.pi)) > 0.05
+    assert gm.path_penetration([list(q) for q in out], 5.0, step=0.05) < 0.05  # valid by the other model
+    # no corner of the part strays farther than the limit from the closest placement along the user's path
+    users = [np.vstack(gm.l_part(-30.0 + 14.8 * t, 5.5, math.pi)) for t in np.linspace(0.0, 1.0, 297)]
+    moved = np.vstack(gm.l_part(float(out[1][0]), float(out[1][1]), float(out[1][2])))
+    assert min(float(np.linalg.norm(moved - u, axis=1).max()) for u in users) <= limit + 1e-6
+
+
+def test_a_shortcut_may_not_stay_as_far_as_one_far_vertex_all_along(lhole8: World) -> None:
+    from planner.smoothing import RoughPath, smooth_within
+
+    # the user went straight along y = 0 in free space; the connected path starts and ends 2 off it and
+    # follows it closely but for one vertex 3 off. The straight jump from end to end stays 2 off all along:
+    # less than that vertex plus the slack, but far more than the path it replaces almost everywhere
+    rough = [(x, 0.0, 0.0) for x in np.linspace(-40.0, -22.0, 19)]
+    path = [(-40.0, 2.0, 0.0), *[(x, 3.0 if x == -31.0 else 0.0, 0.0) for x in range(-38, -23)], (-22.0, 2.0, 0.0)]
+    assert lhole8.check_path(path).valid
+    out = smooth_within(lhole8, path, RoughPath(lhole8, rough), limit=6.0, window=50, slack=0.5)
+    mean, worst = origin_deviation(np.array(out), np.array(rough))
+    assert len(out) < len(path) and lhole8.check_path(out).valid
+    assert mean <= 0.5 and worst <= 2.0 + 1e-6, (mean, worst)  # the spike cut, the path kept on the user's line

@@ -76,7 +76,10 @@ class RetractionParams:
         if not (0 < self.min_step <= self.step <= self.max_step):
             raise ParameterError("retraction steps need 0 < min_step <= step <= max_step")
         if self.max_iterations < 1 or self.max_restarts < 0 or self.trials_per_step < 1:
-            raise ParameterError("retraction needs max_iterations >= 1 and max_restarts >= 0")
+            raise ParameterError(
+                "retraction needs max_iterations >= 1, max_restarts >= 0 and trials_per_step >= 1, got "
+                f"{self.max_iterations}, {self.max_restarts} and {self.trials_per_step}"
+            )
 
 
 @dataclass(frozen=True)

@@ -152,6 +152,10 @@ def test_without_landing_the_last_accepted_step_is_kept_and_measured(world: Worl
     assert any(g > clearance + 1e-2 for g in gaps)
 
 
+#: The third check's message, with the defaults max_iterations 2000, max_restarts 6, trials_per_step 3.
+_COUNTS = "retraction needs max_iterations >= 1, max_restarts >= 0 and trials_per_step >= 1, got {}, {} and {}"
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
@@ -160,9 +164,9 @@ def test_without_landing_the_last_accepted_step_is_kept_and_measured(world: Worl
         ({"min_step": 0.0}, "retraction steps need 0 < min_step <= step <= max_step"),
         ({"min_step": 0.6}, "retraction steps need 0 < min_step <= step <= max_step"),
         ({"max_step": 0.4}, "retraction steps need 0 < min_step <= step <= max_step"),
-        ({"max_iterations": 0}, "retraction needs max_iterations >= 1 and max_restarts >= 0"),
-        ({"max_restarts": -1}, "retraction needs max_iterations >= 1 and max_restarts >= 0"),
-        ({"trials_per_step": 0}, "retraction needs max_iterations >= 1 and max_restarts >= 0"),
+        ({"max_iterations": 0}, _COUNTS.format(0, 6, 3)),
+        ({"max_restarts": -1}, _COUNTS.format(2000, -1, 3)),
+        ({"trials_per_step": 0}, _COUNTS.format(2000, 6, 0)),
     ],
 )
 def test_bad_retraction_parameters_are_parameter_errors(kwargs: dict[str, float], message: str) -> None:

@@ -213,17 +213,37 @@ def path_penetration(path: Sequence[Config], radius: float, step: float = 0.01) 
         pts = [np.asarray(q, dtype=float) for q in path]
         dense = np.concatenate([_segment_3d(a, b, step) for a, b in zip(pts[:-1], pts[1:])])
         return float(penetrations_3d(dense, radius).max())
-    worst = -math.inf
+    dense = []
     for a_, b_ in zip(path[:-1], path[1:]):
         a = np.asarray(a_, dtype=float)
         b = np.asarray(b_, dtype=float)
         dyaw = (b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi
         length = float(np.hypot(*(b[:2] - a[:2]))) + 17.3 * abs(dyaw)
         n = max(1, math.ceil(length / step))
-        for i in range(n + 1):
-            t = i / n
-            q = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * dyaw)
-            worst = max(worst, penetration(q, radius))
+        t = np.arange(n + 1) / n
+        dense.append(np.stack([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * dyaw], axis=1))
+    return float(penetrations_2d(np.concatenate(dense), radius).max())
+
+
+def penetrations_2d(configs: Array, radius: float) -> Array:
+    """(N,) lhole penetration of the part at each (N, 3) configuration: `penetration`, for many at once.
+
+    The same separating-axis test: for a rectangle of the part and one of the wall, the axes are the
+    wall's (x, y) and the rectangle's own two edge directions.
+    """
+    q = np.asarray(configs, dtype=float).reshape(-1, 3)
+    c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+    rot = np.stack([np.stack([c, -s], axis=1), np.stack([s, c], axis=1)], axis=1)  # (N, 2, 2)
+    one, zero = np.ones_like(c), np.zeros_like(c)
+    axes = np.stack([np.stack([one, zero], 1), np.stack([zero, one], 1), np.stack([c, s], 1), np.stack([-s, c], 1)], 1)
+    worst = np.full(q.shape[0], -np.inf)
+    for arm in l_part(0.0, 0.0, 0.0):
+        pts = np.einsum("nij,kj->nki", rot, arm) + q[:, None, :2]  # (N, 4 corners, 2)
+        pa = np.einsum("nkd,nad->nak", pts, axes)  # (N, 4 axes, 4 corners)
+        for wall in walls(radius):
+            pb = np.einsum("kd,nad->nak", wall, axes)
+            overlap = np.minimum(pa.max(axis=2) - pb.min(axis=2), pb.max(axis=2) - pa.min(axis=2))
+            worst = np.maximum(worst, overlap.min(axis=1))
     return worst
 
 

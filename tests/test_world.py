@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pybullet as p
 import pytest
 
-from sim import SceneError, World, load_scene
+from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneError, SceneSpec, World, load_scene
+from sim.space import interpolate
+from sim.world import MotionCheck
+from tests.geometry_model import path_penetration, penetrations_2d
 from tests.geometry_model import penetration as model_penetration
 
 # The long arm spans x in [q.x - 13.5, q.x + 13.5]; the wall face is at x = -3.5.
@@ -141,3 +145,310 @@ def test_l_part_dimensions_match_design() -> None:
     assert np.allclose(pts[:, 0].min(), -13.5) and np.allclose(pts[:, 0].max(), 13.5)
     assert np.allclose(pts[:, 1].min(), -2.25) and np.allclose(pts[:, 1].max(), 2.25 + 8.5)
     assert pts[:, 2].max() >= 40.0
+
+
+# --- motions and paths against the analytic model ---------------------------------------------
+#
+# At y = 20 only wall_top can be reached, by the long arm's +x end at x + 13.5: the part at (x, 20, 0)
+# is at signed distance FACE - (x + 13.5) = -17 - x from the wall, and each unit further along +x
+# is one unit deeper.
+TOUCH = FACE - 13.5
+
+
+def _along(a: list[float], b: list[float], t: float) -> list[float]:
+    """The SE(2) configuration a fraction t from a to b (the yaw the short way round)."""
+    dyaw = (b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi
+    return [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * dyaw]
+
+
+def _random_motions(rng: np.random.Generator, n: int) -> list[tuple[list[float], list[float]]]:
+    """Free-to-anywhere SE(2) motions across the lhole scene, many of them through the wall."""
+    out = []
+    while len(out) < n:
+        a = [rng.uniform(-40.0, -20.0), rng.uniform(-28.0, 28.0), rng.uniform(-math.pi, math.pi)]
+        b = [rng.uniform(-40.0, 40.0), rng.uniform(-28.0, 28.0), rng.uniform(-math.pi, math.pi)]
+        if model_penetration(a, 5.0) < -0.1:  # starts free, by the model
+            out.append((a, b))
+    return out
+
+
+def test_the_models_batch_depths_are_its_one_at_a_time_depths() -> None:
+    # the motion tests below score thousands of configurations with the batch form of the model
+    rng = np.random.default_rng(0)
+    qs = np.column_stack([rng.uniform(-40, 40, 300), rng.uniform(-30, 30, 300), rng.uniform(-7, 7, 300)])
+    batch = penetrations_2d(qs, 5.0)
+    assert np.allclose(batch, [model_penetration(q, 5.0) for q in qs], atol=1e-9)
+    assert 0.1 < float(np.mean(batch > 0)) < 0.9
+
+
+def test_a_motion_is_valid_exactly_when_the_independent_model_finds_it_free(lhole5: World) -> None:
+    tol, res = lhole5.scene.tolerance, lhole5.scene.resolution
+    rng = np.random.default_rng(7)
+    seen = {True: 0, False: 0}
+    for a, b in _random_motions(rng, 30):
+        m = lhole5.check_motion(a, b)
+        worst = path_penetration([a, b], 5.0, step=0.05)
+        seen[m.valid] += 1
+        if m.valid:
+            # nothing deeper than tolerance + resolution / 2 slips between two checks
+            assert worst <= tol + res / 2 + 2e-3, (a, b)
+            assert m.last_valid == 1.0 and m.min_distance >= -tol
+        else:
+            assert worst > tol, (a, b)
+            # the motion is free up to where it stops being valid, and the check stopped in the wall
+            assert path_penetration([a, _along(a, b, m.last_valid)], 5.0, step=0.05) <= tol + res / 2 + 2e-3
+            assert 0.0 <= m.last_valid < 1.0 and m.min_distance < -tol
+        assert m.checks >= 1
+    assert min(seen.values()) >= 5  # both outcomes were tested
+
+
+def test_a_motion_into_the_face_stops_one_resolution_past_the_last_valid_check(lhole5: World) -> None:
+    tol = lhole5.scene.tolerance
+    a, b = [TOUCH - 6.0, 20.0, 0.0], [TOUCH + 4.0, 20.0, 0.0]
+    for res in (None, 1.0):
+        step = lhole5.scene.resolution if res is None else res
+        m = lhole5.check_motion(a, b, resolution=res)
+        assert not m.valid
+        x_last = a[0] + m.last_valid * (b[0] - a[0])
+        depth_last = x_last - TOUCH
+        assert depth_last <= tol + 1e-6  # the last valid check is at most touching
+        # the rejecting check is one resolution further (from a valid check the step is max(d + tol, res))
+        assert -m.min_distance == pytest.approx(depth_last + step, abs=1e-4)
+        assert m.checks >= 2
+
+
+def test_a_short_look_reports_only_what_the_step_needs_and_clearance_the_distance(lhole5: World) -> None:
+    a, b = [TOUCH - 9.0, 20.0, 0.0], [TOUCH - 3.0, 20.0, 0.0]  # 9 to 3 from the face, all free
+    short = lhole5.check_motion(a, b)
+    assert short.valid and short.last_valid == 1.0
+    # its last check, at the end, looks no further than one resolution
+    assert short.min_distance == pytest.approx(lhole5.scene.resolution)
+    full = lhole5.check_motion(a, b, clearance=True)
+    assert full.valid and full.min_distance == pytest.approx(3.0, abs=1e-3)
+    assert full.checks == short.checks
+
+
+def test_a_motion_with_an_end_out_of_bounds_is_rejected_before_any_query(lhole5: World) -> None:
+    inside, outside = [-30.0, 0.0, 0.0], [-46.0, 0.0, 0.0]
+    for a, b in ((inside, outside), (outside, inside)):
+        c0 = lhole5.collision_checks
+        m = lhole5.check_motion(a, b)
+        assert (m.valid, m.min_distance, m.checks, m.last_valid) == (False, -math.inf, 1, 0.0)
+        assert lhole5.collision_checks == c0
+
+
+def test_a_motion_that_stays_put_is_one_full_look(lhole5: World) -> None:
+    q = [TOUCH - 2.0, 20.0, 0.0]
+    m = lhole5.check_motion(q, q)
+    assert (m.valid, m.checks, m.last_valid) == (True, 1, 1.0)
+    assert m.min_distance == pytest.approx(2.0, abs=1e-3)
+    inside = [TOUCH + 1.0, 20.0, 0.0]
+    m = lhole5.check_motion(inside, inside)
+    assert (m.valid, m.checks, m.last_valid) == (False, 1, 0.0)
+    assert m.min_distance == pytest.approx(-1.0, abs=1e-3)
+
+
+def test_a_path_is_checked_segment_by_segment_and_says_where_it_fails(lhole5: World) -> None:
+    tol, res = lhole5.scene.tolerance, lhole5.scene.resolution
+    free = [[TOUCH - 8.0, 20.0, 0.0], [TOUCH - 4.0, 20.0, 0.0], [TOUCH - 2.0, 20.0, 0.0]]
+    ok = lhole5.check_path(free)
+    assert ok.valid and ok.last_valid == 1.0
+    assert ok.min_distance == pytest.approx(2.0, abs=1e-3)  # the full look, as a final path is verified
+    assert ok.checks >= 3
+    into = [free[0], free[1], [TOUCH + 2.0, 20.0, 0.0], free[2]]
+    bad = lhole5.check_path(into)
+    assert not bad.valid
+    # fails in the second of three segments, 4 units of its 6 in: last_valid = (1 + 4/6) / 3
+    assert bad.last_valid == pytest.approx((1.0 + 4.0 / 6.0) / 3.0, abs=(res + tol) / 6.0 / 3.0)
+    assert -tol - res - 1e-4 <= bad.min_distance < -tol
+    assert bad.checks > lhole5.check_motion(into[0], into[1], clearance=True).checks
+    # the resolution is passed on to every segment
+    coarse = lhole5.check_path(into, resolution=1.0)
+    assert not coarse.valid and coarse.min_distance < -tol - 0.5
+
+
+def test_a_path_of_one_or_no_configuration(lhole5: World) -> None:
+    assert lhole5.check_path([]) == MotionCheck(False, -math.inf, 0, 0.0)
+    one = lhole5.check_path([[TOUCH - 2.0, 20.0, 0.0]])
+    assert (one.valid, one.checks, one.last_valid) == (True, 1, 1.0)
+    assert one.min_distance == pytest.approx(2.0, abs=1e-3)
+    deep = lhole5.check_path([[TOUCH + 1.0, 20.0, 0.0]])
+    assert not deep.valid and deep.min_distance == pytest.approx(-1.0, abs=1e-3)
+    # free but out of bounds (far left of the scene, nothing near): not a valid path
+    out = lhole5.check_path([[-46.0, 0.0, 0.0]])
+    assert not out.valid
+
+
+def test_an_se3_motion_is_valid_exactly_when_the_independent_model_finds_it_free(lhole3d: World) -> None:
+    tol, res = lhole3d.scene.tolerance, lhole3d.scene.resolution
+    rng = np.random.default_rng(11)
+    seen = {True: 0, False: 0}
+    tried = 0
+    while tried < 16:
+        a = np.array([rng.uniform(-40, -22), *rng.uniform(-20, 20, 2), *rng.normal(size=4)])
+        b = np.array([rng.uniform(-40, 40), *rng.uniform(-20, 20, 2), *rng.normal(size=4)])
+        a[3:] /= np.linalg.norm(a[3:])
+        b[3:] /= np.linalg.norm(b[3:])
+        if model_penetration(a, 5.0) > -0.1:
+            continue
+        tried += 1
+        m = lhole3d.check_motion(a, b)
+        worst = path_penetration([a, b], 5.0, step=0.05)
+        seen[m.valid] += 1
+        if m.valid:
+            assert worst <= tol + res / 2 + 2e-3
+            assert m.last_valid == 1.0
+        else:
+            assert worst > tol
+            stop = np.asarray(interpolate("se3", a, b, m.last_valid))
+            assert path_penetration([a, stop], 5.0, step=0.05) <= tol + res / 2 + 2e-3
+            assert m.min_distance < -tol
+    assert min(seen.values()) >= 3
+
+
+def test_an_se3_motion_into_the_plate_stops_one_resolution_past_the_last_valid_check(lhole3d: World) -> None:
+    # at y = 20 the part's +x end (x + 13.5) meets the plate's face at x = -3.5; identity orientation
+    tol = lhole3d.scene.tolerance
+    a, b = [TOUCH - 6.0, 20.0, 0.0, 0.0, 0.0, 0.0, 1.0], [TOUCH + 4.0, 20.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    for res in (None, 1.0):
+        step = lhole3d.scene.resolution if res is None else res
+        m = lhole3d.check_motion(a, b, resolution=res)
+        assert not m.valid and 0.0 < m.last_valid < 1.0
+        depth_last = a[0] + m.last_valid * (b[0] - a[0]) - TOUCH
+        assert depth_last <= tol + 1e-6
+        assert -m.min_distance == pytest.approx(depth_last + step, abs=1e-4)
+    free = lhole3d.check_motion(a, [TOUCH - 3.0, 20.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    assert free.valid and free.last_valid == 1.0 and free.checks == 2
+    assert free.min_distance == pytest.approx(lhole3d.scene.resolution)
+    full = lhole3d.check_motion(a, [TOUCH - 3.0, 20.0, 0.0, 0.0, 0.0, 0.0, 1.0], clearance=True)
+    assert full.min_distance == pytest.approx(3.0, abs=1e-3)
+    assert lhole3d.check_motion(a, [-46.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]) == MotionCheck(False, -math.inf, 1, 0.0)
+    still = lhole3d.check_motion(b, b)
+    assert (still.valid, still.checks, still.last_valid) == (False, 1, 0.0)
+
+
+# --- the rest of the World's contract ---------------------------------------------------------
+
+
+def test_contacts_are_deepest_first_with_the_points_on_each_surface(lhole5: World) -> None:
+    # the long arm's tip 1.3 into wall_bottom (y <= -5) and the short arm's top 0.25 into wall_top (y >= 5)
+    q = [TOUCH + 1.3, -5.5, 0.0]
+    contacts = lhole5.contacts(q)
+    depths = [c.depth for c in contacts]
+    assert depths == sorted(depths, reverse=True)
+    assert contacts[0].obstacle == "wall_bottom" and contacts[0].depth == pytest.approx(1.3, abs=1e-3)
+    assert contacts[-1].obstacle == "wall_top" and contacts[-1].depth == pytest.approx(0.25, abs=1e-3)
+    assert max(depths) == pytest.approx(model_penetration(q, 5.0), abs=1e-3)
+    # the obstacle's point on its face x = -3.5, the part's at its tip x = -3.5 + 1.3
+    for c in contacts:
+        if c.obstacle == "wall_bottom":
+            assert c.point[0] == pytest.approx(FACE, abs=1e-3)
+            assert c.part_point[0] == pytest.approx(FACE + 1.3, abs=1e-3)
+
+
+def test_contacts_look_no_further_than_asked(lhole5: World) -> None:
+    q = [TOUCH - 0.5, 20.0, 0.0]  # 0.5 from the face
+    c0 = lhole5.collision_checks
+    assert lhole5.contacts(q) == []
+    near = lhole5.contacts(q, max_distance=0.6)
+    # both arms end at x + 13.5, so both are 0.5 away; separated pairs have a negative depth
+    assert len(near) == 2 and all(c.obstacle == "wall_top" and c.depth == pytest.approx(-0.5, abs=1e-3) for c in near)
+    assert lhole5.collision_checks == c0 + 2  # one query each
+
+
+def test_an_out_of_bounds_check_is_counted_once(lhole5: World) -> None:
+    c0 = lhole5.collision_checks
+    assert not lhole5.is_valid([-46.0, 0.0, 0.0])
+    assert lhole5.collision_checks == c0 + 1
+
+
+def test_the_bounds_are_inclusive(lhole5: World) -> None:
+    low, high = lhole5.scene.bounds_low, lhole5.scene.bounds_high
+    assert lhole5.in_bounds([low[0], low[1], 0.0]) and lhole5.in_bounds([high[0], high[1], 0.0])
+    assert not lhole5.in_bounds([low[0] - 1e-9, 0.0, 0.0]) and not lhole5.in_bounds([0.0, high[1] + 1e-9, 0.0])
+
+
+def test_a_new_world_counts_from_zero_and_holds_the_part_at_the_start_without_gravity() -> None:
+    scene = load_scene("lhole", {"radius": 5.0})
+    with World(scene) as w:
+        assert w.collision_checks == 0 and w.query_log is None
+        assert list(w.part_links) == [-1]  # one compound: the base only
+        pos, orn = p.getBasePositionAndOrientation(w.part, physicsClientId=w.client)
+        assert np.allclose(pos, [-25.0, 0.0, 0.0]) and np.allclose(orn, [0.0, 0.0, 0.0, 1.0])
+        # nothing pulls the part: a free part stays put when the physics runs
+        for _ in range(20):
+            p.stepSimulation(physicsClientId=w.client)
+        assert np.allclose(p.getBasePositionAndOrientation(w.part, physicsClientId=w.client)[0], pos)
+        # the obstacles are static: the part pushed into the wall moves, the wall does not
+        wall = w.obstacle_ids[0]
+        wall_pos = p.getBasePositionAndOrientation(wall, physicsClientId=w.client)[0]
+        w.set_config([TOUCH + 1.0, 20.0, 0.0])
+        for _ in range(20):
+            p.stepSimulation(physicsClientId=w.client)
+        assert p.getBasePositionAndOrientation(wall, physicsClientId=w.client)[0] == wall_pos
+
+
+def test_a_short_query_distance_caps_every_answer() -> None:
+    scene = load_scene("lhole", {"radius": 5.0})
+    with World(scene, query_distance=0.5) as w:
+        assert w.signed_distance([-40.0, 0.0, 0.0]) == 0.5
+    for bad in (0.0, -1.0):
+        with pytest.raises(SceneError, match=f"query_distance must be > 0, got {bad}"):
+            World(scene, query_distance=bad)
+
+
+def test_two_worlds_answer_for_their_own_scene() -> None:
+    # every call names its client: with two worlds open, each query is answered by its own scene
+    with World(load_scene("lhole", {"radius": 5.0})) as w5, World(load_scene("lhole", {"radius": 9.0})) as w9:
+        q = [0.0, 6.0, 0.0]  # the long arm 3.75 to 8.25 in y: 3.25 into r5's wall_top, inside r9's hole
+        for _ in range(2):
+            assert w5.penetration(q) == pytest.approx(model_penetration(q, 5.0), abs=1e-3)
+            assert w9.penetration(q) == pytest.approx(max(0.0, model_penetration(q, 9.0)), abs=1e-3)
+            assert w5.penetration(q) == pytest.approx(3.25, abs=1e-3) and w9.penetration(q) == 0.0
+            assert {c.obstacle for c in w5.contacts(q)} == {"wall_top"} and w9.contacts(q) == []
+            w9.set_config([-25.0, 0.0, 0.0])
+            w5.set_config(q)
+            pos9 = p.getBasePositionAndOrientation(w9.part, physicsClientId=w9.client)[0]
+            assert np.allclose(pos9, [-25.0, 0.0, 0.0])
+
+
+def test_a_closed_world_stays_closed_and_leaves_other_clients_alone() -> None:
+    other = World(load_scene("lhole", {"radius": 5.0}))
+    try:
+        w = World(load_scene("lhole", {"radius": 6.0}))
+        w.close()
+        assert not w.connected and w.client < 0
+        w.close()
+        assert other.connected and p.isConnected(physicsClientId=other.client)
+        assert other.penetration([0.0, 0.0, math.pi / 2]) == pytest.approx(5.75, abs=1e-3)
+    finally:
+        other.close()
+
+
+def _l_mesh() -> tuple[np.ndarray, np.ndarray]:
+    from sim.mesh import load_mesh
+
+    m = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def _mesh_scene(part: tuple, obstacle: tuple) -> SceneSpec:
+    return SceneSpec(
+        name="mesh-test", params={}, space="se3",
+        bounds_low=(-20.0, -20.0, -20.0), bounds_high=(20.0, 20.0, 20.0),
+        start=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0), goal=(1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+        part=PartSpec("part", part), obstacles=(ObstacleSpec("obstacle", obstacle),),
+    )  # fmt: skip
+
+
+def test_a_concave_obstacle_keeps_its_notch_and_a_concave_part_is_measured_as_convex() -> None:
+    verts, faces = _l_mesh()  # the L: long arm y in [-2.25, 2.25], short arm x in [9, 13.5]
+    l_mesh = MeshShape.from_arrays("l_part.obj", verts, faces)
+    small = BoxShape((1.0, 1.0, 1.0))
+    # an obstacle of one concave mesh stays concave: a box in the L's notch (inside its hull) is free
+    with World(_mesh_scene((small,), (l_mesh,))) as w:
+        assert w.signed_distance([5.0, 6.0, 0.0, 0.0, 0.0, 0.0, 1.0]) == pytest.approx(2.75, abs=1e-2)
+    # a part of one mesh is made convex (PyBullet gives no depth inside a concave mesh): a box deep in
+    # the long arm reads as penetrating, not as free
+    with World(_mesh_scene((l_mesh,), (small,))) as w:
+        assert w.penetration([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]) > 2.0

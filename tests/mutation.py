@@ -67,9 +67,41 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_connect.py",
         "tests/test_smoothing.py::test_nearest_pair_of_two_large_trees_is_the_brute_force_one",
     ),
-    "planner/pipeline.py": ("tests/test_pipeline.py",),
+    # the plans of the r9 recording (under a second each), not those of r5 and r2.2 (10-30 s each)
+    "planner/pipeline.py": (
+        *(
+            f"tests/test_pipeline.py::{t}"
+            for t in (
+                "test_a_plan_runs_from_the_start_to_the_goal_through_seeds_joined_in_order",
+                "test_a_plan_counts_every_check_it_made",
+                "test_a_plan_from_a_given_start_begins_there",
+                "test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path",
+                "test_a_plan_without_the_certificate_is_never_a_success",
+                "test_seeds_that_could_not_be_retracted_are_dropped_and_named",
+                "test_a_pair_not_joined_at_once_is_reseeded_from_the_samples_between",
+                "test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget_is_spent",
+                "test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_side",
+                "test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit",
+                "test_a_smoothed_path_that_fails_the_dense_check_is_not_used",
+                "test_a_path_that_stops_short_of_the_goal_is_no_success",
+                "test_bad_pipeline_parameters_are_parameter_errors",
+                "test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not",
+            )
+        ),
+        "tests/test_endpoints.py::test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended",
+    ),
     "planner/virtual_user.py": ("tests/test_virtual_user.py",),
-    "planner/baseline.py": ("tests/test_baseline.py",),
+    # in process only: mutmut maps a mutant to the tests that called its function in the same process
+    "planner/baseline.py": tuple(
+        f"tests/test_baseline.py::{t}"
+        for t in (
+            "test_baseline_in_process_counts_checks_and_nodes",
+            "test_baseline_report_is_the_scenes_plan_certified_and_timed_in_parts",
+            "test_baseline_without_a_way_through_fails_with_an_empty_unverified_path",
+            "test_baseline_names_its_method_after_the_planner",
+            "test_baseline_throws_error_if_timeout_is_not_positive",
+        )
+    ),
 }
 
 

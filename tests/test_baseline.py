@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from planner import plan_baseline
-from sim import World
+from sim import ParameterError, World
 from tests.geometry_model import path_penetration
 
 PASSAGE = [sys.executable, "-m", "passage"]
@@ -71,3 +74,43 @@ def test_usage_errors_are_one_line_and_exit_2() -> None:
         assert proc.returncode == 2, args
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
         assert "Traceback" not in proc.stderr
+
+
+# --- in process (fast): what the report says, against the scene and the model ---------------------
+
+
+def test_baseline_report_is_the_scenes_plan_certified_and_timed_in_parts(lhole8: World) -> None:
+    c0 = lhole8.collision_checks
+    report = plan_baseline(lhole8, timeout=20.0, seed=5)
+    assert report.success and report.path_verified and report.certificate is not None and report.certificate.valid
+    assert report.failure is None and report.method == "basic_birrt" and report.seed == 5
+    assert report.collision_checks == lhole8.collision_checks - c0
+    assert report.num_seeds == 2 and report.num_retractions == 0
+    assert tuple(report.path[0]) == lhole8.scene.start and tuple(report.path[-1]) == lhole8.scene.goal
+    # tolerance + resolution / 2 is the most that can hide between two checks, by the dense check and the model
+    assert report.path_min_distance >= -(1e-3 + 0.05 / 2 + 1e-6)
+    assert path_penetration([list(q) for q in report.path], radius=8.0) <= 1e-3 + 0.05 / 2 + 1e-6
+    t = report.times_s
+    assert t.retraction == 0.0 and 0.0 < t.connection <= t.total and 0.0 < t.smoothing <= t.total
+    assert t.connection + t.smoothing <= t.total
+
+
+def test_baseline_without_a_way_through_fails_with_an_empty_unverified_path(lhole22: World) -> None:
+    report = plan_baseline(lhole22, timeout=0.3, seed=5)
+    assert not report.success and report.path == () and not report.path_verified
+    assert math.isnan(report.path_min_distance) and report.certificate is None and report.failure is None
+    assert report.times_s.smoothing == 0.0 and report.collision_checks > 0 and report.num_nodes >= 2
+
+
+def test_baseline_names_its_method_after_the_planner(lhole22: World) -> None:
+    report = plan_baseline(lhole22, planner="PRM", timeout=0.2, seed=5)
+    assert report.method == "PRM" and not report.success
+
+
+@pytest.mark.parametrize("timeout", [0.0, -1.0, math.nan])
+def test_baseline_throws_error_if_timeout_is_not_positive(lhole22: World, timeout: float) -> None:
+    with pytest.raises(ParameterError) as err:
+        plan_baseline(lhole22, timeout=timeout)
+    assert str(err.value) == f"timeout must be > 0 seconds, got {timeout}"
+    with pytest.raises(ParameterError, match="unknown planner 'astar'; valid: rrtconnect"):
+        plan_baseline(lhole22, planner="astar", timeout=-1.0)  # the planner is checked first

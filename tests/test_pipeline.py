@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
-from planner.pipeline import InteractivePlanner, PipelineResult
-from planner.retraction import RetractionParams
-from planner.seeds import SeedParams, make_seeds
+from planner import pipeline
+from planner.connect import Connection, ConnectParams
+from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
+from planner.retraction import Retraction, RetractionParams
+from planner.seeds import Seed, SeedParams, make_seeds
+from planner.stage_log import NullLogger
 from planner.virtual_user import capture
-from sim import World, load_scene
-from sim.recording import Recording, load_recording
+from sim import ParameterError, World, load_scene
+from sim.recording import Recording, Sample, load_recording
 from tests.geometry_model import path_penetration, penetration
 from tests.test_baseline import run_passage
 
@@ -143,3 +147,273 @@ def test_play_exits_0_and_writes_the_report(tmp_path: Path) -> None:
     assert data["success"] and data["path_verified"]
     assert set(data["times_s"]) == {"total", "retraction", "connection", "smoothing"}
     assert math.isfinite(data["path_min_distance"])
+
+
+# --- fast plans (under a second each): the pipeline's branches, checked by the model ----------------
+
+R9 = RECORDINGS / "lhole_r9.jsonl"
+
+
+class _Log(NullLogger):
+    """A logger that keeps the texts, connections and retractions it is given."""
+
+    def __init__(self) -> None:
+        self.texts: list[tuple[str, str]] = []
+        self.connections: list[Connection] = []
+        self.retractions: list[int] = []
+        self.live: list[Seed] = []  # the pipeline's own list of seeds, which it changes as it goes
+        self.seeds_at: list[tuple[str, list[Seed]]] = []  # (text, the seeds when it was logged)
+
+    def log_seeds(self, seeds: Sequence[Seed]) -> None:
+        self.live = seeds  # type: ignore[assignment]
+
+    def log_text(self, text: str, level: str = "INFO") -> None:
+        self.texts.append((level, text))
+        self.seeds_at.append((text, list(self.live)))
+
+    def log_connection(self, connection: Connection) -> None:
+        self.connections.append(connection)
+
+    def log_retraction(self, index: int, retraction: Retraction) -> None:
+        self.retractions.append(index)
+
+
+def _plan_r9(
+    params: PipelineParams | None = None, samples: list[Sample] | None = None, **kw: Any
+) -> tuple[World, PipelineResult, _Log]:
+    rec = load_recording(R9)
+    log = _Log()
+    world = World(load_scene("lhole", {"radius": 9.0}))
+    result = InteractivePlanner(world, params, logger=log, seed=1).plan(
+        rec.samples if samples is None else samples, max_penetration=rec.header.max_penetration, **kw
+    )
+    return world, result, log
+
+
+def _length(path: Sequence[Sequence[float]]) -> float:
+    return sum(math.dist(a[:2], b[:2]) for a, b in zip(path[:-1], path[1:]))
+
+
+def test_a_plan_runs_from_the_start_to_the_goal_through_seeds_joined_in_order() -> None:
+    world, result, log = _plan_r9()
+    with world:
+        c0 = world.collision_checks
+        rep = result.report
+        scene = world.scene
+        assert rep.success and rep.path_verified and rep.certificate is not None
+        assert rep.path[0] == scene.start and rep.path[-1] == scene.goal
+        assert path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP  # the model agrees
+        assert rep.path_min_distance >= -SLIP and rep.failure is None
+        # the rough path was in the wall (by the model), so seeds were retracted, and each is valid
+        assert rep.num_retractions == len(log.retractions) > 0
+        seeds = result.seeds
+        assert rep.num_seeds == len(seeds) and seeds[0].q == scene.start and seeds[-1].q == scene.goal
+        assert all(penetration(s.q, 9.0) <= scene.tolerance + 1e-6 for s in seeds)
+        # one connection per neighbouring pair, numbered in order, each from its seed to the next
+        conns = result.connections
+        assert [c.segment for c in conns] == list(range(len(seeds) - 1))
+        assert all(c.success and c.q_a == a.q and c.q_b == b.q for c, a, b in zip(conns, seeds, seeds[1:]))
+        assert rep.num_nodes >= sum(c.num_nodes for c in conns)
+        # smoothing only shortens the joined connections
+        joined = [q for k, c in enumerate(conns) for q in (c.path if k == 0 else c.path[1:])]
+        assert _length(rep.path) <= _length(joined) + 1e-9 and len(rep.path) <= len(joined)
+        t = rep.times_s
+        assert min(t.retraction, t.connection, t.smoothing) >= 0.0
+        assert t.retraction + t.connection + t.smoothing <= t.total
+        assert rep.collision_checks > 0 and world.collision_checks == c0  # counted before the report
+        assert rep.method == "interactive" and rep.seed == 1
+        assert 0.0 <= rep.user_deviation["mean"] <= rep.user_deviation["max"]
+
+
+def test_a_plan_counts_every_check_it_made() -> None:
+    rec = load_recording(R9)
+    with World(load_scene("lhole", {"radius": 9.0})) as world:
+        world.signed_distance([0.0, 0.0, 0.0])  # a check before the plan is not the plan's
+        c0 = world.collision_checks
+        rep = InteractivePlanner(world, seed=1).plan(rec.samples, max_penetration=rec.header.max_penetration).report
+        assert rep.collision_checks == world.collision_checks - c0 > 100
+
+
+def test_a_plan_from_a_given_start_begins_there() -> None:
+    start = (-20.0, 1.0, 0.0)  # free, by the model, left of the wall
+    assert penetration(start, 9.0) < 0
+    world, result, _ = _plan_r9(start=start)
+    with world:
+        rep = result.report
+        assert rep.success and rep.path[0] == start and rep.path[-1] == world.scene.goal
+        assert path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
+
+
+def test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path() -> None:
+    world, result, log = _plan_r9(PipelineParams(time_budget=1e-9))
+    with world:
+        rep = result.report
+        assert not rep.success and rep.path == () and not rep.path_verified and math.isnan(rep.path_min_distance)
+        assert rep.certificate is None and rep.num_nodes == 0
+        (conn,) = result.connections
+        assert (conn.segment, conn.success, conn.path, conn.num_nodes) == (0, False, (), 0)
+        assert conn.q_a == result.seeds[0].q and conn.q_b == result.seeds[1].q
+        assert log.connections == [conn]
+        assert rep.failure is not None and rep.failure.segment == 0
+        assert ("WARN", rep.failure.suggestion) in log.texts
+
+
+def test_a_plan_without_the_certificate_is_never_a_success() -> None:
+    world, result, _ = _plan_r9(PipelineParams(certify=False))
+    with world:
+        rep = result.report
+        assert rep.path_verified and rep.path[-1] == world.scene.goal
+        assert rep.certificate is None and not rep.success
+
+
+def test_seeds_that_could_not_be_retracted_are_dropped_and_named() -> None:
+    # one descent step and no restart: most retractions fail, the plan goes on with the valid seeds
+    world, result, log = _plan_r9(PipelineParams(retraction=RetractionParams(max_iterations=1, max_restarts=0)))
+    with world:
+        dropped = [t for level, t in log.texts if level == "WARN" and "could not retract" in t]
+        assert dropped and all(t.endswith("deep); dropped") for t in dropped)
+        used = {s.sample_index for s in result.seeds}
+        for t in dropped:
+            assert int(t.split()[1].rstrip(":")) not in used
+        assert all(s.valid and penetration(s.q, 9.0) <= world.scene.tolerance + 1e-6 for s in result.seeds)
+        rep = result.report
+        assert rep.success and path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
+
+
+def test_a_pair_not_joined_at_once_is_reseeded_from_the_samples_between() -> None:
+    # the quick attempt gets one check: any pair that is not joined by a straight motion is re-seeded
+    rec = load_recording(R9)
+    spacing = SeedParams().reseed_spacing
+    world, result, log = _plan_r9(PipelineParams(connect=ConnectParams(quick_check_limit=1)))
+    with world:
+        reseeded = [t for _, t in log.texts if "re-seeded from" in t]
+        assert reseeded
+        rep = result.report
+        assert rep.success and path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
+        indices = [s.sample_index for s in result.seeds]
+        assert indices == sorted(indices)  # the new seeds sit between the old ones, in order
+        assert all(s.valid and penetration(s.q, 9.0) <= world.scene.tolerance + 1e-6 for s in result.seeds)
+        # the plan's first seeds are make_seeds' with the plan's seed; the others came from re-seeding,
+        # each at least the re-seeding spacing of travel past the sample before it
+        configs = [s.q for s in rec.samples]
+        first, _ = make_seeds(world, configs, SeedParams(), RetractionParams(), np.random.default_rng(1))
+        old = {s.sample_index for s in first}
+        new = [j for j in indices if j not in old]
+        assert new and len(indices) == len(old) + len(new)
+        for j in new:
+            before = max(i for i in indices if i < j)
+            assert world.distance_bound(configs[before], configs[j]) >= spacing
+
+
+def test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget_is_spent() -> None:
+    # start and goal alone at radius 2.2 (no way through), 30 checks an attempt: two doublings, then the
+    # same, until the segment's 600 are spent
+    scene = load_scene("lhole", {"radius": 2.2})
+    two = [Sample(0.0, scene.start, 0.0, (0.0, 0.0, 0.0)), Sample(1.0, scene.goal, 0.0, (0.0, 0.0, 0.0))]
+    params = PipelineParams(
+        segment_checks=600, deficit=None, connect=ConnectParams(check_limit=30, tube=(), retries=0, escalations=2)
+    )
+    log = _Log()
+    with World(scene) as world:
+        result = InteractivePlanner(world, params, logger=log, seed=1).plan(two)
+    budgets = [int(t.split()[4]) for _, t in log.texts if "searching again" in t]
+    assert budgets[:2] == [60, 120] and len(budgets) > 3 and set(budgets[2:]) == {120}
+    rep = result.report
+    assert not rep.success and rep.failure is not None and rep.failure.segment == 0
+    assert 600 <= rep.collision_checks < 600 + 120  # the segment's budget, not one attempt more
+    assert rep.num_nodes > result.connections[-1].num_nodes  # the earlier attempts' trees count too
+
+
+def test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_side() -> None:
+    # one check an attempt: every pair not joined by a straight motion fails, whatever OMPL's random state
+    one = ConnectParams(check_limit=1, quick_check_limit=1, tube=(), retries=0, escalations=0)
+    world, result, log = _plan_r9(PipelineParams(segment_checks=50, deficit=None, connect=one))
+    with world:
+        moved = [(t, seeds) for t, seeds in log.seeds_at if "retracted again on the side of seed" in t]
+        assert moved
+        for text, before in moved:
+            k = int(text.split()[1].rstrip(":"))
+            a, b = before[k], before[k + 1]
+            (now,) = [s for s in result.seeds if s.sample_index == b.sample_index]
+            assert now.q != b.q and now.valid and penetration(now.q, 9.0) <= world.scene.tolerance + 1e-6
+            assert world.distance_bound(a.q, now.q) < world.distance_bound(a.q, b.q)  # nearer its neighbour
+
+
+def _spy_smoothing(monkeypatch: pytest.MonkeyPatch, replace_with: Any = None) -> list[dict[str, Any]]:
+    """Record the smoothing's limits (and optionally replace the smoothed path)."""
+    calls: list[dict[str, Any]] = []
+    real = pipeline.smooth_within
+
+    def spy(world: World, path: Any, rough: Any, **kw: Any) -> Any:
+        calls.append(kw)
+        out = real(world, path, rough, **kw)
+        return out if replace_with is None else replace_with(world, path, out)
+
+    monkeypatch.setattr(pipeline, "smooth_within", spy)
+    return calls
+
+
+@pytest.mark.parametrize(
+    ("params", "max_penetration", "limit", "slack"),
+    [
+        (PipelineParams(), 0.2, 0.5, 0.5),  # the recording's max penetration, at least 0.5
+        (PipelineParams(), 1.3, 1.3, 0.5),
+        (PipelineParams(deviation_limit=0.7, smoothing_slack=None, smoothing_window=5), 1.3, 0.7, math.inf),
+    ],
+)
+def test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit(
+    monkeypatch: pytest.MonkeyPatch, params: PipelineParams, max_penetration: float, limit: float, slack: float
+) -> None:
+    calls = _spy_smoothing(monkeypatch)
+    rec = load_recording(R9)
+    with World(load_scene("lhole", {"radius": 9.0})) as world:
+        rep = InteractivePlanner(world, params, seed=1).plan(rec.samples, max_penetration=max_penetration).report
+    assert rep.success
+    assert calls == [{"limit": limit, "window": params.smoothing_window, "slack": slack}]
+
+
+def test_a_smoothed_path_that_fails_the_dense_check_is_not_used(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the smoothing made to cut straight through the wall: the plan keeps the connected path
+    _spy_smoothing(monkeypatch, lambda world, path, out: [world.scene.start, world.scene.goal])
+    world, result, log = _plan_r9()
+    with world:
+        rep = result.report
+        assert ("WARN", "smoothed path failed the dense check; keeping the connected path") in log.texts
+        assert rep.success and len(rep.path) > 2
+        assert path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
+
+
+def test_a_path_that_stops_short_of_the_goal_is_no_success(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the smoothing made to drop the last motion: a valid path, not at the goal, is never a success
+    _spy_smoothing(monkeypatch, lambda world, path, out: list(out)[:-1])
+    world, result, log = _plan_r9()
+    with world:
+        rep = result.report
+        assert rep.path_verified and rep.path[-1] != world.scene.goal and not rep.success
+        assert any(level == "WARN" and t.startswith("the path ends ") for level, t in log.texts)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"time_budget": 0.0}, "time budget must be > 0 s, got 0.0"),
+        ({"segment_checks": 0}, "segment check budget must be >= 1, got 0"),
+        ({"smoothing_slack": -0.1}, "smoothing slack must be >= 0, got -0.1"),
+        ({"smoothing_slack": math.nan}, "smoothing slack must be >= 0, got nan"),
+        ({"smoothing_window": 1}, "smoothing window must be >= 2 vertices"),
+    ],
+)
+def test_bad_pipeline_parameters_are_parameter_errors(kwargs: dict[str, Any], message: str) -> None:
+    with pytest.raises(ParameterError) as err:
+        PipelineParams(**kwargs)
+    assert str(err.value) == message
+
+
+def test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not() -> None:
+    PipelineParams(time_budget=1e-9, segment_checks=1, smoothing_slack=0.0, smoothing_window=2)
+    PipelineParams(segment_checks=None, smoothing_slack=None)
+    with (
+        World(load_scene("lhole", {"radius": 9.0})) as world,
+        pytest.raises(ParameterError, match="a rough path needs at least one sample"),
+    ):
+        InteractivePlanner(world, seed=1).plan([])

@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 import trimesh
 
-from planner.virtual_user import VirtualUserParams, capture, loosen, shrink_part
+from planner.virtual_user import NoRoughPathError, VirtualUserParams, capture, loosen, shrink_part
 from sim import ParameterError, SceneError, World, load_scene
 from sim.mesh import erode_convex
 from sim.planar import plane_slice
 from sim.space import axis_angle_quaternion
 from sim.spec import penetration_limit as penetration_budget
+from tests.geometry_model import penetration as model_penetration
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
+_TIMES = "virtual user plan_timeout and probe_timeout must be > 0, probe <= plan, escalations >= 0"
+_RATES = "virtual user speed and rates must be > 0, contact_rate >= free_rate"
 
 
 def test_erode_convex_moves_every_face_inwards_by_the_depth() -> None:
@@ -103,3 +107,98 @@ def test_the_corridor_bounds_the_position_to_the_start_goal_box_padded_within_th
         want_hi = min(scene.bounds_high[c], max(scene.start[c], scene.goal[c]) + 4.0)
         assert lane.bounds_low[c] == pytest.approx(want_lo) and lane.bounds_high[c] == pytest.approx(want_hi)
     assert lane.obstacles == scene.obstacles and lane.part == scene.part
+
+
+# --- the loosening ladder, the capture's hand, and the parameters ---------------------------------
+
+
+def test_a_hole_scene_is_loosened_by_widening_the_hole_half_a_margin_more_each_level() -> None:
+    scene = load_scene("lhole", {"radius": 5.0})
+    params = VirtualUserParams(hole_margin=1.5)
+    for level, radius in ((0, 6.5), (1, 7.25), (2, 8.0)):
+        loose = loosen(scene, params, level)
+        assert loose.name == "lhole-loosened" and loose.params["radius"] == pytest.approx(radius)
+        assert loose.extra["loosening"] == {"hole_margin": pytest.approx(radius - 5.0)}
+        # the walls themselves moved: the long arm 0.2 inside the loosened hole's edge is free there only
+        q = (0.0, radius - 2.25 - 0.2, 0.0)
+        with World(loose) as lw, World(scene) as real:
+            assert lw.is_valid(q) and not real.is_valid(q)
+            assert lw.penetration(q) == 0.0
+            assert real.penetration(q) == pytest.approx(model_penetration(q, 5.0), abs=1e-3)
+
+
+def test_the_user_tries_the_first_widening_with_half_the_time_and_a_file_scene_the_small_margins_briefly() -> None:
+    from planner.virtual_user import _attempts
+
+    hole = load_scene("lhole", {"radius": 5.0})
+    assert _attempts(hole, VirtualUserParams()) == [(0, 15.0), (1, 7.5), (2, 7.5)]
+    assert _attempts(hole, VirtualUserParams(escalations=4)) == [(0, 15.0), *((k, 3.75) for k in range(1, 5))]
+    assert _attempts(hole, VirtualUserParams(escalations=0)) == [(0, 30.0)]
+    mesh = load_scene(str(SCENES / "lhole3d_mesh.toml"), {})
+    assert _attempts(mesh, VirtualUserParams()) == [(0, 3.0), (1, 3.0), (2, 24.0)]
+    # the largest margin gets at least one probe's time
+    tight = VirtualUserParams(plan_timeout=4.0, probe_timeout=3.0, part_margins=(0.2, 0.4))
+    assert _attempts(mesh, tight) == [(0, 3.0), (1, 3.0)]
+
+
+def test_a_capture_moves_like_a_hand_from_the_start_to_the_goal_and_measures_the_real_scene() -> None:
+    scene = load_scene("lhole", {"radius": 8.0})
+    params = VirtualUserParams()
+    vu = capture(scene, seed=3, device="gamepad")
+    assert vu.samples[0].q == scene.start and vu.samples[-1].q == scene.goal
+    assert vu.header.device == "gamepad" and vu.header.space == "se2" and vu.header.scene == scene.describe()
+    assert vu.loosened.params["radius"] == 9.0 and vu.user_s > 0
+    depths = []
+    with World(scene) as world:
+        for a, b in zip(vu.samples[:-1], vu.samples[1:]):
+            dt = b.t - a.t
+            # denser near the obstacles (by a fresh world's distance), sparser in free space
+            near = world.signed_distance(a.q) < params.contact_margin
+            assert dt == pytest.approx(1.0 / (params.contact_rate if near else params.free_rate), abs=2e-6)
+            # at most 1.4 times the mean speed, plus the hand's slow drift (<= 0.8 Hz, jitter amplitude)
+            drift = 2 * 2 * math.pi * 0.8 * params.jitter * dt
+            assert world.distance_bound(a.q, b.q) <= 1.4 * params.speed * dt + drift + 1e-9
+        for s in vu.samples:
+            depths.append(world.penetration(s.q))
+            assert s.penetration == pytest.approx(depths[-1], abs=1e-4)  # the real scene, not the loosened one
+            assert s.penetration == pytest.approx(max(0.0, model_penetration(s.q, 8.0)), abs=2e-3)
+    assert max(depths) > 0  # played at full size, the way through the wider hole sinks into the wall
+    assert vu.header.max_penetration == pytest.approx(max(s.penetration for s in vu.samples) + 1e-6, abs=1e-6)
+    assert vu.header.max_penetration == pytest.approx(max(depths), abs=1e-4)
+    # on average the hand moves at about the mean speed (uneven, 0.6 to 1.4 times it)
+    travel = sum(math.dist(a.q[:2], b.q[:2]) for a, b in zip(vu.samples[:-1], vu.samples[1:]))
+    assert 0.75 * params.speed < travel / vu.samples[-1].t < 1.25 * params.speed
+
+
+def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:
+    scene = load_scene("lhole", {"radius": 2.2})  # loosened once to 3.2: too tight to find in a millisecond
+    params = VirtualUserParams(plan_timeout=1e-3, probe_timeout=1e-3, escalations=0)
+    with pytest.raises(NoRoughPathError) as err:
+        capture(scene, seed=1, params=params)
+    assert str(err.value) == "the virtual user found no way through lhole even loosened within 0.001 s"
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"part_margins": ()}, "the virtual user needs part_margins ascending in (0, 1), got ()"),
+        ({"part_margins": (0.0, 0.5)}, "the virtual user needs part_margins ascending in (0, 1), got (0.0, 0.5)"),
+        ({"hole_margin": 0.5}, "the virtual user needs hole_margin >= 1 (a loosened scene), got 0.5"),
+        ({"plan_timeout": 0.0}, _TIMES),
+        ({"probe_timeout": 0.0}, _TIMES),
+        ({"plan_timeout": 2.0, "probe_timeout": 3.0}, _TIMES),
+        ({"escalations": -1}, _TIMES),
+        ({"speed": 0.0}, _RATES),
+        ({"free_rate": 0.0, "contact_rate": 0.0}, _RATES),
+        ({"contact_rate": 5.0}, _RATES),
+    ],
+)
+def test_bad_virtual_user_parameters_are_parameter_errors(kwargs: dict[str, Any], message: str) -> None:
+    with pytest.raises(ParameterError) as err:
+        VirtualUserParams(**kwargs)
+    assert str(err.value) == message
+
+
+def test_the_smallest_virtual_user_parameters_are_accepted() -> None:
+    VirtualUserParams(part_margins=(0.999,), hole_margin=1.0, plan_timeout=1.0, probe_timeout=1.0, escalations=0)
+    VirtualUserParams(free_rate=5.0, contact_rate=5.0)

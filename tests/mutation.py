@@ -81,6 +81,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                 "test_a_pair_not_joined_at_once_is_reseeded_from_the_samples_between",
                 "test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget_is_spent",
                 "test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_side",
+                "test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
                 "test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit",
                 "test_a_smoothed_path_that_fails_the_dense_check_is_not_used",
                 "test_a_path_that_stops_short_of_the_goal_is_no_success",
@@ -99,6 +100,8 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_baseline_report_is_the_scenes_plan_certified_and_timed_in_parts",
             "test_baseline_without_a_way_through_fails_with_an_empty_unverified_path",
             "test_baseline_names_its_method_after_the_planner",
+            "test_baseline_path_the_second_engine_rejects_is_no_success_and_names_the_wall",
+            "test_baseline_path_that_fails_the_dense_check_is_no_success",
             "test_baseline_throws_error_if_timeout_is_not_positive",
         )
     ),

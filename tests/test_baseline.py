@@ -7,12 +7,14 @@ import math
 import os
 import subprocess
 import sys
+import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from planner import plan_baseline
-from sim import ParameterError, World
+from planner import baseline, plan_baseline
+from sim import BoxShape, MotionCheck, ParameterError, SceneSpec, World, load_scene
 from tests.geometry_model import path_penetration
 
 PASSAGE = [sys.executable, "-m", "passage"]
@@ -80,24 +82,59 @@ def test_usage_errors_are_one_line_and_exit_2() -> None:
 
 
 def test_baseline_report_is_the_scenes_plan_certified_and_timed_in_parts(lhole8: World) -> None:
+    lhole8.signed_distance(lhole8.scene.start)  # a check before the plan is not the plan's
     c0 = lhole8.collision_checks
+    t0 = time.perf_counter()
     report = plan_baseline(lhole8, timeout=20.0, seed=5)
-    assert report.success and report.path_verified and report.certificate is not None and report.certificate.valid
+    elapsed = time.perf_counter() - t0
+    assert report.success and report.path_verified is True
+    assert report.certificate is not None and report.certificate.valid
     assert report.failure is None and report.method == "basic_birrt" and report.seed == 5
-    assert report.collision_checks == lhole8.collision_checks - c0
+    assert report.scene == lhole8.scene.describe()
+    assert report.collision_checks == lhole8.collision_checks - c0 > 0
     assert report.num_seeds == 2 and report.num_retractions == 0
     assert tuple(report.path[0]) == lhole8.scene.start and tuple(report.path[-1]) == lhole8.scene.goal
     # tolerance + resolution / 2 is the most that can hide between two checks, by the dense check and the model
     assert report.path_min_distance >= -(1e-3 + 0.05 / 2 + 1e-6)
     assert path_penetration([list(q) for q in report.path], radius=8.0) <= 1e-3 + 0.05 / 2 + 1e-6
+    # the parts of the time add up within the call's own duration (the certificate is timed apart)
     t = report.times_s
-    assert t.retraction == 0.0 and 0.0 < t.connection <= t.total and 0.0 < t.smoothing <= t.total
-    assert t.connection + t.smoothing <= t.total
+    assert t.retraction == 0.0 and t.connection > 0.0 and t.smoothing > 0.0
+    assert t.connection + t.smoothing <= t.total <= elapsed
+
+
+def pieces_miss_the_wall(scene: SceneSpec) -> SceneSpec:
+    """``scene`` whose wall_top, as given, is the whole wall (no hole): its pieces miss the part across the hole.
+
+    PyBullet plans with the pieces; the certificate checks the original geometry, as for a decomposed mesh.
+    """
+    top, *rest = scene.obstacles
+    whole = BoxShape((3.5, 30.0, 50.0))
+    return replace(scene, obstacles=(replace(top, original=(whole,)), *rest))
+
+
+def test_baseline_path_the_second_engine_rejects_is_no_success_and_names_the_wall() -> None:
+    with World(pieces_miss_the_wall(load_scene("lhole", {"radius": 8.0}))) as world:
+        report = plan_baseline(world, timeout=20.0, seed=5)
+    assert report.path_verified is True and report.path  # PyBullet's check of the pieces passes
+    assert report.certificate is not None and not report.certificate.valid
+    assert not report.success
+    assert report.failure is not None and report.failure.interference[0].obstacle == "wall_top"
+    assert "the pieces miss part of the original geometry" in report.failure.suggestion
+
+
+def test_baseline_path_that_fails_the_dense_check_is_no_success(lhole8: World, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the dense re-check made to reject the path: an exact solution alone is not a success
+    monkeypatch.setattr(baseline, "verify_path", lambda world, path: MotionCheck(False, -1.0, 1, 0.0))
+    report = plan_baseline(lhole8, timeout=20.0, seed=5)
+    assert report.path and report.path_verified is False and report.path_min_distance == -1.0
+    assert report.certificate is not None and report.certificate.valid  # coal accepts it, still no success
+    assert not report.success and report.failure is None
 
 
 def test_baseline_without_a_way_through_fails_with_an_empty_unverified_path(lhole22: World) -> None:
     report = plan_baseline(lhole22, timeout=0.3, seed=5)
-    assert not report.success and report.path == () and not report.path_verified
+    assert not report.success and report.path == () and report.path_verified is False
     assert math.isnan(report.path_min_distance) and report.certificate is None and report.failure is None
     assert report.times_s.smoothing == 0.0 and report.collision_checks > 0 and report.num_nodes >= 2
 

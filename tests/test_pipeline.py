@@ -21,7 +21,7 @@ from planner.virtual_user import capture
 from sim import ParameterError, World, load_scene
 from sim.recording import Recording, Sample, load_recording
 from tests.geometry_model import path_penetration, penetration
-from tests.test_baseline import run_passage
+from tests.test_baseline import pieces_miss_the_wall, run_passage
 
 RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
 # what can hide between two checks: tolerance + resolution / 2, plus the model's own sampling
@@ -337,6 +337,15 @@ def test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_
             (now,) = [s for s in result.seeds if s.sample_index == b.sample_index]
             assert now.q != b.q and now.valid and penetration(now.q, 9.0) <= world.scene.tolerance + 1e-6
             assert world.distance_bound(a.q, now.q) < world.distance_bound(a.q, b.q)  # nearer its neighbour
+
+
+def test_a_path_the_second_engine_rejects_is_no_success_and_says_why() -> None:
+    rec = load_recording(R9)
+    with World(pieces_miss_the_wall(load_scene("lhole", {"radius": 9.0}))) as world:
+        rep = InteractivePlanner(world, seed=1).plan(rec.samples, max_penetration=rec.header.max_penetration).report
+    assert rep.path_verified and rep.path[-1] == world.scene.goal  # PyBullet's check of the pieces passes
+    assert rep.certificate is not None and not rep.certificate.valid and not rep.success
+    assert rep.failure is not None and rep.failure.interference[0].obstacle == "wall_top"
 
 
 def _spy_smoothing(monkeypatch: pytest.MonkeyPatch, replace_with: Any = None) -> list[dict[str, Any]]:

@@ -91,7 +91,23 @@ MODULES: dict[str, tuple[str, ...]] = {
         ),
         "tests/test_endpoints.py::test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended",
     ),
-    "planner/virtual_user.py": ("tests/test_virtual_user.py",),
+    # not the zslot capture (7 s): whether its take touches the plate depends on how far the simplifier gets
+    # in its time limit, and mutmut's instrumented code is slower
+    "planner/virtual_user.py": tuple(
+        f"tests/test_virtual_user.py::{t}"
+        for t in (
+            "test_erode_convex_moves_every_face_inwards_by_the_depth",
+            "test_params_throw_error_if_margins_are_not_ascending_fractions",
+            "test_a_file_scene_is_loosened_by_eroding_the_part_within_the_penetration_budget",
+            "test_the_corridor_bounds_the_position_to_the_start_goal_box_padded_within_the_scene",
+            "test_a_hole_scene_is_loosened_by_widening_the_hole_half_a_margin_more_each_level",
+            "test_the_user_tries_the_first_widening_with_half_the_time_and_a_file_scene_the_small_margins_briefly",
+            "test_a_capture_moves_like_a_hand_from_the_start_to_the_goal_and_measures_the_real_scene",
+            "test_no_way_within_the_time_is_a_no_rough_path_error",
+            "test_bad_virtual_user_parameters_are_parameter_errors",
+            "test_the_smallest_virtual_user_parameters_are_accepted",
+        )
+    ),
     # in process only: mutmut maps a mutant to the tests that called its function in the same process
     "planner/baseline.py": tuple(
         f"tests/test_baseline.py::{t}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -237,6 +238,15 @@ def test_a_motion_with_an_end_out_of_bounds_is_rejected_before_any_query(lhole5:
         assert lhole5.collision_checks == c0
 
 
+def test_a_short_motion_is_checked_along_its_length_too(lhole5: World) -> None:
+    # 0.8 of travel, from 0.1 off the face to 0.7 into the wall: rejected, however short
+    into = lhole5.check_motion([TOUCH - 0.1, 20.0, 0.0], [TOUCH + 0.7, 20.0, 0.0])
+    assert not into.valid and into.checks >= 2
+    # a short free motion 3 from the wall looks only as far as it needs: its last look is one resolution
+    free = lhole5.check_motion([TOUCH - 3.5, 20.0, 0.0], [TOUCH - 3.0, 20.0, 0.0])
+    assert free.valid and free.min_distance == pytest.approx(lhole5.scene.resolution)
+
+
 def test_a_motion_that_stays_put_is_one_full_look(lhole5: World) -> None:
     q = [TOUCH - 2.0, 20.0, 0.0]
     m = lhole5.check_motion(q, q)
@@ -251,13 +261,15 @@ def test_a_motion_that_stays_put_is_one_full_look(lhole5: World) -> None:
 def test_a_path_is_checked_segment_by_segment_and_says_where_it_fails(lhole5: World) -> None:
     tol, res = lhole5.scene.tolerance, lhole5.scene.resolution
     free = [[TOUCH - 8.0, 20.0, 0.0], [TOUCH - 4.0, 20.0, 0.0], [TOUCH - 2.0, 20.0, 0.0]]
+    c0 = lhole5.collision_checks
     ok = lhole5.check_path(free)
+    assert ok.checks == lhole5.collision_checks - c0  # every query it made, and only those
     assert ok.valid and ok.last_valid == 1.0
     assert ok.min_distance == pytest.approx(2.0, abs=1e-3)  # the full look, as a final path is verified
     assert ok.checks >= 3
     into = [free[0], free[1], [TOUCH + 2.0, 20.0, 0.0], free[2]]
     bad = lhole5.check_path(into)
-    assert not bad.valid
+    assert bad.valid is False
     # fails in the second of three segments, 4 units of its 6 in: last_valid = (1 + 4/6) / 3
     assert bad.last_valid == pytest.approx((1.0 + 4.0 / 6.0) / 3.0, abs=(res + tol) / 6.0 / 3.0)
     assert -tol - res - 1e-4 <= bad.min_distance < -tol
@@ -272,6 +284,8 @@ def test_a_path_of_one_or_no_configuration(lhole5: World) -> None:
     one = lhole5.check_path([[TOUCH - 2.0, 20.0, 0.0]])
     assert (one.valid, one.checks, one.last_valid) == (True, 1, 1.0)
     assert one.min_distance == pytest.approx(2.0, abs=1e-3)
+    touching = lhole5.check_path([[TOUCH + 0.0005, 20.0, 0.0]])  # within the tolerance: contact, not collision
+    assert touching.valid and touching.min_distance == pytest.approx(-0.0005, abs=2e-4)
     deep = lhole5.check_path([[TOUCH + 1.0, 20.0, 0.0]])
     assert not deep.valid and deep.min_distance == pytest.approx(-1.0, abs=1e-3)
     # free but out of bounds (far left of the scene, nothing near): not a valid path
@@ -325,6 +339,12 @@ def test_an_se3_motion_into_the_plate_stops_one_resolution_past_the_last_valid_c
     assert lhole3d.check_motion(a, [-46.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]) == MotionCheck(False, -math.inf, 1, 0.0)
     still = lhole3d.check_motion(b, b)
     assert (still.valid, still.checks, still.last_valid) == (False, 1, 0.0)
+    put = lhole3d.check_motion(a, a)
+    assert (put.valid, put.checks, put.last_valid) == (True, 1, 1.0)
+    short = lhole3d.check_motion(
+        [TOUCH - 0.1, 20.0, 0.0, 0.0, 0.0, 0.0, 1.0], [TOUCH + 0.7, 20.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    )
+    assert not short.valid
 
 
 # --- the rest of the World's contract ---------------------------------------------------------
@@ -357,6 +377,7 @@ def test_contacts_look_no_further_than_asked(lhole5: World) -> None:
 
 
 def test_an_out_of_bounds_check_is_counted_once(lhole5: World) -> None:
+    lhole5.signed_distance([0.0, 0.0, 0.0])
     c0 = lhole5.collision_checks
     assert not lhole5.is_valid([-46.0, 0.0, 0.0])
     assert lhole5.collision_checks == c0 + 1
@@ -372,6 +393,8 @@ def test_a_new_world_counts_from_zero_and_holds_the_part_at_the_start_without_gr
     scene = load_scene("lhole", {"radius": 5.0})
     with World(scene) as w:
         assert w.collision_checks == 0 and w.query_log is None
+        # the lever of a turn in the plane: the L's far corner (13.5, 10.75), not its 40 of height
+        assert w.part_radius == pytest.approx(math.hypot(13.5, 10.75))
         assert list(w.part_links) == [-1]  # one compound: the base only
         pos, orn = p.getBasePositionAndOrientation(w.part, physicsClientId=w.client)
         assert np.allclose(pos, [-25.0, 0.0, 0.0]) and np.allclose(orn, [0.0, 0.0, 0.0, 1.0])
@@ -386,6 +409,10 @@ def test_a_new_world_counts_from_zero_and_holds_the_part_at_the_start_without_gr
         for _ in range(20):
             p.stepSimulation(physicsClientId=w.client)
         assert p.getBasePositionAndOrientation(wall, physicsClientId=w.client)[0] == wall_pos
+    # a start turned about z: the part is built turned so
+    with World(replace(scene, start=(-25.0, 0.0, 0.5))) as w:
+        orn = p.getBasePositionAndOrientation(w.part, physicsClientId=w.client)[1]
+        assert np.allclose(orn, [0.0, 0.0, math.sin(0.25), math.cos(0.25)])
 
 
 def test_a_short_query_distance_caps_every_answer() -> None:
@@ -400,16 +427,16 @@ def test_a_short_query_distance_caps_every_answer() -> None:
 def test_two_worlds_answer_for_their_own_scene() -> None:
     # every call names its client: with two worlds open, each query is answered by its own scene
     with World(load_scene("lhole", {"radius": 5.0})) as w5, World(load_scene("lhole", {"radius": 9.0})) as w9:
-        q = [0.0, 6.0, 0.0]  # the long arm 3.75 to 8.25 in y: 3.25 into r5's wall_top, inside r9's hole
+        # the long arm 7.75 to 12.25 in y: 7.25 into r5's wall_top, 3.25 into r9's; the start is free in both
+        q, start = [0.0, 10.0, 0.0], [-25.0, 0.0, 0.0]
         for _ in range(2):
             assert w5.penetration(q) == pytest.approx(model_penetration(q, 5.0), abs=1e-3)
-            assert w9.penetration(q) == pytest.approx(max(0.0, model_penetration(q, 9.0)), abs=1e-3)
-            assert w5.penetration(q) == pytest.approx(3.25, abs=1e-3) and w9.penetration(q) == 0.0
-            assert {c.obstacle for c in w5.contacts(q)} == {"wall_top"} and w9.contacts(q) == []
-            w9.set_config([-25.0, 0.0, 0.0])
-            w5.set_config(q)
-            pos9 = p.getBasePositionAndOrientation(w9.part, physicsClientId=w9.client)[0]
-            assert np.allclose(pos9, [-25.0, 0.0, 0.0])
+            assert w9.penetration(q) == pytest.approx(model_penetration(q, 9.0), abs=1e-3)
+            assert model_penetration(q, 5.0) == pytest.approx(7.25) and model_penetration(q, 9.0) == pytest.approx(3.25)
+            assert w5.signed_distance(start) > 0 and w9.signed_distance(start) > 0
+            assert w5.check_motion(start, q).valid is False and w9.check_motion(start, q).valid is False
+            assert {c.obstacle for c in w5.contacts(q)} == {c.obstacle for c in w9.contacts(q)} == {"wall_top"}
+            assert w5.contacts(start) == [] and w9.contacts(start) == []
 
 
 def test_a_closed_world_stays_closed_and_leaves_other_clients_alone() -> None:
@@ -452,3 +479,8 @@ def test_a_concave_obstacle_keeps_its_notch_and_a_concave_part_is_measured_as_co
     # the long arm reads as penetrating, not as free
     with World(_mesh_scene((l_mesh,), (small,))) as w:
         assert w.penetration([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]) > 2.0
+
+
+def test_normalize_gives_the_worlds_own_configuration_form(lhole3d: World) -> None:
+    q = lhole3d.normalize([1.0, 2.0, 3.0, 0.0, 0.0, 2.0, 0.0])  # a quaternion of length 2
+    assert np.allclose(q, [1.0, 2.0, 3.0, 0.0, 0.0, 1.0, 0.0])

@@ -75,6 +75,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                 "test_a_plan_runs_from_the_start_to_the_goal_through_seeds_joined_in_order",
                 "test_a_plan_counts_every_check_it_made",
                 "test_a_plan_from_a_given_start_begins_there",
+                "test_a_recording_is_planned_in_a_world_of_its_own_scene",
                 "test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path",
                 "test_a_plan_without_the_certificate_is_never_a_success",
                 "test_seeds_that_could_not_be_retracted_are_dropped_and_named",
@@ -106,6 +107,10 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_no_way_within_the_time_is_a_no_rough_path_error",
             "test_bad_virtual_user_parameters_are_parameter_errors",
             "test_the_smallest_virtual_user_parameters_are_accepted",
+            "test_a_box_part_is_eroded_in_the_plane_for_se2_and_in_every_axis_for_se3",
+            "test_the_user_tries_the_flat_slice_first_then_quarter_turns_each_holding_the_part_at_the_start",
+            "test_the_hands_drift_is_slow_and_within_the_amplitude",
+            "test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_tapered_at_the_ends",
         )
     ),
     # in process only: mutmut maps a mutant to the tests that called its function in the same process

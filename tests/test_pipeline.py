@@ -13,7 +13,7 @@ import pytest
 
 from planner import pipeline
 from planner.connect import Connection, ConnectParams
-from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
+from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult, plan_recording
 from planner.retraction import Retraction, RetractionParams
 from planner.seeds import Seed, SeedParams, make_seeds
 from planner.stage_log import NullLogger
@@ -160,7 +160,7 @@ class _Log(NullLogger):
     def __init__(self) -> None:
         self.texts: list[tuple[str, str]] = []
         self.connections: list[Connection] = []
-        self.retractions: list[int] = []
+        self.retractions: list[tuple[int, Retraction]] = []
         self.live: list[Seed] = []  # the pipeline's own list of seeds, which it changes as it goes
         self.seeds_at: list[tuple[str, list[Seed]]] = []  # (text, the seeds when it was logged)
 
@@ -175,7 +175,7 @@ class _Log(NullLogger):
         self.connections.append(connection)
 
     def log_retraction(self, index: int, retraction: Retraction) -> None:
-        self.retractions.append(index)
+        self.retractions.append((index, retraction))
 
 
 def _plan_r9(
@@ -242,6 +242,15 @@ def test_a_plan_from_a_given_start_begins_there() -> None:
         rep = result.report
         assert rep.success and rep.path[0] == start and rep.path[-1] == world.scene.goal
         assert path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
+
+
+def test_a_recording_is_planned_in_a_world_of_its_own_scene() -> None:
+    rec = load_recording(R9)
+    rep = plan_recording(rec, seed=1)
+    scene = rec.scene_spec()
+    assert rep.success and rep.scene == scene.describe() and rep.seed == 1
+    assert rep.path[0] == scene.start and rep.path[-1] == scene.goal
+    assert path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
 
 
 def test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path() -> None:
@@ -337,6 +346,10 @@ def test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_
             (now,) = [s for s in result.seeds if s.sample_index == b.sample_index]
             assert now.q != b.q and now.valid and penetration(now.q, 9.0) <= world.scene.tolerance + 1e-6
             assert world.distance_bound(a.q, now.q) < world.distance_bound(a.q, b.q)  # nearer its neighbour
+            # the new retraction is the seed's own, logged under its sample, and counted
+            assert now.retraction is not None and now.retraction.success and now.retraction.q == now.q
+            assert (b.sample_index, now.retraction) in log.retractions
+        assert result.report.num_retractions == len(log.retractions)
 
 
 def test_a_path_the_second_engine_rejects_is_no_success_and_says_why() -> None:

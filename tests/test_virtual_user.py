@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -202,3 +203,75 @@ def test_bad_virtual_user_parameters_are_parameter_errors(kwargs: dict[str, Any]
 def test_the_smallest_virtual_user_parameters_are_accepted() -> None:
     VirtualUserParams(part_margins=(0.999,), hole_margin=1.0, plan_timeout=1.0, probe_timeout=1.0, escalations=0)
     VirtualUserParams(free_rate=5.0, contact_rate=5.0)
+
+
+def test_a_box_part_is_eroded_in_the_plane_for_se2_and_in_every_axis_for_se3() -> None:
+    flat = shrink_part(load_scene("lhole", {"radius": 5.0}), 1.0)
+    assert flat.name == "lhole-loosened" and flat.extra["loosening"] == {"part_erosion": 1.0}
+    long_arm, short_arm = flat.part.shapes
+    assert long_arm.half_extents == pytest.approx((12.5, 1.25, 40.0))  # the prisms stay tall
+    assert short_arm.half_extents == pytest.approx((1.25, 5.5, 40.0))
+    solid = shrink_part(load_scene("lhole3d", {"radius": 5.0}), 1.0)
+    assert solid.part.shapes[0].half_extents == pytest.approx((12.5, 1.25, 1.25))
+    # a margin past the thinnest half extent keeps 0.2 of it: the arms 2.25 thick keep 0.45
+    thin = shrink_part(load_scene("lhole3d", {"radius": 5.0}), 5.0)
+    assert thin.part.shapes[0].half_extents == pytest.approx((13.5 - 1.8, 0.45, 0.45))
+    assert shrink_part(load_scene("lhole3d", {"radius": 5.0}), 5.0, keep=0.5).part.shapes[0].half_extents == (
+        pytest.approx((13.5 - 1.125, 1.125, 1.125))
+    )
+    # the pieces stay where they were in the part
+    assert [s.position for s in solid.part.shapes] == [s.position for s in load_scene("lhole3d", {}).part.shapes]
+
+
+def test_the_user_tries_the_flat_slice_first_then_quarter_turns_each_holding_the_part_at_the_start() -> None:
+    from planner.virtual_user import QUARTER_TURNS, _slices
+
+    scene = load_scene("lhole3d", {"radius": 5.0})
+    cuts = _slices(scene)
+    assert cuts[0].scene.name == "lhole3d-planar" and len(cuts) == 6
+    assert all(c.scene.space == "se2" for c in cuts)
+    holds = [tuple(np.round(c.lift(c.scene.start)[3:], 6)) for c in cuts]
+    turns = [tuple(np.round(t, 6)) for t in QUARTER_TURNS]
+    assert holds == turns + turns  # the start's orientation turned by none, x, y; in two planes
+    for c in cuts:
+        assert np.allclose(c.lift(c.scene.start)[:3], scene.start[:3])
+    assert _slices(load_scene("lhole", {"radius": 5.0})) == []  # a planar scene is its own slice
+
+
+def test_the_hands_drift_is_slow_and_within_the_amplitude() -> None:
+    from planner.virtual_user import _jitter_signal
+
+    freqs, phases, amps = _jitter_signal(np.random.default_rng(0), 4, 0.3)
+    assert freqs.shape == phases.shape == amps.shape == (3, 4)
+    assert freqs.min() >= 0.15 and freqs.max() <= 0.8
+    assert phases.min() >= 0.0 and phases.max() <= 2 * math.pi
+    assert amps.min() >= 0.3 * 0.3 / 3 and amps.max() <= 0.3 / 3
+    # spread over the ranges, not stuck at one end
+    assert freqs.max() - freqs.min() > 0.3 and amps.max() - amps.min() > 0.03
+    assert phases.max() - phases.min() > math.pi
+
+
+def test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_tapered_at_the_ends() -> None:
+    # at radius 12 the way is the straight line y = 0, yaw 0 (the L fits the hole as it is), so every
+    # sample's y is the hand's drift; a jitter of 10 is capped at 0.15 of the penetration budget
+    scene = load_scene("lhole", {"radius": 12.0})
+    params = VirtualUserParams(jitter=10.0)
+    t0 = time.perf_counter()
+    vu = capture(scene, seed=2, params=params)
+    elapsed = time.perf_counter() - t0
+    assert 0.0 < vu.user_s <= elapsed
+    assert vu.samples[0].t == 0.0 and vu.samples[0].q == scene.start and vu.samples[-1].q == scene.goal
+    cap = 0.15 * penetration_budget(scene)
+    radius = math.hypot(13.5, 10.75)
+    ys = [s.q[1] for s in vu.samples]
+    assert 0.3 * cap < max(abs(y) for y in ys) <= cap
+    for s in vu.samples:
+        x, y, yaw = s.q
+        along = x + 25.0  # travel from the start, give or take the drift along x
+        taper = min(1.0, (along + cap) / 3.0, (50.0 - along + cap) / 3.0)
+        assert abs(y) <= cap * max(taper, 0.0) + 1e-9
+        assert abs(yaw) <= cap / radius + 1e-9
+    for a, b in zip(vu.samples[:-1], vu.samples[1:]):
+        dt = b.t - a.t
+        # slow: at most 0.8 Hz at the capped amplitude, plus the taper's growth over the step
+        assert abs(b.q[1] - a.q[1]) <= 2 * math.pi * 0.8 * cap * dt + cap * 1.4 * params.speed * dt / 3.0 + 1e-9

@@ -60,4 +60,5 @@ def test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended(l
     report = InteractivePlanner(lhole22, tight, seed=1).plan(take, max_penetration=1.0).report
     assert not report.success and report.path == ()
     assert report.failure is not None
-    assert "the take ended" in report.failure.suggestion and "from the goal" in report.failure.suggestion
+    gap = lhole22.distance_bound(take[-1].q, lhole22.scene.goal)  # the take's own end, before anchoring
+    assert f"the take ended {gap:.1f} from the goal" in report.failure.suggestion

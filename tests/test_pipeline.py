@@ -18,7 +18,7 @@ from planner.retraction import Retraction, RetractionParams
 from planner.seeds import Seed, SeedParams, make_seeds
 from planner.stage_log import NullLogger
 from planner.virtual_user import capture
-from sim import ParameterError, World, load_scene
+from sim import ParameterError, SceneSpec, World, load_scene
 from sim.recording import Recording, Sample, load_recording
 from tests.geometry_model import path_penetration, penetration
 from tests.test_baseline import pieces_miss_the_wall, run_passage
@@ -163,6 +163,14 @@ class _Log(NullLogger):
         self.retractions: list[tuple[int, Retraction]] = []
         self.live: list[Seed] = []  # the pipeline's own list of seeds, which it changes as it goes
         self.seeds_at: list[tuple[str, list[Seed]]] = []  # (text, the seeds when it was logged)
+        self.scenes: list[SceneSpec] = []
+        self.rough: list[Sequence[Sample]] = []
+
+    def log_scene(self, scene: SceneSpec) -> None:
+        self.scenes.append(scene)
+
+    def log_rough_path(self, samples: Sequence[Sample]) -> None:
+        self.rough.append(samples)
 
     def log_seeds(self, seeds: Sequence[Seed]) -> None:
         self.live = seeds  # type: ignore[assignment]
@@ -206,6 +214,9 @@ def test_a_plan_runs_from_the_start_to_the_goal_through_seeds_joined_in_order() 
         assert rep.path_min_distance >= -SLIP and rep.failure is None
         # the rough path was in the wall (by the model), so seeds were retracted, and each is valid
         assert rep.num_retractions == len(log.retractions) > 0
+        assert all(r is not None and 0 <= i < len(log.rough[0]) for i, r in log.retractions)
+        # the viewer is shown the scene and the anchored take
+        assert log.scenes == [scene] and log.rough[0][0].q == scene.start and log.rough[0][-1].q == scene.goal
         seeds = result.seeds
         assert rep.num_seeds == len(seeds) and seeds[0].q == scene.start and seeds[-1].q == scene.goal
         assert all(penetration(s.q, 9.0) <= scene.tolerance + 1e-6 for s in seeds)
@@ -260,15 +271,27 @@ def test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path() -> None:
         assert not rep.success and rep.path == () and not rep.path_verified and math.isnan(rep.path_min_distance)
         assert rep.certificate is None and rep.num_nodes == 0
         (conn,) = result.connections
-        assert (conn.segment, conn.success, conn.path, conn.num_nodes) == (0, False, (), 0)
+        assert (conn.segment, conn.success, conn.path, conn.straight, conn.num_nodes, conn.attempts, conn.time_s) == (
+            0, False, (), False, 0, 0, 0.0
+        )  # fmt: skip
         assert conn.q_a == result.seeds[0].q and conn.q_b == result.seeds[1].q
         assert log.connections == [conn]
         assert rep.failure is not None and rep.failure.segment == 0
         assert ("WARN", rep.failure.suggestion) in log.texts
 
 
-def test_a_plan_without_the_certificate_is_never_a_success() -> None:
-    world, result, _ = _plan_r9(PipelineParams(certify=False))
+def test_a_take_of_one_sample_is_planned_from_the_start_to_the_goal() -> None:
+    scene = load_scene("lhole", {"radius": 9.0})
+    one = [Sample(0.0, scene.start, 0.0, (0.0, 0.0, 0.0))]
+    world, result, _ = _plan_r9(samples=one)
+    with world:
+        rep = result.report
+        assert rep.success and rep.path[0] == scene.start and rep.path[-1] == scene.goal
+        assert path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
+
+
+def test_a_plan_without_a_check_budget_or_the_certificate_is_never_a_success() -> None:
+    world, result, _ = _plan_r9(PipelineParams(certify=False, segment_checks=None))
     with world:
         rep = result.report
         assert rep.path_verified and rep.path[-1] == world.scene.goal
@@ -309,6 +332,7 @@ def test_a_pair_not_joined_at_once_is_reseeded_from_the_samples_between() -> Non
         old = {s.sample_index for s in first}
         new = [j for j in indices if j not in old]
         assert new and len(indices) == len(old) + len(new)
+        assert rep.num_retractions == len(log.retractions)  # the re-seeding's retractions counted too
         for j in new:
             before = max(i for i in indices if i < j)
             assert world.distance_bound(configs[before], configs[j]) >= spacing
@@ -378,18 +402,21 @@ def _spy_smoothing(monkeypatch: pytest.MonkeyPatch, replace_with: Any = None) ->
 @pytest.mark.parametrize(
     ("params", "max_penetration", "limit", "slack"),
     [
+        (PipelineParams(), None, 0.5, 0.5),  # none given: 0.5
         (PipelineParams(), 0.2, 0.5, 0.5),  # the recording's max penetration, at least 0.5
         (PipelineParams(), 1.3, 1.3, 0.5),
         (PipelineParams(deviation_limit=0.7, smoothing_slack=None, smoothing_window=5), 1.3, 0.7, math.inf),
     ],
 )
 def test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit(
-    monkeypatch: pytest.MonkeyPatch, params: PipelineParams, max_penetration: float, limit: float, slack: float
+    monkeypatch: pytest.MonkeyPatch, params: PipelineParams, max_penetration: float | None, limit: float, slack: float
 ) -> None:
     calls = _spy_smoothing(monkeypatch)
     rec = load_recording(R9)
     with World(load_scene("lhole", {"radius": 9.0})) as world:
-        rep = InteractivePlanner(world, params, seed=1).plan(rec.samples, max_penetration=max_penetration).report
+        planner = InteractivePlanner(world, params, seed=1)
+        given = {} if max_penetration is None else {"max_penetration": max_penetration}
+        rep = planner.plan(rec.samples, **given).report
     assert rep.success
     assert calls == [{"limit": limit, "window": params.smoothing_window, "slack": slack}]
 

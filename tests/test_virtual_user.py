@@ -165,10 +165,11 @@ def test_a_capture_moves_like_a_hand_from_the_start_to_the_goal_and_measures_the
             depths.append(max(0.0, -world.signed_distance(s.q)))
             assert s.penetration == pytest.approx(depths[-1], abs=1e-9)
             assert s.penetration == pytest.approx(max(0.0, model_penetration(s.q, 8.0)), abs=2e-3)
-    assert vu.header.max_penetration == pytest.approx(max(depths) + 1e-6, abs=1e-6)
-    # on average the hand moves at about the mean speed (uneven, 0.6 to 1.4 times it)
-    travel = sum(math.dist(a.q[:2], b.q[:2]) for a, b in zip(vu.samples[:-1], vu.samples[1:]))
+        # on average the hand moves at about the mean speed (uneven, 0.6 to 1.4 times it), in the travel
+        # bound's measure (a turn counts at the part's reach), whatever way the planner found
+        travel = sum(world.distance_bound(a.q, b.q) for a, b in zip(vu.samples[:-1], vu.samples[1:]))
     assert 0.75 * params.speed < travel / vu.samples[-1].t < 1.25 * params.speed
+    assert vu.header.max_penetration == pytest.approx(max(depths) + 1e-6, abs=1e-6)
 
 
 def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:
@@ -252,9 +253,9 @@ def test_the_hands_drift_is_slow_and_within_the_amplitude() -> None:
 
 
 def test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_tapered_at_the_ends() -> None:
-    # at radius 12 the way is the straight line y = 0, yaw 0 (the L fits the hole as it is), so every
-    # sample's y is the hand's drift; a jitter of 10 is capped at 0.15 of the penetration budget
-    scene = load_scene("lhole", {"radius": 12.0})
+    # at radius 20 (21 loosened) the wall is a sliver at |y| > 21 and the way is the straight line y = 0,
+    # yaw 0, so every sample's y is the hand's drift; a jitter of 10 is capped at 0.15 of the penetration budget
+    scene = load_scene("lhole", {"radius": 20.0})
     params = VirtualUserParams(jitter=10.0)
     t0 = time.perf_counter()
     vu = capture(scene, seed=2, params=params)

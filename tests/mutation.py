@@ -67,9 +67,66 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_connect.py",
         "tests/test_smoothing.py::test_nearest_pair_of_two_large_trees_is_the_brute_force_one",
     ),
-    "planner/pipeline.py": ("tests/test_pipeline.py",),
-    "planner/virtual_user.py": ("tests/test_virtual_user.py",),
-    "planner/baseline.py": ("tests/test_baseline.py",),
+    # the plans of the r9 recording (under a second each), not those of r5 and r2.2 (10-30 s each)
+    "planner/pipeline.py": (
+        *(
+            f"tests/test_pipeline.py::{t}"
+            for t in (
+                "test_a_plan_runs_from_the_start_to_the_goal_through_seeds_joined_in_order",
+                "test_a_plan_counts_every_check_it_made",
+                "test_a_plan_from_a_given_start_begins_there",
+                "test_a_recording_is_planned_in_a_world_of_its_own_scene",
+                "test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path",
+                "test_a_take_of_one_sample_is_planned_from_the_start_to_the_goal",
+                "test_a_plan_without_a_check_budget_or_the_certificate_is_never_a_success",
+                "test_seeds_that_could_not_be_retracted_are_dropped_and_named",
+                "test_a_pair_not_joined_at_once_is_reseeded_from_the_samples_between",
+                "test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget_is_spent",
+                "test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_side",
+                "test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
+                "test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit",
+                "test_a_smoothed_path_that_fails_the_dense_check_is_not_used",
+                "test_a_path_that_stops_short_of_the_goal_is_no_success",
+                "test_bad_pipeline_parameters_are_parameter_errors",
+                "test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not",
+            )
+        ),
+        "tests/test_endpoints.py::test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended",
+    ),
+    # not the zslot capture (7 s): whether its take touches the plate depends on how far the simplifier gets
+    # in its time limit, and mutmut's instrumented code is slower
+    "planner/virtual_user.py": tuple(
+        f"tests/test_virtual_user.py::{t}"
+        for t in (
+            "test_erode_convex_moves_every_face_inwards_by_the_depth",
+            "test_params_throw_error_if_margins_are_not_ascending_fractions",
+            "test_a_file_scene_is_loosened_by_eroding_the_part_within_the_penetration_budget",
+            "test_the_corridor_bounds_the_position_to_the_start_goal_box_padded_within_the_scene",
+            "test_a_hole_scene_is_loosened_by_widening_the_hole_half_a_margin_more_each_level",
+            "test_the_user_tries_the_first_widening_with_half_the_time_and_a_file_scene_the_small_margins_briefly",
+            "test_a_capture_moves_like_a_hand_from_the_start_to_the_goal_and_measures_the_real_scene",
+            "test_no_way_within_the_time_is_a_no_rough_path_error",
+            "test_bad_virtual_user_parameters_are_parameter_errors",
+            "test_the_smallest_virtual_user_parameters_are_accepted",
+            "test_a_box_part_is_eroded_in_the_plane_for_se2_and_in_every_axis_for_se3",
+            "test_the_user_tries_the_flat_slice_first_then_quarter_turns_each_holding_the_part_at_the_start",
+            "test_the_hands_drift_is_slow_and_within_the_amplitude",
+            "test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_tapered_at_the_ends",
+        )
+    ),
+    # in process only: mutmut maps a mutant to the tests that called its function in the same process
+    "planner/baseline.py": tuple(
+        f"tests/test_baseline.py::{t}"
+        for t in (
+            "test_baseline_in_process_counts_checks_and_nodes",
+            "test_baseline_report_is_the_scenes_plan_certified_and_timed_in_parts",
+            "test_baseline_without_a_way_through_fails_with_an_empty_unverified_path",
+            "test_baseline_names_its_method_after_the_planner",
+            "test_baseline_path_the_second_engine_rejects_is_no_success_and_names_the_wall",
+            "test_baseline_path_that_fails_the_dense_check_is_no_success",
+            "test_baseline_throws_error_if_timeout_is_not_positive",
+        )
+    ),
 }
 
 

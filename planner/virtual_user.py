@@ -232,10 +232,11 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
     return replace(scene, bounds_low=tuple(float(v) for v in low), bounds_high=tuple(float(v) for v in high))
 
 
-#: The search rate a budget in seconds stands for [collision checks / s]: each of the user's
-#: searches ends after its share of seconds in checks at this rate (the same search on a
-#: loaded machine as on a quiet one), or after ``WALL_SLACK`` times that share in wall time.
-CHECKS_PER_S = 4000
+#: The search rate a budget in seconds stands for [collision checks / s], about what a mesh scene's
+#: loosened world makes on a quiet machine: each of the user's searches ends after its share of
+#: seconds in checks at this rate (the same search on a loaded machine as on a quiet one), or
+#: after ``WALL_SLACK`` times that share in wall time.
+CHECKS_PER_S = 15000
 WALL_SLACK = 4.0
 
 

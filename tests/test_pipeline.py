@@ -418,7 +418,9 @@ def test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit(
         given = {} if max_penetration is None else {"max_penetration": max_penetration}
         rep = planner.plan(rec.samples, **given).report
     assert rep.success
-    assert calls == [{"limit": limit, "window": params.smoothing_window, "slack": slack}]
+    assert calls == [
+        {"limit": limit, "window": params.smoothing_window, "slack": slack, "draw_checks": params.draw_checks}
+    ]
 
 
 def test_a_smoothed_path_that_fails_the_dense_check_is_not_used(monkeypatch: pytest.MonkeyPatch) -> None:

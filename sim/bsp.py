@@ -30,17 +30,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from sim.mesh import TriMesh, convex_hull, parity_inside
+from sim.mesh import RAYS, ParityVote, TriMesh, convex_hull
 
 Points = NDArray[np.float64]
-
-#: Oblique ray directions for the inside test (majority of three).
-_RAYS = (
-    (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
-    (-0.6123, 0.2711, 0.7428),
-    (0.3371, -0.8563, 0.3912),
-)
-
 
 #: More directions for open meshes, spread over the sphere (a golden-angle spiral, 15 of them).
 _OPEN_RAYS = tuple(
@@ -231,11 +223,7 @@ def _inside(mesh: TriMesh, points: Points, *, closed: bool) -> NDArray[np.bool_]
     inside out in parts). Through a gap in an open surface it depends on the
     ray, so more rays, spread over the sphere, vote.
     """
-    if not closed:
-        votes = sum(parity_inside(mesh, points, direction=r).astype(int) for r in _OPEN_RAYS)
-        return np.asarray(2 * votes > len(_OPEN_RAYS))
-    votes = sum(parity_inside(mesh, points, direction=r).astype(int) for r in _RAYS)
-    return np.asarray(votes >= 2)
+    return ParityVote(mesh.vertices[mesh.faces], RAYS if closed else _OPEN_RAYS).inside(points)
 
 
 def open_edges(faces: NDArray[np.int64]) -> list[tuple[int, int, int]]:

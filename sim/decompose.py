@@ -39,8 +39,8 @@ import numpy as np
 
 from sim.bsp import TooManyCellsError, bsp_pieces, open_edges, surface
 from sim.errors import SceneError
-from sim.mesh import RayParity, TriMesh, convex_hull, convex_inside, is_convex, parity_inside
-from sim.slicing import RAYS, capped, slice_pieces
+from sim.mesh import ParityVote, TriMesh, convex_hull, convex_inside, is_convex, parity_inside
+from sim.slicing import capped, slice_pieces
 
 #: Decomposition methods -> description, for error messages.
 METHODS: dict[str, str] = {
@@ -329,9 +329,7 @@ def coverage_error(
         in_mesh = parity_inside(mesh, pts)
     else:
         shut = capped(solid)
-        tri = shut.vertices[shut.faces]
-        votes = np.sum([RayParity(tri, r).odd(pts) for r in RAYS], axis=0)
-        in_mesh = np.asarray(2 * votes > len(RAYS))
+        in_mesh = ParityVote(shut.vertices[shut.faces]).inside(pts)
     in_pieces = np.zeros(samples, dtype=bool)
     for pc in pieces:
         in_pieces |= convex_inside(pc, pts)

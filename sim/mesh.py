@@ -246,6 +246,30 @@ class RayParity:
         return out
 
 
+#: Oblique ray directions for a majority-of-three inside test: they rarely graze an edge of an axis-aligned mesh.
+RAYS: tuple[tuple[float, float, float], ...] = (
+    (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
+    (-0.6123, 0.2711, 0.7428),
+    (0.3371, -0.8563, 0.3912),
+)
+
+
+class ParityVote:
+    """Inside by ray parity, the majority of several directions (`RayParity` each, built once).
+
+    Exact on a closed surface whatever its windings; through a hole or crack
+    in an open one a single ray may escape, so several vote.
+    """
+
+    def __init__(self, tri: NDArray[np.float64], rays: Sequence[Sequence[float]] = RAYS) -> None:
+        self.rays = [RayParity(tri, r) for r in rays]
+
+    def inside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether more than half of the rays from each point cross the surface an odd number of times."""
+        votes = np.sum([r.odd(points) for r in self.rays], axis=0)
+        return np.asarray(2 * votes > len(self.rays))
+
+
 def _pair_distance(
     p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64]
 ) -> NDArray[np.float64]:

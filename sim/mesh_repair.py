@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.mesh import Faces, RayParity, TriMesh, Vertices, mesh_volume, point_triangle_distance
+from sim.mesh import Faces, ParityVote, TriMesh, Vertices, mesh_volume, point_triangle_distance
 
 
 @dataclass(frozen=True)
@@ -222,14 +222,6 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
     return Repair(joined, merged, duplicates, degenerate, open_count, flat, nested)
 
 
-#: Oblique ray directions for the nesting test (majority of three).
-_RAYS = (
-    (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
-    (-0.6123, 0.2711, 0.7428),
-    (0.3371, -0.8563, 0.3912),
-)
-
-
 def _area(tri: NDArray[np.float64]) -> float:
     return float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum() / 2.0)
 
@@ -270,14 +262,15 @@ def _join_nested(parts: list[TriMesh]) -> tuple[tuple[TriMesh, ...], int]:
     lo = [p.vertices.min(axis=0) for p in parts]
     hi = [p.vertices.max(axis=0) for p in parts]
     inside: list[list[int]] = [[] for _ in parts]  # containers of each part
+    votes: dict[int, ParityVote] = {}  # built once per container
     for i, p in enumerate(parts):
-        probe = p.vertices[:1]
         for j, q in enumerate(parts):
             if i == j or not (np.all(lo[j] <= lo[i]) and np.all(hi[i] <= hi[j])):
                 continue
             tri = q.vertices[q.faces]
-            votes = sum(int(RayParity(tri, r).odd(probe)[0]) for r in _RAYS)
-            if votes >= 2 and _lines(p, tri):
+            if j not in votes:
+                votes[j] = ParityVote(tri)
+            if votes[j].inside(p.vertices[:1])[0] and _lines(p, tri):
                 inside[i].append(j)
     groups: dict[int, list[TriMesh]] = {}
     nested = 0

@@ -6,20 +6,19 @@ grows to tens of thousands of cells. This module cuts such a solid by a
 few well-chosen planes instead, until every part is nearly convex, and takes
 each part's convex hull as a piece:
 
-- A part is the set of the surface's triangles clipped to it. No cap faces
-  are needed: every vertex of a part of the solid is a vertex of its clipped
-  surface, so the hull of those vertices contains the part. The pieces thus
-  cover the solid (nothing is *missed*) and add volume only where a part is
-  still concave.
-- A part's *depth* is how far its deepest surface sample (vertices and
-  triangle centroids) lies inside its hull: 0 for a convex part, the sagitta
-  for a bent tube's segment, the inner radius for a ring. It bounds how far
-  the piece bulges beyond the surface there.
-- The deepest part is cut next, by the best of a few planes: through its
-  deepest sample, across each of its principal axes, or at its middle; the
-  best is the one whose parts are the least deep. Parts that a cut leaves
-  disconnected are separated (unless their boxes overlap: a ring's inner and
-  outer walls are one solid joined by the cut face).
+- A part is the set of the surface's triangles clipped to it, plus the
+  corners where three of its cuts meet inside the solid. Every vertex of a
+  part of the solid is one of these, so the hull of them contains the part.
+  The pieces thus cover the solid (nothing is *missed*) and add volume only
+  where a part is still concave.
+- A part's *depth* (its bulge) is how far points of its hull that ray
+  parity puts outside the solid lie from the part's surface: 0 for a convex
+  part, the sagitta for a bent tube's segment, the inner radius for a ring.
+- The deepest part is cut next, by one of a few planes: through its deepest
+  point, across each of its principal axes, or through its middle; they
+  are ranked by the two sides' summed hull volume. Parts that a cut leaves
+  disconnected are separated when their hulls lie apart and still hold the
+  solid between them (a ring's inner and outer walls, a thick arc, stay one).
 - It stops when every part is at most ``depth`` deep, or at ``max_pieces``.
 
 It reads the faces as a soup (windings, cracks and duplicates do not matter)
@@ -38,17 +37,10 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from sim.bsp import open_edges
-from sim.mesh import RayParity, TriMesh, convex_hull, point_triangle_distance
+from sim.mesh import ParityVote, TriMesh, convex_hull, point_triangle_distance
 
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
 Plane = tuple[tuple[float, float, float], float]  # the half-space n.x >= d
-
-#: The inside test's rays: oblique, so they rarely graze an edge of an axis-aligned mesh.
-RAYS = (
-    (0.5783502691896258, 0.5753502691896258, 0.5776502691896258),
-    (-0.6123, 0.2711, 0.7428),
-    (0.3371, -0.8563, 0.3912),
-)
 
 
 @dataclass(frozen=True)
@@ -57,7 +49,8 @@ class SliceResult:
 
     Attributes:
         pieces: The parts' convex hulls (closed meshes), which together cover the solid.
-        depth: The deepest part's depth: how far a surface sample lies inside its piece [scene units].
+        depth: The deepest bulge left [scene units]: 0 when every part is within the limit,
+            else (at ``max_pieces``) the worst part's.
         cuts: How many plane cuts were made.
     """
 
@@ -120,12 +113,7 @@ class _Probe:
         self.samples = samples
         self.rng = np.random.default_rng(seed)
         tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
-        self.rays = [RayParity(tri, r) for r in RAYS]
-
-    def inside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Whether each point is inside the solid (majority of the rays)."""
-        votes = sum(r.odd(points).astype(int) for r in self.rays)
-        return np.asarray(2 * votes > len(self.rays))
+        self.inside = ParityVote(tri).inside
 
     def part(self, tri: Tris, planes: tuple[Plane, ...] = ()) -> _Part | None:
         """A part with its depth (0 when at most ``self.depth``) and deepest point; None when it is flat.

@@ -8,6 +8,7 @@ import time
 import ompl.base as ob
 
 from planner.certificate import certify
+from planner.connect import Stop
 from planner.ompl_setup import OmplContext, planner_class, seed_ompl
 from planner.report import PlanReport, Times, as_tuple, certificate_failure, certified
 from planner.verify import planner_data_size, simplify_path, verify_path
@@ -67,12 +68,8 @@ def plan_baseline(
         if max_checks is None:
             ss.solve(float(timeout))
         else:
-            deadline, limit = tc + float(timeout), checks0 + int(max_checks)
-            ss.solve(
-                ob.PlannerTerminationCondition(
-                    lambda: time.perf_counter() >= deadline or world.collision_checks >= limit
-                )
-            )
+            stop = Stop(tc + float(timeout), checks0 + int(max_checks))
+            ss.solve(ob.PlannerTerminationCondition(lambda: stop.reached(world.collision_checks)))
         t_conn = time.perf_counter() - tc
         exact = bool(ss.haveExactSolutionPath())
         num_nodes = planner_data_size(ctx, pl)

@@ -123,7 +123,7 @@ class _Probe:
         above, so most are dropped before the exact distance, and the inside
         test runs only on the rest.
         """
-        pts = np.unique(tri.reshape(-1, 3), axis=0)
+        pts = _points(tri)
         try:
             hull = ConvexHull(pts)
         except (QhullError, ValueError):
@@ -141,14 +141,18 @@ class _Probe:
         dist = point_triangle_distance(probe, face, upper[upper > self.depth])
         order = np.argsort(-dist)
         order = order[dist[order] > self.depth]
-        out = order[~self.inside(probe[order])]
-        if len(out):
-            return _Part(tri, float(dist[out[0]]), probe[out[0]], planes)
+        start, batch = 0, 8
+        while start < len(order):  # deepest first: the first probe found outside is the bulge
+            take = order[start : start + batch]
+            out = take[~self.inside(probe[take])]
+            if len(out):
+                return _Part(tri, float(dist[out[0]]), probe[out[0]], planes)
+            start, batch = start + batch, 4 * batch
         return _Part(tri, 0.0, pts[0], planes)
 
     def covers(self, whole: Tris, parts: list[Tris]) -> bool:
         """Whether the parts' hulls hold every sampled point of the solid in the hull of ``whole``."""
-        pts = np.unique(whole.reshape(-1, 3), axis=0)
+        pts = _points(whole)
         eq = _equations(pts)
         if eq is None:
             return True
@@ -156,7 +160,7 @@ class _Probe:
         x = x[self.inside(x)]
         held = np.zeros(len(x), dtype=bool)
         for part in parts:
-            pe = _equations(np.unique(part.reshape(-1, 3), axis=0))
+            pe = _equations(_points(part))
             if pe is not None:
                 held |= np.all(x @ pe[:, :3].T + pe[:, 3] <= 1e-9 * np.abs(pe[:, 3]).max(), axis=1)
         return bool(held.all())
@@ -175,6 +179,19 @@ class _Probe:
             if n >= count:
                 break
         return np.concatenate(got)[:count]
+
+
+def _rows(x: NDArray[np.float64]) -> NDArray[np.void]:
+    """Each row of ``x`` as one opaque value: ``np.unique`` on these is several times faster than with ``axis=0``."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    return x.view(np.dtype((np.void, 8 * x.shape[1]))).ravel()
+
+
+def _points(tri: Tris) -> NDArray[np.float64]:
+    """The distinct corners of triangles (in no particular order)."""
+    x = tri.reshape(-1, 3)
+    _, first = np.unique(_rows(x), return_index=True)
+    return np.asarray(x[np.sort(first)])
 
 
 def _lex_less(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -251,10 +268,11 @@ def _components(tri: Tris, probe: _Probe, quantum: float, gap: float) -> list[Tr
         near = np.argmin(np.column_stack([t.query(corners[:, 0])[0] for t in trees]), axis=1)
         return [np.concatenate([g, corners[near == k]]) for k, g in enumerate(groups)]
     m = len(tri)
-    uniq, inv = np.unique(np.round(tri.reshape(-1, 3) / quantum), axis=0, return_inverse=True)
+    snapped = np.round(tri.reshape(-1, 3) / quantum) + 0.0  # + 0.0: no -0.0 beside 0.0
+    _, first, inv = np.unique(_rows(snapped), return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
-    nv = len(uniq)
-    near = cKDTree(uniq * quantum).query_pairs(gap, output_type="ndarray")  # across a crack
+    nv = len(first)
+    near = cKDTree(snapped[first] * quantum).query_pairs(gap, output_type="ndarray")  # across a crack
     rows = np.concatenate([np.repeat(np.arange(m), 3), m + near[:, 0]])
     cols = np.concatenate([m + inv, m + near[:, 1]])
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(m + nv, m + nv))
@@ -263,7 +281,7 @@ def _components(tri: Tris, probe: _Probe, quantum: float, gap: float) -> list[Tr
     groups = [tri[labels == k] for k in np.unique(labels)]
     if len(groups) == 1:
         return groups
-    pts = [np.unique(g.reshape(-1, 3), axis=0) for g in groups]
+    pts = [_points(g) for g in groups]
     eqs = [_equations(p) for p in pts]
     parent = list(range(len(groups)))
 
@@ -303,7 +321,7 @@ def _apart(pts: NDArray[np.float64], eq: NDArray[np.float64] | None, gap: float)
 
 def _hull_volume(tri: Tris) -> float:
     try:
-        return float(ConvexHull(np.unique(tri.reshape(-1, 3), axis=0)).volume)
+        return float(ConvexHull(_points(tri)).volume)
     except (QhullError, ValueError):
         return 0.0
 
@@ -464,7 +482,5 @@ def slice_pieces(mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples:
             heapq.heappush(heap, (-p.depth, counter, p))
             counter += 1
     parts = done + [p for _, _, p in heap]
-    hulls = tuple(
-        convex_hull(TriMesh(np.unique(p.tri.reshape(-1, 3), axis=0), np.zeros((0, 3), np.int64))) for p in parts
-    )
+    hulls = tuple(convex_hull(TriMesh(_points(p.tri), np.zeros((0, 3), np.int64))) for p in parts)
     return SliceResult(hulls, max((p.depth for p in parts), default=0.0), cuts)

@@ -20,11 +20,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.distance import cdist
 
 from planner.report import NO_DEVIATION
 from sim import PartSpec, World
-from sim.space import ConfigLike, axis_angle_quaternion, interpolate, place_points, quat_multiply
+from sim.space import (
+    ConfigLike,
+    axis_angle_quaternion,
+    displacement_bounds,
+    interpolate_many,
+    place_points,
+)
 
 #: Part travel [scene units] between the configurations compared for deviation.
 DEVIATION_STEP = 1.0
@@ -37,22 +44,12 @@ def _densify(world: World, path: Sequence[ConfigLike], step: float) -> np.ndarra
 
 def _densify_counts(world: World, path: Sequence[ConfigLike], step: float) -> tuple[np.ndarray, np.ndarray]:
     """`_densify`, and how many configurations each motion adds after its start (len(path) - 1)."""
-    if world.space == "se2":  # vectorised: linear in x, y and along the short way in yaw
-        q = np.asarray(path, dtype=np.float64).reshape(len(path), 3)
-        d = q[1:] - q[:-1]
-        d[:, 2] = (d[:, 2] + math.pi) % (2 * math.pi) - math.pi
-        bound = np.hypot(d[:, 0], d[:, 1]) + world.part_radius * np.abs(d[:, 2])  # `World.distance_bound`
-        counts = np.maximum(1, np.ceil(bound / step)).astype(np.int64)
-        seg = np.repeat(np.arange(len(d)), counts)
-        k = np.arange(len(seg)) - np.repeat(np.cumsum(counts) - counts, counts) + 1  # 1..n within each segment
-        return np.vstack([q[:1], q[seg] + (k / counts[seg])[:, None] * d[seg]]), counts
-    out: list[np.ndarray] = [np.asarray(path[0], dtype=np.float64)]
-    ns: list[int] = []
-    for a, b in zip(path[:-1], path[1:]):
-        n = max(1, int(math.ceil(world.distance_bound(a, b) / step)))
-        out.extend(interpolate(world.space, a, b, i / n) for i in range(1, n + 1))
-        ns.append(n)
-    return np.asarray(out), np.asarray(ns, dtype=np.int64)
+    q = np.asarray(path, dtype=np.float64).reshape(len(path), -1)
+    bound = displacement_bounds(world.space, q[:-1], q[1:], world.part_radius)  # `World.distance_bound`
+    counts = np.maximum(1, np.ceil(bound / step)).astype(np.int64)
+    seg = np.repeat(np.arange(len(counts)), counts)
+    k = np.arange(len(seg)) - np.repeat(np.cumsum(counts) - counts, counts) + 1  # 1..n within each segment
+    return np.vstack([q[:1], interpolate_many(world.space, q[seg], q[seg + 1], k / counts[seg])]), counts
 
 
 @functools.lru_cache(maxsize=16)
@@ -61,11 +58,18 @@ def _part_corners(part: PartSpec, space: str) -> np.ndarray:
     if space == "se2":
         pts = pts.copy()
         pts[:, 2] = 0.0
-    return np.unique(np.round(pts, 9), axis=0)
+    pts = np.unique(np.round(pts, 9), axis=0)
+    # a point's displacement between two placements is convex in the point: its largest over the part is
+    # reached at a vertex of the part's hull, so the others add nothing to the corner measure
+    try:
+        hull = ConvexHull(pts[:, :2] if space == "se2" else pts)
+    except (QhullError, ValueError):  # a flat part (or fewer than a simplex's points): keep them all
+        return pts
+    return np.asarray(pts[np.sort(hull.vertices)])
 
 
 def part_corners(world: World) -> np.ndarray:
-    """The part's distinct corners in its frame (z dropped for se2), cached per part."""
+    """The part's distinct hull corners in its frame (z dropped for se2), cached per part."""
     return _part_corners(world.scene.part, world.space)
 
 
@@ -104,8 +108,9 @@ class RoughPath:
         self._pts = part_corners(world)
         self._k = 2 if world.space == "se2" else 3  # se2 placements all lie in z = 0
         placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
-        # one contiguous (R x k) array per corner, for scipy's C distance loops
-        self._corners = [np.ascontiguousarray(placed[:, c, : self._k]) for c in range(placed.shape[1])]
+        # corner by corner (C x k x R), and each corner's squared norms (C x R), for the corner measure
+        self._corners = np.ascontiguousarray(placed[:, :, : self._k].transpose(1, 2, 0))
+        self._corner_sq = np.einsum("ckr,ckr->cr", self._corners, self._corners)
         self._n = len(placed)
         dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3))
         self._origins = np.ascontiguousarray(dense[:, : self._k])
@@ -144,7 +149,8 @@ class RoughPath:
     def origin_profile(self, path: Sequence[ConfigLike]) -> OriginProfile:
         """The origin distance along ``path`` (every ``step`` of part travel), for pointwise comparisons."""
         dense, counts = _densify_counts(self.world, path, self.step)
-        travel = np.array([self.world.distance_bound(a, b) for a, b in zip(path[:-1], path[1:])])
+        q = np.asarray(path, dtype=np.float64).reshape(len(path), -1)
+        travel = displacement_bounds(self.world.space, q[:-1], q[1:], self.world.part_radius)
         cum = np.concatenate([[0.0], np.cumsum(np.repeat(travel / counts, counts))])
         return OriginProfile(cum, self.origin_distances(dense), np.concatenate([[0], np.cumsum(counts)]))
 
@@ -166,15 +172,18 @@ class RoughPath:
 
         return per_motion(corner), per_motion(origin)
 
-    def _corner_distances(self, dense: np.ndarray) -> np.ndarray:
-        p = placements(self.world, dense, self._pts)
-        # squared corner displacements, corner by corner (P x R each); the worst corner
-        # per pair, then the closest rough configuration per path configuration
-        k = self._k
-        worst = cdist(p[:, 0, :k], self._corners[0], "sqeuclidean")
-        for c in range(1, len(self._corners)):
-            np.maximum(worst, cdist(p[:, c, :k], self._corners[c], "sqeuclidean"), out=worst)
-        return np.asarray(np.sqrt(worst.min(axis=1)))
+    def _corner_distances(self, dense: np.ndarray, block: int = 2_000_000) -> np.ndarray:
+        p = placements(self.world, dense, self._pts)[:, :, : self._k].transpose(1, 0, 2)  # C x P x k
+        c, n, r = p.shape[0], p.shape[1], self._n
+        out = np.empty(n)
+        step = max(1, block // max(1, c * r))  # path configurations per block of C x step x R numbers
+        for s in range(0, n, step):
+            q = p[:, s : s + step]
+            # squared corner displacements |q - r|^2 = |q|^2 + |r|^2 - 2 q.r for every corner and pair (C x P x R);
+            # the worst corner per pair, then the closest rough configuration per path configuration
+            sq = np.einsum("cpk,cpk->cp", q, q)[:, :, None] + self._corner_sq[:, None, :] - 2.0 * (q @ self._corners)
+            out[s : s + step] = sq.max(axis=0).min(axis=1)
+        return np.asarray(np.sqrt(np.maximum(out, 0.0)))
 
     def _corner_deviation(self, dense: np.ndarray) -> dict[str, float]:
         best = self._corner_distances(dense)
@@ -206,23 +215,42 @@ def valid_between(world: World, before: ConfigLike, q: ConfigLike, after: Config
     return world.is_valid(q) and world.check_motion(before, q).valid and world.check_motion(q, after).valid
 
 
+@functools.lru_cache(maxsize=2)
+def _draw_turns(space: str) -> np.ndarray:
+    """The turns of `DRAW_TURNS` in order: se2, yaw offsets; se3, xyzw quaternions about each world axis
+    (the turn of 0 once)."""
+    if space == "se2":
+        return np.asarray(DRAW_TURNS)
+    quats = []
+    for a in DRAW_TURNS:
+        axes = ((0.0, 0.0, 1.0),) if a == 0.0 else ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+        quats += [axis_angle_quaternion(axis, a) for axis in axes]
+    return np.asarray(quats)
+
+
 def _draw_moves(space: str, q: np.ndarray, target: np.ndarray) -> np.ndarray:
     """``q`` with its origin moved each of `DRAW_FRACTIONS` of the way to ``target`` and turned by each of
-    `DRAW_TURNS` (M x dim)."""
+    `DRAW_TURNS` (M x dim: by fraction, then by turn)."""
     k = target.shape[0]
-    out: list[np.ndarray] = []
-    axes = (np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
-    for f in DRAW_FRACTIONS:
-        for a in DRAW_TURNS:
-            for axis in axes[: 1 if space == "se2" or a == 0.0 else 3]:
-                c = q.copy()
-                c[:k] += f * (target - q[:k])
-                if space == "se2":
-                    c[2] = (c[2] + a + math.pi) % (2 * math.pi) - math.pi
-                elif a != 0.0:
-                    c[3:] = quat_multiply(axis_angle_quaternion(axis, a), c[3:])
-                out.append(c)
-    return np.asarray(out)
+    turns = _draw_turns(space)
+    origins = q[None, :k] + np.asarray(DRAW_FRACTIONS)[:, None] * (target - q[:k])[None, :]  # F x k
+    out = np.repeat(q[None, :], len(DRAW_FRACTIONS) * len(turns), axis=0)
+    out[:, :k] = np.repeat(origins, len(turns), axis=0)
+    if space == "se2":
+        out[:, 2] = (q[2] + np.tile(turns, len(DRAW_FRACTIONS)) + math.pi) % (2 * math.pi) - math.pi
+    else:  # each turn applied after the vertex's own rotation (Hamilton product turn * q)
+        ax, ay, az, aw = turns[:, 0], turns[:, 1], turns[:, 2], turns[:, 3]
+        bx, by, bz, bw = q[3], q[4], q[5], q[6]
+        rot = np.column_stack(
+            [
+                aw * bx + ax * bw + ay * bz - az * by,
+                aw * by - ax * bz + ay * bw + az * bx,
+                aw * bz + ax * by - ay * bx + az * bw,
+                aw * bw - ax * bx - ay * by - az * bz,
+            ]
+        )
+        out[:, 3:] = np.tile(rot, (len(DRAW_FRACTIONS), 1))
+    return out
 
 
 def towards_user(

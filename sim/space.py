@@ -145,6 +145,46 @@ def interpolate(space: str, q_a: ConfigLike, q_b: ConfigLike, t: float) -> Vec:
     return normalize_config(space, out)
 
 
+def interpolate_many(
+    space: str, q_a: NDArray[np.float64], q_b: NDArray[np.float64], t: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """`interpolate` row by row: ``q_a[i]`` to ``q_b[i]`` at ``t[i]`` (N x dim arrays, N fractions), vectorised."""
+    a = np.asarray(q_a, dtype=np.float64)
+    b = np.asarray(q_b, dtype=np.float64)
+    t = np.asarray(t, dtype=np.float64)
+    if space == "se2":
+        d = (b[:, 2] - a[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
+        yaw = (a[:, 2] + t * d + math.pi) % (2.0 * math.pi) - math.pi
+        return np.column_stack([a[:, :2] + t[:, None] * (b[:, :2] - a[:, :2]), yaw])
+    qa, qb = a[:, 3:], b[:, 3:].copy()
+    dot = np.einsum("ij,ij->i", qa, qb)
+    flip = dot < 0.0
+    qb[flip] *= -1.0
+    dot = np.abs(dot)
+    near = dot > 0.9995
+    th = np.arccos(np.where(near, 0.5, dot))
+    s = np.sin(th)
+    wa = np.where(near, 1.0 - t, np.sin((1.0 - t) * th) / s)
+    wb = np.where(near, t, np.sin(t * th) / s)
+    q = wa[:, None] * qa + wb[:, None] * qb
+    q /= np.linalg.norm(q, axis=1)[:, None]  # `normalize_config`: unit norm, w >= 0
+    q[q[:, 3] < 0.0] *= -1.0
+    return np.column_stack([a[:, :3] + t[:, None] * (b[:, :3] - a[:, :3]), q])
+
+
+def displacement_bounds(
+    space: str, q_a: NDArray[np.float64], q_b: NDArray[np.float64], radius: float
+) -> NDArray[np.float64]:
+    """`displacement_bound` row by row (N x dim arrays), vectorised."""
+    a = np.asarray(q_a, dtype=np.float64)
+    b = np.asarray(q_b, dtype=np.float64)
+    if space == "se2":
+        turn = np.abs((b[:, 2] - a[:, 2] + math.pi) % (2.0 * math.pi) - math.pi)
+        return np.asarray(np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]) + radius * turn)
+    dot = np.minimum(1.0, np.abs(np.einsum("ij,ij->i", a[:, 3:], b[:, 3:])))
+    return np.asarray(np.linalg.norm(b[:, :3] - a[:, :3], axis=1) + radius * 2.0 * np.arccos(dot))
+
+
 def axis_angle_quaternion(axis: ConfigLike, angle: float) -> Vec:
     """The xyzw quaternion of a rotation by ``angle`` [rad] about ``axis``."""
     ax = np.asarray(axis, dtype=np.float64)

@@ -13,10 +13,10 @@ import pytest
 
 from planner.pipeline import InteractivePlanner
 from planner.report import NO_DEVIATION
-from planner.smoothing import RoughPath, deviation, shortcut, smooth_within
+from planner.smoothing import RoughPath, deviation, part_corners, placements, shortcut, smooth_within
 from sim import World, load_scene
 from sim.recording import load_recording
-from sim.space import interpolate
+from sim.space import interpolate, normalize_config, place_points
 from tests.geometry_model import PART_BOXES_3D, l_part, path_penetration, penetration, rotation_matrices
 from tests.test_pipeline import RECORDINGS, SLIP
 
@@ -311,3 +311,22 @@ def rp_dense(rough: Sequence[Sequence[float]], step: float = 0.05) -> list[tuple
         n = max(1, math.ceil(math.dist(a[:2], b[:2]) / step))
         out.extend(tuple(float(u + (v - u) * i / n) for u, v in zip(a, b)) for i in range(1, n + 1))
     return out  # type: ignore[return-value]
+
+
+def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points() -> None:
+    # the L as a decomposed mesh: the measure runs over its hull's corners only, and must equal the
+    # brute force over every point of every piece, the worst point per rough placement, then the closest
+    scene = load_scene("scenes/lhole3d_mesh.toml")
+    rng = np.random.default_rng(2)
+    rough = [normalize_config("se3", [x, 2.0 * math.sin(x / 7.0), 0.0, 0.1 * x, 0.0, 0.0, 1.0]) for x in range(-25, 26)]
+    near = np.array([normalize_config("se3", q + rng.normal(scale=(2, 2, 2, 0.3, 0.3, 0.3, 0.3))) for q in rough[::2]])
+    with World(scene) as world:
+        every = scene.part.points()
+        assert len(part_corners(world)) < len(np.unique(np.round(every, 9), axis=0))
+        rp = RoughPath(world, rough, step=40.0)  # rough placements at its own vertices only
+        got = rp.corner_distances(near)
+        assert np.array_equal(placements(world, near).shape[1:], (len(part_corners(world)), 3))
+    mine = place_points("se3", near, every)  # N x P x 3
+    theirs = place_points("se3", np.asarray(rough), every)  # R x P x 3
+    gap = np.linalg.norm(mine[:, None, :, :] - theirs[None, :, :, :], axis=3).max(axis=2).min(axis=1)
+    assert np.allclose(got, gap, atol=1e-9)

@@ -11,7 +11,9 @@ from hypothesis import strategies as st
 from sim.space import (
     config_to_pose,
     displacement_bound,
+    displacement_bounds,
     interpolate,
+    interpolate_many,
     normalize_config,
     pose_to_config,
     transform_points,
@@ -51,3 +53,24 @@ def test_no_point_moves_more_than_the_bound(
 def test_interpolation_takes_the_short_way_round() -> None:
     mid = interpolate("se2", [0, 0, math.pi - 0.1], [0, 0, -math.pi + 0.1], 0.5)
     assert abs(abs(mid[2]) - math.pi) < 1e-9
+
+
+def _configs(space: str, rng: np.random.Generator, n: int) -> np.ndarray:
+    dim = 3 if space == "se2" else 7
+    return np.array([normalize_config(space, rng.normal(scale=4.0, size=dim)) for _ in range(n)])
+
+
+def test_batch_interpolation_is_the_one_by_one_interpolation() -> None:
+    rng = np.random.default_rng(5)
+    for space in ("se2", "se3"):
+        a, b = _configs(space, rng, 300), _configs(space, rng, 300)
+        if space == "se3":  # nearly the same rotation (the linear branch), and the same one negated
+            b[:50, 3:] = a[:50, 3:] + 1e-4 * rng.normal(size=(50, 4))
+            b[50:60, 3:] = -a[50:60, 3:]
+        t = rng.uniform(0.0, 1.0, 300)
+        t[:3], t[3:6] = 0.0, 1.0
+        one = np.array([interpolate(space, qa, qb, x) for qa, qb, x in zip(a, b, t)])
+        assert np.allclose(interpolate_many(space, a, b, t), one, atol=1e-12)
+        bound = [displacement_bound(space, qa, qb, 3.7) for qa, qb in zip(a, b)]
+        assert np.allclose(displacement_bounds(space, a, b, 3.7), bound, atol=1e-9)
+    assert interpolate_many("se3", np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0)).shape == (0, 7)

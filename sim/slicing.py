@@ -157,13 +157,14 @@ class _Probe:
         if eq is None:
             return True
         x = self._in_hull(pts, eq, 4 * self.samples)
-        x = x[self.inside(x)]
         held = np.zeros(len(x), dtype=bool)
         for part in parts:
             pe = _equations(_points(part))
             if pe is not None:
                 held |= np.all(x @ pe[:, :3].T + pe[:, 3] <= 1e-9 * np.abs(pe[:, 3]).max(), axis=1)
-        return bool(held.all())
+        # only a point of the solid that no part holds breaks the cover: the inside test (the costly
+        # one) runs on the points left over
+        return not bool(self.inside(x[~held]).any())
 
     def _in_hull(self, pts: NDArray[np.float64], eq: NDArray[np.float64], count: int = 0) -> NDArray[np.float64]:
         """Up to ``count`` (default ``samples``) points uniform in the hull (rejection from its box, a few rounds)."""

@@ -93,6 +93,21 @@ class OriginProfile:
     vertex: np.ndarray
 
 
+#: How many corners, far apart, give the corner measure's lower bound (`RoughPath.corner_distances`).
+PROBE_CORNERS = 4
+
+
+def _spread(pts: np.ndarray, count: int) -> list[int]:
+    """Indices of up to ``count`` of ``pts`` far apart: the farthest from their centroid, then farthest-first."""
+    d = np.linalg.norm(pts - pts.mean(axis=0), axis=1)
+    out = [int(np.argmax(d))]
+    gap = np.linalg.norm(pts - pts[out[0]], axis=1)
+    while len(out) < min(count, len(pts)):
+        out.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.linalg.norm(pts - pts[out[-1]], axis=1))
+    return out
+
+
 class RoughPath:
     """The rough path's placements, computed once, for fast deviation queries.
 
@@ -108,9 +123,8 @@ class RoughPath:
         self._pts = part_corners(world)
         self._k = 2 if world.space == "se2" else 3  # se2 placements all lie in z = 0
         placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
-        # corner by corner (C x k x R), and each corner's squared norms (C x R), for the corner measure
-        self._corners = np.ascontiguousarray(placed[:, :, : self._k].transpose(1, 2, 0))
-        self._corner_sq = np.einsum("ckr,ckr->cr", self._corners, self._corners)
+        self._placed = np.ascontiguousarray(placed[:, :, : self._k])  # R x C x k
+        self._probe = _spread(self._pts, PROBE_CORNERS)  # a few corners far apart, for a lower bound
         self._n = len(placed)
         dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3))
         self._origins = np.ascontiguousarray(dense[:, : self._k])
@@ -172,18 +186,40 @@ class RoughPath:
 
         return per_motion(corner), per_motion(origin)
 
-    def _corner_distances(self, dense: np.ndarray, block: int = 2_000_000) -> np.ndarray:
-        p = placements(self.world, dense, self._pts)[:, :, : self._k].transpose(1, 0, 2)  # C x P x k
-        c, n, r = p.shape[0], p.shape[1], self._n
-        out = np.empty(n)
-        step = max(1, block // max(1, c * r))  # path configurations per block of C x step x R numbers
-        for s in range(0, n, step):
-            q = p[:, s : s + step]
-            # squared corner displacements |q - r|^2 = |q|^2 + |r|^2 - 2 q.r for every corner and pair (C x P x R);
-            # the worst corner per pair, then the closest rough configuration per path configuration
-            sq = np.einsum("cpk,cpk->cp", q, q)[:, :, None] + self._corner_sq[:, None, :] - 2.0 * (q @ self._corners)
-            out[s : s + step] = sq.max(axis=0).min(axis=1)
-        return np.asarray(np.sqrt(np.maximum(out, 0.0)))
+    def _corner_distances(self, dense: np.ndarray, block: int = 1_000_000, first: int = 8) -> np.ndarray:
+        """The corner measure of each configuration of ``dense``, exact, with most rough placements pruned.
+
+        The largest displacement of a few of the corners (`PROBE_CORNERS`, far apart) is a lower bound on
+        the measure. The measure is taken exactly against the ``first`` rough placements closest by that
+        bound, and then against those whose bound is below the best so far.
+        """
+        p = np.ascontiguousarray(placements(self.world, dense, self._pts)[:, :, : self._k])  # P x C x k
+        n, c = p.shape[0], p.shape[1]
+        out = np.full(n, np.inf)
+        if self._n == 0:  # no rough path: nothing is close
+            return out
+        rows = max(1, block // max(1, self._n))  # path configurations per block of rows x R bounds
+        for s in range(0, n, rows):
+            q = p[s : s + rows]
+            bound = cdist(q[:, self._probe[0]], self._placed[:, self._probe[0]], "sqeuclidean")  # rows x R
+            for k in self._probe[1:]:
+                np.maximum(bound, cdist(q[:, k], self._placed[:, k], "sqeuclidean"), out=bound)
+            m = min(first, self._n)
+            near = np.argpartition(bound, m - 1, axis=1)[:, :m]
+            best = self._pair_sq(q, np.repeat(np.arange(len(q)), m), near.reshape(-1), c).reshape(len(q), m).min(axis=1)
+            i, j = np.nonzero(bound <= best[:, None] * (1.0 + 1e-9) + 1e-12)
+            np.minimum.at(best, i, self._pair_sq(q, i, j, c))
+            out[s : s + rows] = best
+        return np.asarray(np.sqrt(out))
+
+    def _pair_sq(self, q: np.ndarray, i: np.ndarray, j: np.ndarray, c: int, block: int = 1_000_000) -> np.ndarray:
+        """The largest squared corner displacement between ``q[i]`` and rough placement ``j``, pair by pair."""
+        out = np.empty(len(i))
+        step = max(1, block // max(1, c * self._k))
+        for s in range(0, len(i), step):
+            d = q[i[s : s + step]] - self._placed[j[s : s + step]]  # pairs x C x k
+            out[s : s + step] = np.einsum("pck,pck->pc", d, d).max(axis=1)
+        return out
 
     def _corner_deviation(self, dense: np.ndarray) -> dict[str, float]:
         best = self._corner_distances(dense)
@@ -300,13 +336,7 @@ def towards_user(
             gain = rough.origin_distances(moves)
             near = np.flatnonzero(gain <= origin[i] - DRAW_GAIN)
             near = near[np.argsort(gain[near], kind="stable")]
-            # the corner measure costs a distance matrix per corner: only as far down the list as needed
-            ok: list[int] = []
-            for c0 in range(0, len(near), DRAW_TRIES):
-                chunk = near[c0 : c0 + DRAW_TRIES]
-                ok.extend(int(m) for m in chunk[rough.corner_distances(moves[chunk]) <= cap])
-                if len(ok) >= DRAW_TRIES:
-                    break
+            ok = near[rough.corner_distances(moves[near]) <= cap] if len(near) else near
             for m in ok[:DRAW_TRIES]:
                 if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
                     cfgs[i] = moves[m]

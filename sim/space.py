@@ -137,12 +137,26 @@ def interpolate(space: str, q_a: ConfigLike, q_b: ConfigLike, t: float) -> Vec:
         ax, ay, ayaw = float(q_a[0]), float(q_a[1]), float(q_a[2])
         dyaw = wrap_angle(float(q_b[2]) - ayaw)
         return np.array([ax + t * (float(q_b[0]) - ax), ay + t * (float(q_b[1]) - ay), wrap_angle(ayaw + t * dyaw)])
-    a = np.asarray(q_a, dtype=np.float64)
-    b = np.asarray(q_b, dtype=np.float64)
-    out = np.empty(7)
-    out[:3] = a[:3] + t * (b[:3] - a[:3])
-    out[3:] = slerp(a[3:], b[3:], t)
-    return normalize_config(space, out)
+    # `slerp` and `normalize_config` in plain floats: this runs at every step of every motion check
+    a = [float(v) for v in q_a]
+    b = [float(v) for v in q_b]
+    qa, qb = a[3:7], b[3:7]
+    d = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
+    if d < 0.0:
+        qb, d = [-v for v in qb], -d
+    if d > 0.9995:
+        wa, wb = 1.0 - t, t
+    else:
+        th = math.acos(d)
+        s = math.sin(th)
+        wa, wb = math.sin((1.0 - t) * th) / s, math.sin(t * th) / s
+    q = [wa * x + wb * y for x, y in zip(qa, qb)]
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if not math.isfinite(n) or n < 1e-9:
+        raise SceneError("an se3 configuration needs a non-zero quaternion [qx, qy, qz, qw]")
+    if q[3] < 0.0:
+        n = -n
+    return np.array([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])] + [v / n for v in q])
 
 
 def interpolate_many(

@@ -231,6 +231,16 @@ def rotate_vector(quat: ConfigLike, v: ConfigLike) -> Vec:
     return vv + 2.0 * np.cross(u, np.cross(u, vv) + w * vv)
 
 
+def rotate_points(quat: ConfigLike, points: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`rotate_vector` for each row of ``points`` (N x 3), vectorised."""
+    x, y, z, w = (float(c) for c in quat)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if (x, y, z, w) == (0.0, 0.0, 0.0, 1.0):
+        return pts.copy()
+    u = np.broadcast_to(np.array([x, y, z]), pts.shape)
+    return np.asarray(pts + 2.0 * np.cross(u, np.cross(u, pts) + w * pts))
+
+
 def transform_points(space: str, q: ConfigLike, points: NDArray[np.float64]) -> NDArray[np.float64]:
     """Points given in the part frame (N x 3), placed in the world at configuration ``q``."""
     pos, quat = config_to_pose(space, q)

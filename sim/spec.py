@@ -34,11 +34,11 @@ class BoxShape:
 
     def corners(self) -> np.ndarray:
         """The 8 corners (8 x 3) in the owner's frame."""
-        from sim.space import rotate_vector
+        from sim.space import rotate_points
 
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=np.float64)
         local = signs * np.asarray(self.half_extents)
-        return np.array([rotate_vector(self.orientation, c) for c in local]) + np.asarray(self.position)
+        return rotate_points(self.orientation, local) + np.asarray(self.position)
 
 
 @dataclass(frozen=True)
@@ -78,10 +78,10 @@ class MeshShape:
 
     def corners(self) -> np.ndarray:
         """The vertices (N x 3) in the owner's frame."""
-        from sim.space import rotate_vector
+        from sim.space import rotate_points
 
         v = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
-        return np.array([rotate_vector(self.orientation, p) for p in v]).reshape(-1, 3) + np.asarray(self.position)
+        return rotate_points(self.orientation, v) + np.asarray(self.position)
 
 
 Shape = BoxShape | MeshShape

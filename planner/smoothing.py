@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 from scipy.spatial.distance import cdist
 
 from planner.report import NO_DEVIATION
@@ -125,6 +125,7 @@ class RoughPath:
         placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
         self._placed = np.ascontiguousarray(placed[:, :, : self._k])  # R x C x k
         self._probe = _spread(self._pts, PROBE_CORNERS)  # a few corners far apart, for a lower bound
+        self._tree = cKDTree(self._placed[:, self._probe].reshape(len(placed), -1)) if len(placed) else None
         self._n = len(placed)
         dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3))
         self._origins = np.ascontiguousarray(dense[:, : self._k])
@@ -186,31 +187,30 @@ class RoughPath:
 
         return per_motion(corner), per_motion(origin)
 
-    def _corner_distances(self, dense: np.ndarray, block: int = 1_000_000, first: int = 8) -> np.ndarray:
+    def _corner_distances(self, dense: np.ndarray, first: int = 8) -> np.ndarray:
         """The corner measure of each configuration of ``dense``, exact, with most rough placements pruned.
 
-        The largest displacement of a few of the corners (`PROBE_CORNERS`, far apart) is a lower bound on
-        the measure. The measure is taken exactly against the ``first`` rough placements closest by that
-        bound, and then against those whose bound is below the best so far.
+        A few of the corners (`PROBE_CORNERS`, far apart), their coordinates side by side, make a point
+        per placement; the largest coordinate difference of two such points is at most the measure. So
+        the measure is taken exactly against the ``first`` rough placements nearest in that (Chebyshev)
+        distance, then against all within the best of those (a k-d tree finds both).
         """
         p = np.ascontiguousarray(placements(self.world, dense, self._pts)[:, :, : self._k])  # P x C x k
         n, c = p.shape[0], p.shape[1]
-        out = np.full(n, np.inf)
-        if self._n == 0:  # no rough path: nothing is close
-            return out
-        rows = max(1, block // max(1, self._n))  # path configurations per block of rows x R bounds
-        for s in range(0, n, rows):
-            q = p[s : s + rows]
-            bound = cdist(q[:, self._probe[0]], self._placed[:, self._probe[0]], "sqeuclidean")  # rows x R
-            for k in self._probe[1:]:
-                np.maximum(bound, cdist(q[:, k], self._placed[:, k], "sqeuclidean"), out=bound)
-            m = min(first, self._n)
-            near = np.argpartition(bound, m - 1, axis=1)[:, :m]
-            best = self._pair_sq(q, np.repeat(np.arange(len(q)), m), near.reshape(-1), c).reshape(len(q), m).min(axis=1)
-            i, j = np.nonzero(bound <= best[:, None] * (1.0 + 1e-9) + 1e-12)
-            np.minimum.at(best, i, self._pair_sq(q, i, j, c))
-            out[s : s + rows] = best
-        return np.asarray(np.sqrt(out))
+        if self._tree is None or n == 0:  # no rough path: nothing is close
+            return np.full(n, np.inf)
+        keys = p[:, self._probe].reshape(n, -1)
+        m = min(first, self._n)
+        _, near = self._tree.query(keys, k=m, p=np.inf)
+        near = np.asarray(near).reshape(n, m)
+        best = self._pair_sq(p, np.repeat(np.arange(n), m), near.reshape(-1), c).reshape(n, m).min(axis=1)
+        balls = self._tree.query_ball_point(keys, np.sqrt(best) * (1.0 + 1e-9) + 1e-12, p=np.inf, return_sorted=False)
+        sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=n)
+        if sizes.sum():
+            i = np.repeat(np.arange(n), sizes)
+            j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+            np.minimum.at(best, i, self._pair_sq(p, i, j, c))
+        return np.asarray(np.sqrt(best))
 
     def _pair_sq(self, q: np.ndarray, i: np.ndarray, j: np.ndarray, c: int, block: int = 1_000_000) -> np.ndarray:
         """The largest squared corner displacement between ``q[i]`` and rough placement ``j``, pair by pair."""

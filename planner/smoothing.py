@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
-from scipy.spatial.distance import cdist
 
 from planner.report import NO_DEVIATION
 from sim import PartSpec, World
@@ -31,6 +30,7 @@ from sim.space import (
     displacement_bounds,
     interpolate_many,
     place_points,
+    poses,
 )
 
 #: Part travel [scene units] between the configurations compared for deviation.
@@ -122,13 +122,21 @@ class RoughPath:
         self.step = step
         self._pts = part_corners(world)
         self._k = 2 if world.space == "se2" else 3  # se2 placements all lie in z = 0
-        placed = placements(world, _densify(world, rough, step), self._pts) if len(rough) else np.zeros((0, 1, 3))
-        self._placed = np.ascontiguousarray(placed[:, :, : self._k])  # R x C x k
+        dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3 if world.space == "se2" else 7))
+        self._n = len(dense)
+        self._rot, self._pos = poses(world.space, dense)  # R x 3 x 3, R x 3
         self._probe = _spread(self._pts, PROBE_CORNERS)  # a few corners far apart, for a lower bound
-        self._tree = cKDTree(self._placed[:, self._probe].reshape(len(placed), -1)) if len(placed) else None
-        self._n = len(placed)
-        dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3))
+        self._tree = None
+        if self._n:
+            probes = placements(world, dense, self._pts[self._probe])[:, :, : self._k]
+            self._tree = cKDTree(probes.reshape(self._n, -1))
+        # each corner's monomials, so that a pair's squared displacement of all corners is one product
+        x, y, z = self._pts[:, 0], self._pts[:, 1], self._pts[:, 2]
+        self._monomials = np.column_stack(
+            [x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z, np.ones_like(x)]
+        ).T
         self._origins = np.ascontiguousarray(dense[:, : self._k])
+        self._origin_tree = cKDTree(self._origins) if self._n else None
 
     def deviation(self, path: Sequence[ConfigLike], *, origin: bool = True) -> dict[str, float]:
         """Workspace distance from ``path`` to the rough path [scene units].
@@ -145,13 +153,15 @@ class RoughPath:
         dense = _densify(self.world, path, self.step)
         out = self._corner_deviation(dense)
         if origin:
-            o = np.sqrt(cdist(dense[:, : self._k], self._origins, "sqeuclidean").min(axis=1))
+            o = self.origin_distances(dense)
             out["origin_mean"], out["origin_max"] = float(o.mean()), float(o.max())
         return out
 
     def origin_distances(self, configs: np.ndarray) -> np.ndarray:
         """The distance of each configuration's origin to the closest densified rough-path origin."""
-        return np.asarray(np.sqrt(cdist(configs[:, : self._k], self._origins, "sqeuclidean").min(axis=1)))
+        if self._origin_tree is None:
+            return np.full(len(configs), np.inf)
+        return np.asarray(self._origin_tree.query(np.asarray(configs)[:, : self._k])[0], dtype=np.float64)
 
     def nearest_origin(self, position: np.ndarray) -> np.ndarray:
         """The densified rough-path origin closest to ``position``'s origin (k)."""
@@ -178,7 +188,7 @@ class RoughPath:
             return np.zeros(max(0, len(path) - 1)), np.zeros(max(0, len(path) - 1))
         dense, counts = _densify_counts(self.world, path, self.step)
         corner = self._corner_distances(dense)
-        origin = np.sqrt(cdist(dense[:, : self._k], self._origins, "sqeuclidean").min(axis=1))
+        origin = self.origin_distances(dense)
         starts = np.cumsum(counts) - counts  # index of each motion's first vertex in ``dense``
 
         def per_motion(v: np.ndarray) -> np.ndarray:
@@ -195,30 +205,44 @@ class RoughPath:
         the measure is taken exactly against the ``first`` rough placements nearest in that (Chebyshev)
         distance, then against all within the best of those (a k-d tree finds both).
         """
-        p = np.ascontiguousarray(placements(self.world, dense, self._pts)[:, :, : self._k])  # P x C x k
-        n, c = p.shape[0], p.shape[1]
+        n = len(dense)
         if self._tree is None or n == 0:  # no rough path: nothing is close
             return np.full(n, np.inf)
-        keys = p[:, self._probe].reshape(n, -1)
+        keys = placements(self.world, dense, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
+        rot, pos = poses(self.world.space, dense)
         m = min(first, self._n)
         _, near = self._tree.query(keys, k=m, p=np.inf)
         near = np.asarray(near).reshape(n, m)
-        best = self._pair_sq(p, np.repeat(np.arange(n), m), near.reshape(-1), c).reshape(n, m).min(axis=1)
+        best = self._pair_sq(rot, pos, np.repeat(np.arange(n), m), near.reshape(-1)).reshape(n, m).min(axis=1)
         balls = self._tree.query_ball_point(keys, np.sqrt(best) * (1.0 + 1e-9) + 1e-12, p=np.inf, return_sorted=False)
         sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=n)
         if sizes.sum():
             i = np.repeat(np.arange(n), sizes)
             j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
-            np.minimum.at(best, i, self._pair_sq(p, i, j, c))
-        return np.asarray(np.sqrt(best))
+            np.minimum.at(best, i, self._pair_sq(rot, pos, i, j))
+        return np.asarray(np.sqrt(np.maximum(best, 0.0)))
 
-    def _pair_sq(self, q: np.ndarray, i: np.ndarray, j: np.ndarray, c: int, block: int = 1_000_000) -> np.ndarray:
-        """The largest squared corner displacement between ``q[i]`` and rough placement ``j``, pair by pair."""
+    def _pair_sq(
+        self, rot: np.ndarray, pos: np.ndarray, i: np.ndarray, j: np.ndarray, block: int = 1_000_000
+    ) -> np.ndarray:
+        """The largest squared corner displacement between pose ``i`` and rough pose ``j``, pair by pair.
+
+        A corner x moves by M x + d (M and d: the two rotations' and positions' differences); its squared
+        length x'M'Mx + 2 d'Mx + d'd is a quadratic in x, so all corners' are one product of the pair's ten
+        coefficients with the corners' monomials.
+        """
         out = np.empty(len(i))
-        step = max(1, block // max(1, c * self._k))
+        step = max(1, block // max(1, self._monomials.shape[1]))
         for s in range(0, len(i), step):
-            d = q[i[s : s + step]] - self._placed[j[s : s + step]]  # pairs x C x k
-            out[s : s + step] = np.einsum("pck,pck->pc", d, d).max(axis=1)
+            a, b = i[s : s + step], j[s : s + step]
+            mm = rot[a] - self._rot[b]
+            d = pos[a] - self._pos[b]
+            g = np.einsum("pki,pkj->pij", mm, mm)
+            h = np.einsum("pki,pk->pi", mm, d)
+            coef = np.column_stack(
+                [g[:, 0, 0], g[:, 1, 1], g[:, 2, 2], g[:, 0, 1], g[:, 0, 2], g[:, 1, 2], h, np.einsum("pk,pk->p", d, d)]
+            )
+            out[s : s + step] = (coef @ self._monomials).max(axis=1)
         return out
 
     def _corner_deviation(self, dense: np.ndarray) -> dict[str, float]:

@@ -267,6 +267,19 @@ def quaternions_to_matrices(quats: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+def poses(
+    space: str, configs: Sequence[ConfigLike] | NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Every configuration's rotation matrix and position (N x 3 x 3, N x 3): a point x goes to R x + p."""
+    q = np.asarray(configs, dtype=np.float64).reshape(len(configs), config_dim(space))
+    if space == "se2":
+        c, s = np.cos(q[:, 2]), np.sin(q[:, 2])
+        rot = np.zeros((len(q), 3, 3))
+        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1.0
+        return rot, np.column_stack([q[:, :2], np.zeros(len(q))])
+    return quaternions_to_matrices(q[:, 3:7]), np.ascontiguousarray(q[:, :3])
+
+
 def place_points(
     space: str, configs: Sequence[ConfigLike] | NDArray[np.float64], points: NDArray[np.float64]
 ) -> NDArray[np.float64]:

@@ -7,8 +7,8 @@ import time
 
 import ompl.base as ob
 
+from planner.budget import Stop
 from planner.certificate import certify
-from planner.connect import Stop
 from planner.ompl_setup import OmplContext, planner_class, seed_ompl
 from planner.report import PlanReport, Times, as_tuple, certificate_failure, certified
 from planner.verify import planner_data_size, simplify_path, verify_path

@@ -11,6 +11,7 @@ import numpy as np
 import ompl.base as ob
 import ompl.geometric as og
 
+from planner.budget import Stop
 from planner.ompl_setup import OmplContext
 from planner.retraction import RetractionParams, retract
 from planner.smoothing import valid_between
@@ -243,34 +244,6 @@ def _near_subsets(near: tuple[np.ndarray, float], pa: np.ndarray, pb: np.ndarray
     centres, margin = near
     da, db = _guide_distance(centres, pa), _guide_distance(centres, pb)
     return pa[da <= da.min() + margin], pb[db <= db.min() + margin]
-
-
-@dataclass(frozen=True)
-class Stop:
-    """Where a search stops: a wall-clock time, a count of the world's collision checks, whichever comes first.
-
-    Attributes:
-        deadline: ``time.perf_counter()`` value (None: no time limit).
-        checks: ``World.collision_checks`` value (None: no count limit).
-    """
-
-    deadline: float | None = None
-    checks: int | None = None
-
-    def reached(self, world_checks: int) -> bool:
-        """Whether either limit is reached, the world having made ``world_checks`` checks so far."""
-        return (self.deadline is not None and time.perf_counter() >= self.deadline) or (
-            self.checks is not None and world_checks >= self.checks
-        )
-
-    def cut(self, seconds: float, checks: int, world_checks: int) -> Stop:
-        """An attempt's own stop: ``seconds`` and ``checks`` from now, never past this stop."""
-        deadline = time.perf_counter() + seconds
-        end = world_checks + checks
-        return Stop(
-            deadline if self.deadline is None else min(deadline, self.deadline),
-            end if self.checks is None else min(end, self.checks),
-        )
 
 
 @dataclass(frozen=True)

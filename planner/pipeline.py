@@ -14,8 +14,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from planner.budget import Stop
 from planner.certificate import certify
-from planner.connect import Connection, ConnectParams, Stop, connect
+from planner.connect import Connection, ConnectParams, connect
 from planner.endpoints import ANCHOR_TOLERANCE, anchor_take, endpoint_gaps
 from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl

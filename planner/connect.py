@@ -459,7 +459,7 @@ def _connect_rec(
     if depth > 0 and not stop.reached(ctx.world.collision_checks):
         world = ctx.world
         mid = interpolate(world.space, qa, qb, 0.5)
-        r = retract(world, mid, rparams, rng)
+        r = retract(world, mid, rparams, rng, stop=stop)
         far = world.distance_bound(r.q, qa) < 1e-6 or world.distance_bound(r.q, qb) < 1e-6
         if r.success and not far:
             left = _connect_rec(ctx, segment, qa, r.q, params, rng, rparams, stop, depth - 1, t0, tubes)

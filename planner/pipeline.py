@@ -56,6 +56,13 @@ class PipelineParams:
             seeds not joined within it is blocked, and the plan ends with its
             failure. A count, not a time, so that whether a plan is found
             does not depend on the machine's load (None: no count limit).
+        plan_checks: The budget of the whole plan's retraction, re-seeding
+            and connection [collision checks]: once spent no descent goes on
+            and no attempt starts, and the plan ends with a failure (None: no
+            count limit beyond ``segment_checks``). The failure search's
+            probes plan within it (`planner.failure`), so a probe that fails
+            spends its budget, not a segment budget for every seed pair it
+            made plus its retraction and re-seeding.
         time_budget: Overall limit [s] from the start of the plan, a cap
             for slow machines: no connection attempt starts after it and each
             one is cut to it, so the plan ends with a failure report soon
@@ -81,6 +88,7 @@ class PipelineParams:
     smoothing_slack: float | None = 0.5
     draw_checks: int = 3000
     segment_checks: int | None = 40_000
+    plan_checks: int | None = None
     time_budget: float = 30.0
     deficit: DeficitParams | None = field(default_factory=DeficitParams)
     certify: bool = True
@@ -90,6 +98,8 @@ class PipelineParams:
             raise ParameterError(f"time budget must be > 0 s, got {self.time_budget}")
         if self.segment_checks is not None and self.segment_checks < 1:
             raise ParameterError(f"segment check budget must be >= 1, got {self.segment_checks}")
+        if self.plan_checks is not None and self.plan_checks < 1:
+            raise ParameterError(f"plan check budget must be >= 1, got {self.plan_checks}")
         if self.smoothing_slack is not None and not self.smoothing_slack >= 0:
             raise ParameterError(f"smoothing slack must be >= 0, got {self.smoothing_slack}")
         if self.draw_checks < 0:
@@ -147,9 +157,9 @@ class InteractivePlanner:
         return hi - lo >= 2 and any(j not in tried for j in range(lo + 1, hi))
 
     def _reseed(
-        self, a: Seed, b: Seed, configs: Sequence[ConfigLike], tried: set[int], deadline: float = math.inf
+        self, a: Seed, b: Seed, configs: Sequence[ConfigLike], tried: set[int], stop: Stop | None = None
     ) -> list[Seed]:
-        """Valid, retracted rough-path samples strictly between two seeds (until the deadline).
+        """Valid, retracted rough-path samples strictly between two seeds (until ``stop``, the segment's budget).
 
         The samples are thinned to one per ``reseed_spacing`` of part travel;
         samples in ``tried`` (an earlier re-seeding covered them) are skipped,
@@ -171,18 +181,19 @@ class InteractivePlanner:
             picked.append((j, d, max(0.0, -d)))
         tried.update(range(lo + 1, hi))
         found: list[tuple[int, Retraction]] = []
-        extra = seeds_from(world, configs, picked, self.params.retraction, self.rng, found, deadline=deadline)
+        extra = seeds_from(world, configs, picked, self.params.retraction, self.rng, found, stop=stop)
         for index, r in found:
             self.logger.log_retraction(index, r)
         self.extra_retractions += len(found)
         return [s for s in extra if s.valid]
 
-    def _same_side(self, a: Seed, b: Seed, configs: Sequence[ConfigLike]) -> Seed | None:
+    def _same_side(self, a: Seed, b: Seed, configs: Sequence[ConfigLike], stop: Stop | None = None) -> Seed | None:
         """Retract ``b``'s sample again, starting from ``a``'s correction, if that brings it nearer ``a``.
 
         Two neighbouring samples deep in a wall can be pushed out on opposite
         faces; moving the second by the first one's correction keeps the pair
-        on one side, where a short motion joins them.
+        on one side, where a short motion joins them. The descent ends at
+        ``stop`` (the segment's budget).
         """
         if b.kind != "contact":
             return None
@@ -191,7 +202,7 @@ class InteractivePlanner:
         delta = np.asarray(a.q) - world.normalize(configs[a.sample_index])
         if world.space == "se3":
             delta[3:] = 0.0
-        r = retract(world, q_b, self.params.retraction, self.rng, hint=world.normalize(q_b + delta))
+        r = retract(world, q_b, self.params.retraction, self.rng, hint=world.normalize(q_b + delta), stop=stop)
         self.logger.log_retraction(b.sample_index, r)
         self.extra_retractions += 1
         if not r.success or world.distance_bound(a.q, r.q) >= world.distance_bound(a.q, b.q):
@@ -224,12 +235,16 @@ class InteractivePlanner:
         samples = anchor_take(samples, start_q, scene.goal, space=world.space, radius=world.part_radius)
         configs = [s.q for s in samples]
         checks0 = world.collision_checks
+        # the plan's own count: its retraction, re-seeding and connection end there
+        plan_end = None if params.plan_checks is None else checks0 + params.plan_checks
         t0 = time.perf_counter()
         log.log_scene(world.scene)
         log.log_rough_path(samples)
 
         # T_R: seeds, retracting what is in collision
-        seeds, retractions = make_seeds(world, configs, params.seeds, params.retraction, self.rng)
+        seeds, retractions = make_seeds(
+            world, configs, params.seeds, params.retraction, self.rng, stop=Stop(None, plan_end)
+        )
         for index, r in retractions:
             log.log_retraction(index, r)
         t_r = time.perf_counter() - t0
@@ -282,10 +297,12 @@ class InteractivePlanner:
             while i < len(seeds) - 1:
                 budget_from.setdefault(i, world.collision_checks)
                 check_end = None if params.segment_checks is None else budget_from[i] + params.segment_checks
-                if time.perf_counter() >= deadline:
-                    timed_out = Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0)
-                    connections.append(timed_out)
-                    log.log_connection(timed_out)
+                if plan_end is not None:
+                    check_end = plan_end if check_end is None else min(check_end, plan_end)
+                if Stop(deadline, plan_end).reached(world.collision_checks):
+                    stopped = Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0)
+                    connections.append(stopped)
+                    log.log_connection(stopped)
                     break
                 # one quick attempt; if the user's path holds samples between the two
                 # seeds, their guidance beats blind retries: re-seed from them first
@@ -295,7 +312,7 @@ class InteractivePlanner:
                     retraction=params.retraction, deadline=deadline, check_deadline=check_end, guide=guide(i),
                 )  # fmt: skip
                 if not conn.success and can_reseed:
-                    extra = self._reseed(seeds[i], seeds[i + 1], configs, reseeded, deadline)
+                    extra = self._reseed(seeds[i], seeds[i + 1], configs, reseeded, Stop(deadline, check_end))
                     if extra:
                         log.log_text(f"segment {i}: re-seeded from {len(extra)} rough-path samples between its seeds")
                         seeds[i + 1 : i + 1] = extra
@@ -303,7 +320,7 @@ class InteractivePlanner:
                         continue
                 if not conn.success and seeds[i + 1].sample_index not in same_sided and not spent(check_end):
                     same_sided.add(seeds[i + 1].sample_index)
-                    moved = self._same_side(seeds[i], seeds[i + 1], configs)
+                    moved = self._same_side(seeds[i], seeds[i + 1], configs, Stop(deadline, check_end))
                     if moved is not None:
                         log.log_text(f"segment {i}: seed {i + 1} retracted again on the side of seed {i}")
                         seeds[i + 1] = moved

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.budget import Stop
 from sim import ParameterError, World
 from sim.space import (
     ConfigLike,
@@ -154,6 +155,7 @@ def retract(
     rng: np.random.Generator,
     *,
     hint: ConfigLike | None = None,
+    stop: Stop | None = None,
 ) -> Retraction:
     """Push ``q`` out of collision onto the contact surface by random descent.
 
@@ -166,10 +168,14 @@ def retract(
             penetrates less than ``q`` (e.g. ``q`` moved by the previous
             sample's retraction, which keeps neighbouring seeds on the same
             side of an obstacle).
+        stop: The budget the descent belongs to (a plan's or a segment's
+            collision checks, a deadline): it ends there like at its
+            iteration cap, so a plan's budget bounds its retractions too.
 
     Returns:
         The retraction; ``success`` is False ("could not retract") when the
-        caps ran out first, and then ``q`` is the least-penetrating point found.
+        caps (or ``stop``) ran out first, and then ``q`` is the
+        least-penetrating point found.
     """
     space = world.space
     tol = world.scene.tolerance
@@ -213,6 +219,8 @@ def retract(
     restarts = 0
     fails = 0
     while cur_pd > goal and it < params.max_iterations:
+        if stop is not None and stop.reached(world.collision_checks):
+            break
         it += 1
         sl_r = sl_t / radius
         # a random unit direction in the joint (translation, rotation * radius) space

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from planner.budget import Stop
 from planner.retraction import Retraction, RetractionParams, retract
 from sim import ParameterError, World
 from sim.space import ConfigLike
@@ -105,16 +104,20 @@ def make_seeds(
     seed_params: SeedParams,
     retraction_params: RetractionParams,
     rng: np.random.Generator,
+    *,
+    stop: Stop | None = None,
 ) -> tuple[list[Seed], list[tuple[int, Retraction]]]:
     """Seeds from a rough path, and the retractions made (sample index, retraction).
 
     Free samples are kept; samples in collision are retracted; duplicates
-    (consecutive seeds closer than ``duplicate_distance``) are dropped.
+    (consecutive seeds closer than ``duplicate_distance``) are dropped. Once
+    ``stop`` is reached (a plan's budget) the retractions end and the samples
+    left are left out (`seeds_from`).
     """
     seeds: list[Seed] = []
     retractions: list[tuple[int, Retraction]] = []
     picked = select_samples(world, configs, seed_params)
-    for seed in seeds_from(world, configs, picked, retraction_params, rng, retractions):
+    for seed in seeds_from(world, configs, picked, retraction_params, rng, retractions, stop=stop):
         if seeds and world.distance_bound(seeds[-1].q, seed.q) <= seed_params.duplicate_distance:
             if seed.sample_index == len(configs) - 1:
                 seeds[-1] = seed  # keep the goal itself
@@ -131,20 +134,22 @@ def seeds_from(
     rng: np.random.Generator,
     retractions: list[tuple[int, Retraction]],
     *,
-    deadline: float = math.inf,
+    stop: Stop | None = None,
 ) -> list[Seed]:
     """Seeds of the picked samples: free ones as they are, in-collision ones retracted.
 
     Each retraction is hinted with the previous one's correction, so
     neighbouring seeds land on the same side of an obstacle (one coherent
     corridor instead of seeds scattered to both sides). Retractions made are
-    appended to ``retractions``. Past ``deadline`` (a ``time.perf_counter()``
-    value) the remaining samples are left out.
+    appended to ``retractions``. Once ``stop`` is reached (the segment's or
+    the plan's collision checks, or its deadline) the descent under way ends
+    as a failed retraction and the remaining samples are left out, so a
+    budget bounds the seeding like the searches after it.
     """
     out: list[Seed] = []
     delta: np.ndarray | None = None
     for i, d, pen in picked:
-        if time.perf_counter() >= deadline:
+        if stop is not None and stop.reached(world.collision_checks):
             break
         q = world.normalize(configs[i])
         # only clearly free samples are kept as they are: one touching within the
@@ -154,13 +159,13 @@ def seeds_from(
             delta = None
             continue
         hint = None if delta is None else world.normalize(q + delta)
-        r = retract(world, q, retraction_params, rng, hint=hint)
+        r = retract(world, q, retraction_params, rng, hint=hint, stop=stop)
         # (a descent that ran out of iterations would only run out again: no retries for it)
         if r.success and world.distance_bound(q, r.q) > CLOSE_FACTOR * pen + CLOSE_SLACK:
             # it went far: a couple of fresh descents, keep the one that moved the part least
             # (the paper's aim is the nearest configuration on the contact surface)
             for _ in range(EXTRA_TRIES):
-                alt = retract(world, q, retraction_params, rng)
+                alt = retract(world, q, retraction_params, rng, stop=stop)
                 if alt.success and (not r.success or world.distance_bound(q, alt.q) < world.distance_bound(q, r.q)):
                     r = alt
         retractions.append((i, r))

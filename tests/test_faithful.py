@@ -160,6 +160,22 @@ def test_the_deficit_search_stops_when_its_checks_are_spent_whatever_the_clock()
     assert _smallest(connects, 8.0, 0.025, math.inf, max_probes=50, more=more) == found and again == first
 
 
+def test_a_failing_deficit_probe_spends_its_own_budget_not_its_plans_retraction() -> None:
+    from planner.failure import PROBE_KEEP, _probe
+    from planner.virtual_user import shrink_part
+
+    # eroded by 1.5 per side the L still does not pass the r2.2 hole (it needs 1.932): the probe fails, and
+    # with its whole plan within its budget it spends that, where its retraction alone took some 36,000
+    rec = load_recording(R22)
+    samples = list(rec.samples)
+    assert _best_fit_at_the_hole(1.5) > 0.0
+    slow = DeficitParams(probe_budget=600.0)  # the count, not the clock, ends it
+    found, spent = _probe(shrink_part(rec.scene_spec(), 1.5, PROBE_KEEP), samples, 1, slow, math.inf, 5000)
+    assert found is None
+    # the budget, the descent under way (a trial and its landing), and the failure's depth at every sample
+    assert 5000 <= spent <= 5000 + 32 + len(samples) + 2, spent
+
+
 def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
     rec = load_recording(R22)
     # wall-clock caps far beyond what the counts need, so a loaded machine does not cut the search

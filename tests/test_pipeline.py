@@ -357,6 +357,55 @@ def test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget
     assert rep.num_nodes > result.connections[-1].num_nodes  # the earlier attempts' trees count too
 
 
+def test_a_plans_check_budget_ends_its_searches_before_its_segments_budget() -> None:
+    # start and goal alone at radius 2.2 (no way through): the segment's 600 checks would go on after
+    # the plan's 300, which end every attempt
+    scene = load_scene("lhole", {"radius": 2.2})
+    two = [Sample(0.0, scene.start, 0.0, (0.0, 0.0, 0.0)), Sample(1.0, scene.goal, 0.0, (0.0, 0.0, 0.0))]
+    params = PipelineParams(
+        segment_checks=600, plan_checks=300, deficit=None, connect=ConnectParams(check_limit=30, tube=(), retries=0)
+    )
+    with World(scene) as world:
+        rep = InteractivePlanner(world, params, seed=1).plan(two).report
+    assert not rep.success and rep.failure is not None and rep.failure.segment == 0
+    assert 300 <= rep.collision_checks < 300 + 120
+
+
+def test_a_plans_check_budget_ends_its_retractions() -> None:
+    # the blocked take's samples deep in both walls: their retraction alone costs about 36,000 checks
+    rec = load_recording(RECORDINGS / "lhole_r2.2.jsonl")
+    params = PipelineParams(plan_checks=2000, deficit=None)
+    with World(rec.scene_spec()) as world:
+        result = InteractivePlanner(world, params, seed=1).plan(rec.samples)
+    rep = result.report
+    assert not rep.success and rep.failure is not None and rep.path == ()
+    assert not result.connections[-1].success and result.connections[-1].num_nodes == 0  # no search started
+    # the budget, the descent under way (a trial and its landing), and the failure's depth at every sample
+    assert 2000 <= rep.collision_checks <= 2000 + 32 + len(rec.samples) + 2
+
+
+def test_a_reseeding_ends_at_its_segments_check_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the blocked take's crossing is re-seeded from samples that cannot be retracted (the part is thicker
+    # than the hole): 36,000-61,000 checks with seeds 1 and 2, against a segment budget of 3,000 here
+    rec = load_recording(RECORDINGS / "lhole_r2.2.jsonl")
+    spent: list[tuple[int, int]] = []
+    real = InteractivePlanner._reseed
+
+    def reseed(self: InteractivePlanner, a: Seed, b: Seed, configs: Any, tried: Any, stop: Any = None) -> Any:
+        c0 = self.world.collision_checks
+        out = real(self, a, b, configs, tried, stop)
+        spent.append((self.world.collision_checks - c0, stop.checks - c0))
+        return out
+
+    monkeypatch.setattr(InteractivePlanner, "_reseed", reseed)
+    params = PipelineParams(segment_checks=3000, deficit=None)
+    with World(rec.scene_spec()) as world:
+        rep = InteractivePlanner(world, params, seed=1).plan(rec.samples).report
+    assert not rep.success and rep.failure is not None
+    assert spent and max(s for s, _ in spent) > 1000  # a re-seeding that ran into the budget
+    assert all(s <= left + 32 for s, left in spent), spent  # and ended there, the descent under way at most
+
+
 def test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_side() -> None:
     # one check an attempt: every pair not joined by a straight motion fails, whatever OMPL's random state
     one = ConnectParams(check_limit=1, quick_check_limit=1, tube=(), retries=0, escalations=0)
@@ -449,6 +498,7 @@ def test_a_path_that_stops_short_of_the_goal_is_no_success(monkeypatch: pytest.M
     [
         ({"time_budget": 0.0}, "time budget must be > 0 s, got 0.0"),
         ({"segment_checks": 0}, "segment check budget must be >= 1, got 0"),
+        ({"plan_checks": 0}, "plan check budget must be >= 1, got 0"),
         ({"smoothing_slack": -0.1}, "smoothing slack must be >= 0, got -0.1"),
         ({"smoothing_slack": math.nan}, "smoothing slack must be >= 0, got nan"),
         ({"smoothing_window": 1}, "smoothing window must be >= 2 vertices"),
@@ -461,7 +511,7 @@ def test_bad_pipeline_parameters_are_parameter_errors(kwargs: dict[str, Any], me
 
 
 def test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not() -> None:
-    PipelineParams(time_budget=1e-9, segment_checks=1, smoothing_slack=0.0, smoothing_window=2)
+    PipelineParams(time_budget=1e-9, segment_checks=1, plan_checks=1, smoothing_slack=0.0, smoothing_window=2)
     PipelineParams(segment_checks=None, smoothing_slack=None)
     with (
         World(load_scene("lhole", {"radius": 9.0})) as world,

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from planner.budget import Stop
 from planner.retraction import RetractionParams, retract
 from planner.seeds import SeedParams, make_seeds
 from sim import ParameterError, World
@@ -106,6 +107,19 @@ def test_caps_give_a_clear_could_not_retract(world: World) -> None:
     r = retract(world, [0.0, 0.0, math.pi / 2], RetractionParams(max_iterations=2), np.random.default_rng(1))
     assert not r.success and r.iterations <= 2
     assert r.penetration > world.scene.tolerance
+
+
+def test_a_descent_ends_at_its_budgets_check_count(world: World) -> None:
+    q = [0.0, 0.0, math.pi / 2]  # the long arm across the wall, 4 deep by the model
+    assert model_penetration(q, 5.0) > 1.0
+    short = RetractionParams(step=0.02, min_step=0.02, max_step=0.04)  # short steps: hundreds of trials
+    assert retract(world, q, short, np.random.default_rng(7)).checks > 100
+    c0 = world.collision_checks
+    r = retract(world, q, short, np.random.default_rng(7), stop=Stop(checks=c0 + 12))
+    # the trial under way when the count is reached is the last: one more check at most (its two directions)
+    assert 12 <= world.collision_checks - c0 <= 13
+    assert not r.success and r.penetration > world.scene.tolerance
+    assert model_penetration(r.q, 5.0) <= model_penetration(q, 5.0)  # what it reached is kept, no deeper
 
 
 def test_throws_error_if_steps_invalid() -> None:

@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
+from planner.budget import Stop
 from planner.retraction import Retraction, RetractionParams, retract
 from planner.seeds import (
     CLOSE_FACTOR,
@@ -223,11 +225,9 @@ def test_a_seed_thrown_far_from_its_sample_is_not_valid_and_guides_no_other(
     path = _line(-16.5, 10.0, -16.5, 12.0, 2)
     hints: list[ConfigLike | None] = []
 
-    def far(
-        w: World, q: ConfigLike, params: RetractionParams, rng: np.random.Generator, *, hint: ConfigLike | None = None
-    ) -> Retraction:
-        hints.append(hint)
-        return retract(w, [-36.5, float(q[1]), 0.0], params, rng)
+    def far(w: World, q: ConfigLike, params: RetractionParams, rng: np.random.Generator, **kw: Any) -> Retraction:
+        hints.append(kw.get("hint"))
+        return retract(w, [-36.5, float(q[1]), 0.0], params, rng, stop=kw.get("stop"))
 
     monkeypatch.setattr("planner.seeds.retract", far)
     picked = select_samples(world, path, SeedParams())
@@ -246,8 +246,25 @@ def test_no_seeds_past_the_deadline(world: World) -> None:
     picked = select_samples(world, path, SeedParams())
     found: list[tuple[int, Retraction]] = []
     rng = np.random.default_rng(0)
-    assert seeds_from(world, path, picked, RetractionParams(), rng, found, deadline=-math.inf) == [] and found == []
-    assert len(seeds_from(world, path, picked, RetractionParams(), rng, found, deadline=math.inf)) == len(picked)
+    assert seeds_from(world, path, picked, RetractionParams(), rng, found, stop=Stop(-math.inf)) == [] and found == []
+    assert len(seeds_from(world, path, picked, RetractionParams(), rng, found, stop=Stop(math.inf))) == len(picked)
+
+
+def test_seeding_ends_at_its_budgets_check_count(world: World) -> None:
+    path = _line(-16.5, 10.0, -16.5, 20.0, 40)  # the long arm's end 0.5 into the wall: every sample retracted
+    picked = select_samples(world, path, SeedParams())
+    c0 = world.collision_checks
+    seeds_from(world, path, picked, RetractionParams(), np.random.default_rng(0), [])
+    budget = (world.collision_checks - c0) // 3
+    c0 = world.collision_checks
+    found: list[tuple[int, Retraction]] = []
+    seeds = seeds_from(
+        world, path, picked, RetractionParams(), np.random.default_rng(0), found, stop=Stop(checks=c0 + budget)
+    )
+    # the descent under way ends (a trial and its landing at most) and no other starts
+    assert budget <= world.collision_checks - c0 <= budget + 2 + 30
+    assert 0 < len(seeds) < len(picked) and [s.sample_index for s in seeds] == [i for i, _, _ in picked[: len(seeds)]]
+    assert [i for i, _ in found] == [s.sample_index for s in seeds]
 
 
 class _Spy:
@@ -264,8 +281,9 @@ class _Spy:
         rng: np.random.Generator,
         *,
         hint: ConfigLike | None = None,
+        stop: Stop | None = None,
     ) -> Retraction:
-        r = retract(w, q, params, rng, hint=hint)
+        r = retract(w, q, params, rng, hint=hint, stop=stop)
         self.calls.append((tuple(float(v) for v in q), hint, r))
         return r
 

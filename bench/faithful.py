@@ -34,8 +34,11 @@ from sim import World, load_scene  # noqa: E402
 from sim.space import interpolate  # noqa: E402
 
 
-def origin_deviation(space: str, path: np.ndarray, rough: np.ndarray, step: float = 0.25) -> tuple[float, float]:
-    """Mean and max distance [scene units] of the path's origin to the rough path's origin polyline."""
+def origin_distances(
+    space: str, path: np.ndarray, rough: np.ndarray, step: float = 0.25
+) -> tuple[np.ndarray, np.ndarray]:
+    """The path's origin every ``step`` of travel: its distance [scene units] to the rough path's origin
+    polyline, and the index of the closest segment of it."""
     k = 2 if space == "se2" else 3
     pts = [path[0][:k]]
     for a, b in zip(path[:-1], path[1:]):
@@ -45,7 +48,13 @@ def origin_deviation(space: str, path: np.ndarray, rough: np.ndarray, step: floa
     a, b = rough[:-1, :k], rough[1:, :k]
     ab = b - a
     t = np.clip(((p[:, None, :] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12)[None], 0, 1)
-    d = np.linalg.norm(p[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+    d = np.linalg.norm(p[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1)
+    return d.min(axis=1), d.argmin(axis=1)
+
+
+def origin_deviation(space: str, path: np.ndarray, rough: np.ndarray, step: float = 0.25) -> tuple[float, float]:
+    """Mean and max distance [scene units] of the path's origin to the rough path's origin polyline."""
+    d, _ = origin_distances(space, path, rough, step)
     return float(d.mean()), float(d.max())
 
 

@@ -15,6 +15,7 @@ import pytest
 import planner.connect as connect_module
 from planner.connect import ConnectParams, connect, nearest_pair, pairwise_distance, tube_centres
 from planner.ompl_setup import OmplContext, seed_ompl
+from planner.retraction import RetractionParams
 from sim import ParameterError, World, load_scene
 from tests.geometry_model import l_part, path_penetration, penetration
 from tests.test_pipeline import SLIP
@@ -312,6 +313,20 @@ def test_a_failed_pair_is_split_at_its_retracted_midpoint(shut22: tuple[World, O
         deadline=time.perf_counter() - 1.0,
     )
     assert not late.success and late.attempts == 1
+
+
+def test_a_split_pairs_midpoint_retraction_ends_at_the_segments_budget(shut22: tuple[World, OmplContext]) -> None:
+    world, ctx = shut22
+    # short descent steps make the midpoint's retraction (out of the wall at (0, 15, 0)) take thousands of
+    # checks; the first search spends 30 of the segment's 300, and the retraction must end at the rest
+    slow = RetractionParams(step=0.002, min_step=0.002, max_step=0.004)
+    c0 = world.collision_checks
+    c = connect(
+        ctx, 0, LEFT, RIGHT, ConnectParams(check_limit=30, tube=(), retries=1), np.random.default_rng(0),
+        retraction=slow, check_deadline=c0 + 300,
+    )  # fmt: skip
+    assert not c.success
+    assert world.collision_checks - c0 <= 300 + 2 + 30  # a trial and its landing at most past the budget
 
 
 class _SearchSpy:

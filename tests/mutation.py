@@ -63,6 +63,11 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_retraction.py::test_seeds_with_clearance_join_straight_more_often",
     ),
     "sim/world.py": ("tests/test_world.py", "tests/test_space.py"),
+    "planner/budget.py": (
+        "tests/test_connect.py",
+        "tests/test_retraction.py::test_a_descent_ends_at_its_budgets_check_count",
+        "tests/test_seeds.py::test_seeding_ends_at_its_budgets_check_count",
+    ),
     "planner/connect.py": (
         "tests/test_connect.py",
         "tests/test_smoothing.py::test_nearest_pair_of_two_large_trees_is_the_brute_force_one",
@@ -82,6 +87,8 @@ MODULES: dict[str, tuple[str, ...]] = {
                 "test_seeds_that_could_not_be_retracted_are_dropped_and_named",
                 "test_a_pair_not_joined_at_once_is_reseeded_from_the_samples_between",
                 "test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget_is_spent",
+                "test_a_plans_check_budget_ends_its_searches_before_its_segments_budget",
+                "test_a_plans_check_budget_ends_its_retractions",
                 "test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_side",
                 "test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
                 "test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit",

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
+from scipy.spatial.distance import cdist
 
 from planner.report import NO_DEVIATION
 from sim import PartSpec, World
@@ -95,6 +96,8 @@ class OriginProfile:
 
 #: How many corners, far apart, give the corner measure's lower bound (`RoughPath.corner_distances`).
 PROBE_CORNERS = 4
+#: Parts with at most this many hull corners are measured against every rough placement, without pruning.
+FEW_CORNERS = 32
 
 
 def _spread(pts: np.ndarray, count: int) -> list[int]:
@@ -135,6 +138,12 @@ class RoughPath:
         self._monomials = np.column_stack(
             [x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z, np.ones_like(x)]
         ).T
+        # a part of few corners: all of them placed along the rough path, for the plain product of every pair
+        self._placed = (
+            np.ascontiguousarray(placements(world, dense, self._pts)[:, :, : self._k].transpose(1, 0, 2))
+            if self._n and len(self._pts) <= FEW_CORNERS
+            else None
+        )  # C x R x k
         self._origins = np.ascontiguousarray(dense[:, : self._k])
         self._origin_tree = cKDTree(self._origins) if self._n else None
 
@@ -208,6 +217,8 @@ class RoughPath:
         n = len(dense)
         if self._tree is None or n == 0:  # no rough path: nothing is close
             return np.full(n, np.inf)
+        if self._placed is not None:
+            return self._every_pair(dense)
         keys = placements(self.world, dense, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
         rot, pos = poses(self.world.space, dense)
         m = min(first, self._n)
@@ -221,6 +232,41 @@ class RoughPath:
             j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
             np.minimum.at(best, i, self._pair_sq(rot, pos, i, j))
         return np.asarray(np.sqrt(np.maximum(best, 0.0)))
+
+    def corner_within(self, configs: np.ndarray, cap: float) -> np.ndarray:
+        """Whether each configuration's corner measure is at most ``cap``: `corner_distances` ``<= cap``.
+
+        Only the rough placements within ``cap`` by the probe corners' bound (`_corner_distances`) can
+        be that close, so only those are measured.
+        """
+        n = len(configs)
+        if self._tree is None or n == 0:
+            return np.zeros(n, dtype=bool)
+        keys = placements(self.world, configs, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
+        balls = self._tree.query_ball_point(keys, cap * (1.0 + 1e-9) + 1e-12, p=np.inf, return_sorted=False)
+        sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=n)
+        out = np.zeros(n, dtype=bool)
+        if sizes.sum():
+            rot, pos = poses(self.world.space, configs)
+            i = np.repeat(np.arange(n), sizes)
+            j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+            close = np.sqrt(np.maximum(self._pair_sq(rot, pos, i, j), 0.0)) <= cap
+            out[i[close]] = True
+        return out
+
+    def _every_pair(self, dense: np.ndarray, block: int = 2_000_000) -> np.ndarray:
+        """`_corner_distances` by every pair and corner: faster than pruning when the part has few corners."""
+        assert self._placed is not None
+        p = placements(self.world, dense, self._pts)[:, :, : self._k]
+        out = np.empty(len(dense))
+        rows = max(1, block // max(1, self._n))
+        for s in range(0, len(dense), rows):
+            q = p[s : s + rows]
+            worst = cdist(q[:, 0], self._placed[0], "sqeuclidean")
+            for c in range(1, len(self._placed)):
+                np.maximum(worst, cdist(q[:, c], self._placed[c], "sqeuclidean"), out=worst)
+            out[s : s + rows] = worst.min(axis=1)
+        return np.asarray(np.sqrt(out))
 
     def _pair_sq(
         self, rot: np.ndarray, pos: np.ndarray, i: np.ndarray, j: np.ndarray, block: int = 1_000_000
@@ -360,7 +406,7 @@ def towards_user(
             gain = rough.origin_distances(moves)
             near = np.flatnonzero(gain <= origin[i] - DRAW_GAIN)
             near = near[np.argsort(gain[near], kind="stable")]
-            ok = near[rough.corner_distances(moves[near]) <= cap] if len(near) else near
+            ok = near[rough.corner_within(moves[near], cap)] if len(near) else near
             for m in ok[:DRAW_TRIES]:
                 if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
                     cfgs[i] = moves[m]

@@ -11,6 +11,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from planner import smoothing
 from planner.pipeline import InteractivePlanner
 from planner.report import NO_DEVIATION
 from planner.smoothing import RoughPath, deviation, part_corners, placements, shortcut, smooth_within
@@ -313,9 +314,12 @@ def rp_dense(rough: Sequence[Sequence[float]], step: float = 0.05) -> list[tuple
     return out  # type: ignore[return-value]
 
 
-def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points() -> None:
+@pytest.mark.parametrize("few", [0, 32])
+def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points(monkeypatch: pytest.MonkeyPatch, few: int) -> None:
     # the L as a decomposed mesh: the measure runs over its hull's corners only, and must equal the
-    # brute force over every point of every piece, the worst point per rough placement, then the closest
+    # brute force over every point of every piece, the worst point per rough placement, then the closest;
+    # with few = 0 the L's 10 hull corners count as many: the rough placements are pruned (k-d tree)
+    monkeypatch.setattr(smoothing, "FEW_CORNERS", few)
     scene = load_scene("scenes/lhole3d_mesh.toml")
     rng = np.random.default_rng(2)
     rough = [normalize_config("se3", [x, 2.0 * math.sin(x / 7.0), 0.0, 0.1 * x, 0.0, 0.0, 1.0]) for x in range(-25, 26)]
@@ -325,8 +329,12 @@ def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points() -> None:
         assert len(part_corners(world)) < len(np.unique(np.round(every, 9), axis=0))
         rp = RoughPath(world, rough, step=40.0)  # rough placements at its own vertices only
         got = rp.corner_distances(near)
+        within = {cap: rp.corner_within(near, cap) for cap in (2.0, 5.0, 9.0, 16.0)}
         assert np.array_equal(placements(world, near).shape[1:], (len(part_corners(world)), 3))
     mine = place_points("se3", near, every)  # N x P x 3
     theirs = place_points("se3", np.asarray(rough), every)  # R x P x 3
     gap = np.linalg.norm(mine[:, None, :, :] - theirs[None, :, :, :], axis=3).max(axis=2).min(axis=1)
     assert np.allclose(got, gap, atol=1e-9)
+    for cap, ok in within.items():  # the threshold query agrees with the brute force
+        assert np.array_equal(ok, gap <= cap), cap
+    assert 0 < within[9.0].sum() < len(near)  # the caps split the configurations

@@ -24,8 +24,20 @@ import_pybullet_quietly()
 
 from planner import quiet_ompl  # noqa: E402
 from planner.pipeline import InteractivePlanner  # noqa: E402
+from planner.report import PlanReport  # noqa: E402
 from planner.virtual_user import VirtualUserParams, capture  # noqa: E402
 from sim import BUILTIN_SCENES, World, load_scene  # noqa: E402
+
+
+def _why(rep: PlanReport) -> str:
+    """A failed run's reason in a few words: the segment left unconnected, or the check that refused the path."""
+    if rep.failure is not None:
+        return f"segment {rep.failure.segment} not connected"
+    if not rep.path_verified:
+        return "the dense re-check refused the path"
+    if rep.certificate is not None and not rep.certificate.valid:
+        return "the second engine refused the path"
+    return "the path does not join start and goal"
 
 
 def main() -> int:
@@ -52,7 +64,7 @@ def main() -> int:
             print(
                 f"seed {seed:3d}  {'ok  ' if rep.success else 'FAIL'}  T_all {t.total:6.3f}  T_R {t.retraction:.3f}  "
                 f"T_C {t.connection:.3f}  T_S {t.smoothing:.3f}  seeds {rep.num_seeds}  Num_R {rep.num_retractions}  "
-                f"user max depth {vu.header.max_penetration:.2f}",
+                f"user max depth {vu.header.max_penetration:.2f}{'' if rep.success else '  ' + _why(rep)}",
                 flush=True,
             )
     print(f"{ok}/{len(times)} succeeded; median T_all {statistics.median(times):.3f} s")

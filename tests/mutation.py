@@ -114,6 +114,30 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_tapered_at_the_ends",
         )
     ),
+    # the plans of r8 and r2.2 (a few seconds each) besides the unit tests: the pipeline anchors every take
+    "planner/endpoints.py": (
+        "tests/test_endpoints.py",
+        "tests/test_replan.py::test_anchor_snaps_near_ends_and_adds_far_ones",
+    ),
+    # the record and the search's parts on hand-made takes, probes planning r9; not the deficit search at r2.2
+    # (tests/test_faithful.py, a minute of planning a mutant)
+    "planner/failure.py": (
+        "tests/test_failure.py",
+        "tests/test_faithful.py::test_the_deficit_search_is_not_stopped_by_a_failure_far_below_a_success",
+        "tests/test_faithful.py::test_the_deficit_search_stops_when_its_checks_are_spent_whatever_the_clock",
+        "tests/test_pipeline.py::test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path",
+        "tests/test_endpoints.py::test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended",
+    ),
+    "planner/certificate.py": (
+        "tests/test_certificate.py",
+        "tests/test_pipeline.py::test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
+    ),
+    "planner/ompl_setup.py": (
+        "tests/test_connect.py",
+        "tests/test_baseline.py::test_baseline_in_process_counts_checks_and_nodes",
+        "tests/test_baseline.py::test_baseline_names_its_method_after_the_planner",
+        "tests/test_baseline.py::test_baseline_throws_error_if_timeout_is_not_positive",
+    ),
     # in process only: mutmut maps a mutant to the tests that called its function in the same process
     "planner/baseline.py": tuple(
         f"tests/test_baseline.py::{t}"

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+import pytest
 
 from planner.connect import ConnectParams
 from planner.endpoints import anchor_take, endpoint_gaps
@@ -29,13 +32,32 @@ def test_anchoring_an_anchored_take_changes_nothing(lhole5: World) -> None:
     assert once[0].q == tuple(s.start) and once[-1].q == tuple(s.goal) and len(once) == 3
 
 
+def test_a_take_is_snapped_within_the_tolerance_inclusive_and_keeps_its_own_first_sample(lhole5: World) -> None:
+    s = lhole5.scene
+    # the first sample exactly the tolerance of travel from the start (the same yaw: the travel is the offset)
+    take = [Sample(0.0, (-24.5, 0.0, 0.0), 0.3, (1.0, 0.0, 0.0)), Sample(2.0, (24.5, 0.0, 0.0), 0.0)]
+    snapped = anchor_take(take, s.start, s.goal, space="se2", radius=lhole5.part_radius, tolerance=0.5)
+    assert [x.q for x in snapped] == [tuple(s.start), tuple(s.goal)]
+    assert (snapped[0].t, snapped[0].penetration, snapped[0].force) == (0.0, 0.3, (1.0, 0.0, 0.0))
+    assert snapped[1].t == 2.0
+    # a hair beyond it: the start and the goal are added instead
+    added = anchor_take(take, s.start, s.goal, space="se2", radius=lhole5.part_radius, tolerance=0.5 - 1e-9)
+    assert [x.q for x in added] == [tuple(s.start), take[0].q, take[1].q, tuple(s.goal)]
+
+
+def test_anchoring_an_empty_take_is_an_error_that_says_so() -> None:
+    with pytest.raises(ValueError, match="^a take needs at least one sample$"):
+        anchor_take([], (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), space="se2", radius=1.0)
+
+
 def test_endpoint_gaps_measure_how_far_a_path_stops_short(lhole5: World) -> None:
     s = lhole5.scene
     short = [s.start, (-10.86, 6.45, -0.98)]
     gaps = endpoint_gaps(short, s.start, s.goal, space="se2", radius=lhole5.part_radius)
     assert gaps.start == 0.0 and not gaps.ok
     assert gaps.goal >= _distance((-10.86, 6.45), (25.0, 0.0))  # at least the origin's own travel
-    assert endpoint_gaps([], s.start, s.goal, space="se2", radius=1.0).ok is False
+    empty = endpoint_gaps([], s.start, s.goal, space="se2", radius=1.0)
+    assert empty.ok is False and math.isinf(empty.start) and math.isinf(empty.goal)
     assert endpoint_gaps([s.start, s.goal], s.start, s.goal, space="se2", radius=1.0).ok
 
 

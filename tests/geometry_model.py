@@ -260,3 +260,10 @@ def eroded_l_part(x: float, y: float, yaw: float, erosion: float) -> list[Array]
 def polygons_penetration(part: Sequence[Array], radius: float) -> float:
     """The deepest separating-axis overlap of ``part``'s convex polygons with the lhole walls (<= 0: free)."""
     return max(_overlap_depth(a, w) for a in part for w in walls(radius))
+
+
+def wall_depths(q: Config, radius: float) -> dict[str, float]:
+    """Per lhole wall, by name, the L part's deepest separating-axis overlap at ``q`` (<= 0: minus a gap bound)."""
+    part = l_part(float(q[0]), float(q[1]), float(q[2]))
+    top, bottom = walls(radius)
+    return {name: max(_overlap_depth(a, w) for a in part) for name, w in (("wall_top", top), ("wall_bottom", bottom))}

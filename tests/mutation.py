@@ -56,6 +56,13 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_the_deviation_in_3d_is_the_farthest_corner_displacement",
             "test_smoothing_shortcuts_window_by_window",
         )
+    )
+    + tuple(
+        f"tests/test_faithful.py::{t}"  # towards_user and cut_beyond, on hand-made paths
+        for t in (
+            "test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it",
+            "test_a_shortcut_may_not_stay_as_far_as_one_far_vertex_all_along",
+        )
     ),
     "planner/seeds.py": (
         "tests/test_seeds.py",
@@ -133,6 +140,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_pipeline.py::test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
     ),
     "planner/ompl_setup.py": (
+        "tests/test_ompl_setup.py",
         "tests/test_connect.py",
         "tests/test_baseline.py::test_baseline_in_process_counts_checks_and_nodes",
         "tests/test_baseline.py::test_baseline_names_its_method_after_the_planner",

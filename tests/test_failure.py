@@ -11,6 +11,7 @@ r9 hole, which the part passes as it is.
 from __future__ import annotations
 
 import math
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -20,7 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from planner import failure
+from planner import failure, pipeline
 from planner.connect import Connection
 from planner.failure import (
     GUIDE_SPACING,
@@ -34,6 +35,7 @@ from planner.failure import (
     max_erosion,
     opening_deficit,
 )
+from planner.report import Failure
 from planner.seeds import Seed
 from sim import ParameterError, World, load_scene
 from sim.recording import Sample, load_recording
@@ -93,6 +95,7 @@ def test_the_record_names_the_walls_the_user_pushed_into_at_the_segments_deepest
     assert [i.obstacle for i in user] == ["wall_top"]
     assert user[0].depth == pytest.approx(gm.wall_depths(TAKE_22[2].q, 2.2)["wall_top"], abs=1e-4)
     assert -3.5 - 1e-6 <= user[0].point[0] <= 3.5 + 1e-6 and user[0].point[1] >= 2.2 - 1e-6  # on the top wall
+    assert user[0].normal == pytest.approx((0.0, -1.0, 0.0), abs=1e-6)  # out of the top wall: down
     assert f.clearance_deficit is None and f.opening_deficit is None
     assert f.suggestion.startswith("Segment 0 is blocked by wall_top: your path went up to 1.05 deep there.")
     assert "Widen the clearance at wall_top" in f.suggestion and "by up to 1.05" in f.suggestion
@@ -110,6 +113,7 @@ def test_the_record_measures_the_nearest_pair_against_every_wall_within_the_gap(
         found = {i.obstacle: i for i in f.interference if i.side == side}
         model = gm.wall_depths(q, 2.2)
         assert set(found) == {"wall_top", "wall_bottom"}
+        assert len([i for i in f.interference if i.side == side]) == 2  # the closest pair of points per wall only
         for name, i in found.items():
             assert i.depth == pytest.approx(model[name], abs=1e-4) and model[name] == pytest.approx(-3.0)
             assert abs(abs(i.point[0]) - 3.5) < 1e-4 and abs(i.normal[0]) == pytest.approx(1.0, abs=1e-6)
@@ -139,6 +143,24 @@ def test_a_pair_far_from_every_wall_names_none(lhole22: World) -> None:
     f = analyze_failure(lhole22, _failed(q_a, q_b), [_seed(q_a, 0), _seed(q_b, 1)], [-1.0, -1.0], 1.0)
     assert f.nearest_pair == (q_a, q_b) and f.interference == ()  # no pair: the connection's seeds
     assert "near no obstacle within reach (gap 1)" in f.suggestion
+
+
+def test_a_pair_farther_from_the_walls_than_the_reachs_cap_names_none(lhole22: World) -> None:
+    q_a, q_b = (-39.0, 0.0, 0.0), (39.0, 0.0, 0.0)  # 22 from the wall's faces, 78 apart: beyond the cap of 20
+    assert min(gm.wall_depths(q_a, 2.2).values()) == pytest.approx(-22.0)
+    f = analyze_failure(lhole22, _failed(q_a, q_b), [_seed(q_a, 0), _seed(q_b, 1)], [-1.0, -1.0], 78.0)
+    assert f.interference == ()
+
+
+def test_a_segment_the_user_pushed_into_less_than_a_unit_is_blocked_there(lhole22: World) -> None:
+    seeds = [_seed(TAKE_22[0].q, 0), _seed(TAKE_22[1].q, 1), _seed(TAKE_22[4].q, 4)]
+    q_a, q_b = (-20.0, 0.0, 0.0), (20.0, 0.0, 0.0)
+    f = analyze_failure(
+        lhole22, _failed(q_a, q_b, (q_a, q_b)), seeds, _pen(TAKE_22), 40.0, samples=TAKE_22, deadline=0.0
+    )
+    user = [i for i in f.interference if i.side == "user"]
+    assert [i.obstacle for i in user] == ["wall_bottom"] and user[0].depth == pytest.approx(0.55, abs=1e-4)
+    assert f.suggestion.startswith("Segment 0 is blocked by wall_bottom: your path went up to 0.55 deep there.")
 
 
 def test_the_deficits_are_searched_on_the_segment_from_seed_to_seed_with_half_the_budget_each(
@@ -174,6 +196,12 @@ def test_the_deficits_are_searched_on_the_segment_from_seed_to_seed_with_half_th
         "Segment 0 is blocked by wall_top, where your path went 1.05 deep: the part must be 0.6 thinner "
         "(0.3 off every side), or the clearance at wall_top 1.2 wider; or re-record from seed 0 through another way."
     )
+    # one deficit found: the advice gives that one
+    monkeypatch.setattr(failure, "opening_deficit", lambda *a, **k: None)
+    f = analyze_failure(lhole22, conn, seeds, _pen(TAKE_22), 1.0, samples=TAKE_22, deficit=params)
+    assert (f.clearance_deficit, f.opening_deficit) == (0.3, None)
+    assert ": the part must be 0.6 thinner (0.3 off every side); or re-record from seed 0" in f.suggestion
+    monkeypatch.setattr(failure, "opening_deficit", wider)
     # a deadline cuts both
     analyze_failure(lhole22, conn, seeds, _pen(TAKE_22), 1.0, samples=TAKE_22, deficit=params, deadline=before + 1)
     assert calls["clearance"][4] == calls["opening"][5] == before + 1
@@ -203,20 +231,24 @@ def test_a_scene_without_a_hole_parameter_gives_the_erosion_the_whole_budget(
 # --- the search's parts -----------------------------------------------------------------------------
 
 
+POSITIVE = "clearance deficit parameters must be > 0"
+COUNTS = "clearance deficit needs check budgets >= 1 and max_probes >= 2"
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"tolerance": 0.0}, "must be > 0"),
-        ({"probe_budget": 0.0}, "must be > 0"),
-        ({"budget": 0.0}, "must be > 0"),
-        ({"first_checks": 0}, "check budgets >= 1 and max_probes >= 2"),
-        ({"probe_checks": 0}, "check budgets >= 1 and max_probes >= 2"),
-        ({"search_checks": 0}, "check budgets >= 1 and max_probes >= 2"),
-        ({"max_probes": 1}, "check budgets >= 1 and max_probes >= 2"),
+        ({"tolerance": 0.0}, POSITIVE),
+        ({"probe_budget": 0.0}, POSITIVE),
+        ({"budget": 0.0}, POSITIVE),
+        ({"first_checks": 0}, COUNTS),
+        ({"probe_checks": 0}, COUNTS),
+        ({"search_checks": 0}, COUNTS),
+        ({"max_probes": 1}, COUNTS),
     ],
 )
 def test_bad_deficit_parameters_are_parameter_errors(kwargs: dict[str, Any], message: str) -> None:
-    with pytest.raises(ParameterError, match=message):
+    with pytest.raises(ParameterError, match=f"^{re.escape(message)}$"):
         DeficitParams(**kwargs)
 
 
@@ -263,6 +295,7 @@ def test_the_search_finds_a_threshold_within_the_tolerance_from_above() -> None:
         assert found is not None and threshold <= found <= threshold + 0.025 and found in tried, (threshold, found)
         assert found == min(x for x in tried if x >= threshold)  # the least value that connected
         assert tried[0] == 2.1375 and all(0 < x <= 2.1375 for x in tried)
+        assert len(tried) < 40  # stopped by the bracket, not by the count
 
 
 class Probes:
@@ -277,11 +310,35 @@ class Probes:
         return self.answer(x)
 
 
+def test_a_failure_far_below_a_success_is_tried_again_from_close_by() -> None:
+    # a model of probes guided by their last success: one more than `reach` below it misses a way that is there
+    last = [2.0]
+
+    def connects(x: float, threshold: float = 0.45, reach: float = 0.3) -> bool:
+        ok = x >= threshold and last[-1] - x <= reach
+        if ok:
+            last.append(x)
+        return ok
+
+    probes = Probes(connects)
+    found = _smallest(probes, 2.0, 0.025, math.inf, max_probes=40)
+    assert len(set(probes.tried)) < len(probes.tried)  # a failure tried again
+    assert found is not None and 0.45 <= found <= 0.45 + 0.025 and len(probes.tried) < 40
+
+
 def test_the_search_gallops_down_from_the_cap_while_probes_connect() -> None:
     probes = Probes(lambda x: x >= 0.5)
     _smallest(probes, 8.0, 0.025, math.inf, max_probes=5)
     # steps doubling from an eighth of the cap, at most a quarter of it
     assert probes.tried == pytest.approx([8.0, 7.0, 5.0, 3.0, 1.0])
+    # at least twice the tolerance
+    probes = Probes(lambda x: x >= 0.5)
+    _smallest(probes, 1.2, 0.1, math.inf, max_probes=2)
+    assert probes.tried == pytest.approx([1.2, 1.0])
+    # after a failure, half the way back up, then on down
+    probes = Probes(lambda x: x >= 5.5)
+    _smallest(probes, 8.0, 0.025, math.inf, max_probes=5)
+    assert probes.tried == pytest.approx([8.0, 7.0, 5.0, 6.0, 5.5])
 
 
 def test_the_search_tries_the_cap_twice_and_gives_up_if_it_fails_twice() -> None:
@@ -291,6 +348,10 @@ def test_the_search_tries_the_cap_twice_and_gives_up_if_it_fails_twice() -> None
     answers = iter([False, True])
     found = _smallest(lambda x: next(answers, x >= 1.0), 2.0, 0.025, math.inf, max_probes=40)
     assert found is not None and 1.0 <= found <= 1.025
+    answers = iter([False, True])
+    twice = Probes(lambda x: next(answers, True))
+    _smallest(twice, 2.0, 0.025, math.inf, max_probes=3)
+    assert twice.tried == [2.0, 2.0, 1.75]  # both tries at the cap count
     # with the clock or the checks spent after the first failure: no second try
     never = Probes(lambda x: False)
     assert _smallest(never, 2.0, 0.025, 0.0) is None and never.tried == [2.0]
@@ -306,6 +367,9 @@ def test_the_search_stops_at_its_probe_count_the_clock_or_its_checks() -> None:
     assert always.tried == [8.0, 7.0, 5.0]
     always = Probes(lambda x: True)
     assert _smallest(always, 8.0, 0.025, 0.0) == 8.0 and always.tried == [8.0]
+    always = Probes(lambda x: True)
+    _smallest(always, 8.0, 1e-9, math.inf)
+    assert len(always.tried) == 12  # the default count
 
 
 def test_each_probe_after_a_success_is_guided_by_its_path_with_the_smaller_budget() -> None:
@@ -353,12 +417,38 @@ def test_a_probe_returns_a_verified_path_between_the_segments_ends_as_samples_ha
     assert gm.path_penetration([list(q) for q in qs], radius=9.0) <= SLIP  # the model agrees
 
 
-def test_a_probe_out_of_time_or_without_a_way_finds_nothing(r9_take: list[Sample]) -> None:
+def test_a_probe_plans_its_segment_from_its_first_sample(r9_take: list[Sample]) -> None:
+    scene = load_scene("lhole", {"radius": 9.0})
+    free = [i for i, s in enumerate(r9_take) if gm.penetration(s.q, 9.0) < -0.5]
+    a = next(i for i in free if r9_take[i].q[0] > -20.0)
+    b = next(i for i in free if r9_take[i].q[0] > 10.0)
+    middle = r9_take[a : b + 1]  # from left of the wall to past it, free at both ends
+    found, _ = _probe(scene, middle, 1, DeficitParams(), math.inf, 30_000)
+    assert found is not None and found[0] == middle[0] and found[-1].q == middle[-1].q
+    qs = [s.q for s in found]
+    r = max(float(np.linalg.norm(c)) for arm in gm.l_part(0.0, 0.0, 0.0) for c in arm)
+    assert max(math.dist(a[:2], b[:2]) + r * abs(b[2] - a[2]) for a, b in zip(qs, qs[1:])) <= GUIDE_SPACING + 1e-6
+
+
+def test_a_probe_out_of_time_or_without_a_way_finds_nothing_within_its_checks(
+    r9_take: list[Sample], monkeypatch: pytest.MonkeyPatch
+) -> None:
     scene = load_scene("lhole", {"radius": 9.0})
     assert _probe(scene, r9_take, 1, DeficitParams(), time.perf_counter() - 1.0, 30_000) == (None, 0)
+    # a failing probe searches no deficit of its own and asks no certificate: it is only a probe
+    records: list[Failure] = []
+    real = pipeline.analyze_failure
+
+    def spy(*args: Any, **kwargs: Any) -> Failure:
+        assert kwargs["samples"] is None and kwargs["deficit"] is None
+        records.append(real(*args, **kwargs))
+        return records[-1]
+
+    monkeypatch.setattr(pipeline, "analyze_failure", spy)
+    monkeypatch.setattr(pipeline, "certify", lambda *a: pytest.fail("a probe asked for a certificate"))
     blocked = load_scene("lhole", {"radius": 2.2})  # the arms are thicker than this hole
-    found, checks = _probe(blocked, r9_take, 1, DeficitParams(), math.inf, 500)
-    assert found is None and checks > 0
+    found, checks = _probe(blocked, r9_take, 1, DeficitParams(), math.inf, 200)
+    assert found is None and checks > 0 and records
 
 
 def test_a_part_that_passes_as_it_is_needs_no_erosion_and_no_wider_hole(r9_take: list[Sample]) -> None:
@@ -368,6 +458,59 @@ def test_a_part_that_passes_as_it_is_needs_no_erosion_and_no_wider_hole(r9_take:
     assert lack is not None and 0 < lack <= 0.5
     wider = opening_deficit(scene, r9_take, 1, params, largest=3.0)
     assert wider is not None and 0 < wider <= 2 * 0.5  # the width: twice the half-width's growth
+    # the given parameters rule: with 3 probes, all connecting, the third is the value (steps of a quarter cap)
+    three = replace(params, max_probes=3)
+    assert clearance_deficit(scene, r9_take, 1, three) == pytest.approx(max_erosion(scene) / 2)
+    assert opening_deficit(scene, r9_take, 1, three, largest=3.0) == pytest.approx(2 * 1.5)
+
+
+class FakeProbes:
+    """`_probe`'s stand-in: records each call; a value at or above ``threshold`` connects. Spends its budget."""
+
+    def __init__(self, threshold: float, value: Callable[[Any], float]) -> None:
+        self.threshold, self.value = threshold, value
+        self.calls: list[tuple[Any, list[Sample], int, float, int]] = []
+
+    def __call__(
+        self, scene: Any, guide: Sequence[Sample], seed: int, params: DeficitParams, end: float, checks: int
+    ) -> tuple[list[Sample] | None, int]:
+        self.calls.append((scene, list(guide), seed, end, checks))
+        x = self.value(scene)
+        return ([_sample(x, (x, 0.0, 0.0))] if x >= self.threshold else None), checks
+
+
+def test_the_erosion_probes_erode_the_part_and_spend_the_searchs_checks(
+    r9_take: list[Sample], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    fake = FakeProbes(1.0, lambda s: s.extra["loosening"]["part_erosion"])
+    monkeypatch.setattr(failure, "_probe", fake)
+    scene = load_scene("lhole", {"radius": 9.0})
+    params = DeficitParams(first_checks=300, probe_checks=100, search_checks=900)
+    deadline = time.perf_counter() + 1.0  # before the search's own wall-clock cap
+    found = clearance_deficit(scene, r9_take, 7, params, deadline=deadline)
+    (first, guide, seed, end, checks), *rest = fake.calls
+    # the part eroded by the probe's value, down to a twentieth of the arms' half thickness
+    assert first.extra["loosening"]["part_erosion"] == max_erosion(scene)
+    assert [b.half_extents[1] for b in first.part.shapes[:1]] == pytest.approx([0.05 * 2.25])
+    assert guide == r9_take and seed == 7 and end == deadline and checks == 300
+    assert [c[4] for c in rest] == [100] * len(rest) and all(c[2] == 7 for c in rest)
+    assert len(fake.calls) == 1 + (900 - 300) // 100  # stopped by the search's checks, not the count (16)
+    assert found is not None and found >= 1.0
+
+
+def test_the_opening_probes_widen_the_hole_and_spend_the_searchs_checks(
+    r9_take: list[Sample], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    fake = FakeProbes(0.5, lambda s: s.params["radius"] - 9.0)
+    monkeypatch.setattr(failure, "_probe", fake)
+    scene = load_scene("lhole", {"radius": 9.0})
+    params = DeficitParams(first_checks=300, probe_checks=100, search_checks=900)
+    deadline = time.perf_counter() + 1.0
+    wider = opening_deficit(scene, r9_take, 7, params, largest=0.8, deadline=deadline)
+    assert fake.calls[0][0].params["radius"] == pytest.approx(9.8)  # a cap below a unit is still searched
+    assert all(c[2] == 7 and c[3] == deadline for c in fake.calls) and [c[4] for c in fake.calls[:2]] == [300, 100]
+    assert len(fake.calls) <= 1 + (900 - 300) // 100
+    assert wider is not None and 2 * 0.5 <= wider <= 2 * 0.8
 
 
 def test_no_opening_is_searched_without_a_hole_parameter_or_room_in_the_wall(r9_take: list[Sample]) -> None:

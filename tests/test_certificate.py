@@ -11,10 +11,11 @@ import pytest
 import tomli_w
 
 from planner import plan_baseline
-from planner.certificate import Certificate, certify, sample_path
+from planner.certificate import Certificate, Violation, certify, coal_scene, sample_path
 from planner.report import PlanReport, Times
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
 from sim.space import displacement_bound
+from tests import geometry_model as gm
 from tests.geometry_model import path_penetration
 from tests.test_scene_file import l_outline, prism, write_obj
 
@@ -103,6 +104,51 @@ def test_a_path_through_the_wall_is_rejected_at_the_first_deep_sample_with_the_o
     before = [-25.0 + 50.0 * t_before, 14.0 * t_before, 0.0]
     assert lhole5.signed_distance(before, 0.0) >= -lhole5.scene.verified_depth
     assert cert.to_dict()["where"]["obstacle"] == "wall_top"
+    # where: between the two engines' nearest points, at the wall's left face (x = -3.5), pushed out along x
+    assert -3.5 - 1e-9 <= w.point[0] <= -3.5 + w.depth + 1e-9 and w.point[1] >= 5.0
+    assert w.normal == pytest.approx((1.0, 0.0, 0.0), abs=1e-9)
+
+
+def test_a_rejection_is_reported_in_the_reports_words_and_fields(lhole5: World) -> None:
+    cert = certify(lhole5.scene, [(-25.0, 0.0, 0.0), (25.0, 14.0, 0.0)])
+    w = cert.where
+    assert w is not None
+    assert w.describe() == (
+        f"coal finds the part in obstacle 'wall_top', {w.depth:.4g} deep, at sample {w.sample} "
+        f"(segment 0, t = {w.t:.3f}, q = [{w.q[0]:.4f}, {w.q[1]:.4f}, 0.0])"
+    )
+    assert cert.to_dict()["where"] == {
+        "sample": w.sample, "segment": 0, "t": w.t, "q": list(w.q), "obstacle": "wall_top", "depth": w.depth,
+        "point": list(w.point), "normal": list(w.normal),
+    }  # fmt: skip
+    # a depth no tried move could bound, and an empty path's distance: no number in the report
+    deep = Violation(3, 1, 0.5, (1.0, 2.0, 0.0), "wall_top", math.inf)
+    assert "in obstacle 'wall_top', more than the tolerance deep, at sample 3 (segment 1, t = 0.500" in deep.describe()
+    assert Certificate(False, -1.0, 4, where=deep).to_dict()["where"]["depth"] is None
+    empty = certify(lhole5.scene, [])
+    assert not empty.valid and empty.samples == 0 and empty.to_dict()["min_distance"] is None
+
+
+def test_the_sampling_radius_is_the_parts_in_the_plane_and_in_space() -> None:
+    planar = max(float(np.linalg.norm(c)) for arm in gm.l_part(0.0, 0.0, 0.0) for c in arm)
+    assert coal_scene(load_scene("lhole", {"radius": 5.0})).radius == pytest.approx(planar)
+    assert coal_scene(load_scene("lhole3d", {"radius": 5.0})).radius == pytest.approx(gm.part_radius_3d())
+
+
+#: A quarter turn's half about z: a cube turned 45 degrees, its corner HALF x sqrt(2) out along x.
+TURNED = (0.0, 0.0, math.sin(math.pi / 8), math.cos(math.pi / 8))
+
+
+@pytest.mark.parametrize("turned", ["obstacle", "part"])
+def test_a_turned_box_is_checked_turned(turned: str) -> None:
+    cube, probe = BoxShape((HALF, HALF, HALF), orientation=TURNED), BoxShape((0.25, 0.25, 0.25))
+    if turned == "part":
+        cube, probe = BoxShape((0.25, 0.25, 0.25)), BoxShape((HALF, HALF, HALF), orientation=TURNED)
+    scene = se3_scene(PartSpec("probe", (probe,)), (ObstacleSpec("cube", (cube,)),))
+    corner = HALF * math.sqrt(2.0)  # the turned cube's corner; the other's face is 0.25 from its centre
+    for x, valid in ((corner + 0.25 - 0.05, False), (corner + 0.25 + 0.04, True)):
+        cert = certify(scene, [at(x, 0.0, 0.0)])
+        assert cert.valid == valid and cert.min_distance == pytest.approx(x - 0.25 - corner, abs=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -131,6 +177,13 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
             assert cert.where is not None and cert.where.obstacle == "cube"
             # the depth is exact for boxes, an upper bound within a factor 2 for meshes
             assert depth - 1e-9 <= cert.where.depth <= 2.0 * depth + 1e-9
+    # deeper, a mesh pair's depth is the shortest of the doubling moves that frees it: within a factor 2
+    for depth in (0.07, 0.17):
+        cert = certify(scene, [at(touch - depth, 0.1, 0.05)])
+        assert cert.where is not None and depth - 1e-9 <= cert.where.depth <= 2.0 * depth, (depth, cert.where)
+        assert HALF - depth - 1e-6 <= cert.where.point[0] <= HALF + 1e-6  # where the faces cross
+        if part is PROBE:  # coal gives no normal between two meshes
+            assert abs(cert.where.normal[0]) == pytest.approx(1.0, abs=1e-6)
     # apart, the distance is the analytic gap
     assert certify(scene, [at(touch + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
 

@@ -196,6 +196,10 @@ def test_the_deficits_are_searched_on_the_segment_from_seed_to_seed_with_half_th
         "Segment 0 is blocked by wall_top, where your path went 1.05 deep: the part must be 0.6 thinner "
         "(0.3 off every side), or the clearance at wall_top 1.2 wider; or re-record from seed 0 through another way."
     )
+    # a segment pushed into less than a unit is searched too
+    calls.clear()
+    analyze_failure(lhole22, conn, [seeds[0], _seed(TAKE_22[1].q, 1)], _pen(TAKE_22), 1.0, samples=TAKE_22)
+    assert len(calls["clearance"][1]) == 2 and calls["opening"][4] == pytest.approx(2 * 0.55)  # samples 0-1
     # one deficit found: the advice gives that one
     monkeypatch.setattr(failure, "opening_deficit", lambda *a, **k: None)
     f = analyze_failure(lhole22, conn, seeds, _pen(TAKE_22), 1.0, samples=TAKE_22, deficit=params)
@@ -428,6 +432,49 @@ def test_a_probe_plans_its_segment_from_its_first_sample(r9_take: list[Sample]) 
     qs = [s.q for s in found]
     r = max(float(np.linalg.norm(c)) for arm in gm.l_part(0.0, 0.0, 0.0) for c in arm)
     assert max(math.dist(a[:2], b[:2]) + r * abs(b[2] - a[2]) for a, b in zip(qs, qs[1:])) <= GUIDE_SPACING + 1e-6
+
+
+class FakePlanner:
+    """`InteractivePlanner`'s stand-in: records what a probe asks of it and returns ``report``."""
+
+    def __init__(self, report: Any) -> None:
+        self.report = report
+        self.made: list[tuple[World, Any, int]] = []
+
+    def __call__(self, world: World, params: Any, *, seed: int) -> Any:
+        self.made.append((world, params, seed))
+        return self
+
+    def plan(self, samples: Sequence[Sample]) -> Any:
+        return self
+
+
+def test_a_probe_plans_within_its_budget_and_counts_only_a_verified_path_without_failure(
+    r9_take: list[Sample], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    scene = load_scene("lhole", {"radius": 9.0})
+    path = tuple(s.q for s in r9_take[::10]) + (r9_take[-1].q,)
+    ok = FakePlanner(replace_report(path_verified=True, failure=None, path=path, collision_checks=77))
+    monkeypatch.setattr(pipeline, "InteractivePlanner", ok)
+    end = time.perf_counter() + 0.5  # less than a second left: still a probe, of what is left
+    found, checks = _probe(scene, r9_take, 5, DeficitParams(probe_budget=3.0), end, 1234)
+    (world, params, seed), *_ = ok.made
+    assert found is not None and checks == 77 and seed == 5
+    assert (params.segment_checks, params.deficit, params.certify) == (1234, None, False)
+    assert 0 < params.time_budget <= 0.5
+    assert world.scene.start == r9_take[0].q and world.scene.goal == r9_take[-1].q
+    # a path with a failure, or not verified, is no success of a probe
+    for bad in (
+        replace_report(path_verified=True, failure="blocked", path=path, collision_checks=9),
+        replace_report(path_verified=False, failure=None, path=path, collision_checks=9),
+    ):
+        monkeypatch.setattr(pipeline, "InteractivePlanner", FakePlanner(bad))
+        assert _probe(scene, r9_take, 5, DeficitParams(), math.inf, 1234) == (None, 9)
+
+
+def replace_report(**fields: Any) -> Any:
+    """A stand-in for a `PlanReport` with just the fields a probe reads."""
+    return type("Report", (), fields)()
 
 
 def test_a_probe_out_of_time_or_without_a_way_finds_nothing_within_its_checks(

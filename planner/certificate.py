@@ -178,7 +178,7 @@ class CoalScene:
     def __init__(self, scene: SceneSpec) -> None:
         import coal
 
-        self.scene = scene
+        # no reference to the scene itself: the cache holds this object while the scene lives (`coal_scene`)
         self.space = scene.space
         self.part = [_piece(s) for s in scene.part.original_shapes()]
         self.obstacles: list[tuple[str, _Piece]] = [

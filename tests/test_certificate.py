@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import tomli_w
 
-from planner import plan_baseline
-from planner.certificate import Certificate, Violation, certify, coal_scene, sample_path
+from planner import certificate, plan_baseline
+from planner.certificate import CAP, Certificate, Violation, certify, coal_scene, sample_path
 from planner.report import PlanReport, Times
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
 from sim.space import displacement_bound
@@ -125,8 +127,51 @@ def test_a_rejection_is_reported_in_the_reports_words_and_fields(lhole5: World) 
     deep = Violation(3, 1, 0.5, (1.0, 2.0, 0.0), "wall_top", math.inf)
     assert "in obstacle 'wall_top', more than the tolerance deep, at sample 3 (segment 1, t = 0.500" in deep.describe()
     assert Certificate(False, -1.0, 4, where=deep).to_dict()["where"]["depth"] is None
+    before = time.perf_counter()
     empty = certify(lhole5.scene, [])
     assert not empty.valid and empty.samples == 0 and empty.to_dict()["min_distance"] is None
+    assert math.isnan(empty.min_distance) and empty.where is None
+    # the time is the check's own: within the call's
+    for path in ([], [(-25.0, 0.0, 0.0), (25.0, 14.0, 0.0)], [(-25.0, 0.0, 0.0), (-20.0, 0.0, 0.0)]):
+        before = time.perf_counter()
+        cert = certify(lhole5.scene, path)
+        assert 0.0 <= cert.seconds <= time.perf_counter() - before
+
+
+def test_an_obstacle_far_away_does_not_hide_the_one_the_path_goes_through() -> None:
+    # the far one comes first, and is skipped along the path while it cannot come within CAP
+    cube = ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),))
+    far = ObstacleSpec("far", (BoxShape((HALF, HALF, HALF), (150.0, 0.0, 0.0)),))
+    cert = certify(se3_scene(PROBE, (far, cube)), [at(-3.0, 0.0, 0.0), at(3.0, 0.0, 0.0)])
+    assert not cert.valid and cert.where is not None and cert.where.obstacle == "cube"
+    assert cert.where.q[0] == pytest.approx(-(HALF + 0.25) + cert.where.depth, abs=1e-9)
+
+
+def test_a_far_piece_of_many_is_measured_up_to_the_cap() -> None:
+    boxes = tuple(BoxShape((HALF, HALF, HALF), c) for c in row(40))  # culled by their boxes
+    scene = se3_scene(PROBE, (ObstacleSpec("row", boxes),))
+    for gap in (2.0, 3.8):
+        assert certify(scene, [at(90.0, -(HALF + 0.25 + gap), 0.0)]).min_distance == pytest.approx(gap, abs=1e-6)
+    assert certify(scene, [at(90.0, -(HALF + 0.25 + CAP + 1.0), 0.0)]).min_distance == CAP
+
+
+def test_a_mesh_given_by_its_vertices_alone_is_checked_as_their_hull() -> None:
+    corners = [(x, y, z) for x in (-HALF, HALF) for y in (-HALF, HALF) for z in (-HALF, HALF)]
+    points = MeshShape("points.obj", vertices=tuple(corners))
+    scene = se3_scene(PROBE, (ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),), original=(points,)),))
+    assert not certify(scene, [at(HALF + 0.25 - 0.05, 0.1, 0.05)]).valid
+    assert certify(scene, [at(HALF + 0.25 + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
+
+
+def test_the_coal_geometry_is_built_once_per_scene_and_goes_with_it() -> None:
+    scene = load_scene("lhole", {"radius": 6.0})
+    n = len(certificate._CACHE)
+    geo = coal_scene(scene)
+    assert coal_scene(scene) is geo and len(certificate._CACHE) == n + 1
+    assert coal_scene(load_scene("lhole", {"radius": 6.0})) is not geo  # an equal scene is another scene
+    del scene, geo
+    gc.collect()
+    assert len(certificate._CACHE) == n
 
 
 def test_the_sampling_radius_is_the_parts_in_the_plane_and_in_space() -> None:
@@ -177,6 +222,9 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
             assert cert.where is not None and cert.where.obstacle == "cube"
             # the depth is exact for boxes, an upper bound within a factor 2 for meshes
             assert depth - 1e-9 <= cert.where.depth <= 2.0 * depth + 1e-9
+            assert cert.min_distance == -cert.where.depth
+        if depth > 0:
+            assert cert.min_distance < 0  # touching: a negative distance, if only a lower bound for meshes
     # deeper, a mesh pair's depth is the shortest of the doubling moves that frees it: within a factor 2
     for depth in (0.07, 0.17):
         cert = certify(scene, [at(touch - depth, 0.1, 0.05)])

@@ -16,7 +16,8 @@ import numpy as np
 import ompl.util as ou
 import pytest
 
-from planner.ompl_setup import PLANNER_LABELS, PLANNERS, OmplContext, in_tube, planner_class, quiet_ompl
+from planner import ompl_setup
+from planner.ompl_setup import PLANNER_LABELS, PLANNERS, OmplContext, in_tube, planner_class, quiet_ompl, seed_ompl
 from sim import ParameterError, World, load_scene
 from tests import geometry_model as gm
 
@@ -24,9 +25,9 @@ from tests import geometry_model as gm
 MARGIN = 0.05
 
 
-@pytest.fixture(scope="module", params=["lhole", "lhole3d"])
+@pytest.fixture(params=["lhole", "lhole3d"])
 def ctx(request: pytest.FixtureRequest) -> Iterator[OmplContext]:
-    """A context on the radius-5 hole, planar and spatial."""
+    """A fresh context on the radius-5 hole, planar and spatial (one per test: its counts start at 0)."""
     world = World(load_scene(request.param, {"radius": 5.0}))
     with OmplContext(world) as c:
         yield c
@@ -89,9 +90,9 @@ def test_the_validity_checker_agrees_with_the_model_and_counts_its_states(ctx: O
     qs = _configs(ctx.space_name, 300, rng)
     depth = _model_depths(ctx.space_name, qs)
     far = np.abs(depth) > MARGIN
-    n0 = ctx.states_checked
+    assert ctx.states_checked == 0  # a fresh context
     verdicts = np.array([ctx.si.isValid(ctx.to_state(q)) for q in qs[far]])
-    assert ctx.states_checked - n0 == int(far.sum())
+    assert ctx.states_checked == int(far.sum())
     assert 0 < verdicts.sum() < len(verdicts)  # both verdicts occur
     assert (verdicts == (depth[far] < 0)).all()
 
@@ -101,6 +102,7 @@ def test_the_motion_validator_agrees_with_the_model_and_counts_its_motions(ctx: 
     # motions between free configurations: whether one is valid is decided between its ends
     free = [q for q in _configs(ctx.space_name, 200, rng) if _model_depths(ctx.space_name, q[None])[0] < -MARGIN]
     valid = invalid = 0
+    assert ctx.validator.motions == 0  # a fresh context
     for a, b in list(zip(free[:-1:2], free[1::2]))[:12]:
         b = a + (0.3 if len(a) == 3 else 1.0) * (b - a)  # shorter in the plane, so both verdicts occur
         if ctx.space_name == "se3":
@@ -139,6 +141,18 @@ def test_a_tube_bounds_the_search_to_its_box_and_its_radius_until_it_is_lifted(c
     b = ctx.space.getBounds()
     assert list(b.low) == list(ctx.world.scene.bounds_low) and list(b.high) == list(ctx.world.scene.bounds_high)
     assert ctx.si.isValid(ctx.to_state(outside)) and ctx.si.checkMotion(ctx.to_state(start), ctx.to_state(outside))
+
+
+def test_ompl_is_seeded_once_per_process_with_a_seed_it_takes(monkeypatch: pytest.MonkeyPatch) -> None:
+    taken: list[int] = []
+    monkeypatch.setattr(ou.RNG, "setSeed", taken.append)
+    for seeds, first in (([None, 5, 6], 5), ([0], 1), ([2**31], 1), ([2**31 + 5, 7], 5)):
+        monkeypatch.setattr(ompl_setup, "_seeded", [])  # a fresh process
+        taken.clear()
+        for s in seeds:
+            seed_ompl(s)
+        # None seeds nothing; OMPL takes seeds in [1, 2^31); later calls are skipped
+        assert taken == [first] and ompl_setup._seeded == [next(s for s in seeds if s is not None)]
 
 
 def test_in_tube_is_within_the_radius_of_some_centre_inclusive() -> None:

@@ -55,6 +55,8 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_no_path_or_no_rough_path_has_no_deviation",
             "test_the_deviation_in_3d_is_the_farthest_corner_displacement",
             "test_smoothing_shortcuts_window_by_window",
+            "test_vertices_beyond_the_limit_are_cut_by_a_valid_jump_within_it",
+            "test_a_path_within_the_limit_or_too_short_is_not_cut",
         )
     )
     + tuple(

@@ -311,3 +311,50 @@ def rp_dense(rough: Sequence[Sequence[float]], step: float = 0.05) -> list[tuple
         n = max(1, math.ceil(math.dist(a[:2], b[:2]) / step))
         out.extend(tuple(float(u + (v - u) * i / n) for u, v in zip(a, b)) for i in range(1, n + 1))
     return out  # type: ignore[return-value]
+
+
+#: The user's way in free space left of the wall: straight along y = 0.
+STRAIGHT = [(x, 0.0, 0.0) for x in np.linspace(-40.0, -22.0, 19)]
+
+
+@pytest.mark.parametrize("slack", [math.inf, 1.0])
+@pytest.mark.parametrize(
+    ("path", "kept"),
+    [
+        ([(-40.0, 0.0, 0.0), (-31.0, 8.0, 0.0), (-22.0, 0.0, 0.0)], [0, 2]),  # the only inner vertex
+        ([(-40.0, 0.0, 0.0), (-34.0, 8.0, 0.0), (-28.0, 0.0, 0.0), (-22.0, 0.0, 0.0)], [0, 2, 3]),  # the first
+        ([(-40.0, 0.0, 0.0), (-31.0, 0.0, 0.0), (-25.0, 8.0, 0.0), (-22.0, 0.0, 0.0)], [0, 1, 3]),  # the last
+        (  # a run of two
+            [
+                (-40.0, 0.0, 0.0),
+                (-37.0, 0.0, 0.0),
+                (-34.0, 8.0, 0.0),
+                (-30.0, 8.0, 0.0),
+                (-27.0, 0.0, 0.0),
+                (-22.0, 0.0, 0.0),
+            ],
+            [0, 1, 4, 5],
+        ),  # fmt: skip
+    ],
+    ids=["only", "first", "last", "run"],
+)
+def test_vertices_beyond_the_limit_are_cut_by_a_valid_jump_within_it(
+    lhole8_m: World, path: list[tuple[float, float, float]], kept: list[int], slack: float
+) -> None:
+    from planner.smoothing import cut_beyond
+
+    # by the model: 8 off the user's line is beyond the limit of 4 for every corner, the rest on it
+    assert penetration(path[0], 8.0) < 0 and path_penetration([list(q) for q in path], 8.0) < 0
+    out = cut_beyond(lhole8_m, path, RoughPath(lhole8_m, STRAIGHT), limit=4.0, slack=slack)
+    assert [tuple(float(v) for v in q) for q in out] == [path[i] for i in kept]
+    assert path_penetration([list(q) for q in out], 8.0) < 0
+
+
+def test_a_path_within_the_limit_or_too_short_is_not_cut(lhole8_m: World) -> None:
+    from planner.smoothing import cut_beyond
+
+    rough = RoughPath(lhole8_m, STRAIGHT)
+    near = [(-40.0, 0.0, 0.0), (-31.0, 3.0, 0.0), (-22.0, 0.0, 0.0)]  # 3 off: within 4
+    assert [tuple(q) for q in cut_beyond(lhole8_m, near, rough, limit=4.0)] == near
+    two = [(-40.0, 8.0, 0.0), (-22.0, 8.0, 0.0)]
+    assert [tuple(q) for q in cut_beyond(lhole8_m, two, rough, limit=4.0)] == two

@@ -57,6 +57,7 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_smoothing_shortcuts_window_by_window",
             "test_vertices_beyond_the_limit_are_cut_by_a_valid_jump_within_it",
             "test_a_path_within_the_limit_or_too_short_is_not_cut",
+            "test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis",
         )
     )
     + tuple(

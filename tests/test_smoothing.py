@@ -358,3 +358,38 @@ def test_a_path_within_the_limit_or_too_short_is_not_cut(lhole8_m: World) -> Non
     assert [tuple(q) for q in cut_beyond(lhole8_m, near, rough, limit=4.0)] == near
     two = [(-40.0, 8.0, 0.0), (-22.0, 8.0, 0.0)]
     assert [tuple(q) for q in cut_beyond(lhole8_m, two, rough, limit=4.0)] == two
+
+
+@pytest.mark.parametrize("space", ["se2", "se3"])
+def test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis(space: str) -> None:
+    from scipy.spatial.transform import Rotation
+
+    from planner.smoothing import DRAW_FRACTIONS, DRAW_TURNS, _draw_moves
+
+    rng = np.random.default_rng(9)
+    if space == "se2":
+        q, target = np.array([1.0, 2.0, 3.0]), np.array([4.0, -2.0])  # yaw 3: turns past pi wrap
+    else:
+        q = np.concatenate([[1.0, 2.0, 3.0], Rotation.random(random_state=rng).as_quat()])
+        target = np.array([4.0, -2.0, 0.5])
+    k = len(target)
+    moves = _draw_moves(space, q, target)
+    axes = [np.array([0.0, 0.0, 1.0])] if space == "se2" else [np.eye(3)[2], np.eye(3)[0], np.eye(3)[1]]
+    expected = []
+    for f in DRAW_FRACTIONS:
+        for a in DRAW_TURNS:
+            for axis in axes if a != 0.0 else axes[:1]:
+                expected.append((*(q[:k] + f * (target - q[:k])), *(a * axis)))
+    got = []
+    for m in moves:
+        if space == "se2":
+            turn = (0.0, 0.0, math.remainder(float(m[2] - q[2]), 2 * math.pi))
+            assert -math.pi <= m[2] < math.pi
+        else:  # the turn in the world frame, by an independent rotation library
+            turn = tuple((Rotation.from_quat(m[3:]) * Rotation.from_quat(q[3:]).inv()).as_rotvec())
+        got.append((*m[:k], *turn))
+
+    def rows(x: list[tuple[float, ...]]) -> list[list[float]]:
+        return sorted((np.round(np.asarray(x), 6) + 0.0).tolist())  # + 0.0: no -0.0
+
+    assert rows(got) == rows(expected)

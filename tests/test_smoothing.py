@@ -322,6 +322,7 @@ STRAIGHT = [(x, 0.0, 0.0) for x in np.linspace(-40.0, -22.0, 19)]
     ("path", "kept"),
     [
         ([(-40.0, 0.0, 0.0), (-31.0, 8.0, 0.0), (-22.0, 0.0, 0.0)], [0, 2]),  # the only inner vertex
+        ([(-40.0, 0.0, 0.0), (-31.0, 4.5, 0.0), (-22.0, 0.0, 0.0)], [0, 2]),  # just beyond
         ([(-40.0, 0.0, 0.0), (-34.0, 8.0, 0.0), (-28.0, 0.0, 0.0), (-22.0, 0.0, 0.0)], [0, 2, 3]),  # the first
         ([(-40.0, 0.0, 0.0), (-31.0, 0.0, 0.0), (-25.0, 8.0, 0.0), (-22.0, 0.0, 0.0)], [0, 1, 3]),  # the last
         (  # a run of two
@@ -336,14 +337,14 @@ STRAIGHT = [(x, 0.0, 0.0) for x in np.linspace(-40.0, -22.0, 19)]
             [0, 1, 4, 5],
         ),  # fmt: skip
     ],
-    ids=["only", "first", "last", "run"],
+    ids=["only", "just beyond", "first", "last", "run"],
 )
 def test_vertices_beyond_the_limit_are_cut_by_a_valid_jump_within_it(
     lhole8_m: World, path: list[tuple[float, float, float]], kept: list[int], slack: float
 ) -> None:
     from planner.smoothing import cut_beyond
 
-    # by the model: 8 off the user's line is beyond the limit of 4 for every corner, the rest on it
+    # by the model: 8 (4.5) off the user's line is beyond the limit of 4 for every corner, the rest on it
     assert penetration(path[0], 8.0) < 0 and path_penetration([list(q) for q in path], 8.0) < 0
     out = cut_beyond(lhole8_m, path, RoughPath(lhole8_m, STRAIGHT), limit=4.0, slack=slack)
     assert [tuple(float(v) for v in q) for q in out] == [path[i] for i in kept]

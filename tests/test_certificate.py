@@ -135,16 +135,38 @@ def test_a_rejection_is_reported_in_the_reports_words_and_fields(lhole5: World) 
     for path in ([], [(-25.0, 0.0, 0.0), (25.0, 14.0, 0.0)], [(-25.0, 0.0, 0.0), (-20.0, 0.0, 0.0)]):
         before = time.perf_counter()
         cert = certify(lhole5.scene, path)
-        assert 0.0 <= cert.seconds <= time.perf_counter() - before
+        assert 0.0 <= cert.seconds <= time.perf_counter() - before and (cert.seconds > 0.0 or not path)
+        if path:
+            assert cert.to_dict()["min_distance"] == cert.min_distance
 
 
-def test_an_obstacle_far_away_does_not_hide_the_one_the_path_goes_through() -> None:
-    # the far one comes first, and is skipped along the path while it cannot come within CAP
+@pytest.mark.parametrize("mesh", [False, True], ids=["far box", "mesh beside"])
+def test_an_obstacle_first_in_the_list_does_not_hide_the_one_the_path_goes_through(mesh: bool) -> None:
+    # first in the list: a box far away (skipped along the path while it cannot come within CAP), or a mesh
+    # 2.25 beside the path (measured at every sample, apart)
     cube = ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),))
-    far = ObstacleSpec("far", (BoxShape((HALF, HALF, HALF), (150.0, 0.0, 0.0)),))
-    cert = certify(se3_scene(PROBE, (far, cube)), [at(-3.0, 0.0, 0.0), at(3.0, 0.0, 0.0)])
+    at_ = (0.0, 3.0, 0.0) if mesh else (150.0, 0.0, 0.0)
+    original = (cubes_mesh([at_], HALF),) if mesh else ()
+    first = ObstacleSpec("first", (BoxShape((HALF, HALF, HALF), at_),), original=original)
+    cert = certify(se3_scene(PROBE, (first, cube)), [at(-3.0, 0.0, 0.0), at(3.0, 0.0, 0.0)])
     assert not cert.valid and cert.where is not None and cert.where.obstacle == "cube"
     assert cert.where.q[0] == pytest.approx(-(HALF + 0.25) + cert.where.depth, abs=1e-9)
+
+
+def test_a_path_that_ends_in_an_obstacle_is_rejected_at_its_last_vertex() -> None:
+    scene = se3_scene(PROBE, (ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),)),))
+    touch = HALF + 0.25
+    end = touch - (scene.verified_depth + 0.004)  # just deeper than allowed: only the end is
+    cert = certify(scene, [at(touch + 2.0, 0.0, 0.0), at(touch + 1.0, 0.0, 0.0), at(end, 0.0, 0.0)])
+    assert not cert.valid and cert.where is not None and cert.where.q == at(end, 0.0, 0.0)
+    assert cert.samples == len(
+        sample_path(
+            "se3",
+            [at(touch + 2.0, 0.0, 0.0), at(touch + 1.0, 0.0, 0.0), at(end, 0.0, 0.0)],
+            coal_scene(scene).radius,
+            scene.resolution,
+        )
+    )
 
 
 def test_a_far_piece_of_many_is_measured_up_to_the_cap() -> None:

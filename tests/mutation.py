@@ -55,6 +55,16 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_no_path_or_no_rough_path_has_no_deviation",
             "test_the_deviation_in_3d_is_the_farthest_corner_displacement",
             "test_smoothing_shortcuts_window_by_window",
+            "test_vertices_beyond_the_limit_are_cut_by_a_valid_jump_within_it",
+            "test_a_path_within_the_limit_or_too_short_is_not_cut",
+            "test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis",
+        )
+    )
+    + tuple(
+        f"tests/test_faithful.py::{t}"  # towards_user and cut_beyond, on hand-made paths
+        for t in (
+            "test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it",
+            "test_a_shortcut_may_not_stay_as_far_as_one_far_vertex_all_along",
         )
     ),
     "planner/seeds.py": (
@@ -120,6 +130,31 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_the_hands_drift_is_slow_and_within_the_amplitude",
             "test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_tapered_at_the_ends",
         )
+    ),
+    # the plans of r8 and r2.2 (a few seconds each) besides the unit tests: the pipeline anchors every take
+    "planner/endpoints.py": (
+        "tests/test_endpoints.py",
+        "tests/test_replan.py::test_anchor_snaps_near_ends_and_adds_far_ones",
+    ),
+    # the record and the search's parts on hand-made takes, probes planning r9; not the deficit search at r2.2
+    # (tests/test_faithful.py, a minute of planning a mutant)
+    "planner/failure.py": (
+        "tests/test_failure.py",
+        "tests/test_faithful.py::test_the_deficit_search_is_not_stopped_by_a_failure_far_below_a_success",
+        "tests/test_faithful.py::test_the_deficit_search_stops_when_its_checks_are_spent_whatever_the_clock",
+        "tests/test_pipeline.py::test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path",
+        "tests/test_endpoints.py::test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended",
+    ),
+    "planner/certificate.py": (
+        "tests/test_certificate.py",
+        "tests/test_pipeline.py::test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
+    ),
+    "planner/ompl_setup.py": (
+        "tests/test_ompl_setup.py",
+        "tests/test_connect.py",
+        "tests/test_baseline.py::test_baseline_in_process_counts_checks_and_nodes",
+        "tests/test_baseline.py::test_baseline_names_its_method_after_the_planner",
+        "tests/test_baseline.py::test_baseline_throws_error_if_timeout_is_not_positive",
     ),
     # in process only: mutmut maps a mutant to the tests that called its function in the same process
     "planner/baseline.py": tuple(

@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import tomli_w
 
-from planner import plan_baseline
-from planner.certificate import Certificate, certify, sample_path
+from planner import certificate, plan_baseline
+from planner.certificate import CAP, Certificate, Violation, certify, coal_scene, sample_path
 from planner.report import PlanReport, Times
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
 from sim.space import displacement_bound
+from tests import geometry_model as gm
 from tests.geometry_model import path_penetration
 from tests.test_scene_file import l_outline, prism, write_obj
 
@@ -103,6 +106,116 @@ def test_a_path_through_the_wall_is_rejected_at_the_first_deep_sample_with_the_o
     before = [-25.0 + 50.0 * t_before, 14.0 * t_before, 0.0]
     assert lhole5.signed_distance(before, 0.0) >= -lhole5.scene.verified_depth
     assert cert.to_dict()["where"]["obstacle"] == "wall_top"
+    # where: between the two engines' nearest points, at the wall's left face (x = -3.5), pushed out along x
+    assert -3.5 - 1e-9 <= w.point[0] <= -3.5 + w.depth + 1e-9 and w.point[1] >= 5.0
+    assert w.normal == pytest.approx((1.0, 0.0, 0.0), abs=1e-9)
+
+
+def test_a_rejection_is_reported_in_the_reports_words_and_fields(lhole5: World) -> None:
+    cert = certify(lhole5.scene, [(-25.0, 0.0, 0.0), (25.0, 14.0, 0.0)])
+    w = cert.where
+    assert w is not None
+    assert w.describe() == (
+        f"coal finds the part in obstacle 'wall_top', {w.depth:.4g} deep, at sample {w.sample} "
+        f"(segment 0, t = {w.t:.3f}, q = [{w.q[0]:.4f}, {w.q[1]:.4f}, 0.0])"
+    )
+    assert cert.to_dict()["where"] == {
+        "sample": w.sample, "segment": 0, "t": w.t, "q": list(w.q), "obstacle": "wall_top", "depth": w.depth,
+        "point": list(w.point), "normal": list(w.normal),
+    }  # fmt: skip
+    # a depth no tried move could bound, and an empty path's distance: no number in the report
+    deep = Violation(3, 1, 0.5, (1.0, 2.0, 0.0), "wall_top", math.inf)
+    assert "in obstacle 'wall_top', more than the tolerance deep, at sample 3 (segment 1, t = 0.500" in deep.describe()
+    assert Certificate(False, -1.0, 4, where=deep).to_dict()["where"]["depth"] is None
+    before = time.perf_counter()
+    empty = certify(lhole5.scene, [])
+    assert not empty.valid and empty.samples == 0 and empty.to_dict()["min_distance"] is None
+    assert math.isnan(empty.min_distance) and empty.where is None
+    # the time is the check's own: within the call's
+    for path in ([], [(-25.0, 0.0, 0.0), (25.0, 14.0, 0.0)], [(-25.0, 0.0, 0.0), (-20.0, 0.0, 0.0)]):
+        before = time.perf_counter()
+        cert = certify(lhole5.scene, path)
+        assert 0.0 <= cert.seconds <= time.perf_counter() - before and (cert.seconds > 0.0 or not path)
+        if path:
+            assert cert.to_dict()["min_distance"] == cert.min_distance
+
+
+@pytest.mark.parametrize("mesh", [False, True], ids=["far box", "mesh beside"])
+def test_an_obstacle_first_in_the_list_does_not_hide_the_one_the_path_goes_through(mesh: bool) -> None:
+    # first in the list: a box far away (skipped along the path while it cannot come within CAP), or a mesh
+    # 2.25 beside the path (measured at every sample, apart)
+    cube = ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),))
+    at_ = (0.0, 3.0, 0.0) if mesh else (150.0, 0.0, 0.0)
+    original = (cubes_mesh([at_], HALF),) if mesh else ()
+    first = ObstacleSpec("first", (BoxShape((HALF, HALF, HALF), at_),), original=original)
+    cert = certify(se3_scene(PROBE, (first, cube)), [at(-3.0, 0.0, 0.0), at(3.0, 0.0, 0.0)])
+    assert not cert.valid and cert.where is not None and cert.where.obstacle == "cube"
+    assert cert.where.q[0] == pytest.approx(-(HALF + 0.25) + cert.where.depth, abs=1e-9)
+
+
+def test_a_path_that_ends_in_an_obstacle_is_rejected_at_its_last_vertex() -> None:
+    scene = se3_scene(PROBE, (ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),)),))
+    touch = HALF + 0.25
+    end = touch - (scene.verified_depth + 0.004)  # just deeper than allowed: only the end is
+    cert = certify(scene, [at(touch + 2.0, 0.0, 0.0), at(touch + 1.0, 0.0, 0.0), at(end, 0.0, 0.0)])
+    assert not cert.valid and cert.where is not None and cert.where.q == at(end, 0.0, 0.0)
+    assert cert.samples == len(
+        sample_path(
+            "se3",
+            [at(touch + 2.0, 0.0, 0.0), at(touch + 1.0, 0.0, 0.0), at(end, 0.0, 0.0)],
+            coal_scene(scene).radius,
+            scene.resolution,
+        )
+    )
+
+
+def test_a_far_piece_of_many_is_measured_up_to_the_cap() -> None:
+    boxes = tuple(BoxShape((HALF, HALF, HALF), c) for c in row(40))  # culled by their boxes
+    scene = se3_scene(PROBE, (ObstacleSpec("row", boxes),))
+    for gap in (2.0, 3.8):
+        assert certify(scene, [at(90.0, -(HALF + 0.25 + gap), 0.0)]).min_distance == pytest.approx(gap, abs=1e-6)
+    assert certify(scene, [at(90.0, -(HALF + 0.25 + CAP + 1.0), 0.0)]).min_distance == CAP
+
+
+def test_a_mesh_given_by_its_vertices_alone_is_checked_as_their_hull() -> None:
+    corners = [(x, y, z) for x in (-HALF, HALF) for y in (-HALF, HALF) for z in (-HALF, HALF)]
+    points = MeshShape("points.obj", vertices=tuple(corners))
+    scene = se3_scene(PROBE, (ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),), original=(points,)),))
+    assert not certify(scene, [at(HALF + 0.25 - 0.05, 0.1, 0.05)]).valid
+    assert certify(scene, [at(HALF + 0.25 + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
+
+
+def test_the_coal_geometry_is_built_once_per_scene_and_goes_with_it() -> None:
+    scene = load_scene("lhole", {"radius": 6.0})
+    n = len(certificate._CACHE)
+    geo = coal_scene(scene)
+    assert coal_scene(scene) is geo and len(certificate._CACHE) == n + 1
+    assert coal_scene(load_scene("lhole", {"radius": 6.0})) is not geo  # an equal scene is another scene
+    del scene, geo
+    gc.collect()
+    assert len(certificate._CACHE) == n
+
+
+def test_the_sampling_radius_is_the_parts_in_the_plane_and_in_space() -> None:
+    planar = max(float(np.linalg.norm(c)) for arm in gm.l_part(0.0, 0.0, 0.0) for c in arm)
+    assert coal_scene(load_scene("lhole", {"radius": 5.0})).radius == pytest.approx(planar)
+    assert coal_scene(load_scene("lhole3d", {"radius": 5.0})).radius == pytest.approx(gm.part_radius_3d())
+
+
+#: A quarter turn's half about z: a cube turned 45 degrees, its corner HALF x sqrt(2) out along x.
+TURNED = (0.0, 0.0, math.sin(math.pi / 8), math.cos(math.pi / 8))
+
+
+@pytest.mark.parametrize("turned", ["obstacle", "part"])
+def test_a_turned_box_is_checked_turned(turned: str) -> None:
+    cube, probe = BoxShape((HALF, HALF, HALF), orientation=TURNED), BoxShape((0.25, 0.25, 0.25))
+    if turned == "part":
+        cube, probe = BoxShape((0.25, 0.25, 0.25)), BoxShape((HALF, HALF, HALF), orientation=TURNED)
+    scene = se3_scene(PartSpec("probe", (probe,)), (ObstacleSpec("cube", (cube,)),))
+    corner = HALF * math.sqrt(2.0)  # the turned cube's corner; the other's face is 0.25 from its centre
+    for x, valid in ((corner + 0.25 - 0.05, False), (corner + 0.25 + 0.04, True)):
+        cert = certify(scene, [at(x, 0.0, 0.0)])
+        assert cert.valid == valid and cert.min_distance == pytest.approx(x - 0.25 - corner, abs=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -131,6 +244,16 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
             assert cert.where is not None and cert.where.obstacle == "cube"
             # the depth is exact for boxes, an upper bound within a factor 2 for meshes
             assert depth - 1e-9 <= cert.where.depth <= 2.0 * depth + 1e-9
+            assert cert.min_distance == -cert.where.depth
+        if depth > 0:
+            assert cert.min_distance < 0  # touching: a negative distance, if only a lower bound for meshes
+    # deeper, a mesh pair's depth is the shortest of the doubling moves that frees it: within a factor 2
+    for depth in (0.07, 0.17):
+        cert = certify(scene, [at(touch - depth, 0.1, 0.05)])
+        assert cert.where is not None and depth - 1e-9 <= cert.where.depth <= 2.0 * depth, (depth, cert.where)
+        assert HALF - depth - 1e-6 <= cert.where.point[0] <= HALF + 1e-6  # where the faces cross
+        if part is PROBE:  # coal gives no normal between two meshes
+            assert abs(cert.where.normal[0]) == pytest.approx(1.0, abs=1e-6)
     # apart, the distance is the analytic gap
     assert certify(scene, [at(touch + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
 

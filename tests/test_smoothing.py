@@ -338,3 +338,86 @@ def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points(monkeypatch
     for cap, ok in within.items():  # the threshold query agrees with the brute force
         assert np.array_equal(ok, gap <= cap), cap
     assert 0 < within[9.0].sum() < len(near)  # the caps split the configurations
+
+
+#: The user's way in free space left of the wall: straight along y = 0.
+STRAIGHT = [(x, 0.0, 0.0) for x in np.linspace(-40.0, -22.0, 19)]
+
+
+@pytest.mark.parametrize("slack", [math.inf, 1.0])
+@pytest.mark.parametrize(
+    ("path", "kept"),
+    [
+        ([(-40.0, 0.0, 0.0), (-31.0, 8.0, 0.0), (-22.0, 0.0, 0.0)], [0, 2]),  # the only inner vertex
+        ([(-40.0, 0.0, 0.0), (-31.0, 4.5, 0.0), (-22.0, 0.0, 0.0)], [0, 2]),  # just beyond
+        ([(-40.0, 0.0, 0.0), (-34.0, 8.0, 0.0), (-28.0, 0.0, 0.0), (-22.0, 0.0, 0.0)], [0, 2, 3]),  # the first
+        ([(-40.0, 0.0, 0.0), (-31.0, 0.0, 0.0), (-25.0, 8.0, 0.0), (-22.0, 0.0, 0.0)], [0, 1, 3]),  # the last
+        (  # a run of two
+            [
+                (-40.0, 0.0, 0.0),
+                (-37.0, 0.0, 0.0),
+                (-34.0, 8.0, 0.0),
+                (-30.0, 8.0, 0.0),
+                (-27.0, 0.0, 0.0),
+                (-22.0, 0.0, 0.0),
+            ],
+            [0, 1, 4, 5],
+        ),  # fmt: skip
+    ],
+    ids=["only", "just beyond", "first", "last", "run"],
+)
+def test_vertices_beyond_the_limit_are_cut_by_a_valid_jump_within_it(
+    lhole8_m: World, path: list[tuple[float, float, float]], kept: list[int], slack: float
+) -> None:
+    from planner.smoothing import cut_beyond
+
+    # by the model: 8 (4.5) off the user's line is beyond the limit of 4 for every corner, the rest on it
+    assert penetration(path[0], 8.0) < 0 and path_penetration([list(q) for q in path], 8.0) < 0
+    out = cut_beyond(lhole8_m, path, RoughPath(lhole8_m, STRAIGHT), limit=4.0, slack=slack)
+    assert [tuple(float(v) for v in q) for q in out] == [path[i] for i in kept]
+    assert path_penetration([list(q) for q in out], 8.0) < 0
+
+
+def test_a_path_within_the_limit_or_too_short_is_not_cut(lhole8_m: World) -> None:
+    from planner.smoothing import cut_beyond
+
+    rough = RoughPath(lhole8_m, STRAIGHT)
+    near = [(-40.0, 0.0, 0.0), (-31.0, 3.0, 0.0), (-22.0, 0.0, 0.0)]  # 3 off: within 4
+    assert [tuple(q) for q in cut_beyond(lhole8_m, near, rough, limit=4.0)] == near
+    two = [(-40.0, 8.0, 0.0), (-22.0, 8.0, 0.0)]
+    assert [tuple(q) for q in cut_beyond(lhole8_m, two, rough, limit=4.0)] == two
+
+
+@pytest.mark.parametrize("space", ["se2", "se3"])
+def test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis(space: str) -> None:
+    from scipy.spatial.transform import Rotation
+
+    from planner.smoothing import DRAW_FRACTIONS, DRAW_TURNS, _draw_moves
+
+    rng = np.random.default_rng(9)
+    if space == "se2":
+        q, target = np.array([1.0, 2.0, 3.0]), np.array([4.0, -2.0])  # yaw 3: turns past pi wrap
+    else:
+        q = np.concatenate([[1.0, 2.0, 3.0], Rotation.random(random_state=rng).as_quat()])
+        target = np.array([4.0, -2.0, 0.5])
+    k = len(target)
+    moves = _draw_moves(space, q, target)
+    axes = [np.array([0.0, 0.0, 1.0])] if space == "se2" else [np.eye(3)[2], np.eye(3)[0], np.eye(3)[1]]
+    expected = []
+    for f in DRAW_FRACTIONS:
+        for a in DRAW_TURNS:
+            for axis in axes if a != 0.0 else axes[:1]:
+                expected.append((*(q[:k] + f * (target - q[:k])), *(a * axis)))
+    got = []
+    for m in moves:
+        if space == "se2":
+            turn = (0.0, 0.0, math.remainder(float(m[2] - q[2]), 2 * math.pi))
+            assert -math.pi <= m[2] < math.pi
+        else:  # the turn in the world frame, by an independent rotation library
+            turn = tuple((Rotation.from_quat(m[3:]) * Rotation.from_quat(q[3:]).inv()).as_rotvec())
+        got.append((*m[:k], *turn))
+
+    def rows(x: list[tuple[float, ...]]) -> list[list[float]]:
+        return sorted((np.round(np.asarray(x), 6) + 0.0).tolist())  # + 0.0: no -0.0
+
+    assert rows(got) == rows(expected)

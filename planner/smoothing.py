@@ -28,6 +28,7 @@ from sim import PartSpec, World
 from sim.space import (
     ConfigLike,
     axis_angle_quaternion,
+    config_dim,
     displacement_bounds,
     interpolate_many,
     place_points,
@@ -45,7 +46,7 @@ def _densify(world: World, path: Sequence[ConfigLike], step: float) -> np.ndarra
 
 def _densify_counts(world: World, path: Sequence[ConfigLike], step: float) -> tuple[np.ndarray, np.ndarray]:
     """`_densify`, and how many configurations each motion adds after its start (len(path) - 1)."""
-    q = np.asarray(path, dtype=np.float64).reshape(len(path), -1)
+    q = np.asarray(path, dtype=np.float64).reshape(len(path), config_dim(world.space))
     bound = displacement_bounds(world.space, q[:-1], q[1:], world.part_radius)  # `World.distance_bound`
     counts = np.maximum(1, np.ceil(bound / step)).astype(np.int64)
     seg = np.repeat(np.arange(len(counts)), counts)
@@ -183,7 +184,7 @@ class RoughPath:
     def origin_profile(self, path: Sequence[ConfigLike]) -> OriginProfile:
         """The origin distance along ``path`` (every ``step`` of part travel), for pointwise comparisons."""
         dense, counts = _densify_counts(self.world, path, self.step)
-        q = np.asarray(path, dtype=np.float64).reshape(len(path), -1)
+        q = np.asarray(path, dtype=np.float64).reshape(len(path), config_dim(self.world.space))
         travel = displacement_bounds(self.world.space, q[:-1], q[1:], self.world.part_radius)
         cum = np.concatenate([[0.0], np.cumsum(np.repeat(travel / counts, counts))])
         return OriginProfile(cum, self.origin_distances(dense), np.concatenate([[0], np.cumsum(counts)]))
@@ -225,6 +226,7 @@ class RoughPath:
         _, near = self._tree.query(keys, k=m, p=np.inf)
         near = np.asarray(near).reshape(n, m)
         best = self._pair_sq(rot, pos, np.repeat(np.arange(n), m), near.reshape(-1)).reshape(n, m).min(axis=1)
+        best = np.maximum(best, 0.0)
         balls = self._tree.query_ball_point(keys, np.sqrt(best) * (1.0 + 1e-9) + 1e-12, p=np.inf, return_sorted=False)
         sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=n)
         if sizes.sum():

@@ -189,10 +189,15 @@ def _rows(x: NDArray[np.float64]) -> NDArray[np.void]:
 
 
 def _points(tri: Tris) -> NDArray[np.float64]:
-    """The distinct corners of triangles (in no particular order)."""
+    """The distinct corners of triangles, sorted by (x, y, z): ``np.unique(axis=0)``, bit for bit, faster.
+
+    The order matters: the hulls' facets, and so the probes and the cuts, follow it.
+    """
     x = tri.reshape(-1, 3)
-    _, first = np.unique(_rows(x), return_index=True)
-    return np.asarray(x[np.sort(first)])
+    if not len(x):
+        return np.asarray(x)
+    xs = x[np.lexsort(x.T[::-1])]
+    return np.asarray(xs[np.r_[True, np.any(xs[1:] != xs[:-1], axis=1)]])
 
 
 def _lex_less(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool_]:

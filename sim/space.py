@@ -140,6 +140,8 @@ def interpolate(space: str, q_a: ConfigLike, q_b: ConfigLike, t: float) -> Vec:
     # `slerp` and `normalize_config` in plain floats: this runs at every step of every motion check
     a = [float(v) for v in q_a]
     b = [float(v) for v in q_b]
+    if len(a) != 7 or len(b) != 7:
+        raise SceneError(f"an se3 configuration has 7 numbers, got {len(a)} and {len(b)}")
     qa, qb = a[3:7], b[3:7]
     d = qa[0] * qb[0] + qa[1] * qb[1] + qa[2] * qb[2] + qa[3] * qb[3]
     if d < 0.0:

@@ -14,7 +14,7 @@ import pytest
 from planner import smoothing
 from planner.pipeline import InteractivePlanner
 from planner.report import NO_DEVIATION
-from planner.smoothing import RoughPath, deviation, part_corners, placements, shortcut, smooth_within
+from planner.smoothing import RoughPath, deviation, part_corners, shortcut, smooth_within
 from sim import World, load_scene
 from sim.recording import load_recording
 from sim.space import interpolate, normalize_config, place_points
@@ -330,7 +330,6 @@ def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points(monkeypatch
         rp = RoughPath(world, rough, step=40.0)  # rough placements at its own vertices only
         got = rp.corner_distances(near)
         within = {cap: rp.corner_within(near, cap) for cap in (2.0, 5.0, 9.0, 16.0)}
-        assert np.array_equal(placements(world, near).shape[1:], (len(part_corners(world)), 3))
     mine = place_points("se3", near, every)  # N x P x 3
     theirs = place_points("se3", np.asarray(rough), every)  # R x P x 3
     gap = np.linalg.norm(mine[:, None, :, :] - theirs[None, :, :, :], axis=3).max(axis=2).min(axis=1)

@@ -227,11 +227,8 @@ class RoughPath:
         near = np.asarray(near).reshape(n, m)
         best = self._pair_sq(rot, pos, np.repeat(np.arange(n), m), near.reshape(-1)).reshape(n, m).min(axis=1)
         best = np.maximum(best, 0.0)
-        balls = self._tree.query_ball_point(keys, np.sqrt(best) * (1.0 + 1e-9) + 1e-12, p=np.inf, return_sorted=False)
-        sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=n)
-        if sizes.sum():
-            i = np.repeat(np.arange(n), sizes)
-            j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+        i, j = self._ball_pairs(keys, np.sqrt(best))
+        if len(i):
             np.minimum.at(best, i, self._pair_sq(rot, pos, i, j))
         return np.asarray(np.sqrt(np.maximum(best, 0.0)))
 
@@ -245,16 +242,23 @@ class RoughPath:
         if self._tree is None or n == 0:
             return np.zeros(n, dtype=bool)
         keys = placements(self.world, configs, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
-        balls = self._tree.query_ball_point(keys, cap * (1.0 + 1e-9) + 1e-12, p=np.inf, return_sorted=False)
-        sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=n)
+        i, j = self._ball_pairs(keys, cap)
         out = np.zeros(n, dtype=bool)
-        if sizes.sum():
+        if len(i):
             rot, pos = poses(self.world.space, configs)
-            i = np.repeat(np.arange(n), sizes)
-            j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
             close = np.sqrt(np.maximum(self._pair_sq(rot, pos, i, j), 0.0)) <= cap
             out[i[close]] = True
         return out
+
+    def _ball_pairs(self, keys: np.ndarray, radius: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(query, rough placement) index pairs within ``radius`` of each key by the probe corners' bound."""
+        assert self._tree is not None
+        balls = self._tree.query_ball_point(keys, radius * (1.0 + 1e-9) + 1e-12, p=np.inf, return_sorted=False)
+        sizes = np.fromiter((len(b) for b in balls), dtype=np.int64, count=len(keys))
+        if not sizes.sum():
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+        return np.repeat(np.arange(len(keys)), sizes), j
 
     def _every_pair(self, dense: np.ndarray, block: int = 2_000_000) -> np.ndarray:
         """`_corner_distances` by every pair and corner: faster than pruning when the part has few corners."""

@@ -180,12 +180,17 @@ def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]
 class RayParity:
     """Ray parity against a triangle soup along one direction, testing only triangles a ray can reach.
 
-    The triangles are boxed in a frame whose third axis is the ray; a batch
-    of points is split into columns along the ray, and each column is tested
-    against the triangles whose boxes overlap it and lie ahead of it.
-    Moller-Trumbore per point and triangle; a point counts as inside when its
-    ray crosses the surface an odd number of times (windings are not read).
+    The triangles are boxed in a frame whose third axis is the ray, and the
+    boxes are binned in a grid across the ray: a point is tested only
+    against the triangles of its cell whose boxes hold it and reach past it
+    along the ray. Moller-Trumbore per point and triangle; a point counts
+    as inside when its ray crosses the surface an odd number of times
+    (windings are not read). Batches of any size cost about the same per
+    point: the few probes of a slicer's part as much as a Monte Carlo cloud.
     """
+
+    #: At most this many (triangle, cell) entries in the grid.
+    MAX_ENTRIES = 2_000_000
 
     def __init__(self, tri: NDArray[np.float64], direction: Sequence[float]) -> None:
         d = np.asarray(direction, dtype=np.float64)
@@ -193,6 +198,7 @@ class RayParity:
         u = np.cross(d, (1.0, 0.0, 0.0) if abs(d[0]) < 0.9 else (0.0, 1.0, 0.0))
         u /= np.linalg.norm(u)
         self.frame = np.array([u, np.cross(d, u), d])  # rows: u, v, the ray
+        tri = np.asarray(tri, dtype=np.float64).reshape(-1, 3, 3)
         local = tri @ self.frame.T
         size = float(np.max(np.ptp(tri.reshape(-1, 3), axis=0))) if len(tri) else 1.0
         slack = 1e-9 * max(size, 1e-300)
@@ -202,48 +208,70 @@ class RayParity:
         self.e2 = tri[:, 2] - tri[:, 0]
         self.pv = np.cross(d, self.e2)
         det = np.einsum("ij,ij->i", self.e1, self.pv)
-        self.ok = np.abs(det) > 1e-300
-        self.inv = np.where(self.ok, 1.0 / np.where(self.ok, det, 1.0), 0.0)
+        ok = np.abs(det) > 1e-300
+        self.inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
         self.d = d
+        self._grid(np.flatnonzero(ok))
 
-    def odd(self, points: NDArray[np.float64], *, column: int = 128) -> NDArray[np.bool_]:
+    def _grid(self, live: NDArray[np.int64]) -> None:
+        """Bin the boxes of the triangles a ray can hit (``live``) in a grid across the ray."""
+        lo, hi = self.lo[live, :2], self.hi[live, :2]
+        self.g0 = lo.min(axis=0) if len(live) else np.zeros(2)
+        span = (hi.max(axis=0) - self.g0) if len(live) else np.ones(2)
+        g = int(min(256, max(1, round(2.0 * math.sqrt(len(live))))))
+        while True:
+            self.cell = np.maximum(span, 1e-300) / g
+            c0 = np.minimum((lo - self.g0) // self.cell, g - 1).astype(np.int64)
+            c1 = np.minimum((hi - self.g0) // self.cell, g - 1).astype(np.int64)
+            n = (c1 - c0 + 1).prod(axis=1)
+            if g == 1 or int(n.sum()) <= self.MAX_ENTRIES:
+                break
+            g = max(1, g // 2)
+        self.g = g
+        total = int(n.sum())
+        owner = np.repeat(np.arange(len(live)), n)
+        k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)  # the entry's rank within its triangle's cells
+        w = (c1 - c0 + 1)[owner, 1]
+        cells = (c0[owner, 0] + k // w) * g + c0[owner, 1] + k % w
+        order = np.argsort(cells, kind="stable")
+        self.entries = live[owner[order]]
+        self.start = np.searchsorted(cells[order], np.arange(g * g + 1))
+
+    def odd(self, points: NDArray[np.float64], *, chunk: int = 20_000) -> NDArray[np.bool_]:
         """Whether each point's ray crosses the surface an odd number of times."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         out = np.zeros(len(points), dtype=bool)
-        if not len(points) or not len(self.a):
+        if not len(points) or not len(self.entries):
             return out
-        local = points @ self.frame.T
-        g = int(min(32, max(1, round(math.sqrt(len(points) / column)))))
-        lo, hi = local[:, :2].min(axis=0), local[:, :2].max(axis=0)
-        cell = np.minimum((g * (local[:, :2] - lo) / np.maximum(hi - lo, 1e-300)).astype(np.int64), g - 1)
-        key = cell[:, 0] * g + cell[:, 1]
-        order = np.argsort(key, kind="stable")
-        bounds = np.flatnonzero(np.diff(key[order])) + 1
-        for idx in np.split(order, bounds):
-            out[idx] = self._odd(points[idx], local[idx])
+        for s in range(0, len(points), chunk):
+            out[s : s + chunk] = self._odd(points[s : s + chunk])
         return out
 
-    def _odd(self, points: NDArray[np.float64], local: NDArray[np.float64], chunk: int = 256) -> NDArray[np.bool_]:
-        plo, phi = local.min(axis=0), local.max(axis=0)
-        near = (
-            self.ok
-            & (self.hi[:, 0] >= plo[0])
-            & (self.lo[:, 0] <= phi[0])
-            & (self.hi[:, 1] >= plo[1])
-            & (self.lo[:, 1] <= phi[1])
-            & (self.hi[:, 2] >= plo[2])
+    def _odd(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        local = points @ self.frame.T
+        c = np.floor((local[:, :2] - self.g0) / self.cell)
+        held = np.all((c >= 0) & (c < self.g), axis=1)
+        cell = np.where(held, c[:, 0] * self.g + c[:, 1], 0).astype(np.int64)
+        first, count = self.start[cell], np.where(held, self.start[cell + 1] - self.start[cell], 0)
+        p = np.repeat(np.arange(len(points)), count)
+        t = self.entries[np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))]
+        lp = local[p]
+        reach = (
+            (self.hi[t, 2] >= lp[:, 2])
+            & (self.lo[t, 0] <= lp[:, 0])
+            & (self.hi[t, 0] >= lp[:, 0])
+            & (self.lo[t, 1] <= lp[:, 1])
+            & (self.hi[t, 1] >= lp[:, 1])
         )
-        i = np.flatnonzero(near)
-        a, e1, e2, pv, inv = self.a[i], self.e1[i], self.e2[i], self.pv[i], self.inv[i]
-        out = np.empty(len(points), dtype=bool)
-        for s in range(0, len(points), chunk):
-            sv = points[s : s + chunk][:, None, :] - a[None, :, :]
-            u = np.einsum("pfk,fk->pf", sv, pv) * inv
-            q = cross(sv, e1[None, :, :])
-            w = (q @ self.d) * inv
-            t = np.einsum("fk,pfk->pf", e2, q) * inv
-            hits = (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
-            out[s : s + chunk] = hits.sum(axis=1) % 2 == 1
-        return out
+        p, t = p[reach], t[reach]
+        sv = points[p] - self.a[t]
+        inv = self.inv[t]
+        u = np.einsum("ij,ij->i", sv, self.pv[t]) * inv
+        q = cross(sv, self.e1[t])
+        w = (q @ self.d) * inv
+        h = np.einsum("ij,ij->i", self.e2[t], q) * inv
+        hits = (u >= 0) & (w >= 0) & (u + w <= 1) & (h > 0)
+        return np.asarray(np.bincount(p[hits], minlength=len(points)) % 2 == 1)
 
 
 #: Oblique ray directions for a majority-of-three inside test: they rarely graze an edge of an axis-aligned mesh.

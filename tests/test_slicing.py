@@ -164,10 +164,10 @@ def washer(n: int = 64, r_in: float = 6.0, r_out: float = 10.0, h: float = 1.0) 
 
 def test_a_thick_arc_cut_top_and_bottom_stays_one_part() -> None:
     """Its inner wall lies beyond the outer wall's chord: two hulls apart, one solid between them."""
-    from sim.slicing import _components, _Probe, clip
+    from sim.slicing import Surface, _components, _points, _Probe, clip
 
     mesh = washer()
-    tri = mesh.vertices[mesh.faces]
+    tri = Surface.of(mesh.vertices[mesh.faces])
     for n, d in (
         ((0.0, 0.0, 1.0), -0.5),
         ((0.0, 0.0, -1.0), -0.5),
@@ -181,7 +181,7 @@ def test_a_thick_arc_cut_top_and_bottom_stays_one_part() -> None:
     assert probe.inside(middle).all()
     from sim.mesh import convex_hull
 
-    hulls = [convex_hull(TriMesh(np.unique(p.reshape(-1, 3), axis=0), np.zeros((0, 3), np.int64))) for p in parts]
+    hulls = [convex_hull(TriMesh(_points(p), np.zeros((0, 3), np.int64))) for p in parts]
     assert inside_any(tuple(hulls), middle).all()
 
 
@@ -215,3 +215,56 @@ def test_a_hollow_part_keeps_its_cavity_and_a_sunk_body_stays_solid(tmp_path: Pa
     assert sunk.repair.nested_components == 0 and len(sunk.repair.components) == 2
     pieces = tuple(p for d in sunk.decompositions for p in d.pieces)
     assert inside_any(pieces, np.array([[0.0, 0.0, 0.0], [2.0, 2.0, 2.0]])).all()
+
+
+@pytest.mark.parametrize("count", [1, 8, 300, 25_000])
+def test_ray_parity_agrees_with_the_analytic_torus_for_batches_of_any_size(count: int) -> None:
+    """Inside the true torus or outside it, clear of the tessellation's chords: ray parity says the same.
+
+    The batch sizes span one point (a probe) to more than a chunk of the
+    grid's pair expansion; points outside the triangles' shadow across the
+    ray, and points beyond the surface along it, must come out outside.
+    """
+    from sim.mesh import RAYS, ParityVote, RayParity
+
+    mesh = torus()
+    tri = mesh.vertices[mesh.faces]
+    rng = np.random.default_rng(count)
+    pts = rng.uniform((-15.0, -15.0, -4.0), (15.0, 15.0, 4.0), size=(4 * count + 50, 3))
+    d = torus_distance(pts)
+    pts, d = pts[np.abs(d) > 0.15], d[np.abs(d) > 0.15]  # the chords' sagitta is under 0.1
+    pts, d = pts[:count], d[:count]
+    for ray in RAYS:
+        got = RayParity(tri, ray).odd(pts, chunk=10_000)
+        assert np.array_equal(got, d < 0), ray
+    assert np.array_equal(ParityVote(tri).inside(pts), d < 0)
+
+
+def test_a_surface_cut_many_times_keeps_one_polygon_per_triangle() -> None:
+    """Long thin triangles cut across a dozen times: each part holds at most the triangles it started from.
+
+    With the clipped quads split into triangles, every later cut would cut
+    their diagonals too, and the parts would hold many times the mesh's
+    triangles (a slicer's part of bugtrap's wall grew from 1,554 to 14,357).
+    """
+    from sim.slicing import Surface, _points, clip
+
+    n = 32
+    ang = 2.0 * math.pi * np.arange(n) / n
+    ring = np.column_stack([np.cos(ang), np.sin(ang)])
+    verts = np.vstack([np.column_stack([ring, np.full(n, z)]) for z in (0.0, 10.0)])
+    faces = [(i, (i + 1) % n, n + i) for i in range(n)] + [((i + 1) % n, n + (i + 1) % n, n + i) for i in range(n)]
+    surf = Surface.of(verts[np.array(faces)])
+    for k, z in enumerate(np.linspace(9.5, 0.5, 12)):
+        tilt = np.array([0.05 * math.cos(k), 0.05 * math.sin(k), 1.0])
+        above, below = clip(surf, tilt / np.linalg.norm(tilt), z / np.linalg.norm(tilt), 1e-9)
+        assert len(above.poly) + len(below.poly) <= 2 * len(faces)
+        assert (below.size >= 3).all() and len(below.poly) <= len(faces)
+        # the wall above the plane is cut off: every vertex kept lies below it
+        assert np.all(_points(below) @ tilt / np.linalg.norm(tilt) <= z / np.linalg.norm(tilt) + 1e-9)
+        surf = below
+    # the last band is the wall between z ~ 0 and ~0.5: its polygons' area is its height times the perimeter
+    fan = surf.fan()
+    area = 0.5 * np.linalg.norm(np.cross(fan[:, 1] - fan[:, 0], fan[:, 2] - fan[:, 0]), axis=1).sum()
+    perimeter = n * 2.0 * math.sin(math.pi / n)
+    assert area == pytest.approx(0.5 * perimeter, rel=0.02)

@@ -44,6 +44,64 @@ Plane = tuple[tuple[float, float, float], float]  # the half-space n.x >= d
 
 
 @dataclass(frozen=True)
+class Surface:
+    """A surface clipped to a cell: convex polygons, and loose points (the cell's corners inside the solid).
+
+    Each polygon is what is left of one of the mesh's triangles, kept whole:
+    a triangle cut into a quad and cut again stays one polygon, where a
+    quad split into two triangles would be cut along its diagonal too, and
+    a part cut a dozen times across long thin triangles would hold ten times
+    the triangles the mesh had.
+
+    Attributes:
+        poly: (m, k, 3) the polygons' vertices in order, each padded to ``k``
+            by repeating its last vertex.
+        size: (m,) each polygon's number of vertices (at least 3).
+        corners: (c, 3) loose points, carried with the surface into hulls.
+    """
+
+    poly: NDArray[np.float64]
+    size: NDArray[np.int64]
+    corners: NDArray[np.float64]
+
+    @staticmethod
+    def of(tri: Tris, corners: NDArray[np.float64] | None = None) -> Surface:
+        """A surface of triangles (and loose points)."""
+        tri = np.asarray(tri, dtype=np.float64).reshape(-1, 3, 3)
+        return Surface(tri, np.full(len(tri), 3, dtype=np.int64), np.zeros((0, 3)) if corners is None else corners)
+
+    def __len__(self) -> int:
+        return len(self.poly) + len(self.corners)
+
+    def take(self, which: NDArray[np.bool_] | NDArray[np.int64], corners: NDArray[np.float64] | None = None) -> Surface:
+        """Some of the polygons, with the given loose points (default none)."""
+        poly, size = self.poly[which], self.size[which]
+        k = int(size.max()) if len(size) else 3
+        return Surface(poly[:, :k], size, np.zeros((0, 3)) if corners is None else corners)
+
+    def with_corners(self, corners: NDArray[np.float64]) -> Surface:
+        """The surface with more loose points."""
+        return Surface(self.poly, self.size, np.concatenate([self.corners, corners]))
+
+    def fan(self) -> Tris:
+        """The polygons as triangles (a fan from each one's first vertex)."""
+        k = self.poly.shape[1]
+        if not len(self.poly) or k < 3:
+            return np.zeros((0, 3, 3))
+        i = np.arange(1, k - 1)
+        real = i[None, :] < (self.size[:, None] - 1)  # fan triangles (0, i, i + 1) with i + 1 < size
+        tri = np.stack(
+            [np.broadcast_to(self.poly[:, :1], (len(self.poly), k - 2, 3)), self.poly[:, 1:-1], self.poly[:, 2:]],
+            axis=2,
+        )
+        return np.asarray(tri[real])
+
+    def vertices(self) -> NDArray[np.float64]:
+        """Every vertex, repeats and padding included, and the loose points."""
+        return np.concatenate([self.poly.reshape(-1, 3), self.corners])
+
+
+@dataclass(frozen=True)
 class SliceResult:
     """An approximate convex decomposition by plane slicing.
 
@@ -61,21 +119,12 @@ class SliceResult:
 
 @dataclass(frozen=True)
 class _Part:
-    """A part: its clipped surface, the corners of its cell inside the solid, the cuts bounding it.
+    """A part: its clipped surface, with the corners of its cell inside the solid, and the cuts bounding it."""
 
-    ``tri`` holds the corners as triangles of three equal vertices, so that
-    clipping and hulls carry them with the surface.
-    """
-
-    tri: Tris
+    tri: Surface
     depth: float
     deepest: NDArray[np.float64]
     planes: tuple[Plane, ...] = ()
-
-
-def _degenerate(tri: Tris) -> NDArray[np.bool_]:
-    """Which triangles are corners (three equal vertices)."""
-    return np.asarray(np.all(tri[:, 0] == tri[:, 1], axis=1) & np.all(tri[:, 0] == tri[:, 2], axis=1))
 
 
 def _corners(planes: tuple[Plane, ...], eps: float) -> NDArray[np.float64]:
@@ -115,7 +164,7 @@ class _Probe:
         tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
         self.inside = ParityVote(tri).inside
 
-    def part(self, tri: Tris, planes: tuple[Plane, ...] = ()) -> _Part | None:
+    def part(self, tri: Surface, planes: tuple[Plane, ...] = ()) -> _Part | None:
         """A part with its depth (0 when at most ``self.depth``) and deepest point; None when it is flat.
 
         Only probes that may lie deeper than the limit are measured: the
@@ -131,7 +180,7 @@ class _Probe:
         if hull.volume <= 0.0:
             return None
         probe = np.vstack([pts[hull.simplices].mean(axis=1), self._in_hull(pts, hull.equations)])
-        face = tri[~_degenerate(tri)]
+        face = tri.fan()
         if not len(face):
             return None
         upper, _ = cKDTree(np.vstack([face.reshape(-1, 3), face.mean(axis=1)])).query(probe)
@@ -150,7 +199,7 @@ class _Probe:
             start, batch = start + batch, 4 * batch
         return _Part(tri, 0.0, pts[0], planes)
 
-    def covers(self, whole: Tris, parts: list[Tris]) -> bool:
+    def covers(self, whole: Surface, parts: list[Surface]) -> bool:
         """Whether the parts' hulls hold every sampled point of the solid in the hull of ``whole``."""
         pts = _points(whole)
         eq = _equations(pts)
@@ -188,12 +237,12 @@ def _rows(x: NDArray[np.float64]) -> NDArray[np.void]:
     return x.view(np.dtype((np.void, 8 * x.shape[1]))).ravel()
 
 
-def _points(tri: Tris) -> NDArray[np.float64]:
-    """The distinct corners of triangles, sorted by (x, y, z): ``np.unique(axis=0)``, bit for bit, faster.
+def _points(tri: Surface) -> NDArray[np.float64]:
+    """The distinct vertices of a surface, sorted by (x, y, z): ``np.unique(axis=0)``, bit for bit, faster.
 
     The order matters: the hulls' facets, and so the probes and the cuts, follow it.
     """
-    x = tri.reshape(-1, 3)
+    x = tri.vertices()
     if not len(x):
         return np.asarray(x)
     xs = x[np.lexsort(x.T[::-1])]
@@ -208,21 +257,23 @@ def _lex_less(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.bool
     )
 
 
-def _keep(tri: Tris, s: NDArray[np.float64], eps: float) -> Tris:
-    """The parts of crossing triangles where ``s >= -eps`` (Sutherland-Hodgman), as triangles.
+def _keep(poly: NDArray[np.float64], size: NDArray[np.int64], s: NDArray[np.float64], eps: float) -> Surface:
+    """The parts of crossing polygons where ``s >= -eps`` (Sutherland-Hodgman), each one convex polygon.
 
     The crossing point of an edge is computed from its endpoints in a fixed
-    order, so two triangles sharing the edge get the very same point.
+    order, so two polygons sharing the edge get the very same point.
     """
-    k = len(tri)
-    pts = np.empty((k, 6, 3))
-    ok = np.zeros((k, 6), dtype=bool)
-    for i in range(3):
-        j = (i + 1) % 3
-        p, q, sp, sq = tri[:, i], tri[:, j], s[:, i], s[:, j]
+    m, k = poly.shape[:2]
+    pts = np.empty((m, 2 * k, 3))
+    ok = np.zeros((m, 2 * k), dtype=bool)
+    rows = np.arange(m)
+    for i in range(k):
+        j = np.where(i + 1 < size, i + 1, 0)  # the edge from vertex i to the next, the last one closing the polygon
+        real = i < size
+        p, q, sp, sq = poly[:, i], poly[rows, j], s[:, i], s[rows, j]
         pts[:, 2 * i] = p
-        ok[:, 2 * i] = sp >= -eps
-        strict = ((sp > eps) & (sq < -eps)) | ((sp < -eps) & (sq > eps))
+        ok[:, 2 * i] = real & (sp >= -eps)
+        strict = real & (((sp > eps) & (sq < -eps)) | ((sp < -eps) & (sq > eps)))
         swap = _lex_less(q, p)
         a = np.where(swap[:, None], q, p)
         b = np.where(swap[:, None], p, q)
@@ -234,23 +285,40 @@ def _keep(tri: Tris, s: NDArray[np.float64], eps: float) -> Tris:
     order = np.argsort(~ok, axis=1, kind="stable")
     pts = np.take_along_axis(pts, order[:, :, None], axis=1)
     count = ok.sum(axis=1)
-    quads = pts[count == 4]
-    return np.concatenate([pts[count >= 3][:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    width = int(count.max()) if m else 3
+    pad = np.minimum(np.arange(width)[None, :], count[:, None] - 1)  # past its last vertex, a polygon repeats it
+    return Surface(np.take_along_axis(pts, pad[:, :, None], axis=1), count.astype(np.int64), np.zeros((0, 3)))
 
 
-def clip(tri: Tris, normal: NDArray[np.float64], offset: float, eps: float) -> tuple[Tris, Tris]:
-    """The triangles' parts in front of (``n.x >= d``) and behind the plane; ones in it go to both."""
-    s = tri @ normal - offset
-    pos = (s > eps).any(axis=1)
-    neg = (s < -eps).any(axis=1)
+def _joined(a: Surface, b: Surface) -> Surface:
+    """Two surfaces' polygons (padded to the wider) and loose points together."""
+    k = max(a.poly.shape[1], b.poly.shape[1])
+
+    def widen(x: Surface) -> NDArray[np.float64]:
+        if x.poly.shape[1] == k:
+            return x.poly
+        pad = np.minimum(np.arange(k)[None, :], x.size[:, None] - 1)
+        return np.take_along_axis(x.poly, pad[:, :, None], axis=1)
+
+    return Surface(
+        np.concatenate([widen(a), widen(b)]), np.concatenate([a.size, b.size]), np.concatenate([a.corners, b.corners])
+    )
+
+
+def clip(tri: Surface, normal: NDArray[np.float64], offset: float, eps: float) -> tuple[Surface, Surface]:
+    """The surface's parts in front of (``n.x >= d``) and behind the plane; polygons and points in it go to both."""
+    s = tri.poly @ normal - offset  # a polygon's padding repeats its last vertex, and so its sign
+    pos = np.asarray((s > eps).any(axis=1))
+    neg = np.asarray((s < -eps).any(axis=1))
     cross = pos & neg
-    c, sc = tri[cross], s[cross]
-    front = np.concatenate([tri[~neg], _keep(c, sc, eps)])
-    back = np.concatenate([tri[~pos], _keep(c, -sc, eps)])
+    c, sc, size = tri.poly[cross], s[cross], tri.size[cross]
+    sq = tri.corners @ normal - offset
+    front = _joined(tri.take(~neg, tri.corners[sq >= -eps]), _keep(c, size, sc, eps))
+    back = _joined(tri.take(~pos, tri.corners[sq <= eps]), _keep(c, size, -sc, eps))
     return front, back
 
 
-def _components(tri: Tris, probe: _Probe, quantum: float, gap: float) -> list[Tris]:
+def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list[Surface]:
     """``tri`` split into parts that come no closer than ``gap`` and whose hulls lie that far apart.
 
     A cut can leave one side in pieces (a ring cut across: two arcs), and
@@ -262,29 +330,31 @@ def _components(tri: Tris, probe: _Probe, quantum: float, gap: float) -> list[Tr
     split is kept only when the parts' hulls cover the solid between them
     (`_Probe.covers`); else the side stays one part, for a later cut.
     """
-    corner = _degenerate(tri)
-    if corner.any():
-        corners, tri = tri[corner], tri[~corner]
+    if len(tri.corners):
+        corners, tri = tri.corners, tri.take(np.ones(len(tri.poly), dtype=bool))
         if not len(tri):
             return []
         groups = _components(tri, probe, quantum, gap)
         if len(groups) == 1:
-            return [np.concatenate([groups[0], corners])]
-        trees = [cKDTree(g.reshape(-1, 3)) for g in groups]
-        near = np.argmin(np.column_stack([t.query(corners[:, 0])[0] for t in trees]), axis=1)
-        return [np.concatenate([g, corners[near == k]]) for k, g in enumerate(groups)]
-    m = len(tri)
-    snapped = np.round(tri.reshape(-1, 3) / quantum) + 0.0  # + 0.0: no -0.0 beside 0.0
+            return [groups[0].with_corners(corners)]
+        trees = [cKDTree(g.vertices()) for g in groups]
+        near = np.argmin(np.column_stack([t.query(corners)[0] for t in trees]), axis=1)
+        return [g.with_corners(corners[near == k]) for k, g in enumerate(groups)]
+    m, k = tri.poly.shape[:2]
+    if not m:
+        return []
+    # a polygon's padding repeats its last vertex: it joins nothing that vertex does not
+    snapped = np.round(tri.poly.reshape(-1, 3) / quantum) + 0.0  # + 0.0: no -0.0 beside 0.0
     _, first, inv = np.unique(_rows(snapped), return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     nv = len(first)
     near = cKDTree(snapped[first] * quantum).query_pairs(gap, output_type="ndarray")  # across a crack
-    rows = np.concatenate([np.repeat(np.arange(m), 3), m + near[:, 0]])
+    rows = np.concatenate([np.repeat(np.arange(m), k), m + near[:, 0]])
     cols = np.concatenate([m + inv, m + near[:, 1]])
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(m + nv, m + nv))
     _, labels = connected_components(graph, directed=False)
     labels = labels[:m]
-    groups = [tri[labels == k] for k in np.unique(labels)]
+    groups = [tri.take(labels == g) for g in np.unique(labels)]
     if len(groups) == 1:
         return groups
     pts = [_points(g) for g in groups]
@@ -301,10 +371,10 @@ def _components(tri: Tris, probe: _Probe, quantum: float, gap: float) -> list[Tr
         for j in range(i + 1, len(groups)):
             if not (_apart(pts[j], eqs[i], gap) or _apart(pts[i], eqs[j], gap)):
                 parent[root(j)] = root(i)
-    joined: dict[int, list[Tris]] = {}
-    for i, g in enumerate(groups):
-        joined.setdefault(root(i), []).append(g)
-    parts = [np.concatenate(gs) for gs in joined.values()]
+    joined: dict[int, list[int]] = {}
+    for i in range(len(groups)):
+        joined.setdefault(root(i), []).append(i)
+    parts = [tri.take(np.isin(labels, np.unique(labels)[ix])) for ix in joined.values()]
     if len(parts) > 1 and not probe.covers(tri, parts):
         return [tri]
     return parts
@@ -325,7 +395,7 @@ def _apart(pts: NDArray[np.float64], eq: NDArray[np.float64] | None, gap: float)
     return bool(np.any(np.all(pts @ eq[:, :3].T + eq[:, 3] > gap, axis=0)))
 
 
-def _hull_volume(tri: Tris) -> float:
+def _hull_volume(tri: Surface) -> float:
     try:
         return float(ConvexHull(_points(tri)).volume)
     except (QhullError, ValueError):
@@ -340,11 +410,12 @@ def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -
     ranked by the summed hull volume of the two sides (the least bulge
     left), a cheap stand-in for their depth; the best that yields parts wins.
     """
-    pts = part.tri.reshape(-1, 3)
+    # every corner of the part's triangles, as many times as a triangle has it
+    pts = np.concatenate([part.tri.fan().reshape(-1, 3), np.repeat(part.tri.corners, 3, axis=0)])
     centre = pts.mean(axis=0)
     _, _, axes = np.linalg.svd(pts - centre, full_matrices=False)
     planes = [(a, float(a @ part.deepest)) for a in axes] + [(a, float(np.median(pts @ a))) for a in axes[:2]]
-    ranked: list[tuple[float, int, Tris, Tris]] = []
+    ranked: list[tuple[float, int, Surface, Surface]] = []
     for k, (n, d) in enumerate(planes):
         front, back = clip(part.tri, n, d, eps)
         if not len(front) or not len(back) or len(front) == len(back) == len(part.tri):
@@ -359,7 +430,7 @@ def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -
             cuts = (*part.planes, cut)
             new = _corners(cuts, 1e3 * eps)
             new = new[probe.inside(new)] if len(new) else new
-            side = np.concatenate([side, np.repeat(new[:, None, :], 3, axis=1)]) if len(new) else side
+            side = side.with_corners(new) if len(new) else side
             pieces += [p for g in _components(side, probe, quantum, gap) if (p := probe.part(g, cuts)) is not None]
         if pieces:
             return pieces
@@ -468,7 +539,7 @@ def slice_pieces(mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples:
     quantum = 1e-7 * max(size, 1e-300)
     gap = 1e-3 * max(size, 1e-300)
     probe = _Probe(mesh, depth, samples)
-    first = probe.part(tri)
+    first = probe.part(Surface.of(tri))
     if first is None:
         return SliceResult((), 0.0, 0)
     heap: list[tuple[float, int, _Part]] = [(-first.depth, 0, first)]

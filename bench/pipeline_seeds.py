@@ -60,7 +60,9 @@ def main() -> int:
     with World(scene) as world:
         for seed in range(args.seeds[0], args.seeds[1] + 1):
             vu = capture(scene, seed=seed, params=vparams)
-            result = InteractivePlanner(world, params, seed=seed).plan(vu.samples, max_penetration=vu.header.max_penetration)
+            result = InteractivePlanner(world, params, seed=seed).plan(
+                vu.samples, max_penetration=vu.header.max_penetration
+            )
             rep = result.report
             t = rep.times_s
             times.append(t.total)

@@ -293,9 +293,23 @@ class ParityVote:
         self.rays = [RayParity(tri, r) for r in rays]
 
     def inside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Whether more than half of the rays from each point cross the surface an odd number of times."""
-        votes = np.sum([r.odd(points) for r in self.rays], axis=0)
-        return np.asarray(2 * votes > len(self.rays))
+        """Whether more than half of the rays from each point cross the surface an odd number of times.
+
+        A ray is cast only from the points its vote can still turn: of
+        three, the third only where the first two disagree.
+        """
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        n = len(self.rays)
+        votes = np.zeros(len(points), dtype=np.int64)
+        open_ = np.arange(len(points))
+        for k, r in enumerate(self.rays):
+            if not len(open_):
+                break
+            votes[open_] += r.odd(points[open_])
+            left = n - k - 1  # rays still to vote
+            v = votes[open_]
+            open_ = open_[(2 * v <= n) & (2 * (v + left) > n)]
+        return np.asarray(2 * votes > n)
 
 
 def _pair_distance(

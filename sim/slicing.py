@@ -190,7 +190,7 @@ class _Probe:
         dist = point_triangle_distance(probe, face, upper[upper > self.depth])
         order = np.argsort(-dist)
         order = order[dist[order] > self.depth]
-        start, batch = 0, 8
+        start, batch = 0, 32  # a batch's inside test costs about the same for 8 probes as for 32
         while start < len(order):  # deepest first: the first probe found outside is the bulge
             take = order[start : start + batch]
             out = take[~self.inside(probe[take])]

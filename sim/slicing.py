@@ -163,6 +163,30 @@ class _Probe:
         self.rng = np.random.default_rng(seed)
         tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
         self.inside = ParityVote(tri).inside
+        self._hulls: dict[bytes, ConvexHull | None] = {}
+
+    def hull(self, pts: NDArray[np.float64]) -> ConvexHull | None:
+        """The hull of a point set, None when it is flat; the last few are kept.
+
+        A cut asks for the same set's hull up to four times: to rank the cut,
+        to split a side into parts, to check that the parts cover it, and to
+        measure each part.
+        """
+        key = np.ascontiguousarray(pts).tobytes()
+        if key not in self._hulls:
+            try:
+                hull: ConvexHull | None = ConvexHull(pts)
+            except (QhullError, ValueError):
+                hull = None
+            if len(self._hulls) >= 64:
+                del self._hulls[next(iter(self._hulls))]
+            self._hulls[key] = hull
+        return self._hulls[key]
+
+    def equations(self, pts: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """A point set's hull facets as rows (n, offset) with n.x + offset <= 0 inside; None when flat."""
+        hull = self.hull(pts)
+        return None if hull is None else np.asarray(hull.equations)
 
     def part(self, tri: Surface, planes: tuple[Plane, ...] = ()) -> _Part | None:
         """A part with its depth (0 when at most ``self.depth``) and deepest point; None when it is flat.
@@ -173,11 +197,8 @@ class _Probe:
         test runs only on the rest.
         """
         pts = _points(tri)
-        try:
-            hull = ConvexHull(pts)
-        except (QhullError, ValueError):
-            return None
-        if hull.volume <= 0.0:
+        hull = self.hull(pts)
+        if hull is None or hull.volume <= 0.0:
             return None
         probe = np.vstack([pts[hull.simplices].mean(axis=1), self._in_hull(pts, hull.equations)])
         face = tri.fan()
@@ -202,13 +223,13 @@ class _Probe:
     def covers(self, whole: Surface, parts: list[Surface]) -> bool:
         """Whether the parts' hulls hold every sampled point of the solid in the hull of ``whole``."""
         pts = _points(whole)
-        eq = _equations(pts)
+        eq = self.equations(pts)
         if eq is None:
             return True
         x = self._in_hull(pts, eq, 4 * self.samples)
         held = np.zeros(len(x), dtype=bool)
         for part in parts:
-            pe = _equations(_points(part))
+            pe = self.equations(_points(part))
             if pe is not None:
                 held |= np.all(x @ pe[:, :3].T + pe[:, 3] <= 1e-9 * np.abs(pe[:, 3]).max(), axis=1)
         # only a point of the solid that no part holds breaks the cover: the inside test (the costly
@@ -358,7 +379,7 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     if len(groups) == 1:
         return groups
     pts = [_points(g) for g in groups]
-    eqs = [_equations(p) for p in pts]
+    eqs = [probe.equations(p) for p in pts]
     parent = list(range(len(groups)))
 
     def root(i: int) -> int:
@@ -380,14 +401,6 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     return parts
 
 
-def _equations(pts: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    """A point set's hull facets as rows (n, offset) with n.x + offset <= 0 inside; None when flat."""
-    try:
-        return np.asarray(ConvexHull(pts).equations)
-    except (QhullError, ValueError):
-        return None
-
-
 def _apart(pts: NDArray[np.float64], eq: NDArray[np.float64] | None, gap: float) -> bool:
     """Whether all of ``pts`` lie more than ``gap`` beyond one facet plane of the hull ``eq``."""
     if eq is None:
@@ -395,11 +408,9 @@ def _apart(pts: NDArray[np.float64], eq: NDArray[np.float64] | None, gap: float)
     return bool(np.any(np.all(pts @ eq[:, :3].T + eq[:, 3] > gap, axis=0)))
 
 
-def _hull_volume(tri: Surface) -> float:
-    try:
-        return float(ConvexHull(_points(tri)).volume)
-    except (QhullError, ValueError):
-        return 0.0
+def _hull_volume(tri: Surface, probe: _Probe) -> float:
+    hull = probe.hull(_points(tri))
+    return 0.0 if hull is None else float(hull.volume)
 
 
 def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -> list[_Part] | None:
@@ -420,7 +431,7 @@ def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -
         front, back = clip(part.tri, n, d, eps)
         if not len(front) or not len(back) or len(front) == len(back) == len(part.tri):
             continue
-        ranked.append((_hull_volume(front) + _hull_volume(back), k, front, back))
+        ranked.append((_hull_volume(front, probe) + _hull_volume(back, probe), k, front, back))
     for _, k, front, back in sorted(ranked, key=lambda r: (r[0], r[1])):
         n, d = planes[k]
         pieces = []

@@ -331,8 +331,10 @@ def coverage_error(
         shut = capped(solid)
         in_mesh = ParityVote(shut.vertices[shut.faces]).inside(pts)
     in_pieces = np.zeros(samples, dtype=bool)
-    for pc in pieces:
-        in_pieces |= convex_inside(pc, pts)
+    for pc in pieces:  # each piece tests only the points in its box that no piece holds yet
+        lo_pc, hi_pc = pc.vertices.min(axis=0), pc.vertices.max(axis=0)
+        near = np.flatnonzero(~in_pieces & np.all((pts >= lo_pc) & (pts <= hi_pc), axis=1))
+        in_pieces[near] = convex_inside(pc, pts[near])
     vol = max(float(np.sum(in_mesh)) * box / samples, 1e-300)
     per_point = box / samples
     return {

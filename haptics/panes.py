@@ -8,25 +8,30 @@ import numpy as np
 
 
 def convex_hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (counter-clockwise, K x 2) of 2D points (N x 2), by the monotone chain."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
+    """Convex hull (counter-clockwise, K x 2) of 2D points (N x 2), by the monotone chain.
+
+    It runs some thirty times a frame (every piece of the part, the ghost and
+    the goal in every view), so the points are turned into Python floats in
+    one call and the turn test is written out.
+    """
+    pts: list[tuple[float, float]] = sorted(
+        {(x, y) for x, y in np.asarray(points, dtype=np.float64).reshape(-1, 2).tolist()}
+    )
     if len(pts) <= 2:
         return np.asarray(pts)
 
-    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    def chain(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for p in seq:
+            while len(out) >= 2:
+                o, a = out[-2], out[-1]
+                if (a[0] - o[0]) * (p[1] - o[1]) - (a[1] - o[1]) * (p[0] - o[0]) > 0:
+                    break
+                out.pop()
+            out.append(p)
+        return out
 
-    lower: list[tuple[float, float]] = []
-    for pt in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], pt) <= 0:
-            lower.pop()
-        lower.append(pt)
-    upper: list[tuple[float, float]] = []
-    for pt in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], pt) <= 0:
-            upper.pop()
-        upper.append(pt)
-    return np.asarray(lower[:-1] + upper[:-1])
+    return np.array(chain(pts)[:-1] + chain(pts[::-1])[:-1])
 
 
 @dataclass(frozen=True)

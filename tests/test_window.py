@@ -258,3 +258,30 @@ def test_the_overlay_carries_the_deficit_lines_when_the_failure_has_them() -> No
     assert overlay_of(base, prefix).deficit == ()
     got = overlay_of(replace(base, clearance_deficit=0.35, opening_deficit=0.9), prefix)
     assert any("0.35 per side" in line for line in got.deficit) and any("0.9 wider" in line for line in got.deficit)
+
+
+def test_the_views_hull_is_qhulls_hull_counter_clockwise() -> None:
+    """The monotone chain drawn every frame, against Qhull: the same corners, in counter-clockwise order.
+
+    Points on an edge are left out (exactly collinear ones, in the last case).
+    """
+    from scipy.spatial import ConvexHull
+
+    from haptics.panes import convex_hull
+
+    rng = np.random.default_rng(3)
+    for n in (3, 5, 12, 40):
+        for _ in range(50):
+            pts = rng.normal(size=(n, 2))
+            pts = np.vstack([pts, pts[: n // 2]])  # with repeats
+            got = convex_hull(pts)
+            want = pts[ConvexHull(pts).vertices]
+            assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, want.tolist()))
+            turn = np.cross(np.roll(got, -1, axis=0) - got, np.roll(got, -2, axis=0) - np.roll(got, -1, axis=0))
+            assert (turn > 0).all()
+    assert convex_hull(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [1.0, 1.0]])).tolist() == [
+        [0.0, 0.0],
+        [2.0, 0.0],
+        [2.0, 2.0],
+        [0.0, 2.0],
+    ]

@@ -51,7 +51,8 @@ def wait_for_no_new_ray_processes(before: set[int], timeout: float = 15.0) -> se
 
 def bench(backend: str, out: Path) -> subprocess.CompletedProcess[str]:
     cmd = [*PASSAGE, "bench", *TINY, "--backend", backend, "--workers", "2", "--out", str(out)]
-    return subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=80)
+    # a guard against a hung sweep, not a speed limit: at load 6 the local sweep alone took 47 s
+    return subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=300)
 
 
 def csv_rows(out: Path) -> tuple[tuple[str, ...], list[dict[str, str]]]:

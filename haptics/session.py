@@ -198,6 +198,7 @@ def run_session(
     realtime: bool = False,
     max_seconds: float | None = None,
     fps: float = 60.0,
+    draw_every: int = 1,
     proxy_params: ProxyParams | None = None,
     rates: CaptureRates | None = None,
     view: TopView | None = None,
@@ -218,6 +219,9 @@ def run_session(
         realtime: Pace the loop to the wall clock (else as fast as possible).
         max_seconds: Stop after this much simulated time [s] (None: no limit).
         fps: Frame rate [Hz]; the physics takes ``physics_hz / fps`` steps per frame.
+        draw_every: Draw one frame in this many; the device is still polled
+            and the physics stepped every frame, so the take is the same. A
+            headless virtual take, which nobody watches, draws fewer.
         proxy_params: Physics settings of the proxy.
         rates: Capture rates in free space and in contact.
         view: A window to draw in (kept open); default a new one, closed at the end.
@@ -241,6 +245,8 @@ def run_session(
     """
     if not (math.isfinite(fps) and fps > 0):
         raise ParameterError(f"fps must be > 0, got {fps}")
+    if draw_every < 1:
+        raise ParameterError(f"draw_every must be >= 1, got {draw_every}")
     if max_seconds is not None and not max_seconds > 0:
         raise ParameterError(f"max_seconds must be > 0, got {max_seconds}")
     params = proxy_params or ProxyParams()
@@ -258,7 +264,7 @@ def run_session(
     loop = _Loop(world, device, proxy, capture, window, start_q)
     substeps = max(1, int(round(params.physics_hz / fps)))
     h = proxy.h
-    steps = frames = blocked = 0
+    steps = frames = blocked = ticks = 0
     max_seen = 0.0
     last_rumble = 0.0
     state: ProxyState = proxy.state
@@ -292,26 +298,28 @@ def run_session(
             if strength > 0.0 or last_rumble > 0.0:
                 device.rumble(strength)
             last_rumble = strength
-            wall = time.perf_counter() - wall0
-            frame = Frame(
-                state=state,
-                max_penetration=proxy.max_penetration,
-                max_force=params.max_force,
-                recording=capture.recording,
-                samples=capture.take_samples,
-                takes=len(capture.paths),
-                help=device.help,
-                status=device.status,
-                t=loop.t,
-                physics_hz=steps / wall if wall > 0 else 0.0,
-                fps=frames / wall if wall > 0 else 0.0,
-                message=loop.message,
-                mode=device.mode,
-            )
-            window.draw(frame)
-            frames += 1
-            if on_frame is not None:
-                on_frame(frame, window)
+            ticks += 1
+            if (ticks - 1) % draw_every == 0:  # the device and the physics ran; draw this one
+                wall = time.perf_counter() - wall0
+                frame = Frame(
+                    state=state,
+                    max_penetration=proxy.max_penetration,
+                    max_force=params.max_force,
+                    recording=capture.recording,
+                    samples=capture.take_samples,
+                    takes=len(capture.paths),
+                    help=device.help,
+                    status=device.status,
+                    t=loop.t,
+                    physics_hz=steps / wall if wall > 0 else 0.0,
+                    fps=frames / wall if wall > 0 else 0.0,
+                    message=loop.message,
+                    mode=device.mode,
+                )
+                window.draw(frame)
+                frames += 1
+                if on_frame is not None:
+                    on_frame(frame, window)
             if max_seconds is not None and loop.t >= max_seconds - 1e-9:
                 loop.ended_by = "max_seconds"
             if realtime:

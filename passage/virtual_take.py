@@ -73,6 +73,11 @@ def take_max_penetration(scene: SceneSpec, script_depth: float) -> float:
     return min(max(min(MIN_MAX_PENETRATION, limit), script_depth), limit)
 
 
+#: A headless take draws one frame in this many (15 of the loop's 60 Hz): nobody watches it,
+#: and drawing every frame was most of its time (on Twistycool 64 of 86 s); the take is the same.
+HEADLESS_DRAW_EVERY = 4
+
+
 def virtual_take(
     scene: SceneSpec,
     *,
@@ -117,6 +122,7 @@ def virtual_take(
                 max_penetration=max_pen,
                 out=rough,
                 headless=True,
+                draw_every=HEADLESS_DRAW_EVERY,
                 proxy_params=proxy_params,
                 max_seconds=max_seconds,
             )

@@ -248,6 +248,34 @@ def test_virtual_user_replays_a_shipped_recording_within_the_rules(lhole5: World
     assert result.steps == 4 * result.frames and result.sim_seconds == pytest.approx(result.steps / 240.0)
 
 
+def test_drawing_one_frame_in_four_leaves_the_take_as_it_was(lhole5: World, tmp_path: Path) -> None:
+    """The headless virtual take draws a quarter of the frames: the same samples, a quarter of the drawing.
+
+    The window is still drawn, and every captured sample is what drawing
+    every frame captured, bit for bit: drawing must not feed back into the take.
+    """
+    src = REPO / "recordings" / "lhole_r5.jsonl"
+    takes, results = [], []
+    drawn: list[Frame] = []
+    for every in (1, 4):
+        vu = ScriptedDevice.from_file(src, lhole5.scene)
+        drawn.clear()
+        result = run_session(
+            lhole5, vu, max_penetration=1.0, out=tmp_path / f"every{every}.jsonl", max_seconds=30, draw_every=every,
+            on_frame=lambda frame, view: drawn.append(frame),
+        )  # fmt: skip
+        takes.append(load_recording(result.recording, scene=lhole5.scene).samples)
+        results.append(result)
+        assert len(drawn) == result.frames
+    assert [(s.t, s.q, s.penetration) for s in takes[0]] == [(s.t, s.q, s.penetration) for s in takes[1]]
+    assert results[0].steps == results[1].steps == 4 * results[0].frames
+    assert results[1].frames == -(-results[0].frames // 4)  # the first frame, then one in four
+    assert np.allclose(takes[1][-1].q, lhole5.scene.goal, atol=0.1)
+    with pytest.raises(ParameterError, match="draw_every must be >= 1, got 0"):
+        run_session(lhole5, vu, max_penetration=1.0, out=tmp_path / "never.jsonl", draw_every=0)
+    assert not (tmp_path / "never.jsonl").exists()
+
+
 def test_virtual_user_follows_a_recording_past_the_wall_without_stalling(lhole8: World, tmp_path: Path) -> None:
     # The defect: the contact's torque on the short arm beat the pull's (capped at max_force,
     # like the force), the part stayed ~0.3 rad off the command near the wall, and the user

@@ -14,9 +14,12 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     the goal in every view), so the points are turned into Python floats in
     one call and the turn test is written out.
     """
-    pts: list[tuple[float, float]] = sorted(
-        {(x, y) for x, y in np.asarray(points, dtype=np.float64).reshape(-1, 2).tolist()}
-    )
+    arr = np.asarray(points, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros((0, 2))
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"convex_hull takes N x 2 points, got shape {arr.shape}")
+    pts: list[tuple[float, float]] = sorted({(x, y) for x, y in arr.tolist()})
     if len(pts) <= 2:
         return np.asarray(pts)
 

@@ -49,7 +49,7 @@ class SessionResult:
         max_penetration_seen: Deepest penetration of the part during the session [scene units].
         max_penetration: The user's limit when the session ended [scene units].
         steps: Physics steps taken.
-        frames: Frames drawn.
+        frames: Frames drawn (with ``draw_every`` > 1, fewer than the loop's frames).
         sim_seconds: Simulated session time [s].
         wall_seconds: Wall-clock time of the loop [s].
         blocked_steps: Steps the relaxed rules undid (too deep, or two obstacles).
@@ -225,7 +225,7 @@ def run_session(
         proxy_params: Physics settings of the proxy.
         rates: Capture rates in free space and in contact.
         view: A window to draw in (kept open); default a new one, closed at the end.
-        on_frame: Called after each frame with the frame and the window.
+        on_frame: Called after each frame drawn with the frame and the window.
         on_sample: Called with each captured sample and the ghost's configuration
             (e.g. ``RerunLogger.log_capture_sample`` for a live timeline).
         start: Where part and ghost start, and where a reset puts them (None: the
@@ -239,7 +239,7 @@ def run_session(
         The takes written and the rates achieved.
 
     Raises:
-        ParameterError: bad fps, max_seconds or max penetration.
+        ParameterError: bad fps, draw_every, max_seconds or max penetration.
         RecordingError: ``out`` exists.
         DeviceError: no window could be opened.
     """

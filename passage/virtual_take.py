@@ -74,7 +74,7 @@ def take_max_penetration(scene: SceneSpec, script_depth: float) -> float:
 
 
 #: A headless take draws one frame in this many (15 of the loop's 60 Hz): nobody watches it,
-#: and drawing every frame was most of its time (on Twistycool 64 of 86 s); the take is the same.
+#: and drawing every frame was most of its time (Twistycool: 70 s a loop, 43 s now); the take is the same.
 HEADLESS_DRAW_EVERY = 4
 
 

@@ -189,8 +189,10 @@ class RayParity:
     point: the few probes of a slicer's part as much as a Monte Carlo cloud.
     """
 
-    #: At most this many (triangle, cell) entries in the grid.
+    #: At most this many (triangle, cell) entries in the grid, or four per triangle if more.
     MAX_ENTRIES = 2_000_000
+    #: At most about this many (point, triangle) pairs tested at once.
+    MAX_PAIRS = 500_000
 
     def __init__(self, tri: NDArray[np.float64], direction: Sequence[float]) -> None:
         d = np.asarray(direction, dtype=np.float64)
@@ -219,12 +221,13 @@ class RayParity:
         self.g0 = lo.min(axis=0) if len(live) else np.zeros(2)
         span = (hi.max(axis=0) - self.g0) if len(live) else np.ones(2)
         g = int(min(256, max(1, round(2.0 * math.sqrt(len(live))))))
+        cap = max(self.MAX_ENTRIES, 4 * len(live))  # every triangle takes one entry at least
         while True:
             self.cell = np.maximum(span, 1e-300) / g
             c0 = np.minimum((lo - self.g0) // self.cell, g - 1).astype(np.int64)
             c1 = np.minimum((hi - self.g0) // self.cell, g - 1).astype(np.int64)
             n = (c1 - c0 + 1).prod(axis=1)
-            if g == 1 or int(n.sum()) <= self.MAX_ENTRIES:
+            if g == 1 or int(n.sum()) <= cap:
                 break
             g = max(1, g // 2)
         self.g = g
@@ -237,22 +240,39 @@ class RayParity:
         self.entries = live[owner[order]]
         self.start = np.searchsorted(cells[order], np.arange(g * g + 1))
 
-    def odd(self, points: NDArray[np.float64], *, chunk: int = 20_000) -> NDArray[np.bool_]:
-        """Whether each point's ray crosses the surface an odd number of times."""
+    def odd(self, points: NDArray[np.float64], *, pairs: int | None = None) -> NDArray[np.bool_]:
+        """Whether each point's ray crosses the surface an odd number of times.
+
+        ``pairs``: test at most about this many (point, triangle) pairs at once
+        (default ``MAX_PAIRS``; a point's own pairs are never split), so that
+        cells crowded with long thin triangles (a cap's fan) bound the memory.
+        """
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         out = np.zeros(len(points), dtype=bool)
         if not len(points) or not len(self.entries):
             return out
-        for s in range(0, len(points), chunk):
-            out[s : s + chunk] = self._odd(points[s : s + chunk])
-        return out
-
-    def _odd(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
         local = points @ self.frame.T
         c = np.floor((local[:, :2] - self.g0) / self.cell)
         held = np.all((c >= 0) & (c < self.g), axis=1)
         cell = np.where(held, c[:, 0] * self.g + c[:, 1], 0).astype(np.int64)
         first, count = self.start[cell], np.where(held, self.start[cell + 1] - self.start[cell], 0)
+        total = np.cumsum(count)
+        step = max(1, self.MAX_PAIRS if pairs is None else pairs)
+        cuts = np.searchsorted(total, np.arange(step, int(total[-1]) + step, step), side="right")
+        lo = 0
+        for hi in [*np.unique(np.clip(cuts, 1, len(points))).tolist(), len(points)]:
+            if hi > lo:
+                out[lo:hi] = self._odd(points[lo:hi], local[lo:hi], first[lo:hi], count[lo:hi])
+                lo = hi
+        return out
+
+    def _odd(
+        self,
+        points: NDArray[np.float64],
+        local: NDArray[np.float64],
+        first: NDArray[np.int64],
+        count: NDArray[np.int64],
+    ) -> NDArray[np.bool_]:
         p = np.repeat(np.arange(len(points)), count)
         t = self.entries[np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))]
         lp = local[p]

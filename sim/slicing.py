@@ -68,7 +68,8 @@ class Surface:
     def of(tri: Tris, corners: NDArray[np.float64] | None = None) -> Surface:
         """A surface of triangles (and loose points)."""
         tri = np.asarray(tri, dtype=np.float64).reshape(-1, 3, 3)
-        return Surface(tri, np.full(len(tri), 3, dtype=np.int64), np.zeros((0, 3)) if corners is None else corners)
+        extra = np.zeros((0, 3)) if corners is None else np.asarray(corners, dtype=np.float64).reshape(-1, 3)
+        return Surface(tri, np.full(len(tri), 3, dtype=np.int64), extra)
 
     def __len__(self) -> int:
         return len(self.poly) + len(self.corners)
@@ -172,7 +173,8 @@ class _Probe:
         to split a side into parts, to check that the parts cover it, and to
         measure each part.
         """
-        key = np.ascontiguousarray(pts).tobytes()
+        pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
+        key = pts.tobytes()  # (n, 3) float64 always: equal bytes are equal point sets
         if key not in self._hulls:
             try:
                 hull: ConvexHull | None = ConvexHull(pts)

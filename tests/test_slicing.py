@@ -221,9 +221,10 @@ def test_a_hollow_part_keeps_its_cavity_and_a_sunk_body_stays_solid(tmp_path: Pa
 def test_ray_parity_agrees_with_the_analytic_torus_for_batches_of_any_size(count: int) -> None:
     """Inside the true torus or outside it, clear of the tessellation's chords: ray parity says the same.
 
-    The batch sizes span one point (a probe) to more than a chunk of the
-    grid's pair expansion; points outside the triangles' shadow across the
-    ray, and points beyond the surface along it, must come out outside.
+    The batch sizes span one point (a probe) to tens of thousands, tested
+    all at once and a few (point, triangle) pairs at a time; points outside
+    the triangles' shadow across the ray, and points beyond the surface
+    along it, must come out outside.
     """
     from sim.mesh import RAYS, ParityVote, RayParity
 
@@ -235,8 +236,10 @@ def test_ray_parity_agrees_with_the_analytic_torus_for_batches_of_any_size(count
     pts, d = pts[np.abs(d) > 0.15], d[np.abs(d) > 0.15]  # the chords' sagitta is under 0.1
     pts, d = pts[:count], d[:count]
     for ray in RAYS:
-        got = RayParity(tri, ray).odd(pts, chunk=10_000)
-        assert np.array_equal(got, d < 0), ray
+        parity = RayParity(tri, ray)
+        assert np.array_equal(parity.odd(pts), d < 0), ray
+        # tested a few pairs at a time (fewer than one point's own: a point is never split), the same
+        assert np.array_equal(parity.odd(pts, pairs=3), d < 0), ray
     assert np.array_equal(ParityVote(tri).inside(pts), d < 0)
 
 

@@ -285,3 +285,5 @@ def test_the_views_hull_is_qhulls_hull_counter_clockwise() -> None:
         [2.0, 2.0],
         [0.0, 2.0],
     ]
+    with pytest.raises(ValueError, match=r"N x 2 points, got shape \(4, 3\)"):
+        convex_hull(np.zeros((4, 3)))  # a view's points, not world points

@@ -29,12 +29,19 @@ depth:
   each of a few directions (coal's contact normals, then the coordinate
   axes); if one translation frees the pair, its translational penetration
   depth is at most ``tolerance`` and the sample counts as contact, not
-  collision. The test is sound (it never accepts a deeper penetration) and
-  conservative (a contact within tolerance that no tried direction frees is
-  rejected). A surface test cannot see a part entirely inside a closed mesh,
-  but a dense path from a collision-free start (the scene's start is checked
-  when it loads) cannot get inside without a sample whose surfaces cross
-  more than ``tolerance`` unless a wall is thinner than the resolution.
+  collision. A translation frees the pair only if the surfaces are then
+  apart *and* neither shape holds the other: a closed mesh (no open edge) is
+  asked by ray parity (`sim.mesh.PointParity`) whether it holds a point of
+  each connected component of the other shape (a box holding a mesh is seen
+  by coal, which tests a box as a solid). So a move that takes the part
+  wholly inside a closed obstacle does not count. An open mesh has no
+  inside: against it, only the surfaces count. The test is sound (it never
+  accepts a deeper penetration) and conservative (a contact within tolerance
+  that no tried direction frees is rejected). At the sample itself, a surface
+  test cannot see a part entirely inside a closed mesh, but a dense path from
+  a collision-free start (the scene's start is checked when it loads) cannot
+  get inside without a sample whose surfaces cross more than ``tolerance``
+  unless a wall is thinner than the resolution.
 
 ``min_distance`` [scene units] is the smallest signed distance found, capped
 at `CAP`: exact for box pairs; for mesh pairs ``coal.distance`` where the
@@ -45,6 +52,7 @@ distance, in steps of a quarter tolerance).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import weakref
@@ -55,6 +63,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from sim.bsp import open_edges
+from sim.mesh import PointParity
+from sim.mesh_repair import face_components
 from sim.space import ConfigLike, config_to_pose, displacement_bound, interpolate, quaternions_to_matrices
 from sim.spec import BoxShape, SceneSpec, Shape
 
@@ -159,6 +170,11 @@ class _Piece:
     high: NDArray[np.float64]
     tf: Any = None  # its coal.Transform3s in the world: fixed for obstacles, updated per query for the part
     local: Any = None  # its coal.Transform3s in the owner's frame
+    #: One point of each connected component, in the piece's frame (a box: its centre).
+    seeds: NDArray[np.float64] = dataclasses.field(default_factory=lambda: np.zeros((1, 3)))
+    #: A closed mesh's triangles in its frame, for its inside test; None for a box or an open mesh.
+    solid: NDArray[np.float64] | None = None
+    inside: PointParity | None = None  # the inside test of ``solid``, made on first use
 
 
 #: Obstacle shapes up to this many are all queried; beyond it, only those whose box is near the part shape.
@@ -307,7 +323,6 @@ class CoalScene:
         Without ``upward``: translations of at most ``tolerance`` (None: deeper than it).
         With ``upward``: doubling from ``2 * tolerance`` to the part's diameter (an upper bound of the depth).
         """
-        import coal
 
         k = 2 if self.space == "se2" else 3  # se2 prisms are tall: only in-plane moves can free them
         dirs = [n * s for n in normals if np.linalg.norm(n[:k]) > 1e-9 for s in (1.0, -1.0)]
@@ -332,11 +347,42 @@ class CoalScene:
             for a in amounts:
                 if found is not None and a >= found:
                     continue
-                if self._collide(pc.geom, coal.Transform3s(rot, pos + a * n), ob) is None:
+                if self._apart(pc, rot, pos + a * n, ob):
                     found = a
                 elif not upward:
                     break  # a smaller move along this direction will not free it either
         return found
+
+    def _apart(self, pc: _Piece, rot: NDArray[np.float64], pos: NDArray[np.float64], ob: _Piece) -> bool:
+        """Whether part shape ``pc`` placed at ``rot``, ``pos`` (world) is apart from ``ob``: no surface meets, no holding."""
+        import coal
+
+        if self._collide(pc.geom, coal.Transform3s(rot, pos), ob) is not None:
+            return False
+        return not (
+            _holds(ob, ob.rotation, ob.position, pc, rot, pos) or _holds(pc, rot, pos, ob, ob.rotation, ob.position)
+        )
+
+
+def _holds(
+    outer: _Piece,
+    outer_rot: NDArray[np.float64],
+    outer_pos: NDArray[np.float64],
+    inner: _Piece,
+    inner_rot: NDArray[np.float64],
+    inner_pos: NDArray[np.float64],
+) -> bool:
+    """Whether the closed mesh ``outer`` holds a component of ``inner`` (each placed by its world rotation, position).
+
+    Only for shapes whose surfaces do not meet: each component of ``inner`` is
+    then wholly inside or wholly outside ``outer``, so one point of it decides.
+    """
+    if outer.solid is None:
+        return False
+    if outer.inside is None:
+        outer.inside = PointParity(outer.solid)
+    world = inner.seeds @ inner_rot.T + inner_pos
+    return bool(np.any(outer.inside.inside((world - outer_pos) @ outer_rot)))
 
 
 def _where(
@@ -381,7 +427,12 @@ def _piece(shape: Shape) -> _Piece:
     model.addVertices(verts)
     model.addTriangles(faces)
     model.endModel()
-    return _Piece(model, False, rot, pos, float(np.max(np.linalg.norm(verts, axis=1))), low, high)
+    _, labels = face_components(faces)
+    _, first = np.unique(labels, return_index=True)
+    seeds = verts[faces[first, 0]]
+    solid = None if open_edges(faces) else verts[faces]
+    radius = float(np.max(np.linalg.norm(verts, axis=1)))
+    return _Piece(model, False, rot, pos, radius, low, high, seeds=seeds, solid=solid)
 
 
 #: Built coal scenes by scene identity; an entry goes when its scene is collected.

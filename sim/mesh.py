@@ -270,6 +270,44 @@ class ParityVote:
         return np.asarray(2 * votes > len(self.rays))
 
 
+class PointParity:
+    """Inside a closed surface by ray parity, the majority of the three `RAYS`, for a few points at a time.
+
+    `ParityVote` sorts a batch into columns and culls triangles per column,
+    which pays on thousands of points; for a handful, asked many times (the
+    certificate's freeing moves), this tests every triangle at once with each
+    ray's terms made once. A point outside the triangles' box is outside.
+    """
+
+    def __init__(self, tri: NDArray[np.float64]) -> None:
+        d = np.asarray(RAYS, dtype=np.float64)
+        self.d = d / np.linalg.norm(d, axis=1)[:, None]
+        self.a = tri[:, 0]
+        self.e1 = tri[:, 1] - self.a
+        self.e2 = tri[:, 2] - self.a
+        self.pv = cross(self.d[:, None, :], self.e2[None, :, :])  # rays x triangles x 3
+        det = np.einsum("fj,rfj->rf", self.e1, self.pv)
+        ok = np.abs(det) > 1e-300
+        self.inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)[:, None, :]  # 0: that ray misses the triangle
+        flat = tri.reshape(-1, 3)
+        self.lo, self.hi = flat.min(axis=0), flat.max(axis=0)
+
+    def inside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether more than half of the rays from each point cross the surface an odd number of times."""
+        out = np.zeros(len(points), dtype=bool)
+        boxed = np.all((points >= self.lo) & (points <= self.hi), axis=1)
+        if not boxed.any():
+            return out
+        sv = points[boxed][:, None, :] - self.a[None, :, :]  # points x triangles x 3
+        u = np.einsum("kfj,rfj->rkf", sv, self.pv) * self.inv
+        q = cross(sv, self.e1[None, :, :])
+        w = np.einsum("kfj,rj->rkf", q, self.d) * self.inv
+        t = np.einsum("fj,kfj->kf", self.e2, q)[None, :, :] * self.inv
+        hits = (u >= 0) & (w >= 0) & (u + w <= 1) & (t > 0)
+        out[boxed] = 2 * np.sum(hits.sum(axis=2) % 2, axis=0) > len(self.d)
+        return out
+
+
 def _pair_distance(
     p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64]
 ) -> NDArray[np.float64]:

@@ -57,7 +57,7 @@ def _merge_vertices(mesh: TriMesh, tol: float) -> tuple[Vertices, Faces]:
     return mesh.vertices[first], inverse.reshape(-1)[mesh.faces]
 
 
-def _face_components(faces: Faces) -> tuple[int, NDArray[np.int64]]:
+def face_components(faces: Faces) -> tuple[int, NDArray[np.int64]]:
     """Components of faces joined across shared edges (scipy, no graph library)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -192,7 +192,7 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
     faces = faces[np.sort(first)]
     if len(faces) == 0:
         return Repair((), merged, duplicates, degenerate, 0, 0)
-    count, labels = _face_components(faces)
+    count, labels = face_components(faces)
     out: list[TriMesh] = []
     open_count = flat = 0
     for c in range(count):

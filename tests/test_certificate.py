@@ -16,6 +16,7 @@ from planner import certificate, plan_baseline
 from planner.certificate import CAP, Certificate, Violation, certify, coal_scene, sample_path
 from planner.report import PlanReport, Times
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
+from sim.mesh import PointParity
 from sim.space import displacement_bound
 from tests import geometry_model as gm
 from tests.geometry_model import path_penetration
@@ -256,6 +257,56 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
             assert abs(cert.where.normal[0]) == pytest.approx(1.0, abs=1e-6)
     # apart, the distance is the analytic gap
     assert certify(scene, [at(touch + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
+
+
+BIG_MESH = PartSpec("block", (BoxShape((HALF, HALF, HALF)),), original=(cubes_mesh([(0.0, 0.0, 0.0)], HALF),))
+
+
+@pytest.mark.parametrize(
+    ("obstacle", "part"),
+    [
+        (cubes_mesh([(0.0, 0.0, 0.0)], HALF), PROBE),
+        (cubes_mesh([(0.0, 0.0, 0.0)], HALF), PROBE_MESH),
+        (BoxShape((HALF, HALF, HALF)), PROBE_MESH),
+        (cubes_mesh([(0.0, 0.0, 0.0)], 0.25), BIG_MESH),
+        (BoxShape((0.25, 0.25, 0.25)), BIG_MESH),
+    ],
+    ids=["probe-in-mesh", "mesh-probe-in-mesh", "mesh-probe-in-box", "mesh-in-mesh-part", "box-in-mesh-part"],
+)
+def test_a_deep_mesh_contact_reports_at_least_its_true_depth(obstacle: BoxShape | MeshShape, part: PartSpec) -> None:
+    """A cube of half 0.25 d deep in one of half 0.5 through its +x face: the true depth is d (x is the way out).
+
+    No move may count as freeing that takes the smaller cube wholly inside
+    the larger one (the surfaces then do not meet): the reported depth is an
+    upper bound, within the doubling's factor 2 (0.3 was reported 0.208 deep).
+    From 0.48 the cube pokes out by less than the tolerance, so a move within
+    it took the cube inside and the sample was accepted as a contact.
+    """
+    shapes = (BoxShape((0.25, 0.25, 0.25)),) if part is BIG_MESH else (BoxShape((HALF, HALF, HALF)),)
+    scene = se3_scene(part, (ObstacleSpec("cube", shapes, original=(obstacle,)),))
+    touch = HALF + 0.25  # the centres' gap when the faces touch
+    assert HALF - 0.48 < scene.verified_depth < 0.05  # poking out less than the tolerance from 0.48 on
+    for depth in (0.3, 0.4, 0.45, 0.48, 0.49, 0.495):  # from 0.5 it is wholly inside: no surface test sees it
+        # the other ways out are longer: +y by 0.75 - 0.1, +z by 0.75 - 0.05
+        cert = certify(scene, [at(touch - depth, 0.1, 0.05)])
+        assert not cert.valid and cert.where is not None, depth
+        assert depth - 1e-9 <= cert.where.depth <= 2.0 * depth, (depth, cert.where)
+        assert cert.min_distance == -cert.where.depth
+
+
+def test_the_point_parity_of_a_concave_mesh_is_the_ls_analytic_inside() -> None:
+    """`PointParity` (the freeing moves' inside test) against the L prism's two boxes, a few points at a time."""
+    mesh = prism(l_outline(), -2.25, 2.25)
+    solid = PointParity(mesh.vertices[mesh.faces])
+    pts = np.random.default_rng(3).uniform((-16.0, -5.0, -4.0), (16.0, 13.0, 4.0), (3000, 3))
+    x, y, z = pts.T
+    inside = (np.abs(z) < 2.25) & (
+        ((np.abs(x) < 13.5) & (np.abs(y) < 2.25)) | ((x > 9.0) & (x < 13.5) & (y > -2.25) & (y < 10.75))
+    )
+    got = np.concatenate([solid.inside(pts[i : i + 3]) for i in range(0, len(pts), 3)])
+    assert 300 < inside.sum() < 2700  # both answers seen
+    np.testing.assert_array_equal(got, inside)
+    assert not solid.inside(np.zeros((0, 3))).any()
 
 
 def test_a_sliding_contact_within_the_tolerance_along_a_mesh_prism_is_valid() -> None:

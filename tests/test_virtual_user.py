@@ -276,3 +276,149 @@ def test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_t
         dt = b.t - a.t
         # slow: at most 0.8 Hz at the capped amplitude, plus the taper's growth over the step
         assert abs(b.q[1] - a.q[1]) <= 2 * math.pi * 0.8 * cap * dt + cap * 1.4 * params.speed * dt / 3.0 + 1e-9
+
+
+def _along_x(scene: Any, budget: float, seed: int | None) -> list[np.ndarray]:
+    """A way found at once: the straight line from the start to the goal (the hole scenes' y = 0 at r20)."""
+    return [np.asarray(scene.start, dtype=np.float64), np.asarray(scene.goal, dtype=np.float64)]
+
+
+@pytest.mark.parametrize("name", ["lhole", "lhole3d"])
+def test_a_slow_hand_along_a_known_way_drifts_slowly_capped_and_tapered_and_the_same_for_its_seed(
+    monkeypatch: pytest.MonkeyPatch, name: str
+) -> None:
+    """The way is given (no planner): every sample's offset from the line y = z = 0, yaw 0 is the hand's drift.
+
+    At speed 2 a step moves about 0.2, so the tapers over the first and the
+    last 3 units of travel hold about 15 samples each; the drift's own x
+    offset leaves the travel known to within the cap.
+    """
+    import planner.virtual_user as vu_mod
+
+    monkeypatch.setattr(vu_mod, "_find_way", _along_x)
+    scene = load_scene(name, {"radius": 20.0})
+    params = VirtualUserParams(jitter=10.0, speed=2.0)
+    vu = capture(scene, seed=4, params=params)
+    again = capture(scene, seed=4, params=params)
+    assert again.samples == vu.samples  # the hand is the seed's
+    assert capture(scene, seed=5, params=params).samples != vu.samples
+    assert vu.samples[0].q == scene.start and vu.samples[-1].q == scene.goal
+    cap = 0.15 * penetration_budget(scene)
+    with World(scene) as world:
+        radius = world.part_radius
+    k = 2 if name == "lhole" else 3
+    offs, turns = [], []
+    for s in vu.samples:
+        along = s.q[0] + 25.0  # the travel, give or take the drift along x (at most the cap)
+        taper = max(0.0, min(1.0, (along + cap) / 3.0, (50.0 - along + cap) / 3.0))
+        off = np.abs(np.asarray(s.q[1:k]))
+        if name == "lhole":
+            turn = abs(s.q[2])
+        else:
+            q = np.asarray(s.q[3:])
+            assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-9)
+            turn = 2.0 * math.atan2(float(np.linalg.norm(q[:3])), abs(float(q[3])))
+        # each dimension's drift is at most the cap, tapered; a turn is the drift over the part's radius
+        assert off.max() <= cap * taper + 1e-9, (s, taper)
+        assert turn <= math.sqrt(1 if name == "lhole" else 3) * cap * taper / radius + 1e-9, (s, taper)
+        offs.append(off.max())
+        turns.append(turn)
+    # present: away from the ends the drift reaches a good part of the cap, in position and in turn
+    assert max(offs) > 0.3 * cap and max(turns) > 0.3 * cap / radius
+    for a, b in zip(vu.samples[:-1], vu.samples[1:]):
+        dt = b.t - a.t
+        # slow: at most 0.8 Hz at the capped amplitude, plus the taper's growth over the step
+        grow = 2 * math.pi * 0.8 * cap * dt + cap * 1.4 * params.speed * dt / 3.0 + 1e-9
+        assert np.abs(np.asarray(b.q[1:k]) - np.asarray(a.q[1:k])).max() <= grow
+
+
+def test_a_user_stuck_in_a_widened_hole_widens_it_again_and_plans_with_its_seed(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import planner.virtual_user as vu_mod
+
+    tried: list[tuple[float, float, int | None]] = []
+
+    def stuck_twice(scene: Any, budget: float, seed: int | None) -> list[np.ndarray] | None:
+        tried.append((scene.params["radius"], budget, seed))
+        return _along_x(scene, budget, seed) if len(tried) == 3 else None
+
+    monkeypatch.setattr(vu_mod, "_find_way", stuck_twice)
+    scene = load_scene("lhole", {"radius": 8.0})
+    vu = capture(scene, seed=7, params=VirtualUserParams(plan_timeout=8.0, escalations=3))
+    # widened by 1, 1.5, 2 (half a margin more each time); half the time first, the rest shared
+    assert tried == [(9.0, 4.0, 7), (9.5, 4.0 / 3, 7), (10.0, 4.0 / 3, 7)]
+    assert vu.loosened.params["radius"] == 10.0 and vu.loosened.extra["loosening"] == {"hole_margin": 2.0}
+    assert vu.samples[0].q == scene.start and vu.samples[-1].q == scene.goal
+
+
+class _Searches:
+    """A stand-in for the user's searches: records each one and succeeds (start to goal) only at call ``win``."""
+
+    def __init__(self, win: int = 0) -> None:
+        self.win = win
+        self.calls: list[tuple[str, str, tuple[float, ...], tuple[float, ...], float, int | None]] = []
+
+    def __call__(self, world: World, seconds: float, seed: int | None) -> Any:
+        from types import SimpleNamespace
+
+        s = world.scene
+        self.calls.append((s.name, s.space, tuple(s.bounds_low), tuple(s.bounds_high), seconds, seed))
+        won = len(self.calls) == self.win
+        return SimpleNamespace(success=won, path=[np.asarray(s.start), np.asarray(s.goal)] if won else [])
+
+
+def test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_six_dimensions(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import planner.virtual_user as vu_mod
+    from planner.virtual_user import _find_way
+
+    scene = load_scene("lhole3d", {"radius": 5.0})
+    searches = _Searches()
+    monkeypatch.setattr(vu_mod, "_search", searches)
+    assert _find_way(scene, 10.0, 3) is None
+    # a built-in scene gets no corridor: the flat slice with 0.8 of the budget, five other slices 0.75 s
+    # each, then the whole SE(3) scene with the rest
+    assert [(c[0], c[1], c[4], c[5]) for c in searches.calls] == [
+        ("lhole3d-planar", "se2", 8.0, 3),
+        *[("lhole3d-plane", "se2", 0.75, 3)] * 5,
+        ("lhole3d", "se3", pytest.approx(2.0), 3),
+    ]
+    # found in the third slice (a quarter turn about y): the route starts and ends at the scene's own start
+    # and goal and holds the part turned in between, at the slice's height
+    monkeypatch.setattr(vu_mod, "_search", _Searches(win=3))
+    route = _find_way(scene, 10.0, 3)
+    assert route is not None and len(route) == 4
+    assert np.allclose(route[0], scene.start) and np.allclose(route[-1], scene.goal)
+    turned = (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5))
+    for q, end in zip(route[1:3], (scene.start, scene.goal)):
+        assert np.allclose(q[:3], end[:3]) and np.allclose(np.abs(q[3:]), np.abs(turned))
+    # a planar scene is searched as it is, with the whole budget
+    flat = _Searches(win=1)
+    monkeypatch.setattr(vu_mod, "_search", flat)
+    plane = load_scene("lhole", {"radius": 5.0})
+    way = _find_way(plane, 10.0, 2)
+    assert [(c[0], c[1], c[4], c[5]) for c in flat.calls] == [("lhole", "se2", 10.0, 2)]
+    assert way is not None and [tuple(q) for q in way] == [plane.start, plane.goal]
+
+
+def test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slice(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import planner.virtual_user as vu_mod
+    from planner.virtual_user import _find_way
+
+    scene = load_scene(str(SCENES / "lhole3d_mesh.toml"), {})
+    searches = _Searches(win=2)
+    monkeypatch.setattr(vu_mod, "_search", searches)
+    route = _find_way(scene, 10.0, 5)
+    assert route is not None and [tuple(q) for q in route] == [scene.start, scene.goal]
+    (_, space0, *_), (name, space, low, high, seconds, seed) = searches.calls
+    assert space0 == "se2" and space == "se3" and seconds == 10.0 and seed == 5
+    # the corridor: the start-goal box half the part's radius wider, within the scene's bounds
+    pad = 0.5 * scene.part.radius("se3")
+    box = np.array([scene.start[:3], scene.goal[:3]])
+    assert low == pytest.approx(tuple(np.maximum(scene.bounds_low, box.min(axis=0) - pad)))
+    assert high == pytest.approx(tuple(np.minimum(scene.bounds_high, box.max(axis=0) + pad)))
+    assert np.all(np.asarray(high) - np.asarray(low) < np.asarray(scene.bounds_high) - np.asarray(scene.bounds_low))

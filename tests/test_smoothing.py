@@ -420,3 +420,72 @@ def test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axi
         return sorted((np.round(np.asarray(x), 6) + 0.0).tolist())  # + 0.0: no -0.0
 
     assert rows(got) == rows(expected)
+
+
+def _user_corner_gap(q: Sequence[float], user: Sequence[Sequence[float]]) -> float:
+    """The model's corner deviation of ``q``: its farthest corner from the closest placement of the user's way."""
+    at = _model_corners_2d(q)
+    way = np.asarray(user, dtype=np.float64)
+    dense = [a + (b - a) * t for a, b in zip(way[:-1], way[1:]) for t in np.linspace(0.0, 1.0, 41)]
+    return min(_corner_gap(at, _model_corners_2d(u)) for u in dense)
+
+
+def test_the_draw_keeps_the_ends_and_draws_every_far_vertex_past_a_near_one(lhole8_m: World) -> None:
+    from planner.smoothing import DRAW_FROM, towards_user
+
+    # in free space left of the wall: the path's ends 2 off the user's line y = 0, a vertex 0.5 off (within
+    # DRAW_FROM: left as it is), then one 3 off
+    path = [(-40.0, 2.0, 0.0), (-37.0, 0.5, 0.0), (-31.0, 3.0, 0.0), (-22.0, 2.0, 0.0)]
+    assert 0.5 <= DRAW_FROM < 2.0
+    limit = 4.0
+    out = towards_user(lhole8_m, path, RoughPath(lhole8_m, STRAIGHT), limit=limit, checks=5000)
+    assert [tuple(out[i]) for i in (0, 1, 3)] == [path[i] for i in (0, 1, 3)]
+    # the far vertex is drawn all the way onto the user's line, no farther than the limit by the corners
+    assert out[2][0] == -31.0 and abs(out[2][1]) < 1e-9
+    assert _user_corner_gap(out[2], STRAIGHT) <= limit + 1e-6
+    assert path_penetration([list(q) for q in out], 8.0) < 0
+
+
+@pytest.mark.parametrize(
+    ("user_y", "path", "drawn"),
+    [
+        # the user pushed through wall_top at y = 11.5; the path goes through the hole at y = -4. Drawn up alone,
+        # the vertex at x = 19.5 (or -17.5) would be clear of the wall but its motion from (to) its neighbour
+        # in the hole would cut wall_top's corner: no vertex may move
+        (11.5, [(-25.0, 11.5, 0.0), (-17.5, -4.0, 0.1), (-13.0, -4.5, 0.1), (-6.0, -4.0, 0.0), (19.5, -4.0, 0.1), (25.0, 11.5, 0.0)], []),
+        # at y = 13.5, the last two vertices, past the wall, are drawn up onto the user's line; the first, whose
+        # motion on would cut the wall, is not
+        (13.5, [(-25.0, 13.5, 0.0), (-21.5, -5.0, 0.1), (16.0, -3.5, 0.05), (20.0, -4.5, -0.05), (21.0, -3.5, 0.1), (25.0, 13.5, 0.0)], [3, 4]),
+    ],
+    ids=["blocked on either side", "past the wall"],
+)  # fmt: skip
+def test_a_vertex_is_drawn_only_where_its_motions_from_and_to_its_neighbours_are_clear(
+    lhole8_m: World, user_y: float, path: list[tuple[float, float, float]], drawn: list[int]
+) -> None:
+    from planner.smoothing import towards_user
+
+    assert path_penetration([list(q) for q in path], 8.0, step=0.05) < 0  # valid by the model
+    user = [(-25.0, user_y, 0.0), (25.0, user_y, 0.0)]
+    rough = RoughPath(lhole8_m, [(float(x), user_y, 0.0) for x in np.linspace(-25.0, 25.0, 51)])
+    out = towards_user(lhole8_m, path, rough, limit=30.0, checks=20000)
+    assert path_penetration([list(q) for q in out], 8.0, step=0.05) < 0
+    for i, (q, was) in enumerate(zip(out, path)):
+        if i in drawn:
+            assert abs(q[1] - user_y) < 1e-9 and abs(q[0] - was[0]) < 1.0, (i, q)
+        else:
+            assert tuple(q) == was, (i, q)
+    assert _user_corner_gap(path[1], user) > 15.0  # the vertices left were far from the user
+
+
+def test_a_run_beyond_the_limit_is_not_cut_by_a_jump_through_the_wall(lhole8_m: World) -> None:
+    from planner.smoothing import cut_beyond
+
+    # the user pushed straight through wall_top at y = 12; the path goes down through the hole, 16 off the
+    # user's line. The jump back onto the line, within the limit, would go through the wall: not taken
+    path = [(-25.0, 12.0, 0.0), (-20.0, -4.0, 0.0), (20.0, -4.0, 0.0), (25.0, 12.0, 0.0)]
+    assert path_penetration([list(q) for q in path], 8.0, step=0.05) < 0
+    assert path_penetration([list(path[0]), list(path[-1])], 8.0) > 1.0
+    rough = RoughPath(lhole8_m, [(float(x), 12.0, 0.0) for x in np.linspace(-25.0, 25.0, 51)])
+    for slack in (math.inf, 1.0):
+        out = cut_beyond(lhole8_m, path, rough, limit=10.0, slack=slack)
+        assert [tuple(q) for q in out] == path

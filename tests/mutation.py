@@ -58,6 +58,9 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_vertices_beyond_the_limit_are_cut_by_a_valid_jump_within_it",
             "test_a_path_within_the_limit_or_too_short_is_not_cut",
             "test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis",
+            "test_the_draw_keeps_the_ends_and_draws_every_far_vertex_past_a_near_one",
+            "test_a_vertex_is_drawn_only_where_its_motions_from_and_to_its_neighbours_are_clear",
+            "test_a_run_beyond_the_limit_is_not_cut_by_a_jump_through_the_wall",
         )
     )
     + tuple(
@@ -129,6 +132,11 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_the_user_tries_the_flat_slice_first_then_quarter_turns_each_holding_the_part_at_the_start",
             "test_the_hands_drift_is_slow_and_within_the_amplitude",
             "test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_tapered_at_the_ends",
+            # a given way (no planner) in SE(2) and SE(3), the loosening ladder, the SE(3) searches stood in for
+            "test_a_slow_hand_along_a_known_way_drifts_slowly_capped_and_tapered_and_the_same_for_its_seed",
+            "test_a_user_stuck_in_a_widened_hole_widens_it_again_and_plans_with_its_seed",
+            "test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_six_dimensions",
+            "test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slice",
         )
     ),
     # the plans of r8 and r2.2 (a few seconds each) besides the unit tests: the pipeline anchors every take

@@ -53,6 +53,9 @@ def test_a_file_scene_is_loosened_by_eroding_the_part_within_the_penetration_bud
     loose = loosen(scene, params, level=1)
     depth = params.part_margins[1] * budget
     assert loose.extra["loosening"] == {"part_erosion": depth}
+    # the last margin at the last level and past it
+    for level in (2, 5):
+        assert loosen(scene, params, level=level).extra["loosening"] == {"part_erosion": 0.7 * budget}
     full = scene.part.points()
     small = loose.part.points()
     # the long arm's ends and the arms' thickness all shrink by the margin, not by a scale about the origin
@@ -185,6 +188,7 @@ def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:
     [
         ({"part_margins": ()}, "the virtual user needs part_margins ascending in (0, 1), got ()"),
         ({"part_margins": (0.0, 0.5)}, "the virtual user needs part_margins ascending in (0, 1), got (0.0, 0.5)"),
+        ({"part_margins": (0.5, 1.0)}, "the virtual user needs part_margins ascending in (0, 1), got (0.5, 1.0)"),
         ({"hole_margin": 0.5}, "the virtual user needs hole_margin >= 1 (a loosened scene), got 0.5"),
         ({"plan_timeout": 0.0}, _TIMES),
         ({"probe_timeout": 0.0}, _TIMES),
@@ -204,6 +208,7 @@ def test_bad_virtual_user_parameters_are_parameter_errors(kwargs: dict[str, Any]
 def test_the_smallest_virtual_user_parameters_are_accepted() -> None:
     VirtualUserParams(part_margins=(0.999,), hole_margin=1.0, plan_timeout=1.0, probe_timeout=1.0, escalations=0)
     VirtualUserParams(free_rate=5.0, contact_rate=5.0)
+    VirtualUserParams(speed=0.5, free_rate=0.5, contact_rate=0.5)  # slow, sparse: any positive number
 
 
 def test_a_box_part_is_eroded_in_the_plane_for_se2_and_in_every_axis_for_se3() -> None:
@@ -301,6 +306,7 @@ def test_a_slow_hand_along_a_known_way_drifts_slowly_capped_and_tapered_and_the_
     vu = capture(scene, seed=4, params=params)
     again = capture(scene, seed=4, params=params)
     assert again.samples == vu.samples  # the hand is the seed's
+    assert vu.header.device == "virtual_user"
     assert capture(scene, seed=5, params=params).samples != vu.samples
     assert vu.samples[0].q == scene.start and vu.samples[-1].q == scene.goal
     cap = 0.15 * penetration_budget(scene)
@@ -422,3 +428,9 @@ def test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slic
     assert low == pytest.approx(tuple(np.maximum(scene.bounds_low, box.min(axis=0) - pad)))
     assert high == pytest.approx(tuple(np.minimum(scene.bounds_high, box.max(axis=0) + pad)))
     assert np.all(np.asarray(high) - np.asarray(low) < np.asarray(scene.bounds_high) - np.asarray(scene.bounds_low))
+    # nothing found: no way, after the corridor, the other slices and the whole scene
+    lost = _Searches()
+    monkeypatch.setattr(vu_mod, "_search", lost)
+    assert _find_way(scene, 10.0, 5) is None
+    assert [c[1] for c in lost.calls[:2]] == ["se2", "se3"] and lost.calls[-1][1:2] == ("se3",)
+    assert lost.calls[-1][4] == pytest.approx(2.0) and len(lost.calls) > 3

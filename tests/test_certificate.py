@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import json
 import math
@@ -273,7 +274,10 @@ BIG_MESH = PartSpec("block", (BoxShape((HALF, HALF, HALF)),), original=(cubes_me
     ],
     ids=["probe-in-mesh", "mesh-probe-in-mesh", "mesh-probe-in-box", "mesh-in-mesh-part", "box-in-mesh-part"],
 )
-def test_a_deep_mesh_contact_reports_at_least_its_true_depth(obstacle: BoxShape | MeshShape, part: PartSpec) -> None:
+@pytest.mark.parametrize("off", [(0.0, 0.0, 0.0), (3.0, -2.0, 1.0)], ids=["at-origin", "moved"])
+def test_a_deep_mesh_contact_reports_at_least_its_true_depth(
+    obstacle: BoxShape | MeshShape, part: PartSpec, off: tuple[float, float, float]
+) -> None:
     """A cube of half 0.25 d deep in one of half 0.5 through its +x face: the true depth is d (x is the way out).
 
     No move may count as freeing that takes the smaller cube wholly inside
@@ -282,16 +286,29 @@ def test_a_deep_mesh_contact_reports_at_least_its_true_depth(obstacle: BoxShape 
     From 0.48 the cube pokes out by less than the tolerance, so a move within
     it took the cube inside and the sample was accepted as a contact.
     """
-    shapes = (BoxShape((0.25, 0.25, 0.25)),) if part is BIG_MESH else (BoxShape((HALF, HALF, HALF)),)
-    scene = se3_scene(part, (ObstacleSpec("cube", shapes, original=(obstacle,)),))
+    box = BoxShape((0.25, 0.25, 0.25) if part is BIG_MESH else (HALF, HALF, HALF), position=off)
+    cube = ObstacleSpec("cube", (box,), original=(dataclasses.replace(obstacle, position=off),))
+    scene = se3_scene(part, (cube,))
     touch = HALF + 0.25  # the centres' gap when the faces touch
     assert HALF - 0.48 < scene.verified_depth < 0.05  # poking out less than the tolerance from 0.48 on
     for depth in (0.3, 0.4, 0.45, 0.48, 0.49, 0.495):  # from 0.5 it is wholly inside: no surface test sees it
         # the other ways out are longer: +y by 0.75 - 0.1, +z by 0.75 - 0.05
-        cert = certify(scene, [at(touch - depth, 0.1, 0.05)])
+        cert = certify(scene, [at(off[0] + touch - depth, off[1] + 0.1, off[2] + 0.05)])
         assert not cert.valid and cert.where is not None, depth
         assert depth - 1e-9 <= cert.where.depth <= 2.0 * depth, (depth, cert.where)
         assert cert.min_distance == -cert.where.depth
+
+
+def test_a_turned_part_is_moved_turned_when_freed_from_a_mesh() -> None:
+    """A cube turned 45 degrees about z, its corner first into a mesh cube of half 0.25: the trial moves keep the turn."""
+    part = PartSpec("probe", (BoxShape((HALF, HALF, HALF), orientation=TURNED),))
+    cube = ObstacleSpec("cube", (BoxShape((0.25, 0.25, 0.25)),), original=(cubes_mesh([(0.0, 0.0, 0.0)], 0.25),))
+    scene = se3_scene(part, (cube,))
+    corner = HALF * math.sqrt(2.0)  # the turned cube's corner, out along -x from its centre
+    v = scene.verified_depth
+    assert certify(scene, [at(corner + 0.25 - 0.3 * v, 0.0, 0.0)]).valid  # within the tolerance
+    deep = certify(scene, [at(corner + 0.25 - 0.05, 0.0, 0.0)])  # the corner 0.05 in: freed by 0.05 along +x
+    assert not deep.valid and deep.where is not None and 0.05 - 1e-9 <= deep.where.depth <= 0.1
 
 
 def test_the_point_parity_of_a_concave_mesh_is_the_ls_analytic_inside() -> None:

@@ -299,6 +299,20 @@ def test_a_deep_mesh_contact_reports_at_least_its_true_depth(
         assert cert.min_distance == -cert.where.depth
 
 
+def test_each_component_of_a_mesh_part_is_asked_whether_the_obstacle_holds_it() -> None:
+    """A part of two cubes in one mesh (half 0.25, at x = 0 and 2): the second d deep in a mesh cube, the first clear."""
+    pair = cubes_mesh([(0.0, 0.0, 0.0), (2.0, 0.0, 0.0)], 0.25)
+    boxes = (BoxShape((0.25, 0.25, 0.25)), BoxShape((0.25, 0.25, 0.25), position=(2.0, 0.0, 0.0)))
+    # the obstacle's mesh frame 5 off its cube: no point of it at the frame's origin is inside the part either
+    off = dataclasses.replace(cubes_mesh([(5.0, 0.0, 0.0)], HALF), position=(-5.0, 0.0, 0.0))
+    cube = ObstacleSpec("cube", (BoxShape((HALF, HALF, HALF)),), original=(off,))
+    scene = se3_scene(PartSpec("pair", boxes, original=(pair,)), (cube,))
+    for depth in (0.3, 0.45):
+        cert = certify(scene, [at(HALF + 0.25 - depth - 2.0, 0.1, 0.05)])
+        assert not cert.valid and cert.where is not None
+        assert depth - 1e-9 <= cert.where.depth <= 2.0 * depth, (depth, cert.where)
+
+
 def test_a_turned_part_is_moved_turned_when_freed_from_a_mesh() -> None:
     """A cube turned 45 degrees about z, its corner first into a mesh cube of half 0.25: the trial moves keep the turn."""
     part = PartSpec("probe", (BoxShape((HALF, HALF, HALF), orientation=TURNED),))

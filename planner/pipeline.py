@@ -22,7 +22,7 @@ from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
 from planner.report import NO_DEVIATION, Failure, PlanReport, Times, certificate_failure, certified
 from planner.retraction import Retraction, RetractionParams, retract
-from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
+from planner.seeds import FAR_FACTOR, FAR_SLACK, Seed, SeedParams, make_seeds, seeds_from
 from planner.smoothing import RoughPath, part_corners, smooth_within
 from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
@@ -193,7 +193,13 @@ class InteractivePlanner:
         Two neighbouring samples deep in a wall can be pushed out on opposite
         faces; moving the second by the first one's correction keeps the pair
         on one side, where a short motion joins them. The descent ends at
-        ``stop`` (the segment's budget).
+        ``stop`` (the segment's budget). A seed so moved farther from its
+        sample than a seed may be (`planner.seeds.FAR_FACTOR` x its depth +
+        `planner.seeds.FAR_SLACK`) is refused, as `planner.seeds.seeds_from`
+        refuses it: else each re-retracted seed hands its correction on to
+        the next, and a chain of them drags the seeds out of the hole the
+        user was in (in an lhole3d_mesh take, to 6.6-9.5 from their samples
+        where the limit was 4.9-5.8, until a pair straddled the hole's entry).
         """
         if b.kind != "contact":
             return None
@@ -206,6 +212,8 @@ class InteractivePlanner:
         self.logger.log_retraction(b.sample_index, r)
         self.extra_retractions += 1
         if not r.success or world.distance_bound(a.q, r.q) >= world.distance_bound(a.q, b.q):
+            return None
+        if world.distance_bound(q_b, r.q) > FAR_FACTOR * b.original_penetration + FAR_SLACK:
             return None
         return replace(b, q=r.q, valid=True, retraction=r)
 

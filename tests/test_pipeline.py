@@ -14,8 +14,8 @@ import pytest
 from planner import pipeline
 from planner.connect import Connection, ConnectParams
 from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult, plan_recording
-from planner.retraction import Retraction, RetractionParams
-from planner.seeds import Seed, SeedParams, make_seeds
+from planner.retraction import Retraction, RetractionParams, retract
+from planner.seeds import FAR_FACTOR, FAR_SLACK, Seed, SeedParams, make_seeds
 from planner.stage_log import NullLogger
 from planner.virtual_user import capture
 from sim import ParameterError, SceneSpec, World, load_scene
@@ -518,3 +518,24 @@ def test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not(
         pytest.raises(ParameterError, match="a rough path needs at least one sample"),
     ):
         InteractivePlanner(world, seed=1).plan([])
+
+
+def test_a_seed_is_not_retracted_again_on_its_neighbours_side_when_that_throws_it_far_from_its_sample() -> None:
+    # b's sample has the L's long arm in the radius-5 hole, 0.75 into wall_bottom: its own retraction
+    # lifts it out; its neighbour a was thrown back 24 (out of the wall), so a's correction would drag b
+    # back along the hole until the whole part is in front of the wall, 17 from its sample (the far
+    # bound there is 3 x 0.75 + 2 = 4.25): a chain of such seeds left lhole3d_mesh's pairs straddling
+    # the hole's entry
+    with World(load_scene("lhole", {"radius": 5.0})) as world:
+        sample_a, sample_b = (-1.0, -3.5, 0.0), (0.0, -3.5, 0.0)
+        pen_b = penetration(sample_b, 5.0)
+        assert pen_b == pytest.approx(0.75, abs=1e-3)  # by the model
+        planner = InteractivePlanner(world, seed=1)
+        own = retract(world, sample_b, RetractionParams(), np.random.default_rng(1))
+        bound = FAR_FACTOR * pen_b + FAR_SLACK
+        assert own.success and world.distance_bound(sample_b, own.q) <= bound
+        b = Seed(own.q, 2, "contact", True, pen_b, own)
+        a = Seed((-25.0, -3.5, 0.0), 1, "contact", True, penetration(sample_a, 5.0))
+        assert penetration(a.q, 5.0) < 0.0  # free, in front of the wall
+        configs = [world.scene.start, sample_a, sample_b, world.scene.goal]
+        assert planner._same_side(a, b, configs) is None

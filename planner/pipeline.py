@@ -294,6 +294,7 @@ class InteractivePlanner:
                 cparams, retries=0, time_limit=cparams.quick_time_limit, check_limit=cparams.quick_check_limit
             )
             same_sided: set[int] = set()
+            stepped_back: set[int] = set()  # each sample's seed moved to its far neighbour's side once
             spent_nodes = 0
             # each segment's check budget starts at its first attempt (a re-seeded segment keeps its start)
             budget_from: dict[int, int] = {}
@@ -326,13 +327,33 @@ class InteractivePlanner:
                         seeds[i + 1 : i + 1] = extra
                         spent_nodes += conn.num_nodes  # counted, not logged: the segment is re-made
                         continue
-                if not conn.success and seeds[i + 1].sample_index not in same_sided and not spent(check_end):
+                if (
+                    not conn.success
+                    and seeds[i + 1].sample_index not in same_sided | stepped_back
+                    and not spent(check_end)
+                ):
                     same_sided.add(seeds[i + 1].sample_index)
                     moved = self._same_side(seeds[i], seeds[i + 1], configs, Stop(deadline, check_end))
                     if moved is not None:
                         log.log_text(f"segment {i}: seed {i + 1} retracted again on the side of seed {i}")
                         seeds[i + 1] = moved
                         spent_nodes += conn.num_nodes
+                        continue
+                # or the near seed is the one pushed out on the wrong side: retract it again on the
+                # far seed's side and join it again to the seed before it, one step back
+                if not conn.success and i > 0 and seeds[i].sample_index not in stepped_back and not spent(check_end):
+                    stepped_back.add(seeds[i].sample_index)
+                    moved = self._same_side(seeds[i + 1], seeds[i], configs, Stop(deadline, check_end))
+                    if moved is not None:
+                        log.log_text(
+                            f"segment {i}: seed {i} moved to the side of seed {i + 1}; segment {i - 1} joined again"
+                        )
+                        seeds[i] = moved
+                        back = connections.pop()
+                        spent_nodes += conn.num_nodes + back.num_nodes
+                        del path[len(path) - len(back.path) + (i > 1) :]  # the prefix before segment i - 1
+                        i -= 1
+                        budget_from.pop(i)  # a new pair: a budget of its own
                         continue
                 if not conn.success and can_reseed and not spent(check_end):
                     conn = connect(

@@ -20,6 +20,7 @@ from planner.stage_log import NullLogger
 from planner.virtual_user import capture
 from sim import ParameterError, SceneSpec, World, load_scene
 from sim.recording import Recording, Sample, load_recording
+from sim.scenes import LONG_ARM, WALL_THICKNESS
 from tests.geometry_model import path_penetration, penetration
 from tests.test_baseline import pieces_miss_the_wall, run_passage
 
@@ -539,3 +540,29 @@ def test_a_seed_is_not_retracted_again_on_its_neighbours_side_when_that_throws_i
         assert penetration(a.q, 5.0) < 0.0  # free, in front of the wall
         configs = [world.scene.start, sample_a, sample_b, world.scene.goal]
         assert planner._same_side(a, b, configs) is None
+
+
+def test_a_seed_pushed_out_in_front_of_the_wall_is_moved_into_the_hole_and_joined_again() -> None:
+    # the take's first sample has the L's tip 0.2 into the wall's face, 0.75 low: pushed back, out in front
+    # of the wall; the next ones, its long arm 1.2 and 2.2 into the hole, are lifted within it. One check
+    # an attempt: only straight motions join, and none joins a seed in front of the wall to one in the hole
+    # at that height. The seed in front is retracted again on its neighbour's side, in the hole, and
+    # joined again to the start
+    one = ConnectParams(check_limit=1, quick_check_limit=1, tube=(), retries=0, escalations=0)
+    scene = load_scene("lhole", {"radius": 9.0})
+    qs = [scene.start, (-16.8, -7.5, 0.0), (-15.8, -7.5, 0.0), (-14.8, -7.5, 0.0), scene.goal]
+    samples = [Sample(float(k), q, max(0.0, penetration(q, 9.0))) for k, q in enumerate(qs)]
+    log = _Log()
+    with World(scene) as world:
+        result = InteractivePlanner(
+            world, PipelineParams(segment_checks=500, deficit=None, connect=one), logger=log, seed=1
+        ).plan(samples)
+        rep = result.report
+        assert rep.success and rep.certificate is not None and rep.certificate.valid
+        assert any("moved to the side of seed" in t for _, t in log.texts)
+        assert rep.path[0] == scene.start and rep.path[-1] == scene.goal
+        assert path_penetration([list(q) for q in rep.path], radius=9.0) <= SLIP
+        # the first contact seed where the user was, its tip past the wall's face, not backed out
+        (first,) = [s for s in result.seeds if s.sample_index == 1]
+        assert first.q[0] + LONG_ARM / 2.0 > -WALL_THICKNESS / 2.0
+        assert penetration(first.q, 9.0) <= world.scene.tolerance + 1e-6

@@ -22,7 +22,7 @@ from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, seed_ompl
 from planner.report import NO_DEVIATION, Failure, PlanReport, Times, certificate_failure, certified
 from planner.retraction import Retraction, RetractionParams, retract
-from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
+from planner.seeds import FAR_FACTOR, FAR_SLACK, Seed, SeedParams, make_seeds, seeds_from
 from planner.smoothing import RoughPath, part_corners, smooth_within
 from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
@@ -193,7 +193,13 @@ class InteractivePlanner:
         Two neighbouring samples deep in a wall can be pushed out on opposite
         faces; moving the second by the first one's correction keeps the pair
         on one side, where a short motion joins them. The descent ends at
-        ``stop`` (the segment's budget).
+        ``stop`` (the segment's budget). A seed so moved farther from its
+        sample than a seed may be (`planner.seeds.FAR_FACTOR` x its depth +
+        `planner.seeds.FAR_SLACK`) is refused, as `planner.seeds.seeds_from`
+        refuses it: else each re-retracted seed hands its correction on to
+        the next, and a chain of them drags the seeds out of the hole the
+        user was in (in an lhole3d_mesh take, to 6.6-9.5 from their samples
+        where the limit was 4.9-5.8, until a pair straddled the hole's entry).
         """
         if b.kind != "contact":
             return None
@@ -206,6 +212,8 @@ class InteractivePlanner:
         self.logger.log_retraction(b.sample_index, r)
         self.extra_retractions += 1
         if not r.success or world.distance_bound(a.q, r.q) >= world.distance_bound(a.q, b.q):
+            return None
+        if world.distance_bound(q_b, r.q) > FAR_FACTOR * b.original_penetration + FAR_SLACK:
             return None
         return replace(b, q=r.q, valid=True, retraction=r)
 
@@ -286,6 +294,7 @@ class InteractivePlanner:
                 cparams, retries=0, time_limit=cparams.quick_time_limit, check_limit=cparams.quick_check_limit
             )
             same_sided: set[int] = set()
+            stepped_back: set[int] = set()  # each sample's seed moved to its far neighbour's side once
             spent_nodes = 0
             # each segment's check budget starts at its first attempt (a re-seeded segment keeps its start)
             budget_from: dict[int, int] = {}
@@ -318,13 +327,33 @@ class InteractivePlanner:
                         seeds[i + 1 : i + 1] = extra
                         spent_nodes += conn.num_nodes  # counted, not logged: the segment is re-made
                         continue
-                if not conn.success and seeds[i + 1].sample_index not in same_sided and not spent(check_end):
+                if (
+                    not conn.success
+                    and seeds[i + 1].sample_index not in same_sided | stepped_back
+                    and not spent(check_end)
+                ):
                     same_sided.add(seeds[i + 1].sample_index)
                     moved = self._same_side(seeds[i], seeds[i + 1], configs, Stop(deadline, check_end))
                     if moved is not None:
                         log.log_text(f"segment {i}: seed {i + 1} retracted again on the side of seed {i}")
                         seeds[i + 1] = moved
                         spent_nodes += conn.num_nodes
+                        continue
+                # or the near seed is the one pushed out on the wrong side: retract it again on the
+                # far seed's side and join it again to the seed before it, one step back
+                if not conn.success and i > 0 and seeds[i].sample_index not in stepped_back and not spent(check_end):
+                    stepped_back.add(seeds[i].sample_index)
+                    moved = self._same_side(seeds[i + 1], seeds[i], configs, Stop(deadline, check_end))
+                    if moved is not None:
+                        log.log_text(
+                            f"segment {i}: seed {i} moved to the side of seed {i + 1}; segment {i - 1} joined again"
+                        )
+                        seeds[i] = moved
+                        back = connections.pop()
+                        spent_nodes += conn.num_nodes + back.num_nodes
+                        del path[len(path) - len(back.path) + (i > 1) :]  # the prefix before segment i - 1
+                        i -= 1
+                        budget_from.pop(i)  # a new pair: a budget of its own
                         continue
                 if not conn.success and can_reseed and not spent(check_end):
                     conn = connect(

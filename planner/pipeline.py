@@ -56,6 +56,14 @@ class PipelineParams:
             seeds not joined within it is blocked, and the plan ends with its
             failure. A count, not a time, so that whether a plan is found
             does not depend on the machine's load (None: no count limit).
+        seed_checks: The budget of the take's first seeding, its
+            retractions [collision checks], within the plan's time and
+            ``plan_checks``: once spent the descent under way ends and the
+            samples in collision after it are not retracted; the free ones,
+            and the goal, are still seeds, so the connection joins the last
+            retracted seed to the next free one, guided by the user's samples
+            between (`planner.seeds.make_seeds`). A take's seeding is
+            otherwise bounded only by its length (None: no count limit).
         plan_checks: The budget of the whole plan's retraction, re-seeding
             and connection [collision checks]: once spent no descent goes on
             and no attempt starts, and the plan ends with a failure (None: no
@@ -88,6 +96,7 @@ class PipelineParams:
     smoothing_slack: float | None = 0.5
     draw_checks: int = 3000
     segment_checks: int | None = 40_000
+    seed_checks: int | None = 40_000
     plan_checks: int | None = None
     time_budget: float = 30.0
     deficit: DeficitParams | None = field(default_factory=DeficitParams)
@@ -98,6 +107,8 @@ class PipelineParams:
             raise ParameterError(f"time budget must be > 0 s, got {self.time_budget}")
         if self.segment_checks is not None and self.segment_checks < 1:
             raise ParameterError(f"segment check budget must be >= 1, got {self.segment_checks}")
+        if self.seed_checks is not None and self.seed_checks < 1:
+            raise ParameterError(f"seed check budget must be >= 1, got {self.seed_checks}")
         if self.plan_checks is not None and self.plan_checks < 1:
             raise ParameterError(f"plan check budget must be >= 1, got {self.plan_checks}")
         if self.smoothing_slack is not None and not self.smoothing_slack >= 0:
@@ -238,16 +249,30 @@ class InteractivePlanner:
         # the plan's own count: its retraction, re-seeding and connection end there
         plan_end = None if params.plan_checks is None else checks0 + params.plan_checks
         t0 = time.perf_counter()
+        # the budget bounds the whole plan, retraction and a failure's deficit search included
+        end = t0 + params.time_budget
+        reserve = 0.0
+        if params.deficit is not None and params.time_budget >= 2.0 * params.deficit.budget:
+            reserve = params.deficit.budget
+        deadline = end - reserve
         log.log_scene(world.scene)
         log.log_rough_path(samples)
 
-        # T_R: seeds, retracting what is in collision
-        seeds, retractions = make_seeds(
-            world, configs, params.seeds, params.retraction, self.rng, stop=Stop(None, plan_end)
-        )
+        # T_R: seeds, retracting what is in collision, within the seeding's budget like every later search
+        seed_end = None if params.seed_checks is None else checks0 + params.seed_checks
+        if plan_end is not None:
+            seed_end = plan_end if seed_end is None else min(seed_end, plan_end)
+        seed_stop = Stop(deadline, seed_end)
+        seeds, retractions = make_seeds(world, configs, params.seeds, params.retraction, self.rng, stop=seed_stop)
         for index, r in retractions:
             log.log_retraction(index, r)
         t_r = time.perf_counter() - t0
+        if seed_stop.reached(world.collision_checks) and retractions:
+            log.log_text(
+                f"the seeding's budget was spent at sample {retractions[-1][0]}: samples in collision after it "
+                "were not retracted",
+                "WARN",
+            )
         bad = [s for s in seeds if not s.valid]
         for s in bad:
             log.log_text(
@@ -260,12 +285,6 @@ class InteractivePlanner:
 
         # T_C: connect neighbouring seeds
         tc = time.perf_counter()
-        # the budget bounds the whole plan, retraction and a failure's deficit search included
-        end = t0 + params.time_budget
-        reserve = 0.0
-        if params.deficit is not None and params.time_budget >= 2.0 * params.deficit.budget:
-            reserve = params.deficit.budget
-        deadline = end - reserve
         connections: list[Connection] = []
         failure: Failure | None = None
         path: list[tuple[float, ...]] = []

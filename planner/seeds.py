@@ -111,13 +111,16 @@ def make_seeds(
 
     Free samples are kept; samples in collision are retracted; duplicates
     (consecutive seeds closer than ``duplicate_distance``) are dropped. Once
-    ``stop`` is reached (a plan's budget) the retractions end and the samples
-    left are left out (`seeds_from`).
+    ``stop`` is reached (the seeding's budget, or the plan's) the descent
+    under way ends as a failed retraction and no other starts: the samples in
+    collision after it are left out, the free ones are still kept (they cost
+    no check), the goal among them, so the connection joins the last
+    retracted seed to the next free one, guided by the user's samples between.
     """
     seeds: list[Seed] = []
     retractions: list[tuple[int, Retraction]] = []
     picked = select_samples(world, configs, seed_params)
-    for seed in seeds_from(world, configs, picked, retraction_params, rng, retractions, stop=stop):
+    for seed in seeds_from(world, configs, picked, retraction_params, rng, retractions, stop=stop, free_past_stop=True):
         if seeds and world.distance_bound(seeds[-1].q, seed.q) <= seed_params.duplicate_distance:
             if seed.sample_index == len(configs) - 1:
                 seeds[-1] = seed  # keep the goal itself
@@ -135,21 +138,25 @@ def seeds_from(
     retractions: list[tuple[int, Retraction]],
     *,
     stop: Stop | None = None,
+    free_past_stop: bool = False,
 ) -> list[Seed]:
     """Seeds of the picked samples: free ones as they are, in-collision ones retracted.
 
     Each retraction is hinted with the previous one's correction, so
     neighbouring seeds land on the same side of an obstacle (one coherent
     corridor instead of seeds scattered to both sides). Retractions made are
-    appended to ``retractions``. Once ``stop`` is reached (the segment's or
-    the plan's collision checks, or its deadline) the descent under way ends
-    as a failed retraction and the remaining samples are left out, so a
-    budget bounds the seeding like the searches after it.
+    appended to ``retractions``. Once ``stop`` is reached (the seeding's,
+    the segment's or the plan's collision checks, or its deadline) the
+    descent under way ends as a failed retraction and the remaining samples
+    are left out, so a budget bounds the seeding like the searches after it;
+    with ``free_past_stop`` only those in collision are, the free ones are
+    kept (they cost no check).
     """
     out: list[Seed] = []
     delta: np.ndarray | None = None
     for i, d, pen in picked:
-        if stop is not None and stop.reached(world.collision_checks):
+        spent = stop is not None and stop.reached(world.collision_checks)
+        if spent and not free_past_stop:
             break
         q = world.normalize(configs[i])
         # only clearly free samples are kept as they are: one touching within the
@@ -158,6 +165,8 @@ def seeds_from(
             out.append(Seed(q=tuple(q.tolist()), sample_index=i, kind="free", valid=True, original_penetration=0.0))
             delta = None
             continue
+        if spent:
+            continue  # no budget left to retract it
         hint = None if delta is None else world.normalize(q + delta)
         r = retract(world, q, retraction_params, rng, hint=hint, stop=stop)
         # (a descent that ran out of iterations would only run out again: no retries for it)

@@ -384,6 +384,46 @@ def test_a_plans_check_budget_ends_its_retractions() -> None:
     assert 2000 <= rep.collision_checks <= 2000 + 32 + len(rec.samples) + 2
 
 
+class _CountAtSeeds(_Log):
+    """A logger that also notes the world's check count, and the retractions so far, when it is shown seeds."""
+
+    def __init__(self, world: World) -> None:
+        super().__init__()
+        self.world = world
+        self.at_seeds: list[tuple[int, int]] = []
+
+    def log_seeds(self, seeds: Sequence[Seed]) -> None:
+        super().log_seeds(seeds)
+        self.at_seeds.append((self.world.collision_checks, len(self.retractions)))
+
+
+def test_a_takes_first_seeding_ends_at_its_check_budget_and_the_plan_goes_on() -> None:
+    # the blocked take's samples deep in both walls: their first seeding costs about 36,000 checks with
+    # seed 1, against a seeding budget of 3,000 here
+    rec = load_recording(RECORDINGS / "lhole_r2.2.jsonl")
+    params = PipelineParams(seed_checks=3000, segment_checks=3000, deficit=None)
+    with World(rec.scene_spec()) as world:
+        log = _CountAtSeeds(world)
+        c0 = world.collision_checks
+        result = InteractivePlanner(world, params, logger=log, seed=1).plan(rec.samples)
+        scene = world.scene
+    # the budget, and the descent under way at most (a trial and its landing)
+    checks, retracted = log.at_seeds[0]
+    assert 3000 <= checks - c0 <= 3000 + 32
+    (warned,) = [t for level, t in log.texts if level == "WARN" and "seeding's budget was spent" in t]
+    last = int(warned.split()[7].rstrip(":"))
+    assert retracted > 0 and last == log.retractions[retracted - 1][0]
+    # past it only free samples are seeds, the goal among them, and the plan searched on from there
+    seeds = result.seeds
+    assert seeds[0].q == scene.start and seeds[-1].q == scene.goal
+    after = [s for s in seeds if s.sample_index > last]
+    assert after and all(s.valid for s in after)
+    assert all(s.kind == "free" for s in after if not any(i == s.sample_index for i, _ in log.retractions))
+    rep = result.report
+    assert rep.num_nodes > 0 and len(result.connections) > 1
+    assert not rep.success and rep.failure is not None  # still blocked at the hole
+
+
 def test_a_reseeding_ends_at_its_segments_check_budget(monkeypatch: pytest.MonkeyPatch) -> None:
     # the blocked take's crossing is re-seeded from samples that cannot be retracted (the part is thicker
     # than the hole): 36,000-61,000 checks with seeds 1 and 2, against a segment budget of 3,000 here
@@ -498,6 +538,7 @@ def test_a_path_that_stops_short_of_the_goal_is_no_success(monkeypatch: pytest.M
     [
         ({"time_budget": 0.0}, "time budget must be > 0 s, got 0.0"),
         ({"segment_checks": 0}, "segment check budget must be >= 1, got 0"),
+        ({"seed_checks": 0}, "seed check budget must be >= 1, got 0"),
         ({"plan_checks": 0}, "plan check budget must be >= 1, got 0"),
         ({"smoothing_slack": -0.1}, "smoothing slack must be >= 0, got -0.1"),
         ({"smoothing_slack": math.nan}, "smoothing slack must be >= 0, got nan"),
@@ -511,8 +552,10 @@ def test_bad_pipeline_parameters_are_parameter_errors(kwargs: dict[str, Any], me
 
 
 def test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not() -> None:
-    PipelineParams(time_budget=1e-9, segment_checks=1, plan_checks=1, smoothing_slack=0.0, smoothing_window=2)
-    PipelineParams(segment_checks=None, smoothing_slack=None)
+    PipelineParams(
+        time_budget=1e-9, segment_checks=1, seed_checks=1, plan_checks=1, smoothing_slack=0.0, smoothing_window=2
+    )
+    PipelineParams(segment_checks=None, seed_checks=None, smoothing_slack=None)
     with (
         World(load_scene("lhole", {"radius": 9.0})) as world,
         pytest.raises(ParameterError, match="a rough path needs at least one sample"),

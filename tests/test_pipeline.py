@@ -465,6 +465,32 @@ def test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_
         assert result.report.num_retractions == len(log.retractions)
 
 
+def test_a_seeds_retraction_on_its_neighbours_side_ends_at_the_segments_check_budget(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # one check an attempt, as above, and a re-retraction that never ends by itself (its threshold below any
+    # penetration, thousands of iterations): only the segment's budget, passed as its stop, ends it
+    one = ConnectParams(check_limit=1, quick_check_limit=1, tube=(), retries=0, escalations=0)
+    endless = RetractionParams(threshold=-1.0, max_iterations=5000, max_restarts=1000)
+    spent: list[tuple[int, float]] = []  # (checks, the budget left when it began)
+    real = pipeline.retract
+
+    def retract_again(w: World, q: Any, params: RetractionParams, rng: Any, **kw: Any) -> Retraction:
+        stop = kw.get("stop")
+        c0 = w.collision_checks
+        r = real(w, q, endless, rng, hint=kw.get("hint"), stop=stop)
+        left = math.inf if stop is None or stop.checks is None else stop.checks - c0
+        spent.append((w.collision_checks - c0, left))
+        return r
+
+    monkeypatch.setattr(pipeline, "retract", retract_again)  # the pipeline's own: only the re-retraction uses it
+    world, result, _ = _plan_r9(PipelineParams(segment_checks=200, deficit=None, connect=one))
+    world.close()
+    assert not result.report.success and spent
+    # each one ran into what was left of its segment's 200 checks and ended there, the descent under way at most
+    assert all(0 < left <= 200 and left <= s <= left + 32 for s, left in spent), spent
+
+
 def test_a_path_the_second_engine_rejects_is_no_success_and_says_why() -> None:
     rec = load_recording(R9)
     with World(pieces_miss_the_wall(load_scene("lhole", {"radius": 9.0}))) as world:

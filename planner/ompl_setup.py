@@ -75,6 +75,25 @@ def seed_ompl(seed: int | None) -> None:
         _seeded.append(int(seed))
 
 
+def reseed_ompl(seed: int) -> None:
+    """Restart OMPL's seed generator at ``seed``, so the RNGs OMPL makes next draw from it.
+
+    OMPL gives every RNG it makes (a planner's, its state sampler's, a path
+    simplifier's) a seed from one process-wide generator, so without this a
+    search's random stream depends on how many RNGs the process made before
+    it: on which plans, or tests, ran first. ``RNG.setSeed`` restarts that
+    generator at any time; once numbers were drawn it also logs an error line,
+    which says only that the RNGs made before keep their own streams, and is
+    not shown here. Seeds are taken into OMPL's range [1, 2^31).
+    """
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) & 0x7FFFFFFF or 1)
+    finally:
+        ou.setLogLevel(level)
+
+
 def _se2_tuple(s: Any) -> tuple[float, float, float]:
     """An SE(2) state's configuration as a plain tuple."""
     return (s.getX(), s.getY(), s.getYaw())

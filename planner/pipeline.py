@@ -19,7 +19,7 @@ from planner.certificate import certify
 from planner.connect import Connection, ConnectParams, connect
 from planner.endpoints import ANCHOR_TOLERANCE, anchor_take, endpoint_gaps
 from planner.failure import DeficitParams, analyze_failure
-from planner.ompl_setup import OmplContext, seed_ompl
+from planner.ompl_setup import OmplContext, reseed_ompl
 from planner.report import NO_DEVIATION, Failure, PlanReport, Times, certificate_failure, certified
 from planner.retraction import Retraction, RetractionParams, retract
 from planner.seeds import Seed, SeedParams, make_seeds, seeds_from
@@ -141,7 +141,10 @@ class InteractivePlanner:
         world: The world to plan in (its scene is the real, exact one).
         params: Pipeline parameters.
         logger: Stage logger (a null logger by default).
-        seed: Seed for the retraction's randomness and OMPL's RNG.
+        seed: Seed for the retraction's randomness and OMPL's: each plan
+            restarts OMPL's seed generator from a stream of its own
+            (`planner.ompl_setup.reseed_ompl`), so its searches do not depend
+            on what ran before in the process (None: OMPL's as it is).
     """
 
     def __init__(
@@ -157,8 +160,9 @@ class InteractivePlanner:
         self.logger: StageLogger = logger or NullLogger()
         self.seed = seed
         self.rng = np.random.default_rng(seed)
+        # OMPL's seeds, one per plan, from a stream apart from the retraction's (which they leave as it was)
+        self._ompl_seeds = None if seed is None else np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
         self.extra_retractions = 0
-        seed_ompl(seed)
         part_corners(world)  # the part's geometry once per world, before any plan is timed
 
     @staticmethod
@@ -295,6 +299,8 @@ class InteractivePlanner:
             lo, hi = sorted((seeds[k].sample_index, seeds[k + 1].sample_index))
             return rough_q[lo : hi + 1]
 
+        if self._ompl_seeds is not None:
+            reseed_ompl(int(self._ompl_seeds.integers(1, 2**31)))
         with OmplContext(world) as ctx:
             i = 0
             reseeded: set[int] = set()

@@ -17,7 +17,16 @@ import ompl.util as ou
 import pytest
 
 from planner import ompl_setup
-from planner.ompl_setup import PLANNER_LABELS, PLANNERS, OmplContext, in_tube, planner_class, quiet_ompl, seed_ompl
+from planner.ompl_setup import (
+    PLANNER_LABELS,
+    PLANNERS,
+    OmplContext,
+    in_tube,
+    planner_class,
+    quiet_ompl,
+    reseed_ompl,
+    seed_ompl,
+)
 from sim import ParameterError, World, load_scene
 from tests import geometry_model as gm
 
@@ -153,6 +162,19 @@ def test_ompl_is_seeded_once_per_process_with_a_seed_it_takes(monkeypatch: pytes
             seed_ompl(s)
         # None seeds nothing; OMPL takes seeds in [1, 2^31); later calls are skipped
         assert taken == [first] and ompl_setup._seeded == [next(s for s in seeds if s is not None)]
+
+
+def test_reseeding_ompl_restarts_the_rngs_it_makes_next_whatever_was_drawn_before() -> None:
+    def draws(seed: int) -> list[float]:
+        reseed_ompl(seed)
+        return [ou.RNG().uniform01() for _ in range(3)]  # three RNGs made after it: their first numbers
+
+    quiet_ompl()
+    first = draws(7)
+    [ou.RNG().uniform01() for _ in range(5)]  # the process moves OMPL's seed generator on
+    assert draws(7) == first and draws(2**31 + 7) == first  # (OMPL's range is [1, 2^31))
+    assert draws(8) != first
+    assert ou.getLogLevel() == ou.LOG_WARN  # its error line hidden, the log level as it was
 
 
 def test_in_tube_is_within_the_radius_of_some_centre_inclusive() -> None:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import ompl.util as ou
 import pytest
 
 from planner import pipeline
@@ -355,6 +356,27 @@ def test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget
     assert not rep.success and rep.failure is not None and rep.failure.segment == 0
     assert 600 <= rep.collision_checks < 600 + 120  # the segment's budget, not one attempt more
     assert rep.num_nodes > result.connections[-1].num_nodes  # the earlier attempts' trees count too
+
+
+def test_a_plans_searches_do_not_depend_on_what_ran_before_it_in_the_process() -> None:
+    # start and goal alone at radius 2.2 (no way through): the failure's trees are OMPL's random ones. OMPL
+    # seeds each RNG it makes from one process-wide generator, which every search moves on (here another
+    # plan's, and RNGs made by hand), so this plan's trees used to depend on which tests ran before it
+    scene = load_scene("lhole", {"radius": 2.2})
+    two = [Sample(0.0, scene.start, 0.0, (0.0, 0.0, 0.0)), Sample(1.0, scene.goal, 0.0, (0.0, 0.0, 0.0))]
+    params = PipelineParams(segment_checks=600, deficit=None, connect=ConnectParams(check_limit=200, tube=()))
+
+    def failure(seed: int) -> tuple[Any, ...]:
+        with World(scene) as world:
+            rep = InteractivePlanner(world, params, seed=seed).plan(two).report
+        assert not rep.success and rep.failure is not None
+        return rep.failure.nearest_pair, rep.num_nodes, rep.collision_checks
+
+    first = failure(1)
+    other = failure(2)
+    [ou.RNG().uniform01() for _ in range(3)]
+    again = failure(1)
+    assert again == first and other != first
 
 
 def test_a_plans_check_budget_ends_its_searches_before_its_segments_budget() -> None:

@@ -7,10 +7,9 @@ and shut down after it; with one (``ray start --head`` on a node, then
 ``--ray-address HOST:6379`` or ``auto``), the sweep runs on that cluster,
 which is left running.
 
-Each task runs in a fresh worker process (``max_calls=1``), and every task
-builds its own World (its own PyBullet client), exactly as in the local
-process pool (a seeded run restarts OMPL's seed generator itself,
-`planner.ompl_setup.reseed_ompl`). Rows stream back
+Each task runs in a fresh worker process (``max_calls=1``): OMPL's RNG can
+be seeded only once per process, and every task builds its own World (its
+own PyBullet client), exactly as in the local process pool. Rows stream back
 as they finish (``ray.wait``) and are returned in task order.
 """
 

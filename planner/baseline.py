@@ -9,7 +9,7 @@ import ompl.base as ob
 
 from planner.budget import Stop
 from planner.certificate import certify
-from planner.ompl_setup import OmplContext, planner_class, reseed_ompl
+from planner.ompl_setup import OmplContext, planner_class, seed_ompl
 from planner.report import PlanReport, Times, as_tuple, certificate_failure, certified
 from planner.verify import planner_data_size, simplify_path, verify_path
 from sim import ParameterError, World
@@ -34,9 +34,7 @@ def plan_baseline(
         world: The world to plan in.
         planner: A name of `planner.ompl_setup.PLANNERS`.
         timeout: Time limit for the planner [s], > 0.
-        seed: Seed for OMPL's RNG: OMPL's seed generator restarts at it
-            (`planner.ompl_setup.reseed_ompl`), so a run with a seed searches the
-            same whatever planned before it in the process (None: OMPL's as it is).
+        seed: Seed for OMPL's RNG (effective for the first planner in a process).
         simplify_time: Time limit for the path simplifier [s].
         first_solution: Stop asymptotically optimal planners (BIT*, RRT*,
             PRM*) at their first exact solution, through an objective any path
@@ -51,8 +49,7 @@ def plan_baseline(
         raise ParameterError(f"timeout must be > 0 seconds, got {timeout}")
     if max_checks is not None and max_checks < 1:
         raise ParameterError(f"max_checks must be at least 1, got {max_checks}")
-    if seed is not None:
-        reseed_ompl(seed)
+    seed_ompl(seed)
     scene = world.scene
     checks0 = world.collision_checks
     t0 = time.perf_counter()

@@ -11,7 +11,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import ompl.util as ou
 import pytest
 
 from planner import baseline, plan_baseline
@@ -102,17 +101,6 @@ def test_baseline_report_is_the_scenes_plan_certified_and_timed_in_parts(lhole8:
     t = report.times_s
     assert t.retraction == 0.0 and t.connection > 0.0 and t.smoothing > 0.0
     assert t.connection + t.smoothing <= t.total <= elapsed
-
-
-def test_a_baseline_run_searches_the_same_whatever_planned_before_it_in_the_process(lhole8: World) -> None:
-    # OMPL seeds each RNG it makes from one process-wide generator: a run with seed 5 after others (here one
-    # with seed 6, and RNGs made by hand) used to grow other trees than the process's first run did
-    first = plan_baseline(lhole8, timeout=20.0, seed=5)
-    other = plan_baseline(lhole8, timeout=20.0, seed=6)
-    [ou.RNG().uniform01() for _ in range(3)]
-    again = plan_baseline(lhole8, timeout=20.0, seed=5)
-    assert first.success and again.success and other.success
-    assert again.num_nodes == first.num_nodes != other.num_nodes
 
 
 def pieces_miss_the_wall(scene: SceneSpec) -> SceneSpec:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import ompl.util as ou
 import pytest
 
 from planner import pipeline
@@ -358,6 +359,27 @@ def test_a_hard_pair_is_searched_again_with_doubled_budgets_until_its_own_budget
     assert rep.num_nodes > result.connections[-1].num_nodes  # the earlier attempts' trees count too
 
 
+def test_a_plans_searches_do_not_depend_on_what_ran_before_it_in_the_process() -> None:
+    # start and goal alone at radius 2.2 (no way through): the failure's trees are OMPL's random ones. OMPL
+    # seeds each RNG it makes from one process-wide generator, which every search moves on (here another
+    # plan's, and RNGs made by hand), so this plan's trees used to depend on which tests ran before it
+    scene = load_scene("lhole", {"radius": 2.2})
+    two = [Sample(0.0, scene.start, 0.0, (0.0, 0.0, 0.0)), Sample(1.0, scene.goal, 0.0, (0.0, 0.0, 0.0))]
+    params = PipelineParams(segment_checks=600, deficit=None, connect=ConnectParams(check_limit=200, tube=()))
+
+    def failure(seed: int) -> tuple[Any, ...]:
+        with World(scene) as world:
+            rep = InteractivePlanner(world, params, seed=seed).plan(two).report
+        assert not rep.success and rep.failure is not None
+        return rep.failure.nearest_pair, rep.num_nodes, rep.collision_checks
+
+    first = failure(1)
+    other = failure(2)
+    [ou.RNG().uniform01() for _ in range(3)]
+    again = failure(1)
+    assert again == first and other != first
+
+
 def test_a_plans_check_budget_ends_its_searches_before_its_segments_budget() -> None:
     # start and goal alone at radius 2.2 (no way through): the segment's 600 checks would go on after
     # the plan's 300, which end every attempt
@@ -383,6 +405,46 @@ def test_a_plans_check_budget_ends_its_retractions() -> None:
     assert not result.connections[-1].success and result.connections[-1].num_nodes == 0  # no search started
     # the budget, the descent under way (a trial and its landing), and the failure's depth at every sample
     assert 2000 <= rep.collision_checks <= 2000 + 32 + len(rec.samples) + 2
+
+
+class _CountAtSeeds(_Log):
+    """A logger that also notes the world's check count, and the retractions so far, when it is shown seeds."""
+
+    def __init__(self, world: World) -> None:
+        super().__init__()
+        self.world = world
+        self.at_seeds: list[tuple[int, int]] = []
+
+    def log_seeds(self, seeds: Sequence[Seed]) -> None:
+        super().log_seeds(seeds)
+        self.at_seeds.append((self.world.collision_checks, len(self.retractions)))
+
+
+def test_a_takes_first_seeding_ends_at_its_check_budget_and_the_plan_goes_on() -> None:
+    # the blocked take's samples deep in both walls: their first seeding costs about 36,000 checks with
+    # seed 1, against a seeding budget of 3,000 here
+    rec = load_recording(RECORDINGS / "lhole_r2.2.jsonl")
+    params = PipelineParams(seed_checks=3000, segment_checks=3000, deficit=None)
+    with World(rec.scene_spec()) as world:
+        log = _CountAtSeeds(world)
+        c0 = world.collision_checks
+        result = InteractivePlanner(world, params, logger=log, seed=1).plan(rec.samples)
+        scene = world.scene
+    # the budget, and the descent under way at most (a trial and its landing)
+    checks, retracted = log.at_seeds[0]
+    assert 3000 <= checks - c0 <= 3000 + 32
+    (warned,) = [t for level, t in log.texts if level == "WARN" and "seeding's budget was spent" in t]
+    last = int(warned.split()[7].rstrip(":"))
+    assert retracted > 0 and last == log.retractions[retracted - 1][0]
+    # past it only free samples are seeds, the goal among them, and the plan searched on from there
+    seeds = result.seeds
+    assert seeds[0].q == scene.start and seeds[-1].q == scene.goal
+    after = [s for s in seeds if s.sample_index > last]
+    assert after and all(s.valid for s in after)
+    assert all(s.kind == "free" for s in after if not any(i == s.sample_index for i, _ in log.retractions))
+    rep = result.report
+    assert rep.num_nodes > 0 and len(result.connections) > 1
+    assert not rep.success and rep.failure is not None  # still blocked at the hole
 
 
 def test_a_reseeding_ends_at_its_segments_check_budget(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -424,6 +486,32 @@ def test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_
             assert now.retraction is not None and now.retraction.success and now.retraction.q == now.q
             assert (b.sample_index, now.retraction) in log.retractions
         assert result.report.num_retractions == len(log.retractions)
+
+
+def test_a_seeds_retraction_on_its_neighbours_side_ends_at_the_segments_check_budget(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # one check an attempt, as above, and a re-retraction that never ends by itself (its threshold below any
+    # penetration, thousands of iterations): only the segment's budget, passed as its stop, ends it
+    one = ConnectParams(check_limit=1, quick_check_limit=1, tube=(), retries=0, escalations=0)
+    endless = RetractionParams(threshold=-1.0, max_iterations=5000, max_restarts=1000)
+    spent: list[tuple[int, float]] = []  # (checks, the budget left when it began)
+    real = pipeline.retract
+
+    def retract_again(w: World, q: Any, params: RetractionParams, rng: Any, **kw: Any) -> Retraction:
+        stop = kw.get("stop")
+        c0 = w.collision_checks
+        r = real(w, q, endless, rng, hint=kw.get("hint"), stop=stop)
+        left = math.inf if stop is None or stop.checks is None else stop.checks - c0
+        spent.append((w.collision_checks - c0, left))
+        return r
+
+    monkeypatch.setattr(pipeline, "retract", retract_again)  # the pipeline's own: only the re-retraction uses it
+    world, result, _ = _plan_r9(PipelineParams(segment_checks=200, deficit=None, connect=one))
+    world.close()
+    assert not result.report.success and spent
+    # each one ran into what was left of its segment's 200 checks and ended there, the descent under way at most
+    assert all(0 < left <= 200 and left <= s <= left + 32 for s, left in spent), spent
 
 
 def test_a_path_the_second_engine_rejects_is_no_success_and_says_why() -> None:
@@ -499,6 +587,7 @@ def test_a_path_that_stops_short_of_the_goal_is_no_success(monkeypatch: pytest.M
     [
         ({"time_budget": 0.0}, "time budget must be > 0 s, got 0.0"),
         ({"segment_checks": 0}, "segment check budget must be >= 1, got 0"),
+        ({"seed_checks": 0}, "seed check budget must be >= 1, got 0"),
         ({"plan_checks": 0}, "plan check budget must be >= 1, got 0"),
         ({"smoothing_slack": -0.1}, "smoothing slack must be >= 0, got -0.1"),
         ({"smoothing_slack": math.nan}, "smoothing slack must be >= 0, got nan"),
@@ -512,8 +601,10 @@ def test_bad_pipeline_parameters_are_parameter_errors(kwargs: dict[str, Any], me
 
 
 def test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not() -> None:
-    PipelineParams(time_budget=1e-9, segment_checks=1, plan_checks=1, smoothing_slack=0.0, smoothing_window=2)
-    PipelineParams(segment_checks=None, smoothing_slack=None)
+    PipelineParams(
+        time_budget=1e-9, segment_checks=1, seed_checks=1, plan_checks=1, smoothing_slack=0.0, smoothing_window=2
+    )
+    PipelineParams(segment_checks=None, seed_checks=None, smoothing_slack=None)
     with (
         World(load_scene("lhole", {"radius": 9.0})) as world,
         pytest.raises(ParameterError, match="a rough path needs at least one sample"),

@@ -254,13 +254,21 @@ def retract(
                 # time: where two contacts push opposite ways the best point is a local minimum
                 # of the deepest contact, and only a long step gets over its rim
                 sl_t = min(params.max_step, params.step * 3.0**restarts)
+    success = cur_pd <= thr
+    if success and thr <= tol:
+        # the descent reads depths only as far as the clearance; the validity checker reads them
+        # with no margin, and the two can disagree at the tolerance (0.0011 against 0.001 in an
+        # lhole3d take): a seed it calls valid must be valid to OMPL, or a segment spends its
+        # whole budget on a goal state RRTConnect skips as invalid
+        checks += 1
+        success = world.is_valid(cur)
     return Retraction(
         q=tuple(cur.tolist()),
         penetration=cur_pd,
         initial_penetration=init_pd,
         iterations=it,
         checks=checks,
-        success=cur_pd <= thr,
+        success=success,
         restarts=restarts,
         trace=tuple(trace),
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,12 +12,24 @@ import pytest
 
 from planner.pipeline import InteractivePlanner, PipelineParams
 from planner.retraction import RetractionParams, retract
+from planner.seeds import Seed
+from planner.stage_log import NullLogger
 from planner.virtual_user import capture
 from sim import MeshShape, World, load_scene
 from sim.planar import planar_slice
 from sim.space import axis_angle_quaternion, quat_multiply
 from tests.geometry_model import path_penetration
 from tests.geometry_model import penetration as model_penetration
+
+
+class _Seeds(NullLogger):
+    """A logger that keeps the last seeds the plan showed."""
+
+    def __init__(self) -> None:
+        self.seeds: list[Seed] = []
+
+    def log_seeds(self, seeds: Sequence[Seed]) -> None:
+        self.seeds = list(seeds)
 
 
 def test_lhole3d_radius5_pipeline_from_a_virtual_user_path_is_verified() -> None:
@@ -27,12 +40,16 @@ def test_lhole3d_radius5_pipeline_from_a_virtual_user_path_is_verified() -> None
         assert vu.header.space == "se3" and len(vu.samples[0].q) == 7
         # the loosened path sinks into the real plate: the model says so too
         assert max(model_penetration(s.q, 5.0) for s in vu.samples) > 0.1
-        # a wall-clock cap far beyond what the check budgets need (16,981 checks here), so that a loaded machine
-        # does not cut the search: with its OMPL stream its own, the plan's outcome then rests on the counts alone.
-        # The plan's seed is 3: on this take plans with seeds 1 and 2 stop at segment 23 (a clearance deficit of
-        # 0.017), seeds 3 and 4 connect; the rate over takes and seeds is the benchmark's, not this test's
+        # a wall-clock cap far beyond what the check budgets need (17,000-43,000 checks here), so that a loaded
+        # machine does not cut the search: with its OMPL stream its own, the plan's outcome rests on the counts.
+        # Plan seed 2 on this take (when the capture runs first in its process) once met a seed 0.0011 deep that
+        # the retraction called valid and OMPL skipped as an invalid goal, until the segment's budget was spent
         params = PipelineParams(time_budget=120.0)
-        result = InteractivePlanner(world, params, seed=3).plan(vu.samples, max_penetration=vu.header.max_penetration)
+        seen = _Seeds()
+        planner = InteractivePlanner(world, params, seed=2, logger=seen)
+        result = planner.plan(vu.samples, max_penetration=vu.header.max_penetration)
+        # every seed the plan calls valid is valid to the checker OMPL asks (no margin, the scene's tolerance)
+        assert seen.seeds and all(world.is_valid(s.q) for s in seen.seeds if s.valid)
         report = result.report
         assert report.success and report.path_verified
         assert np.allclose(report.path[0], scene.start) and np.allclose(report.path[-1], scene.goal, atol=1e-6)

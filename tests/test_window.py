@@ -277,7 +277,8 @@ def test_the_views_hull_is_qhulls_hull_counter_clockwise() -> None:
             got = convex_hull(pts)
             want = pts[ConvexHull(pts).vertices]
             assert sorted(map(tuple, got.tolist())) == sorted(map(tuple, want.tolist()))
-            turn = np.cross(np.roll(got, -1, axis=0) - got, np.roll(got, -2, axis=0) - np.roll(got, -1, axis=0))
+            e1, e2 = np.roll(got, -1, axis=0) - got, np.roll(got, -2, axis=0) - np.roll(got, -1, axis=0)
+            turn = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
             assert (turn > 0).all()
     assert convex_hull(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0], [1.0, 1.0]])).tolist() == [
         [0.0, 0.0],

@@ -14,7 +14,7 @@ import pytest
 
 import planner.connect as connect_module
 from planner.connect import ConnectParams, connect, nearest_pair, pairwise_distance, tube_centres
-from planner.ompl_setup import OmplContext, seed_ompl
+from planner.ompl_setup import OmplContext, reseed_ompl, seed_ompl
 from planner.retraction import RetractionParams
 from sim import ParameterError, World, load_scene
 from tests.geometry_model import l_part, path_penetration, penetration
@@ -246,7 +246,10 @@ def test_the_start_tree_keeps_to_the_users_tube_too(open14: tuple[World, OmplCon
 
 def test_a_blocked_pair_fails_with_a_nearest_pair_one_on_each_side(shut22: tuple[World, OmplContext]) -> None:
     world, ctx = shut22
-    params = ConnectParams(time_limit=0.05, retries=0)
+    # a count, not 0.05 s, ends the search, and OMPL's stream restarts here: the same trees in any
+    # order of tests and at any load (a 0.05 s search on a loaded machine grew a different tree)
+    reseed_ompl(22)
+    params = ConnectParams(time_limit=60.0, check_limit=400, retries=0)
     t0 = time.perf_counter()
     c = connect(ctx, 2, LEFT, RIGHT, params, np.random.default_rng(0))
     assert 0.0 < c.time_s <= time.perf_counter() - t0
@@ -263,8 +266,9 @@ def test_a_blocked_pair_fails_with_a_nearest_pair_one_on_each_side(shut22: tuple
 
 def test_a_blocked_pair_with_a_guide_searches_each_tube_then_the_whole_scene(shut22: tuple[World, OmplContext]) -> None:
     world, ctx = shut22
+    reseed_ompl(22)  # counts end each search, not 0.1 s: the same trees at any load and in any order
     guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT)
-    base = ConnectParams(time_limit=0.1, retries=0)
+    base = ConnectParams(time_limit=60.0, check_limit=400, retries=0)
     c = connect(ctx, 0, LEFT, RIGHT, base, np.random.default_rng(0), guide=guide)
     assert not c.success and c.attempts == len(base.tube) + 1
     assert c.nearest_pair is not None and (_side(c.nearest_pair[0]), _side(c.nearest_pair[1])) == (-1, 1)
@@ -280,14 +284,15 @@ def test_a_blocked_pair_with_a_guide_searches_each_tube_then_the_whole_scene(shu
         0,
         LEFT,
         RIGHT,
-        ConnectParams(time_limit=0.1, retries=0, whole_scene=False),
+        ConnectParams(time_limit=60.0, check_limit=400, retries=0, whole_scene=False),
         np.random.default_rng(0),
         guide=guide,
     )
     assert not only_tubes.success and only_tubes.attempts == len(base.tube)
     no_tubes = connect(
-        ctx, 0, LEFT, RIGHT, ConnectParams(time_limit=0.1, retries=0, tube=()), np.random.default_rng(0), guide=guide
-    )
+        ctx, 0, LEFT, RIGHT, ConnectParams(time_limit=60.0, check_limit=400, retries=0, tube=()), np.random.default_rng(0),
+        guide=guide,
+    )  # fmt: skip
     assert not no_tubes.success and no_tubes.attempts == 1
     # past the deadline one attempt is still made, and no more
     late = connect(ctx, 0, LEFT, RIGHT, base, np.random.default_rng(0), guide=guide, deadline=time.perf_counter() - 1.0)
@@ -297,9 +302,11 @@ def test_a_blocked_pair_with_a_guide_searches_each_tube_then_the_whole_scene(shu
 
 def test_a_failed_pair_is_split_at_its_retracted_midpoint(shut22: tuple[World, OmplContext]) -> None:
     world, ctx = shut22
+    reseed_ompl(22)  # counts end each search, not 0.05 s: the same trees at any load and in any order
+    split = ConnectParams(time_limit=60.0, check_limit=400, retries=1)
     # one split: the midpoint (0, 15, 0) in the wall is retracted out to one side; the half on that
     # side joins (straight, or by one search), the other half cannot: two or three searches in all
-    c = connect(ctx, 0, LEFT, RIGHT, ConnectParams(time_limit=0.05, retries=1), np.random.default_rng(0))
+    c = connect(ctx, 0, LEFT, RIGHT, split, np.random.default_rng(0))
     assert not c.success and c.path == () and c.attempts in (2, 3)
     assert c.nearest_pair is not None and (_side(c.nearest_pair[0]), _side(c.nearest_pair[1])) == (-1, 1)
     # out of time: no split
@@ -308,7 +315,7 @@ def test_a_failed_pair_is_split_at_its_retracted_midpoint(shut22: tuple[World, O
         0,
         LEFT,
         RIGHT,
-        ConnectParams(time_limit=0.05, retries=1),
+        split,
         np.random.default_rng(0),
         deadline=time.perf_counter() - 1.0,
     )

@@ -29,6 +29,13 @@ class Stop:
             self.checks is not None and world_checks >= self.checks
         )
 
+    def within(self, start: int, budget: int | None) -> Stop:
+        """A stage's own stop: ``budget`` checks from the count ``start`` (None: none of its own), never past this stop."""
+        if budget is None:
+            return self
+        end = start + budget
+        return Stop(self.deadline, end if self.checks is None else min(end, self.checks))
+
     def cut(self, seconds: float, checks: int, world_checks: int) -> Stop:
         """An attempt's own stop: ``seconds`` and ``checks`` from now, never past this stop."""
         deadline = time.perf_counter() + seconds

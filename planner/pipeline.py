@@ -258,8 +258,6 @@ class InteractivePlanner:
         samples = anchor_take(samples, start_q, scene.goal, space=world.space, radius=world.part_radius)
         configs = [s.q for s in samples]
         checks0 = world.collision_checks
-        # the plan's own count: its retraction, re-seeding and connection end there
-        plan_end = None if params.plan_checks is None else checks0 + params.plan_checks
         t0 = time.perf_counter()
         # the budget bounds the whole plan, retraction and a failure's deficit search included
         end = t0 + params.time_budget
@@ -267,14 +265,13 @@ class InteractivePlanner:
         if params.deficit is not None and params.time_budget >= 2.0 * params.deficit.budget:
             reserve = params.deficit.budget
         deadline = end - reserve
+        # the plan's own count: its retraction, re-seeding and connection end there
+        plan_stop = Stop(deadline).within(checks0, params.plan_checks)
         log.log_scene(world.scene)
         log.log_rough_path(samples)
 
         # T_R: seeds, retracting what is in collision, within the seeding's budget like every later search
-        seed_end = None if params.seed_checks is None else checks0 + params.seed_checks
-        if plan_end is not None:
-            seed_end = plan_end if seed_end is None else min(seed_end, plan_end)
-        seed_stop = Stop(deadline, seed_end)
+        seed_stop = plan_stop.within(checks0, params.seed_checks)
         seeds, retractions = make_seeds(world, configs, params.seeds, params.retraction, self.rng, stop=seed_stop)
         for index, r in retractions:
             log.log_retraction(index, r)
@@ -330,10 +327,8 @@ class InteractivePlanner:
 
             while i < len(seeds) - 1:
                 budget_from.setdefault(i, world.collision_checks)
-                check_end = None if params.segment_checks is None else budget_from[i] + params.segment_checks
-                if plan_end is not None:
-                    check_end = plan_end if check_end is None else min(check_end, plan_end)
-                if Stop(deadline, plan_end).reached(world.collision_checks):
+                check_end = plan_stop.within(budget_from[i], params.segment_checks).checks
+                if plan_stop.reached(world.collision_checks):
                     stopped = Connection(i, seeds[i].q, seeds[i + 1].q, False, (), False, 0, 0, 0.0)
                     connections.append(stopped)
                     log.log_connection(stopped)

@@ -657,3 +657,15 @@ def test_a_seed_pushed_out_in_front_of_the_wall_is_moved_into_the_hole_and_joine
         (first,) = [s for s in result.seeds if s.sample_index == 1]
         assert first.q[0] + LONG_ARM / 2.0 > -WALL_THICKNESS / 2.0
         assert penetration(first.q, 9.0) <= world.scene.tolerance + 1e-6
+
+
+def test_a_stages_stop_is_its_own_count_never_past_the_plans() -> None:
+    """The seeding's and each segment's stop: their budget from where they start, clipped to the plan's count."""
+    from planner.budget import Stop
+
+    plan = Stop(12.5).within(1000, 500)
+    assert plan == Stop(12.5, 1500)
+    assert plan.within(1100, 200) == Stop(12.5, 1300)  # its own budget ends first
+    assert plan.within(1400, 200) == Stop(12.5, 1500)  # the plan's ends first
+    assert plan.within(1400, None) == plan  # no budget of its own
+    assert Stop(None).within(0, 40_000) == Stop(None, 40_000)

@@ -335,10 +335,12 @@ class ParityVote:
 class PointParity:
     """Inside a closed surface by ray parity, the majority of the three `RAYS`, for a few points at a time.
 
-    `ParityVote` sorts a batch into columns and culls triangles per column,
-    which pays on thousands of points; for a handful, asked many times (the
+    `ParityVote` bins each ray's triangles in a grid (about 0.1 s to build on
+    bugtrap's 2,600 faces) and spends about a millisecond a call on its
+    steps, which pays on many points; for a handful, asked many times (the
     certificate's freeing moves), this tests every triangle at once with each
-    ray's terms made once. A point outside the triangles' box is outside.
+    ray's terms made once: 2.7 ms to build there and some 30 us a call. A
+    point outside the triangles' box is outside.
     """
 
     def __init__(self, tri: NDArray[np.float64]) -> None:

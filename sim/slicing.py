@@ -28,7 +28,7 @@ and takes a few seconds on meshes of tens of thousands of triangles.
 from __future__ import annotations
 
 import heapq
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -309,22 +309,24 @@ def _keep(poly: NDArray[np.float64], size: NDArray[np.int64], s: NDArray[np.floa
     pts = np.take_along_axis(pts, order[:, :, None], axis=1)
     count = ok.sum(axis=1)
     width = int(count.max()) if m else 3
-    pad = np.minimum(np.arange(width)[None, :], count[:, None] - 1)  # past its last vertex, a polygon repeats it
-    return Surface(np.take_along_axis(pts, pad[:, :, None], axis=1), count.astype(np.int64), np.zeros((0, 3)))
+    return Surface(_padded(pts, count, width), count.astype(np.int64), np.zeros((0, 3)))
+
+
+def _padded(poly: NDArray[np.float64], size: NDArray[np.int64], width: int) -> NDArray[np.float64]:
+    """The polygons' first ``width`` slots, each padded past its last vertex by repeating it."""
+    if poly.shape[1] == width:
+        return poly
+    pad = np.minimum(np.arange(width)[None, :], size[:, None] - 1)
+    return np.take_along_axis(poly, pad[:, :, None], axis=1)
 
 
 def _joined(a: Surface, b: Surface) -> Surface:
     """Two surfaces' polygons (padded to the wider) and loose points together."""
     k = max(a.poly.shape[1], b.poly.shape[1])
-
-    def widen(x: Surface) -> NDArray[np.float64]:
-        if x.poly.shape[1] == k:
-            return x.poly
-        pad = np.minimum(np.arange(k)[None, :], x.size[:, None] - 1)
-        return np.take_along_axis(x.poly, pad[:, :, None], axis=1)
-
     return Surface(
-        np.concatenate([widen(a), widen(b)]), np.concatenate([a.size, b.size]), np.concatenate([a.corners, b.corners])
+        np.concatenate([_padded(a.poly, a.size, k), _padded(b.poly, b.size, k)]),
+        np.concatenate([a.size, b.size]),
+        np.concatenate([a.corners, b.corners]),
     )
 
 
@@ -354,7 +356,7 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     (`_Probe.covers`); else the side stays one part, for a later cut.
     """
     if len(tri.corners):
-        corners, tri = tri.corners, tri.take(np.ones(len(tri.poly), dtype=bool))
+        corners, tri = tri.corners, replace(tri, corners=np.zeros((0, 3)))
         if not len(tri):
             return []
         groups = _components(tri, probe, quantum, gap)
@@ -377,7 +379,8 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(m + nv, m + nv))
     _, labels = connected_components(graph, directed=False)
     labels = labels[:m]
-    groups = [tri.take(labels == g) for g in np.unique(labels)]
+    ids = np.unique(labels)
+    groups = [tri.take(labels == g) for g in ids]
     if len(groups) == 1:
         return groups
     pts = [_points(g) for g in groups]
@@ -397,7 +400,7 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     joined: dict[int, list[int]] = {}
     for i in range(len(groups)):
         joined.setdefault(root(i), []).append(i)
-    parts = [tri.take(np.isin(labels, np.unique(labels)[ix])) for ix in joined.values()]
+    parts = [tri.take(np.isin(labels, ids[ix])) for ix in joined.values()]
     if len(parts) > 1 and not probe.covers(tri, parts):
         return [tri]
     return parts

@@ -119,6 +119,10 @@ def is_convex(mesh: TriMesh, *, tolerance: float | None = None) -> bool:
     # planes of the hull, each once (qhull splits a facet into triangles)
     _, first = np.unique(np.round(eq / tol), axis=0, return_index=True)
     eq = eq[first]
+    used = v[np.unique(np.asarray(mesh.faces, dtype=np.int64))]
+    for s in range(0, len(used), 4096):  # a corner inside the hull (a dent) answers at once
+        if np.any((used[s : s + 4096] @ eq[:, :3].T + eq[:, 3]).max(axis=1) < -tol):
+            return False
     tri = v[mesh.faces]
     for s in range(0, len(tri), 4096):
         t = tri[s : s + 4096]

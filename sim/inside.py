@@ -1,0 +1,110 @@
+"""Whether points lie inside a closed triangle mesh, answered in about a microsecond from a voxel grid.
+
+A static obstacle kept as its own triangles (a concave triangle mesh in
+PyBullet, see `sim.shapes`) is exact at its surface, but PyBullet measures
+only triangles: a part that lies wholly inside the solid, touching no
+triangle, reads as free. `InsideGrid` tells the `sim.world.World` which
+points of the part are inside, so that such a placement reads deep.
+
+The grid covers the mesh's box. Every cell that the surface may cross is
+marked (each triangle is sampled at a spacing of at most one cell, and the
+marks are grown by one cell all round, so no crossed cell is missed). The
+other cells fall into connected regions that no surface crosses, so each
+region is wholly inside or wholly outside: one ray-parity test
+(`sim.mesh.ParityVote`) of one cell's centre decides it. A point in a
+region cell is answered from the grid; a point in a surface cell by ray
+parity itself (`sim.mesh.PointParity`), and a point outside the box is
+outside.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+
+from sim.mesh import ParityVote, PointParity, TriMesh
+
+#: At most this many grid cells (one byte each).
+MAX_CELLS = 2_000_000
+#: Cell states.
+OUTSIDE, INSIDE, SURFACE = 0, 1, 2
+
+
+def _surface_samples(tri: NDArray[np.float64], size: float) -> NDArray[np.float64]:
+    """Points on every triangle (F x 3 x 3), no two neighbours more than ``size`` apart (a barycentric lattice)."""
+    edges = np.linalg.norm(tri[:, [1, 2, 0]] - tri, axis=2).max(axis=1)
+    steps = np.maximum(1, np.ceil(edges / size)).astype(np.int64)
+    out = [tri.reshape(-1, 3)]
+    for n in np.unique(steps):
+        if n == 1:
+            continue
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = i + j <= n
+        u, w = i[keep] / n, j[keep] / n  # barycentric weights of the second and third corners
+        sel = tri[steps == n]
+        a, b, c = sel[:, 0], sel[:, 1], sel[:, 2]
+        pts = a[:, None, :] + u[None, :, None] * (b - a)[:, None, :] + w[None, :, None] * (c - a)[:, None, :]
+        out.append(pts.reshape(-1, 3))
+    return np.vstack(out)
+
+
+class InsideGrid:
+    """The inside of one closed triangle mesh, as a voxel grid with exact answers near the surface.
+
+    Args:
+        mesh: A closed mesh (no open edge); its windings are not read.
+        max_cells: At most this many cells.
+    """
+
+    def __init__(self, mesh: TriMesh, *, max_cells: int = MAX_CELLS) -> None:
+        tri = mesh.vertices[mesh.faces]
+        flat = tri.reshape(-1, 3)
+        span = flat.max(axis=0) - flat.min(axis=0)
+        pad = 1e-6 * float(np.linalg.norm(span)) + 1e-12
+        size = max(float(np.prod(span + 2 * pad)) ** (1.0 / 3.0) / max_cells ** (1.0 / 3.0), pad)
+        # one cell of margin all round, so the outside is one region around the solid
+        self.low = flat.min(axis=0) - pad - size
+        self.shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
+        while math.prod(self.shape) > max_cells:
+            size *= 1.05
+            self.shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
+        self.size = size
+        surface = np.zeros(self.shape, dtype=bool)
+        cells = np.floor((_surface_samples(tri, size) - self.low) / size).astype(np.int64)
+        cells = np.clip(cells, 0, np.asarray(self.shape) - 1)
+        surface[cells[:, 0], cells[:, 1], cells[:, 2]] = True
+        surface = ndimage.binary_dilation(surface, structure=np.ones((3, 3, 3), dtype=bool))
+        labels, count = ndimage.label(~surface)  # face-connected regions no surface crosses
+        state = np.full(self.shape, SURFACE, dtype=np.uint8)
+        if count:
+            flat_labels = labels.ravel()
+            ids, first = np.unique(flat_labels, return_index=True)
+            keep = ids > 0
+            ids, first = ids[keep], first[keep]
+            centres = (np.stack(np.unravel_index(first, self.shape), axis=1) + 0.5) * size + self.low
+            inside = ParityVote(tri).inside(centres)
+            region = np.zeros(count + 1, dtype=np.uint8)
+            region[ids] = np.where(inside, INSIDE, OUTSIDE)
+            state = np.where(surface, np.uint8(SURFACE), region[labels]).astype(np.uint8)
+        self.state = state
+        self._exact = PointParity(tri)
+
+    def holds(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether each point (N x 3) lies inside the mesh."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        idx = np.floor((pts - self.low) / self.size).astype(np.int64)
+        within = np.all((idx >= 0) & (idx < np.asarray(self.shape)), axis=1)
+        out = np.zeros(len(pts), dtype=bool)
+        if not within.any():
+            return out
+        i = idx[within]
+        s = self.state[i[:, 0], i[:, 1], i[:, 2]]
+        got = s == INSIDE
+        near = s == SURFACE
+        if near.any():
+            got[near] = self._exact.inside(pts[within][near])
+        out[within] = got
+        return out

@@ -1,0 +1,58 @@
+"""The inside grid of a closed mesh, against shapes whose inside is known exactly."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim.inside import INSIDE, OUTSIDE, SURFACE, InsideGrid
+from sim.mesh import TriMesh, load_mesh
+
+#: The L of ``l_part.obj`` as two boxes (low corner, high corner).
+L_BOXES = (((-13.5, -2.25, -2.25), (13.5, 2.25, 2.25)), ((9.0, -2.25, -2.25), (13.5, 10.75, 2.25)))
+
+
+def _in_boxes(points: np.ndarray, boxes: tuple) -> np.ndarray:
+    return np.any([np.all((points > lo) & (points < hi), axis=1) for lo, hi in boxes], axis=0)
+
+
+def _cube(half: float, inward: bool = False) -> TriMesh:
+    v = np.array([[x, y, z] for x in (-half, half) for y in (-half, half) for z in (-half, half)])
+    f = np.array(
+        [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+         [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]
+    )  # fmt: skip
+    return TriMesh(v, f[:, ::-1].copy() if inward else f)
+
+
+@pytest.mark.parametrize("cells", [500, 200_000])
+def test_the_grid_holds_the_points_inside_the_ls_two_boxes(cells: int) -> None:
+    m = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")
+    grid = InsideGrid(m, max_cells=cells)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform((-15.0, -4.0, -4.0), (15.0, 12.0, 4.0), (6000, 3))
+    on_face = pts.copy()
+    on_face[:, 2] = rng.choice([-2.25, 2.25], len(pts)) + rng.normal(0.0, 0.01, len(pts))  # near the caps
+    pts = np.vstack([pts, on_face])
+    truth = _in_boxes(pts, L_BOXES)
+    off = np.abs(np.abs(pts[:, 2]) - 2.25) > 1e-9
+    assert np.array_equal(grid.holds(pts)[off], truth[off])
+    assert truth.sum() > 1000 and (~truth).sum() > 1000
+    # a coarse grid sends more points to the exact test, a fine one answers most from its cells
+    assert set(np.unique(grid.state)) == ({SURFACE, OUTSIDE} if cells == 500 else {SURFACE, INSIDE, OUTSIDE})
+
+
+def test_a_hollow_cubes_cavity_is_outside_and_its_shell_inside() -> None:
+    outer, inner = _cube(1.0), _cube(0.8, inward=True)
+    shell = TriMesh(np.vstack([outer.vertices, inner.vertices]), np.vstack([outer.faces, inner.faces + 8]))
+    grid = InsideGrid(shell, max_cells=100_000)
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-1.2, 1.2, (20000, 3))
+    a = np.abs(pts).max(axis=1)
+    truth = (a < 1.0) & (a > 0.8)
+    assert np.array_equal(grid.holds(pts), truth)
+    # the cavity is a region of cells of its own, found outside by its parity
+    assert grid.holds(np.zeros((1, 3)))[0] == np.False_
+    assert not grid.holds(np.array([[5.0, 0.0, 0.0]]))[0]

@@ -83,6 +83,20 @@ def _is_convex(shape: MeshShape) -> bool:
         return False
 
 
+def concave_mesh(shapes: Sequence[Shape]) -> MeshShape | None:
+    """The one mesh of ``shapes`` when a static body keeps it as a concave triangle mesh, else None.
+
+    That is a body of a single mesh with faces that is not convex (a convex one
+    is kept as its hull, which is exact and penetrable).
+    """
+    if len(shapes) != 1:
+        return None
+    first = shapes[0]
+    if isinstance(first, MeshShape) and len(first.faces) > 0 and not _is_convex(first):
+        return first
+    return None
+
+
 #: Most children one PyBullet compound holds (Bullet's ``MAX_COMPOUND_COLLISION_SHAPES``).
 MAX_COMPOUND_CHILDREN = 16
 
@@ -115,7 +129,7 @@ def create_collision_shape(client: int, shapes: Sequence[Shape], *, concave_ok: 
         )
     first = shapes[0]
     if len(shapes) == 1 and isinstance(first, MeshShape):
-        concave = concave_ok and len(first.faces) > 0 and not _is_convex(first)
+        concave = concave_ok and concave_mesh(shapes) is not None
         return int(
             p.createCollisionShape(
                 p.GEOM_MESH,

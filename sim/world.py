@@ -7,10 +7,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
+import numpy as np
 import pybullet as p
 
+from sim.bsp import open_edges
 from sim.errors import SceneError
-from sim.shapes import body_links, create_body
+from sim.inside import InsideGrid
+from sim.mesh import TriMesh
+from sim.shapes import body_links, concave_mesh, create_body
 from sim.space import (
     ConfigLike,
     Vec,
@@ -18,9 +22,10 @@ from sim.space import (
     displacement_bound,
     interpolate,
     normalize_config,
+    rotate_points,
     wrap_angle,
 )
-from sim.spec import SceneSpec
+from sim.spec import BoxShape, SceneSpec
 
 #: How far [scene units] `signed_distance` looks by default before it caps the answer.
 DEFAULT_QUERY_DISTANCE = 4.0
@@ -83,6 +88,16 @@ class World:
     body for the physics proxy (which sets its dynamics on every link of
     `part_links`).
 
+    An obstacle of one concave mesh is kept as its own triangles (a PyBullet
+    concave triangle mesh, with no collision margin of its own, so a contact
+    reads the part's margin deep as against convex pieces). PyBullet measures
+    only its triangles, so where no triangle is crossed the world asks the
+    mesh's `sim.inside.InsideGrid` (closed meshes only) whether it holds a
+    point of the part: the centre of a piece. A piece that crosses no
+    triangle is wholly inside or wholly outside, so a part that lies inside
+    the solid, wholly or in part, is found; such a placement reads as deep as
+    the part's radius.
+
     Args:
         scene: The scene to build.
         gui: Open PyBullet's GUI instead of DIRECT (needs a display).
@@ -105,10 +120,24 @@ class World:
         self.part_radius = scene.part.radius(scene.space)
         self._obstacles: list[int] = []
         self.obstacle_names: dict[int, str] = {}
+        #: Closed concave-mesh obstacles: body id -> (inside test, box low, box high).
+        self._solids: dict[int, tuple[InsideGrid, tuple[float, ...], tuple[float, ...]]] = {}
         for obs in scene.obstacles:
             body = create_body(cid, obs.shapes, mass=0.0, concave_ok=True, color=obs.color)
             self._obstacles.append(body)
             self.obstacle_names[body] = obs.name
+            mesh = concave_mesh(obs.shapes)
+            if mesh is not None:
+                p.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)
+                solid = TriMesh(mesh.corners(), np.asarray(mesh.faces, dtype=np.int64))
+                if not open_edges(solid.faces):
+                    lo, hi = solid.vertices.min(axis=0), solid.vertices.max(axis=0)
+                    self._solids[body] = (InsideGrid(solid), tuple(lo.tolist()), tuple(hi.tolist()))
+        #: The centre of each part piece in the part's frame, for the solids' inside test.
+        self._centres = np.array(
+            [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in scene.part.shapes],
+            dtype=np.float64,
+        ).reshape(-1, 3)
         pos, orn = config_to_pose(scene.space, scene.start)
         self.part = create_body(
             cid, scene.part.shapes, mass=1.0, concave_ok=False, color=scene.part.color, position=pos, orientation=orn
@@ -200,11 +229,33 @@ class World:
         part = self.part
         p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
         best = cap
+        solids = self._solids
+        tol = self.scene.tolerance
         for body in self._obstacles:
+            near = cap
             for pt in p.getClosestPoints(part, body, cap, physicsClientId=cid):
-                if pt[8] < best:
-                    best = pt[8]
+                if pt[8] < near:
+                    near = pt[8]
+            if near < best:
+                best = near
+            # a part touching the mesh within tolerance may still lie inside it: ask whenever it reads valid
+            if near >= -tol and body in solids and self._inside(solids[body], pos, orn):
+                best = min(best, -self.part_radius)
         return float(best)
+
+    def _inside(
+        self,
+        solid: tuple[InsideGrid, tuple[float, ...], tuple[float, ...]],
+        pos: tuple[float, float, float],
+        orn: tuple[float, float, float, float],
+    ) -> bool:
+        """Whether a closed concave-mesh obstacle holds the centre of a part piece at this pose."""
+        grid, lo, hi = solid
+        r = self.part_radius
+        if any(pos[k] + r < lo[k] or pos[k] - r > hi[k] for k in range(3)):
+            return False
+        pts = rotate_points(orn, self._centres) + np.asarray(pos)
+        return bool(grid.holds(pts).any())
 
     def penetration(self, q: ConfigLike) -> float:
         """Penetration depth [scene units] at ``q``: ``max(0, -signed_distance(q))``."""

@@ -13,7 +13,7 @@ import pytest
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneError, SceneSpec, World, load_scene
 from sim.space import interpolate
 from sim.world import MotionCheck
-from tests.geometry_model import path_penetration, penetrations_2d
+from tests.geometry_model import obb_depths, path_penetration, penetrations_2d, rotation_matrices
 from tests.geometry_model import penetration as model_penetration
 
 # The long arm spans x in [q.x - 13.5, q.x + 13.5]; the wall face is at x = -3.5.
@@ -479,6 +479,46 @@ def test_a_concave_obstacle_keeps_its_notch_and_a_concave_part_is_measured_as_co
     # the long arm reads as penetrating, not as free
     with World(_mesh_scene((l_mesh,), (small,))) as w:
         assert w.penetration([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]) > 2.0
+
+
+#: The L of ``l_part.obj`` as two boxes (centre, half extents): the long arm, and the short arm's full height.
+L_BOXES = (((0.0, 0.0, 0.0), (13.5, 2.25, 2.25)), ((11.25, 4.25, 0.0), (2.25, 6.5, 2.25)))
+
+
+def test_a_concave_mesh_obstacle_agrees_with_the_boxes_of_its_l_inside_and_out() -> None:
+    # the L kept as its own triangles; a small box part placed at random around it, often wholly inside
+    # an arm, where PyBullet crosses no triangle: the separating-axis model of the L's two boxes decides
+    verts, faces = _l_mesh()
+    half = (1.0, 0.5, 0.75)
+    scene = _mesh_scene((BoxShape(half),), (MeshShape.from_arrays("l_part.obj", verts, faces),))
+    rng = np.random.default_rng(3)
+    # 340 anywhere around the L, 60 wholly inside an arm whatever their turn (the box's radius is 1.35)
+    centres = np.vstack(
+        [
+            rng.uniform((-16.0, -5.0, -4.0), (16.0, 13.0, 4.0), (340, 3)),
+            rng.uniform((-12.0, -0.8, -0.8), (12.0, 0.8, 0.8), (40, 3)),
+            rng.uniform((10.9, 3.5, -0.8), (11.6, 9.3, 0.8), (20, 3)),
+        ]
+    )
+    quats = rng.normal(size=(len(centres), 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    rot = rotation_matrices(quats)
+    depth = np.max([obb_depths(centres, rot, half, c, h) for c, h in L_BOXES], axis=0)
+    clear = np.abs(depth) > 0.01  # away from contact, where margins decide
+    with World(scene) as w:
+        got = np.array([w.signed_distance([*c, *q], 0.0) for c, q in zip(centres, quats)])
+        inside = np.arange(len(centres)) >= 340
+        # the mesh adds no margin of its own: a box touching the long arm's top face reads 0, half a unit in 0.5
+        touch = w.signed_distance([0.0, 2.25 + 0.5, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0)
+        half_in = w.signed_distance([0.0, 2.25, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0)
+        # inside the arm and touching its top face from within: deep, though the surfaces only touch
+        touch_within = w.signed_distance([0.0, 2.25 - 0.5, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0)
+    assert np.all(depth[inside] > 1.0) and np.all(got[inside] < -1.0)  # deep, not free
+    assert np.array_equal((got < -scene.tolerance)[clear], (depth > 0)[clear])
+    assert clear.sum() > 350 and (depth[clear] > 0).sum() > 60
+    assert touch == pytest.approx(0.0, abs=1e-6)
+    assert half_in == pytest.approx(-0.5, abs=1e-6)
+    assert touch_within < -1.0
 
 
 def test_normalize_gives_the_worlds_own_configuration_form(lhole3d: World) -> None:

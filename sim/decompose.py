@@ -18,6 +18,15 @@ else ``~/.cache/passage/convex``; a scene file may name its own folder
 (``[decomposition] cache = "..."``, relative to the scene file). One ``.npz``
 per mesh; deleting the folder only costs the decomposition time again.
 
+A static obstacle need not be convex pieces: it never moves and is never
+measured from inside by PyBullet alone (`sim.world.World` asks an inside
+grid where no triangle is crossed). So with ``static=True`` a component that
+no exact method splits is kept as its own triangles (method ``"surface"``),
+unless ``DecompositionSettings.static`` asks for pieces: no volume added or
+lost, nothing to compute or cache, and thin curved shells (which need
+hundreds of sliced pieces and still bulge) stay exact. A query against such
+a mesh costs more where many of its triangles are near the part.
+
 The decomposition's error is measured as the paper's designers would check a
 part: the pieces' total hull volume against the mesh volume (excess means
 false collisions), and, by Monte Carlo, the volume inside the pieces but
@@ -48,6 +57,8 @@ METHODS: dict[str, str] = {
     "coacd": "CoACD (collision-aware approximate convex decomposition)",
     "vhacd": "PyBullet's V-HACD",
 }
+#: How static obstacle meshes the exact cut gives up on are kept (`DecompositionSettings.static`).
+STATIC_KINDS = ("surface", "pieces")
 #: Bumped when the cache's contents change meaning.
 CACHE_VERSION = 4
 
@@ -67,6 +78,8 @@ class DecompositionSettings:
         cache_dir: Where pieces are cached (None: the default cache, see the module doc).
         exact: Try the exact cut (`sim.bsp`) before the approximate decomposer.
         exact_cells: The exact cut gives up beyond this many partition cells.
+        static: How a static obstacle's mesh that the exact cut gives up on is kept: "surface"
+            (its own triangles, exact) or "pieces" (the approximate decomposer, as for the part).
     """
 
     method: str = "slice"
@@ -77,10 +90,13 @@ class DecompositionSettings:
     cache_dir: Path | None = None
     exact: bool = True
     exact_cells: int = 1500
+    static: str = "surface"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise SceneError(f"unknown decomposition method {self.method!r}; valid: {', '.join(METHODS)}")
+        if self.static not in STATIC_KINDS:
+            raise SceneError(f"unknown static obstacle kind {self.static!r}; valid: {', '.join(STATIC_KINDS)}")
         if not (0.0 < self.threshold <= 1.0):
             raise SceneError(f"decomposition threshold must be in (0, 1], got {self.threshold}")
         if not (0.0 < self.depth <= 1.0):
@@ -96,10 +112,12 @@ class Decomposition:
     """Convex pieces of a mesh, and how well they cover it.
 
     Attributes:
-        pieces: The convex pieces (each a closed convex mesh), in the mesh frame.
+        pieces: The convex pieces (each a closed convex mesh), in the mesh frame; for "surface",
+            the mesh itself.
         method: "convex" (the mesh is its own hull, kept exactly), "prism" (a
             planar footprint cut into convex prisms exactly, `footprint_prisms`),
-            "bsp" (cut exactly along its own face planes, `sim.bsp`), "coacd" or "vhacd".
+            "bsp" (cut exactly along its own face planes, `sim.bsp`), "surface"
+            (a static obstacle kept as its own triangles), "slice", "coacd" or "vhacd".
         mesh_volume: Volume of the original mesh [scene units^3] (for "bsp", of the
             solid its faces bound, which a messy export's signed volume misses).
         hull_volume: Sum of the pieces' volumes [scene units^3] (overlaps count twice).
@@ -149,9 +167,11 @@ def default_cache_dir() -> Path:
     return base / "passage" / "convex"
 
 
-def _key(mesh: TriMesh, settings: DecompositionSettings) -> str:
+def _key(mesh: TriMesh, settings: DecompositionSettings, static: bool = False) -> str:
     h = hashlib.sha256()
     h.update(f"passage-convex-v{CACHE_VERSION}:{settings.method}:{settings.threshold!r}:{settings.depth!r}:".encode())
+    if static and settings.static != "pieces":  # the pieces a static mesh may take differ
+        h.update(f"static:{settings.static}:".encode())
     h.update(f"{settings.resolution}:{settings.max_pieces}:{settings.exact}:{settings.exact_cells}:".encode())
     h.update(np.ascontiguousarray(np.round(mesh.vertices, 9)).tobytes())
     h.update(np.ascontiguousarray(mesh.faces).tobytes())
@@ -244,26 +264,31 @@ def _store_pieces(file: Path, entry: _Entry) -> None:
     save_npz(file, arrays)
 
 
-def decompose(mesh: TriMesh, settings: DecompositionSettings | None = None, *, label: str = "a mesh") -> Decomposition:
+def decompose(
+    mesh: TriMesh, settings: DecompositionSettings | None = None, *, label: str = "a mesh", static: bool = False
+) -> Decomposition:
     """Convex pieces of ``mesh``: itself if convex, else cached or fresh pieces.
 
     A convex mesh is kept as its hull (the same solid). Any other mesh is cut
     exactly along its face planes (`sim.bsp`) when that takes at most
-    ``settings.exact_cells`` cells, else it goes to the approximate
-    decomposer with every piece replaced by its convex hull. The result's
-    excess and missed volume are measured (Monte Carlo) and cached with it.
+    ``settings.exact_cells`` cells, else a static one is kept as its own
+    triangles (``"surface"``, unless ``settings.static`` is "pieces") and any
+    other goes to the approximate decomposer with every piece replaced by its
+    convex hull. The result's excess and missed volume are measured (Monte
+    Carlo) and cached with it.
 
     Args:
         mesh: A closed mesh (see `repair_components` for exports that are not).
         settings: How to decompose (default `DecompositionSettings()`).
         label: What the mesh is, for error messages (e.g. "world mesh 'maze.dae'").
+        static: The mesh is a static obstacle (see the module doc).
 
     Raises:
         SceneError: the mesh encloses no volume, or the decomposer returned nothing.
     """
     settings = settings or DecompositionSettings()
     vol = mesh.volume
-    key = _key(mesh, settings)
+    key = _key(mesh, settings, static)
     if vol > 0 and is_convex(mesh):
         hull = convex_hull(mesh)
         return Decomposition((hull,), "convex", vol, hull.volume, False, key)
@@ -272,6 +297,8 @@ def decompose(mesh: TriMesh, settings: DecompositionSettings | None = None, *, l
     if hit is not None:
         return _decomposition(hit, cached=True, key=key)
     entry = _exact(mesh, settings) if settings.exact else None
+    if entry is None and static and settings.static == "surface":
+        return Decomposition((mesh,), "surface", vol, vol, False, key)
     if entry is None:
         if vol <= 0 and settings.method != "slice":  # the slicer reads a soup, not windings
             raise SceneError(f"{label} encloses no volume (open, flat, or inside out); a closed surface is needed")

@@ -32,8 +32,9 @@ OMPL.app's conventions, reproduced here:
   measured in the plane (never from above or below), which keeps extruded outlines exact.
 
 The environment is split into its connected bodies (obstacles ``world_0``,
-``world_1``, ...) and every mesh is decomposed into convex pieces (cached;
-see `sim.decompose`). ``[benchmark]`` goes to ``SceneSpec.extra["benchmark"]``.
+``world_1``, ...). The robot's components are decomposed into convex pieces
+(cached; see `sim.decompose`); the world's are cut exactly where they can
+be, else kept as their own triangles (``DecompositionSettings.static``). ``[benchmark]`` goes to ``SceneSpec.extra["benchmark"]``.
 """
 
 from __future__ import annotations
@@ -84,8 +85,8 @@ IGNORED_PROBLEM_KEYS = (
 #: unknown key is a planner setting (OMPL.app passes e.g. ``sampler`` to its planners) and is noted.
 READ_PREFIXES = ("start.", "goal.", "volume.")
 BENCHMARK_KEYS = ("time_limit", "mem_limit", "run_count", "output", "save_paths", "simplify")
-#: Decomposition methods whose pieces are the geometry itself (no approximation).
-EXACT_METHODS = ("convex", "prism")
+#: Decomposition methods whose pieces are the geometry itself (no approximation, nothing else to re-check).
+EXACT_METHODS = ("convex", "prism", "surface")
 #: Half-heights [scene units] of planar problems' obstacles and robot along z.
 PLANAR_OBSTACLE_HALF_HEIGHT = 50.0
 PLANAR_ROBOT_HALF_HEIGHT = 40.0
@@ -153,7 +154,9 @@ class MeshPieces:
         }
 
 
-def _planar_piece(comp: TriMesh, half_height: float, settings: DecompositionSettings, label: str) -> Decomposition:
+def _planar_piece(
+    comp: TriMesh, half_height: float, settings: DecompositionSettings, label: str, static: bool
+) -> Decomposition:
     """A planar problem's component: its footprint as exact prisms, else the decomposer on it stretched tall."""
     prisms = footprint_prisms(comp, -half_height, half_height)
     if prisms is not None:
@@ -161,7 +164,8 @@ def _planar_piece(comp: TriMesh, half_height: float, settings: DecompositionSett
         return Decomposition(tuple(prisms), "prism", vol, vol, False, "")
     z = comp.vertices[:, 2]
     half = max(float(z.max() - z.min()) / 2.0, 1e-9)
-    return decompose(_stretch_z(comp, float(z.min() + z.max()) / 2.0, half_height / half), settings, label=label)
+    tall = _stretch_z(comp, float(z.min() + z.max()) / 2.0, half_height / half)
+    return decompose(tall, settings, label=label, static=static)
 
 
 def _originals(
@@ -187,13 +191,20 @@ def _originals(
 
 
 def mesh_pieces(
-    mesh: TriMesh, settings: DecompositionSettings, *, label: str, planar_half_height: float | None = None
+    mesh: TriMesh,
+    settings: DecompositionSettings,
+    *,
+    label: str,
+    planar_half_height: float | None = None,
+    static: bool = False,
 ) -> MeshPieces:
     """Repair ``mesh`` (`repair_components`) and decompose each component, reporting progress.
 
     Convex components are kept exactly; with ``planar_half_height`` [scene
     units] (planar problems) every component becomes a tall prism of its
-    footprint, cut exactly (`footprint_prisms`); only the others go to the decomposer.
+    footprint, cut exactly (`footprint_prisms`); only the others go to the
+    decomposer, which keeps a ``static`` mesh's (the world's) as their own
+    triangles when no exact cut splits them (`decompose`).
 
     Raises:
         SceneError: nothing closed is left after the repair; ``label`` names the mesh.
@@ -210,11 +221,13 @@ def mesh_pieces(
     for i, comp in enumerate(rep.components):
         where = f"{label}, component {i}"
         if planar_half_height is None:
-            dec = decompose(comp, settings, label=where)
+            dec = decompose(comp, settings, label=where, static=static)
         else:
-            dec = _planar_piece(comp, planar_half_height, settings, where)
+            dec = _planar_piece(comp, planar_half_height, settings, where, static)
         decs.append(dec)
-        if dec.method not in EXACT_METHODS:
+        if dec.method == "surface":
+            progress(f"{label}: component {i + 1}/{n} ({len(comp.faces)} faces) kept as its own triangles")
+        elif dec.method not in EXACT_METHODS:
             state = "cache hit" if dec.cached else "cache miss"
             progress(
                 f"{label}: component {i + 1}/{n} ({len(comp.faces)} faces) {dec.method} {state}: "
@@ -230,13 +243,16 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 3
+MESH_CACHE_VERSION = 4
 
 
-def _mesh_key(path: Path, settings: DecompositionSettings, planar_half_height: float | None, centred: bool) -> str:
+def _mesh_key(
+    path: Path, settings: DecompositionSettings, planar_half_height: float | None, centred: bool, static: bool
+) -> str:
     """A content hash of a mesh file's bytes and of everything that turns them into pieces."""
     h = hashlib.sha256()
     h.update(f"passage-mesh-v{MESH_CACHE_VERSION}-{CACHE_VERSION}:{planar_half_height!r}:{centred}:".encode())
+    h.update(f"{settings.static if static else 'moving'}:".encode())
     h.update(f"{settings.method}:{settings.threshold!r}:{settings.depth!r}:{settings.resolution}:".encode())
     h.update(f"{settings.max_pieces}:".encode())
     h.update(f"{settings.exact}:{settings.exact_cells}:".encode())
@@ -303,6 +319,7 @@ def load_mesh_pieces(
     label: str,
     planar_half_height: float | None = None,
     centred: bool = False,
+    static: bool = False,
 ) -> tuple[MeshPieces, np.ndarray]:
     """A problem's mesh file as `MeshPieces`, whole from the cache when its bytes were seen before.
 
@@ -313,7 +330,7 @@ def load_mesh_pieces(
     if not path.is_file():
         _load(path, field)  # raises the loader's own message (missing file, a folder, ...)
     try:
-        key = _mesh_key(path, settings, planar_half_height, centred)
+        key = _mesh_key(path, settings, planar_half_height, centred, static)
     except OSError as e:
         raise SceneError(f"{field}: cannot read mesh {str(path)!r}: {e.strerror or e}") from None
     file = (settings.cache_dir or default_cache_dir()) / f"mesh-{key}.npz"
@@ -329,7 +346,7 @@ def load_mesh_pieces(
         # OMPL.app centres the robot at the mean of its vertices joined by position and normal
         centre = mesh.vertices.mean(axis=0)
         mesh = TriMesh(mesh.vertices - centre, mesh.faces)
-    pieces = mesh_pieces(mesh, settings, label=label, planar_half_height=planar_half_height)
+    pieces = mesh_pieces(mesh, settings, label=label, planar_half_height=planar_half_height, static=static)
     _store_mesh(file, pieces, centre)
     return pieces, centre
 
@@ -433,7 +450,7 @@ def load_ompl_app(
         robot_path, f"{where} [problem] robot", settings, label=robot_label, planar_half_height=robot_h, centred=True
     )
     world_pieces, _ = load_mesh_pieces(
-        world_path, f"{where} [problem] world", settings, label=world_label, planar_half_height=world_h
+        world_path, f"{where} [problem] world", settings, label=world_label, planar_half_height=world_h, static=True
     )
     decs: dict[str, Decomposition] = {f"robot_{i}": d for i, d in enumerate(robot_pieces.decompositions)}
     obstacles = []

@@ -37,9 +37,9 @@ The schema (docs/scenes.md has a full example)::
                                    # teleop's relaxed rules (a wall with a hole, built of boxes)
     [[obstacles.shapes]]
     ...                            # as the part's; obstacles are in the world frame
-    # concave = true               # keep this obstacle mesh as one concave trimesh
-                                   # (only with a part of boxes: PyBullet finds no
-                                   # points between two concave meshes)
+    # concave = true               # keep this obstacle mesh as its own triangles
+                                   # (exact; `sim.world.World` finds a part inside
+                                   # it with an inside test, see `sim.inside`)
 
 Every mesh is split into convex pieces (`sim.decompose.decompose`, cached by
 content hash) unless it is convex already; the error of each decomposition is

@@ -403,3 +403,42 @@ def test_the_robot_is_centred_as_assimp_joins_its_vertices_position_and_normal(t
     assert np.allclose(lo, np.asarray(soup.vertices).min(axis=0) - listed, atol=1e-5)
     again, centre2 = load_mesh_pieces(tmp_path / "robot.dae", "robot", settings, label="robot", centred=True)
     assert all(d.cached for d in again.decompositions) and np.allclose(centre2, listed)
+
+
+def test_a_curved_world_is_kept_as_its_own_triangles_and_agrees_with_the_analytic_torus(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a torus (no exact cut splits it) as the whole world, a small cube as the robot, double-sided and Z-up
+    monkeypatch.setenv("PASSAGE_CACHE", str(tmp_path / "cache"))
+    major, minor, n_major, n_minor = 8.0, 2.5, 48, 24
+    torus = trimesh.creation.torus(major, minor, major_sections=n_major, minor_sections=n_minor)
+    cfg = problem_3d(tmp_path, start="-15 0 0").read_text()
+    write_dae(tmp_path / "world.dae", double_sided(torus), z_up=True)
+    write_dae(tmp_path / "robot.dae", double_sided(box_mesh((0.0, 0.0, 0.0), (0.5, 0.5, 0.5))), z_up=True)
+    (tmp_path / "torus.cfg").write_text(cfg.replace("goal.x = 5.0", "goal.x = 0.0"))  # the goal in the hole
+    scene = load_scene(str(tmp_path / "torus.cfg"))
+    geom = scene.extra["geometry"]
+    assert isinstance(geom, dict)
+    assert geom["world"]["methods"] == {"surface": 1} and geom["world"]["pieces"] == 1
+    assert geom["world"]["excess"] == 0.0 and geom["world"]["missed"] == 0.0
+    (world,) = scene.obstacles
+    assert len(world.shapes) == 1 and len(world.shapes[0].faces) == len(torus.faces)
+    assert world.original == ()  # the triangles are the original: the certificate checks the same ones
+
+    # the analytic torus decides where the cube's ball (radius sqrt(3)/2) is clear of the surface by more
+    # than the facets' sagitta: free outside, or wholly inside the tube
+    rng = np.random.default_rng(5)
+    phi, a, b = rng.uniform(0, 2 * math.pi, 150), rng.uniform(-1.2, 1.2, 150), rng.uniform(-1.2, 1.2, 150)
+    in_tube = np.c_[(major + a) * np.cos(phi), (major + a) * np.sin(phi), b]  # some of them deep in the tube
+    centres = np.vstack([rng.uniform(-12.0, 12.0, (500, 3)), in_tube])
+    quats = rng.normal(size=(len(centres), 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    x, y, z = centres.T  # the torus lies around OMPL's z axis (the Z-up file holds it turned)
+    signed = np.hypot(np.hypot(x, y) - major, z) - minor
+    sagitta = (major + minor) * (1 - math.cos(math.pi / n_major)) + minor * (1 - math.cos(math.pi / n_minor))
+    ball = math.sqrt(3.0) / 2
+    free, inside = signed > ball + 0.01, signed < -(ball + sagitta + 0.01)
+    with World(scene) as w:
+        valid = np.array([w.is_valid((*c, *q)) for c, q in zip(centres, quats)])
+    assert free.sum() > 300 and inside.sum() > 60
+    assert valid[free].all() and not valid[inside].any()

@@ -101,3 +101,21 @@ def shape_faces(view: Axonometric, corners: np.ndarray, color: tuple[int, int, i
         shade = 0.6 + 0.4 * max(0.0, float(n @ light) / norm)
         faces.append(Face(quad, mix(color, (0, 0, 0), shade), view.depth(quad)))
     return faces
+
+
+def mesh_faces(view: Axonometric, vertices: np.ndarray, faces: np.ndarray, color: tuple[int, int, int]) -> list[Face]:
+    """Every triangle of a concave mesh (``vertices`` in the world frame, ``faces`` M x 3), shaded, far to near.
+
+    All triangles are kept, whatever their winding: painted far to near, the
+    near ones cover the far ones, as a solid's front covers its back.
+    """
+    tri = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(n, axis=1)
+    keep = norm > 1e-12
+    tri, n = tri[keep], n[keep] / norm[keep, None]
+    light = np.asarray(LIGHT) / np.linalg.norm(LIGHT)
+    shade = 0.6 + 0.4 * np.abs(n @ light)
+    depth = tri.mean(axis=1) @ np.asarray(view.toward)
+    order = np.argsort(depth, kind="stable")
+    return [Face(tri[i], mix(color, (0, 0, 0), float(shade[i])), float(depth[i])) for i in order]

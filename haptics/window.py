@@ -32,8 +32,9 @@ from haptics.colors import (
 from haptics.hud import Frame, draw_force, draw_gauge, draw_mode, header
 from haptics.overlay import FailureLayout, PlanOverlay, draw_failure, draw_overlay
 from haptics.panes import PANE_GAP, SE3_PANES, Pane, convex_hull, section
-from haptics.perspective import Axonometric, Face, shape_faces
+from haptics.perspective import Axonometric, Face, mesh_faces, shape_faces
 from sim.errors import DeviceError
+from sim.shapes import concave_mesh
 from sim.space import ConfigLike, config_to_pose, quaternions_to_matrices, transform_points
 from sim.spec import BoxShape, SceneSpec
 
@@ -95,6 +96,9 @@ class TopView:
             self.mode_origin = (cell[0] + 4, cell[1] + 22)
         self.scale = self.panes[0].scale
         self._obstacle_shapes = [(rgb(o.color), s) for o in scene.obstacles for s in o.shapes]
+        #: Obstacles kept as one concave mesh (see `sim.world.World`): drawn triangle by triangle, as a backdrop.
+        self._surfaces = [(rgb(o.color), m) for o in scene.obstacles if (m := concave_mesh(o.shapes)) is not None]
+        self._surface_ids = {id(m) for _, m in self._surfaces}
         self._obstacle_corners = [s.corners() for _, s in self._obstacle_shapes]
         self._part_color = rgb(scene.part.color)
         self._part_shapes = [s.corners() for s in scene.part.shapes]
@@ -107,6 +111,8 @@ class TopView:
         self._obstacle_faces: list[Face] = []
         if self.perspective is not None:
             for color, shape in self._obstacle_shapes:
+                if id(shape) in self._surface_ids:
+                    continue
                 self._obstacle_faces += shape_faces(
                     self.perspective, shape.corners(), color, isinstance(shape, BoxShape)
                 )
@@ -231,11 +237,25 @@ class TopView:
         bg.fill(BACKGROUND)
         for pane in self.panes:
             bg.set_clip(pane.clip)
+            for color, mesh in self._surfaces:  # a concave mesh: its triangles' union is its exact projection
+                tri = mesh.corners()[np.asarray(mesh.faces, dtype=np.int64)]
+                for t in tri:
+                    pygame.draw.polygon(bg, color, pane.to_screen(t))
             for color, shape in self._obstacle_shapes:
+                if id(shape) in self._surface_ids:
+                    continue
                 # a mesh is not cut (its hull would be wrong inside), it is drawn whole
                 pale = pane.cut is not None and isinstance(shape, BoxShape)
                 poly = pane.to_screen(self._hull(pane, shape.corners()))
                 pygame.draw.polygon(bg, mix(color, BACKGROUND, SILHOUETTE_MIX) if pale else color, poly)
+            bg.set_clip(None)
+        axo = self.perspective
+        if axo is not None and self._surfaces:
+            # the concave meshes as the 3D view's backdrop, far to near; boxes and the part are painted over them
+            bg.set_clip(axo.clip)
+            for color, mesh in self._surfaces:
+                for f in mesh_faces(axo, mesh.corners(), np.asarray(mesh.faces), color):
+                    pygame.draw.polygon(bg, f.color, axo.to_screen(f.points))
             bg.set_clip(None)
         frames: list[Pane | Axonometric] = list(self.panes)
         if self.perspective is not None:

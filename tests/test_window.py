@@ -288,3 +288,34 @@ def test_the_views_hull_is_qhulls_hull_counter_clockwise() -> None:
     ]
     with pytest.raises(ValueError, match=r"N x 2 points, got shape \(4, 3\)"):
         convex_hull(np.zeros((4, 3)))  # a view's points, not world points
+
+
+def test_a_concave_mesh_obstacle_is_drawn_as_its_triangles_not_its_hull() -> None:
+    from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec
+    from sim.mesh import load_mesh
+
+    l_mesh = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")  # long arm along x
+    scene = SceneSpec(
+        name="l-obstacle", params={}, space="se3",
+        bounds_low=(-20.0, -20.0, -20.0), bounds_high=(20.0, 20.0, 20.0),
+        start=(-17.0, -15.0, 0.0, 0.0, 0.0, 0.0, 1.0), goal=(-15.0, -15.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+        part=PartSpec("cube", (BoxShape((0.5, 0.5, 0.5)),)),
+        obstacles=(ObstacleSpec("l", (MeshShape.from_arrays("l_part.obj", l_mesh.vertices, l_mesh.faces),)),),
+    )  # fmt: skip
+    view = TopView(scene, headless=True)
+    try:
+        view.draw(_frame(scene.start))
+        colour = rgb(scene.obstacles[0].color)
+        top = view.panes[0]
+        # the arms in the obstacle's colour, the notch between them (inside the L's hull) not
+        assert _pixel(view, *_at(top, (0.0, 0.0, 0.0))) == colour
+        assert _pixel(view, *_at(top, (11.25, 8.0, 0.0))) == colour
+        assert _pixel(view, *_at(top, (2.0, 7.0, 0.0))) != colour
+        # the 3D view shades its faces: more than one tone of grey where the L is
+        assert view.perspective is not None
+        x, y, w, h = view.perspective.clip
+        px = pygame.surfarray.array3d(view.surface)[x : x + w, y + 24 : y + h].reshape(-1, 3).astype(int)
+        greys = {tuple(c) for c in px if abs(c[0] - c[1]) < 12 and abs(c[1] - c[2]) < 20 and c[0] < 200}
+        assert len(greys) >= 3
+    finally:
+        view.close()

@@ -217,32 +217,37 @@ class RayParity:
         ok = np.abs(det) > 1e-300
         self.inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
         self.d = d
-        self._grid(np.flatnonzero(ok))
+        self.g0, self.cell, self.g, self.entries, self.start = self._grid(np.flatnonzero(ok))
 
-    def _grid(self, live: NDArray[np.int64]) -> None:
-        """Bin the boxes of the triangles a ray can hit (``live``) in a grid across the ray."""
+    def _grid(
+        self, live: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], int, NDArray[np.int64], NDArray[np.int64]]:
+        """Bin the boxes of the triangles a ray can hit (``live``) in a grid across the ray.
+
+        Returns:
+            The grid's low corner (2,), its cell size (2,), its cells per side, the
+            triangles of each cell one after another, and where each cell starts in them.
+        """
         lo, hi = self.lo[live, :2], self.hi[live, :2]
-        self.g0 = lo.min(axis=0) if len(live) else np.zeros(2)
-        span = (hi.max(axis=0) - self.g0) if len(live) else np.ones(2)
+        g0 = lo.min(axis=0) if len(live) else np.zeros(2)
+        span = (hi.max(axis=0) - g0) if len(live) else np.ones(2)
         g = int(min(256, max(1, round(2.0 * math.sqrt(len(live))))))
         cap = max(self.MAX_ENTRIES, 4 * len(live))  # every triangle takes one entry at least
         while True:
-            self.cell = np.maximum(span, 1e-300) / g
-            c0 = np.minimum((lo - self.g0) // self.cell, g - 1).astype(np.int64)
-            c1 = np.minimum((hi - self.g0) // self.cell, g - 1).astype(np.int64)
+            cell = np.maximum(span, 1e-300) / g
+            c0 = np.minimum((lo - g0) // cell, g - 1).astype(np.int64)
+            c1 = np.minimum((hi - g0) // cell, g - 1).astype(np.int64)
             n = (c1 - c0 + 1).prod(axis=1)
             if g == 1 or int(n.sum()) <= cap:
                 break
             g = max(1, g // 2)
-        self.g = g
         total = int(n.sum())
         owner = np.repeat(np.arange(len(live)), n)
         k = np.arange(total) - np.repeat(np.cumsum(n) - n, n)  # the entry's rank within its triangle's cells
         w = (c1 - c0 + 1)[owner, 1]
         cells = (c0[owner, 0] + k // w) * g + c0[owner, 1] + k % w
         order = np.argsort(cells, kind="stable")
-        self.entries = live[owner[order]]
-        self.start = np.searchsorted(cells[order], np.arange(g * g + 1))
+        return g0, cell, g, live[owner[order]], np.searchsorted(cells[order], np.arange(g * g + 1))
 
     def odd(self, points: NDArray[np.float64], *, pairs: int | None = None) -> NDArray[np.bool_]:
         """Whether each point's ray crosses the surface an odd number of times.

@@ -122,7 +122,7 @@ class SliceResult:
 class _Part:
     """A part: its clipped surface, with the corners of its cell inside the solid, and the cuts bounding it."""
 
-    tri: Surface
+    surface: Surface
     depth: float
     deepest: NDArray[np.float64]
     planes: tuple[Plane, ...] = ()
@@ -427,14 +427,14 @@ def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -
     left), a cheap stand-in for their depth; the best that yields parts wins.
     """
     # every corner of the part's triangles, as many times as a triangle has it
-    pts = np.concatenate([part.tri.fan().reshape(-1, 3), np.repeat(part.tri.corners, 3, axis=0)])
+    pts = np.concatenate([part.surface.fan().reshape(-1, 3), np.repeat(part.surface.corners, 3, axis=0)])
     centre = pts.mean(axis=0)
     _, _, axes = np.linalg.svd(pts - centre, full_matrices=False)
     planes = [(a, float(a @ part.deepest)) for a in axes] + [(a, float(np.median(pts @ a))) for a in axes[:2]]
     ranked: list[tuple[float, int, Surface, Surface]] = []
     for k, (n, d) in enumerate(planes):
-        front, back = clip(part.tri, n, d, eps)
-        if not len(front) or not len(back) or len(front) == len(back) == len(part.tri):
+        front, back = clip(part.surface, n, d, eps)
+        if not len(front) or not len(back) or len(front) == len(back) == len(part.surface):
             continue
         ranked.append((_hull_volume(front, probe) + _hull_volume(back, probe), k, front, back))
     for _, k, front, back in sorted(ranked, key=lambda r: (r[0], r[1])):
@@ -575,5 +575,5 @@ def slice_pieces(mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples:
             heapq.heappush(heap, (-p.depth, counter, p))
             counter += 1
     parts = done + [p for _, _, p in heap]
-    hulls = tuple(convex_hull(TriMesh(_points(p.tri), np.zeros((0, 3), np.int64))) for p in parts)
+    hulls = tuple(convex_hull(TriMesh(_points(p.surface), np.zeros((0, 3), np.int64))) for p in parts)
     return SliceResult(hulls, max((p.depth for p in parts), default=0.0), cuts)

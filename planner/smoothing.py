@@ -233,21 +233,26 @@ class RoughPath:
         return np.asarray(np.sqrt(np.maximum(best, 0.0)))
 
     def corner_within(self, configs: np.ndarray, cap: float) -> np.ndarray:
-        """Whether each configuration's corner measure is at most ``cap``: `corner_distances` ``<= cap``.
+        """Whether each configuration's corner measure is at most ``cap``: `corner_distances` ``<= cap``."""
+        return self.corner_capped(configs, cap) <= cap
+
+    def corner_capped(self, configs: np.ndarray, cap: float) -> np.ndarray:
+        """The corner measure of each configuration where it is at most ``cap`` (`corner_distances`), else inf.
 
         Only the rough placements within ``cap`` by the probe corners' bound (`_corner_distances`) can
-        be that close, so only those are measured.
+        be that close, so only those are measured; the closest of them is the closest of all when it
+        is within ``cap``.
         """
         n = len(configs)
+        out = np.full(n, np.inf)
         if self._tree is None or n == 0:
-            return np.zeros(n, dtype=bool)
+            return out
         keys = placements(self.world, configs, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
         i, j = self._ball_pairs(keys, cap)
-        out = np.zeros(n, dtype=bool)
         if len(i):
             rot, pos = poses(self.world.space, configs)
-            close = np.sqrt(np.maximum(self._pair_sq(rot, pos, i, j), 0.0)) <= cap
-            out[i[close]] = True
+            np.minimum.at(out, i, np.sqrt(np.maximum(self._pair_sq(rot, pos, i, j), 0.0)))
+            out[out > cap] = np.inf
         return out
 
     def _ball_pairs(self, keys: np.ndarray, radius: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -309,8 +314,9 @@ def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLi
 
 #: Turns [rad] tried with each move of a vertex's origin towards the user's path (about the origin; se3:
 #: about each world axis): where the wall is in the way of a move alone, a turn lets the part keep the
-#: user's position and swing the end that is in the way.
-DRAW_TURNS = tuple(float(a) for a in np.round(np.linspace(-0.4, 0.4, 17), 3))
+#: user's position and swing the end that is in the way. Smallest first (0, -0.025, 0.025, ...): of two
+#: moves equally close to the user, by the origin and by the corners, the draw keeps the smaller turn.
+DRAW_TURNS = tuple(sorted((float(a) for a in np.round(np.linspace(-0.4, 0.4, 17), 3)), key=lambda a: (abs(a), a)))
 #: How far along the way from a vertex's origin to the user's path a move goes.
 DRAW_FRACTIONS = (1.0, 0.75, 0.5, 0.25)
 #: Vertices whose origin lies within this of the user's path [scene units] are left as they are.
@@ -378,9 +384,12 @@ def towards_user(
     to the closest of them and turned by `DRAW_TURNS` (a turn about the
     origin frees the end in the wall where a move alone cannot). The moves
     that keep the vertex's corner deviation within ``limit`` (or within its
-    own motions' deviation, if larger) are tried closest to the user first,
-    `DRAW_TRIES` of them; the first that is valid, gains at least
-    `DRAW_GAIN` and leaves both motions to its neighbours valid is taken.
+    own motions' deviation, if larger) are tried closest to the user first:
+    by the origin's distance, and of the turns at one distance, by the
+    corner deviation (the user's own orientation there first, not the first
+    turn the limit allows), `DRAW_TRIES` of them; the first that is valid,
+    gains at least `DRAW_GAIN` and leaves both motions to its neighbours
+    valid is taken.
     `DRAW_PASSES` passes (a moved vertex lets its neighbour move further),
     until ``checks`` collision checks are spent: a count, so the outcome does
     not depend on the machine's load.
@@ -411,8 +420,11 @@ def towards_user(
             moves = _draw_moves(world.space, q, rough.nearest_origin(q))
             gain = rough.origin_distances(moves)
             near = np.flatnonzero(gain <= origin[i] - DRAW_GAIN)
-            near = near[np.argsort(gain[near], kind="stable")]
-            ok = near[rough.corner_within(moves[near], cap)] if len(near) else near
+            corner = rough.corner_capped(moves[near], cap)
+            ok = near[np.isfinite(corner)]
+            # the origin's distance first (a fraction's turns share it exactly), then the corners; rounded so
+            # that corners equal but for rounding go by the turns' order, the smaller turn first
+            ok = ok[np.lexsort((np.round(corner[np.isfinite(corner)], 9), gain[ok]))]
             for m in ok[:DRAW_TRIES]:
                 if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
                     cfgs[i] = moves[m]

@@ -259,8 +259,9 @@ def test_a_detour_found_in_a_wide_tube_is_pulled_back_where_the_way_allows(lhole
     assert -19.0 < moved[1][0] <= -17.0 and moved[1][1:] == clear[1][1:]  # part of the way, straight at the guide
 
 
-def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: World) -> None:
-    from planner.smoothing import RoughPath, towards_user
+@pytest.mark.parametrize("limit", [4.0, 8.0])
+def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: World, limit: float) -> None:
+    from planner.smoothing import DRAW_TURNS, RoughPath, towards_user
 
     # the user pushed the L (turned half round: its short arm trails, pointing down) along y = 5.5 into the
     # hole's upper edge (wall_top from y = 5), the long arm's end 1.8 past the wall's face; the connected
@@ -273,7 +274,6 @@ def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: Wo
     path = [rough[0], retracted, rough[2]]
     assert gm.path_penetration([list(q) for q in path], 5.0, step=0.05) < 0.05
     rp = RoughPath(lhole5, rough)
-    limit = 4.0
     out = towards_user(lhole5, path, rp, limit=limit, checks=5000)
     assert np.allclose(out[0], path[0]) and np.allclose(out[2], path[2])
     before, _ = origin_deviation(np.array(path), np.array(rough))
@@ -284,8 +284,22 @@ def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: Wo
     assert gm.path_penetration([list(q) for q in out], 5.0, step=0.05) < 0.05  # valid by the other model
     # no corner of the part strays farther than the limit from the closest placement along the user's path
     users = [np.vstack(gm.l_part(-30.0 + 14.8 * t, 5.5, math.pi)) for t in np.linspace(0.0, 1.0, 297)]
-    moved = np.vstack(gm.l_part(float(out[1][0]), float(out[1][1]), float(out[1][2])))
-    assert min(float(np.linalg.norm(moved - u, axis=1).max()) for u in users) <= limit + 1e-6
+
+    def gap(q: Sequence[float]) -> float:
+        moved = np.vstack(gm.l_part(float(q[0]), float(q[1]), float(q[2])))
+        return min(float(np.linalg.norm(moved - u, axis=1).max()) for u in users)
+
+    assert gap(out[1]) <= limit + 1e-6
+    # and turned by the least the wall allows there: no other turn of the draw's (of the retracted vertex's
+    # yaw) to the same origin that the model finds clear (by 0.05, its vertex and motions) keeps the part
+    # closer to the user's placements, whatever larger turn the limit would allow
+    x, y = float(out[1][0]), float(out[1][1])
+    clear = [
+        (x, y, retracted[2] + a)
+        for a in DRAW_TURNS
+        if gm.path_penetration([list(path[0]), [x, y, retracted[2] + a], list(path[2])], 5.0, step=0.05) < -0.05
+    ]
+    assert clear and gap(out[1]) <= min(gap(q) for q in clear) + 1e-6, (out[1], [(q[2], gap(q)) for q in clear])
 
 
 def test_a_shortcut_may_not_stay_as_far_as_one_far_vertex_all_along(lhole8: World) -> None:

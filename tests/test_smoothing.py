@@ -330,12 +330,14 @@ def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points(monkeypatch
         rp = RoughPath(world, rough, step=40.0)  # rough placements at its own vertices only
         got = rp.corner_distances(near)
         within = {cap: rp.corner_within(near, cap) for cap in (2.0, 5.0, 9.0, 16.0)}
+        capped = {cap: rp.corner_capped(near, cap) for cap in within}
     mine = place_points("se3", near, every)  # N x P x 3
     theirs = place_points("se3", np.asarray(rough), every)  # R x P x 3
     gap = np.linalg.norm(mine[:, None, :, :] - theirs[None, :, :, :], axis=3).max(axis=2).min(axis=1)
     assert np.allclose(got, gap, atol=1e-9)
-    for cap, ok in within.items():  # the threshold query agrees with the brute force
+    for cap, ok in within.items():  # the threshold queries agree with the brute force
         assert np.array_equal(ok, gap <= cap), cap
+        assert np.allclose(capped[cap][ok], gap[ok], atol=1e-9) and np.isinf(capped[cap][~ok]).all(), cap
     assert 0 < within[9.0].sum() < len(near)  # the caps split the configurations
 
 
@@ -444,6 +446,26 @@ def test_the_draw_keeps_the_ends_and_draws_every_far_vertex_past_a_near_one(lhol
     assert out[2][0] == -31.0 and abs(out[2][1]) < 1e-9
     assert _user_corner_gap(out[2], STRAIGHT) <= limit + 1e-6
     assert path_penetration([list(q) for q in out], 8.0) < 0
+
+
+@pytest.mark.parametrize("limit", [0.5, 4.0, 12.0])
+@pytest.mark.parametrize("yaw", [0.0, 0.2, -0.3])
+def test_a_free_vertex_is_drawn_onto_the_users_own_placement_whatever_the_limit(
+    lhole8_m: World, limit: float, yaw: float
+) -> None:
+    from planner.smoothing import towards_user
+
+    # in free space left of the wall the user went along y = 0 at yaw 0; the path's one inner vertex lies 3 off
+    # that line, turned by ``yaw``. Moved onto the line and turned back by -yaw (one of the draw's moves), the
+    # part is where the user had it, corner deviation 0: nothing is in the way, so that is the move a user
+    # expects, however much more deviation the limit would allow
+    path = [(-40.0, 0.0, 0.0), (-31.0, 3.0, yaw), (-22.0, 0.0, 0.0)]
+    assert path_penetration([list(q) for q in path], 8.0) < -1.0
+    assert _user_corner_gap(path[1], STRAIGHT) >= 3.0
+    out = towards_user(lhole8_m, path, RoughPath(lhole8_m, STRAIGHT), limit=limit, checks=5000)
+    assert out[1][0] == -31.0 and abs(out[1][1]) < 1e-9 and abs(out[1][2]) < 1e-9, out[1]
+    assert _user_corner_gap(out[1], STRAIGHT) < 1e-6  # the independent model: every corner on the user's
+    assert path_penetration([list(q) for q in out], 8.0) < -1.0
 
 
 @pytest.mark.parametrize(

@@ -321,7 +321,7 @@ DRAW_TURNS = tuple(sorted((float(a) for a in np.round(np.linspace(-0.4, 0.4, 17)
 DRAW_FRACTIONS = (1.0, 0.75, 0.5, 0.25)
 #: Vertices whose origin lies within this of the user's path [scene units] are left as they are.
 DRAW_FROM = 1.0
-#: Moves tried per vertex and pass (the closest to the user first), and passes over the path.
+#: Moves tried per vertex, pass and fraction (the closest to the user first), and passes over the path.
 DRAW_TRIES = 12
 DRAW_PASSES = 2
 #: The least gain in origin distance [scene units] for which a vertex is moved.
@@ -387,9 +387,10 @@ def towards_user(
     own motions' deviation, if larger) are tried closest to the user first:
     by the origin's distance, and of the turns at one distance, by the
     corner deviation (the user's own orientation there first, not the first
-    turn the limit allows), `DRAW_TRIES` of them; the first that is valid,
-    gains at least `DRAW_GAIN` and leaves both motions to its neighbours
-    valid is taken.
+    turn the limit allows), `DRAW_TRIES` of them at each fraction (a vertex
+    the wall keeps from the user's position at its closest turns still moves
+    part of the way); the first that is valid, gains at least `DRAW_GAIN`
+    and leaves both motions to its neighbours valid is taken.
     `DRAW_PASSES` passes (a moved vertex lets its neighbour move further),
     until ``checks`` collision checks are spent: a count, so the outcome does
     not depend on the machine's load.
@@ -425,7 +426,9 @@ def towards_user(
             # the origin's distance first (a fraction's turns share it exactly), then the corners; rounded so
             # that corners equal but for rounding go by the turns' order, the smaller turn first
             ok = ok[np.lexsort((np.round(corner[np.isfinite(corner)], 9), gain[ok]))]
-            for m in ok[:DRAW_TRIES]:
+            first = np.flatnonzero(np.r_[True, gain[ok][1:] != gain[ok][:-1]])  # each fraction's first
+            rank = np.arange(len(ok)) - np.repeat(first, np.diff(np.r_[first, len(ok)]))
+            for m in ok[rank < DRAW_TRIES]:
                 if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
                     cfgs[i] = moves[m]
                     break

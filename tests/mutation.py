@@ -60,6 +60,7 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis",
             "test_the_draw_keeps_the_ends_and_draws_every_far_vertex_past_a_near_one",
             "test_a_free_vertex_is_drawn_onto_the_users_own_placement_whatever_the_limit",
+            "test_a_vertex_the_wall_keeps_from_the_user_at_every_turn_still_moves_part_of_the_way",
             "test_a_vertex_is_drawn_only_where_its_motions_from_and_to_its_neighbours_are_clear",
             "test_a_run_beyond_the_limit_is_not_cut_by_a_jump_through_the_wall",
         )

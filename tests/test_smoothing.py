@@ -468,15 +468,32 @@ def test_a_free_vertex_is_drawn_onto_the_users_own_placement_whatever_the_limit(
     assert path_penetration([list(q) for q in out], 8.0) < -1.0
 
 
+def test_a_vertex_the_wall_keeps_from_the_user_at_every_turn_still_moves_part_of_the_way(lhole8_m: World) -> None:
+    from planner.smoothing import DRAW_TURNS, towards_user
+
+    # the user pushed the L's end 2 into wall_top's face (x = -3.5) along x = -15; the path's vertex is 6 short
+    # of that, at x = -21, clear. At the user's x (and three quarters of the way) the end is in the wall at
+    # every turn of the draw's: the vertex still moves half the way, then a quarter of what is left, turned
+    # by none (the smallest corner deviation), however many full moves the limit allows were tried first
+    user = [(-15.0, 10.0, 0.0), (-15.0, 20.0, 0.0)]
+    path = [(-21.0, 10.0, 0.0), (-21.0, 15.0, 0.0), (-21.0, 20.0, 0.0)]
+    assert path_penetration([list(q) for q in path], 8.0) < -1.0
+    assert min(penetration([x, 15.0, a], 8.0) for x in (-15.0, -16.5) for a in DRAW_TURNS) > 0.25
+    out = towards_user(lhole8_m, path, RoughPath(lhole8_m, user), limit=12.0, checks=5000)
+    assert [tuple(out[i]) for i in (0, 2)] == [path[0], path[2]]
+    assert out[1].tolist() == pytest.approx([-17.25, 15.0, 0.0], abs=1e-9)
+    assert path_penetration([list(q) for q in out], 8.0, step=0.05) < 0  # clear by the model
+
+
 @pytest.mark.parametrize(
     ("user_y", "path", "drawn"),
     [
         # the user pushed through wall_top at y = 11.5; the path goes through the hole at y = -4. Drawn up alone,
         # the vertex at x = 19.5 (or -17.5) would be clear of the wall but its motion from (to) its neighbour
-        # in the hole would cut wall_top's corner: no vertex may move
+        # in the hole would cut wall_top's corner: no vertex reaches the user's line (some move part of the way)
         (11.5, [(-25.0, 11.5, 0.0), (-17.5, -4.0, 0.1), (-13.0, -4.5, 0.1), (-6.0, -4.0, 0.0), (19.5, -4.0, 0.1), (25.0, 11.5, 0.0)], []),
         # at y = 13.5, the last two vertices, past the wall, are drawn up onto the user's line; the first, whose
-        # motion on would cut the wall, is not
+        # motion on would cut the wall, is not (part of the way at most)
         (13.5, [(-25.0, 13.5, 0.0), (-21.5, -5.0, 0.1), (16.0, -3.5, 0.05), (20.0, -4.5, -0.05), (21.0, -3.5, 0.1), (25.0, 13.5, 0.0)], [3, 4]),
     ],
     ids=["blocked on either side", "past the wall"],
@@ -491,11 +508,12 @@ def test_a_vertex_is_drawn_only_where_its_motions_from_and_to_its_neighbours_are
     rough = RoughPath(lhole8_m, [(float(x), user_y, 0.0) for x in np.linspace(-25.0, 25.0, 51)])
     out = towards_user(lhole8_m, path, rough, limit=30.0, checks=20000)
     assert path_penetration([list(q) for q in out], 8.0, step=0.05) < 0
-    for i, (q, was) in enumerate(zip(out, path)):
+    assert [tuple(out[i]) for i in (0, -1)] == [path[0], path[-1]]
+    for i, (q, was) in list(enumerate(zip(out, path)))[1:-1]:
         if i in drawn:
             assert abs(q[1] - user_y) < 1e-9 and abs(q[0] - was[0]) < 1.0, (i, q)
-        else:
-            assert tuple(q) == was, (i, q)
+        else:  # where the model says it was drawn from the wall is clear, and not onto the user's line
+            assert abs(q[1] - user_y) > 1.0 and abs(q[1] - user_y) <= abs(was[1] - user_y), (i, q)
     assert _user_corner_gap(path[1], user) > 15.0  # the vertices left were far from the user
 
 

@@ -232,10 +232,6 @@ class RoughPath:
             np.minimum.at(best, i, self._pair_sq(rot, pos, i, j))
         return np.asarray(np.sqrt(np.maximum(best, 0.0)))
 
-    def corner_within(self, configs: np.ndarray, cap: float) -> np.ndarray:
-        """Whether each configuration's corner measure is at most ``cap``: `corner_distances` ``<= cap``."""
-        return self.corner_capped(configs, cap) <= cap
-
     def corner_capped(self, configs: np.ndarray, cap: float) -> np.ndarray:
         """The corner measure of each configuration where it is at most ``cap`` (`corner_distances`), else inf.
 
@@ -314,7 +310,7 @@ def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLi
 
 #: Turns [rad] tried with each move of a vertex's origin towards the user's path (about the origin; se3:
 #: about each world axis): where the wall is in the way of a move alone, a turn lets the part keep the
-#: user's position and swing the end that is in the way. Smallest first (0, -0.025, 0.025, ...): of two
+#: user's position and swing the end that is in the way. Smallest first (0, -0.05, 0.05, ...): of two
 #: moves equally close to the user, by the origin and by the corners, the draw keeps the smaller turn.
 DRAW_TURNS = tuple(sorted((float(a) for a in np.round(np.linspace(-0.4, 0.4, 17), 3)), key=lambda a: (abs(a), a)))
 #: How far along the way from a vertex's origin to the user's path a move goes.

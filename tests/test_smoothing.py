@@ -329,16 +329,16 @@ def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points(monkeypatch
         assert len(part_corners(world)) < len(np.unique(np.round(every, 9), axis=0))
         rp = RoughPath(world, rough, step=40.0)  # rough placements at its own vertices only
         got = rp.corner_distances(near)
-        within = {cap: rp.corner_within(near, cap) for cap in (2.0, 5.0, 9.0, 16.0)}
-        capped = {cap: rp.corner_capped(near, cap) for cap in within}
+        capped = {cap: rp.corner_capped(near, cap) for cap in (2.0, 5.0, 9.0, 16.0)}
     mine = place_points("se3", near, every)  # N x P x 3
     theirs = place_points("se3", np.asarray(rough), every)  # R x P x 3
     gap = np.linalg.norm(mine[:, None, :, :] - theirs[None, :, :, :], axis=3).max(axis=2).min(axis=1)
     assert np.allclose(got, gap, atol=1e-9)
-    for cap, ok in within.items():  # the threshold queries agree with the brute force
-        assert np.array_equal(ok, gap <= cap), cap
-        assert np.allclose(capped[cap][ok], gap[ok], atol=1e-9) and np.isinf(capped[cap][~ok]).all(), cap
-    assert 0 < within[9.0].sum() < len(near)  # the caps split the configurations
+    for cap, got_capped in capped.items():  # the capped query agrees with the brute force: the measure, or none
+        ok = gap <= cap
+        assert np.array_equal(np.isfinite(got_capped), ok), cap
+        assert np.allclose(got_capped[ok], gap[ok], atol=1e-9) and np.isinf(got_capped[~ok]).all(), cap
+    assert 0 < (gap <= 9.0).sum() < len(near)  # the caps split the configurations
 
 
 #: The user's way in free space left of the wall: straight along y = 0.
@@ -462,7 +462,14 @@ def test_a_free_vertex_is_drawn_onto_the_users_own_placement_whatever_the_limit(
     path = [(-40.0, 0.0, 0.0), (-31.0, 3.0, yaw), (-22.0, 0.0, 0.0)]
     assert path_penetration([list(q) for q in path], 8.0) < -1.0
     assert _user_corner_gap(path[1], STRAIGHT) >= 3.0
-    out = towards_user(lhole8_m, path, RoughPath(lhole8_m, STRAIGHT), limit=limit, checks=5000)
+    rough = RoughPath(lhole8_m, STRAIGHT)
+    # the capped measure of the one vertex (the draw's): the plain one's (every pair) under a cap above it, none
+    # under a cap below it
+    one = np.asarray(path[1:2])
+    gap = float(rough.corner_distances(one)[0])
+    assert rough.corner_capped(one, gap + 1.0)[0] == pytest.approx(gap, abs=1e-9)
+    assert np.isinf(rough.corner_capped(one, gap - 0.1)).all()
+    out = towards_user(lhole8_m, path, rough, limit=limit, checks=5000)
     assert out[1][0] == -31.0 and abs(out[1][1]) < 1e-9 and abs(out[1][2]) < 1e-9, out[1]
     assert _user_corner_gap(out[1], STRAIGHT) < 1e-6  # the independent model: every corner on the user's
     assert path_penetration([list(q) for q in out], 8.0) < -1.0

@@ -329,14 +329,16 @@ def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points(monkeypatch
         assert len(part_corners(world)) < len(np.unique(np.round(every, 9), axis=0))
         rp = RoughPath(world, rough, step=40.0)  # rough placements at its own vertices only
         got = rp.corner_distances(near)
-        within = {cap: rp.corner_within(near, cap) for cap in (2.0, 5.0, 9.0, 16.0)}
+        capped = {cap: rp.corner_capped(near, cap) for cap in (2.0, 5.0, 9.0, 16.0)}
     mine = place_points("se3", near, every)  # N x P x 3
     theirs = place_points("se3", np.asarray(rough), every)  # R x P x 3
     gap = np.linalg.norm(mine[:, None, :, :] - theirs[None, :, :, :], axis=3).max(axis=2).min(axis=1)
     assert np.allclose(got, gap, atol=1e-9)
-    for cap, ok in within.items():  # the threshold query agrees with the brute force
-        assert np.array_equal(ok, gap <= cap), cap
-    assert 0 < within[9.0].sum() < len(near)  # the caps split the configurations
+    for cap, got_capped in capped.items():  # the capped query agrees with the brute force: the measure, or none
+        ok = gap <= cap
+        assert np.array_equal(np.isfinite(got_capped), ok), cap
+        assert np.allclose(got_capped[ok], gap[ok], atol=1e-9) and np.isinf(got_capped[~ok]).all(), cap
+    assert 0 < (gap <= 9.0).sum() < len(near)  # the caps split the configurations
 
 
 #: The user's way in free space left of the wall: straight along y = 0.
@@ -446,15 +448,59 @@ def test_the_draw_keeps_the_ends_and_draws_every_far_vertex_past_a_near_one(lhol
     assert path_penetration([list(q) for q in out], 8.0) < 0
 
 
+@pytest.mark.parametrize("limit", [0.5, 4.0, 12.0])
+@pytest.mark.parametrize("yaw", [0.0, 0.2, -0.3])
+def test_a_free_vertex_is_drawn_onto_the_users_own_placement_whatever_the_limit(
+    lhole8_m: World, limit: float, yaw: float
+) -> None:
+    from planner.smoothing import towards_user
+
+    # in free space left of the wall the user went along y = 0 at yaw 0; the path's one inner vertex lies 3 off
+    # that line, turned by ``yaw``. Moved onto the line and turned back by -yaw (one of the draw's moves), the
+    # part is where the user had it, corner deviation 0: nothing is in the way, so that is the move a user
+    # expects, however much more deviation the limit would allow
+    path = [(-40.0, 0.0, 0.0), (-31.0, 3.0, yaw), (-22.0, 0.0, 0.0)]
+    assert path_penetration([list(q) for q in path], 8.0) < -1.0
+    assert _user_corner_gap(path[1], STRAIGHT) >= 3.0
+    rough = RoughPath(lhole8_m, STRAIGHT)
+    # the capped measure of the one vertex (the draw's): the plain one's (every pair) under a cap above it, none
+    # under a cap below it
+    one = np.asarray(path[1:2])
+    gap = float(rough.corner_distances(one)[0])
+    assert rough.corner_capped(one, gap + 1.0)[0] == pytest.approx(gap, abs=1e-9)
+    assert np.isinf(rough.corner_capped(one, gap - 0.1)).all()
+    out = towards_user(lhole8_m, path, rough, limit=limit, checks=5000)
+    assert out[1][0] == -31.0 and abs(out[1][1]) < 1e-9 and abs(out[1][2]) < 1e-9, out[1]
+    assert _user_corner_gap(out[1], STRAIGHT) < 1e-6  # the independent model: every corner on the user's
+    assert path_penetration([list(q) for q in out], 8.0) < -1.0
+
+
+def test_a_vertex_the_wall_keeps_from_the_user_at_every_turn_still_moves_part_of_the_way(lhole8_m: World) -> None:
+    from planner.smoothing import DRAW_TURNS, towards_user
+
+    # the user pushed the L's end 2 into wall_top's face (x = -3.5) along x = -15; the path's vertex is 6 short
+    # of that, at x = -21, clear. At the user's x (and three quarters of the way) the end is in the wall at
+    # every turn of the draw's: the vertex still moves half the way, then a quarter of what is left, turned
+    # by none (the smallest corner deviation), however many full moves the limit allows were tried first
+    user = [(-15.0, 10.0, 0.0), (-15.0, 20.0, 0.0)]
+    path = [(-21.0, 10.0, 0.0), (-21.0, 15.0, 0.0), (-21.0, 20.0, 0.0)]
+    assert path_penetration([list(q) for q in path], 8.0) < -1.0
+    assert min(penetration([x, 15.0, a], 8.0) for x in (-15.0, -16.5) for a in DRAW_TURNS) > 0.25
+    out = towards_user(lhole8_m, path, RoughPath(lhole8_m, user), limit=12.0, checks=5000)
+    assert [tuple(out[i]) for i in (0, 2)] == [path[0], path[2]]
+    assert out[1].tolist() == pytest.approx([-17.25, 15.0, 0.0], abs=1e-9)
+    assert path_penetration([list(q) for q in out], 8.0, step=0.05) < 0  # clear by the model
+
+
 @pytest.mark.parametrize(
     ("user_y", "path", "drawn"),
     [
         # the user pushed through wall_top at y = 11.5; the path goes through the hole at y = -4. Drawn up alone,
         # the vertex at x = 19.5 (or -17.5) would be clear of the wall but its motion from (to) its neighbour
-        # in the hole would cut wall_top's corner: no vertex may move
+        # in the hole would cut wall_top's corner: no vertex reaches the user's line (some move part of the way)
         (11.5, [(-25.0, 11.5, 0.0), (-17.5, -4.0, 0.1), (-13.0, -4.5, 0.1), (-6.0, -4.0, 0.0), (19.5, -4.0, 0.1), (25.0, 11.5, 0.0)], []),
         # at y = 13.5, the last two vertices, past the wall, are drawn up onto the user's line; the first, whose
-        # motion on would cut the wall, is not
+        # motion on would cut the wall, is not (part of the way at most)
         (13.5, [(-25.0, 13.5, 0.0), (-21.5, -5.0, 0.1), (16.0, -3.5, 0.05), (20.0, -4.5, -0.05), (21.0, -3.5, 0.1), (25.0, 13.5, 0.0)], [3, 4]),
     ],
     ids=["blocked on either side", "past the wall"],
@@ -469,11 +515,12 @@ def test_a_vertex_is_drawn_only_where_its_motions_from_and_to_its_neighbours_are
     rough = RoughPath(lhole8_m, [(float(x), user_y, 0.0) for x in np.linspace(-25.0, 25.0, 51)])
     out = towards_user(lhole8_m, path, rough, limit=30.0, checks=20000)
     assert path_penetration([list(q) for q in out], 8.0, step=0.05) < 0
-    for i, (q, was) in enumerate(zip(out, path)):
+    assert [tuple(out[i]) for i in (0, -1)] == [path[0], path[-1]]
+    for i, (q, was) in list(enumerate(zip(out, path)))[1:-1]:
         if i in drawn:
             assert abs(q[1] - user_y) < 1e-9 and abs(q[0] - was[0]) < 1.0, (i, q)
-        else:
-            assert tuple(q) == was, (i, q)
+        else:  # where the model says it was drawn from the wall is clear, and not onto the user's line
+            assert abs(q[1] - user_y) > 1.0 and abs(q[1] - user_y) <= abs(was[1] - user_y), (i, q)
     assert _user_corner_gap(path[1], user) > 15.0  # the vertices left were far from the user
 
 

@@ -9,7 +9,10 @@ projected on the plane of the two axes along which the path moves most
 Obstacles are cut, as in the teleop window's flat views, by the plane
 through the path's median along the third axis: only the pieces that plane
 crosses are drawn (`crossed_by`), so a back wall does not hide the plate, and
-the plate cut there shows the opening the part goes through.
+the plate cut there shows the opening the part goes through. An obstacle
+kept as one concave mesh (`sim.world.World`) is cut exactly: the triangles'
+crossings with the plane drawn as lines, and, for a closed mesh, the plane's
+points inside it (ray parity on a grid of `SECTION_CELLS` a side) filled.
 Matplotlib's Agg canvas is used directly (no pyplot, no global backend), and the file is written through a temporary file and a
 rename, so a crash never leaves half a PNG.
 """
@@ -24,20 +27,25 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.collections import PolyCollection
+from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon, Rectangle
 from numpy.typing import NDArray
 
 from planner.report import Failure
 from planner.seeds import Seed
+from sim.bsp import open_edges
+from sim.mesh import ParityVote
+from sim.shapes import concave_mesh
 from sim.space import displacement_bound, interpolate, transform_points
-from sim.spec import BoxShape, SceneSpec, Shape
+from sim.spec import BoxShape, MeshShape, SceneSpec, Shape
 
 __all__ = ["footprint", "projection_axes", "save_picture"]
 
 #: Part outlines drawn along the final path (at most).
 OUTLINES = 14
+#: Grid points per side where a closed concave mesh's section is filled.
+SECTION_CELLS = 200
 
 
 def _hull(points: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -132,6 +140,46 @@ def _along(scene: SceneSpec, path: Sequence[Sequence[float]], n: int) -> list[Se
     return out
 
 
+def mesh_section(
+    mesh: MeshShape,
+    axis: int,
+    at: float,
+    axes: tuple[int, int],
+    low: tuple[float, float],
+    high: tuple[float, float],
+    cells: int = SECTION_CELLS,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_] | None]:
+    """A concave mesh cut by the plane ``x[axis] = at``: its crossing segments, and where the plane lies inside.
+
+    Returns:
+        The segments (S x 2 x 2) in ``axes`` coordinates, and for a closed mesh a
+        ``cells`` x ``cells`` mask over ``low``-``high`` (row: the second axis,
+        upwards), True where the grid point lies inside; None for an open mesh.
+    """
+    verts = mesh.corners()
+    faces = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
+    tri = verts[faces]
+    side = tri[:, :, axis] - at
+    segs = []
+    for a, b in ((0, 1), (1, 2), (2, 0)):  # each edge crossing the plane gives one end of its face's segment
+        sa, sb = side[:, a], side[:, b]
+        cross = (sa < 0) != (sb < 0)
+        t = np.where(cross, sa / np.where(cross, sa - sb, 1.0), 0.0)
+        point = tri[:, a] + t[:, None] * (tri[:, b] - tri[:, a])
+        segs.append(np.where(cross[:, None], point, np.nan))
+    ends = np.stack(segs, axis=1)  # F x 3 edges x 3, NaN where the edge does not cross
+    crossing = np.sum(~np.isnan(ends[:, :, 0]), axis=1) == 2
+    pairs = ends[crossing][~np.isnan(ends[crossing][:, :, 0])].reshape(-1, 2, 3)[:, :, list(axes)]
+    if open_edges(faces):
+        return pairs, None
+    u = np.linspace(low[0], high[0], cells)
+    v = np.linspace(low[1], high[1], cells)
+    uu, vv = np.meshgrid(u, v)
+    pts = np.zeros((cells * cells, 3))
+    pts[:, axes[0]], pts[:, axes[1]], pts[:, axis] = uu.ravel(), vv.ravel(), at
+    return pairs, ParityVote(tri).inside(pts).reshape(cells, cells)
+
+
 def crossed_by(shape: Shape, axis: int, at: float) -> bool:
     """Whether the plane ``x[axis] = at`` meets ``shape`` (its corners lie on both sides or on it)."""
     c = shape.corners()[:, axis]
@@ -172,6 +220,15 @@ def save_picture(
         k = next(a for a in range(3) if a not in axes)
         cut = (k, float(np.median([float(q[k]) for q in moves])))
     for ob in scene.obstacles:
+        mesh = concave_mesh(ob.shapes) if cut is not None else None
+        if mesh is not None and cut is not None:
+            segs, inside = mesh_section(mesh, cut[0], cut[1], axes, lo, hi)
+            if inside is not None and inside.any():
+                rgba = np.zeros((*inside.shape, 4))
+                rgba[inside] = ob.color
+                ax.imshow(rgba, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]), zorder=1, interpolation="nearest")
+            ax.add_collection(LineCollection(list(segs), colors=[ob.color], linewidths=1.5, zorder=1))
+            continue
         polys = [p for s in ob.shapes if cut is None or crossed_by(s, *cut) for p in footprint(s, axes=axes)]
         ax.add_collection(PolyCollection(polys, facecolors=[ob.color], edgecolors="none", zorder=1))
 

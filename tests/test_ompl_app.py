@@ -442,3 +442,25 @@ def test_a_curved_world_is_kept_as_its_own_triangles_and_agrees_with_the_analyti
         valid = np.array([w.is_valid((*c, *q)) for c, q in zip(centres, quats)])
     assert free.sum() > 300 and inside.sum() > 60
     assert valid[free].all() and not valid[inside].any()
+
+
+def test_a_concave_mesh_is_cut_exactly_in_the_3d_picture() -> None:
+    from review.picture import mesh_section
+    from sim.mesh import load_mesh
+
+    l_mesh = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")
+    mesh = MeshShape.from_arrays("l_part.obj", l_mesh.vertices, l_mesh.faces)
+    low, high = (-15.0, -4.0), (15.0, 12.0)
+    segs, inside = mesh_section(mesh, 2, 0.3, (0, 1), low, high, cells=120)
+    # the plane z = 0.3 cuts the L's side walls: every end lies on its outline, and the outline is all there
+    ends = segs.reshape(-1, 2)
+    on_x = np.isclose(ends[:, :1], [[-13.5, 9.0, 13.5]], atol=1e-9).any(axis=1)
+    on_y = np.isclose(ends[:, 1:], [[-2.25, 2.25, 10.75]], atol=1e-9).any(axis=1)
+    assert len(segs) >= 6 and np.all(on_x | on_y)
+    length = np.linalg.norm(segs[:, 1] - segs[:, 0], axis=1).sum()
+    assert length == pytest.approx(2 * (27.0 + 13.0), rel=1e-9)  # the L's perimeter
+    # the filled section is the L's two boxes, grid point by grid point
+    assert inside is not None
+    u, v = np.meshgrid(np.linspace(low[0], high[0], 120), np.linspace(low[1], high[1], 120))
+    truth = ((np.abs(u) < 13.5) & (np.abs(v) < 2.25)) | ((u > 9.0) & (u < 13.5) & (v > -2.25) & (v < 10.75))
+    assert np.array_equal(inside, truth)

@@ -24,7 +24,11 @@ grid where no triangle is crossed). So with ``static=True`` a component that
 no exact method splits is kept as its own triangles (method ``"surface"``),
 unless ``DecompositionSettings.static`` asks for pieces: no volume added or
 lost, nothing to compute or cache, and thin curved shells (which need
-hundreds of sliced pieces and still bulge) stay exact. A query against such
+hundreds of sliced pieces and still bulge) stay exact. An open static
+component (faces missing) is kept so at once, unless convex: its inside is
+not defined, and an exact cut would close its gaps with walls that are not
+in the data (cubicles' shipped solution then met them 1.25 deep, where the
+second engine, reading the triangles, finds it free). A query against such
 a mesh costs more where many of its triangles are near the part.
 
 The decomposition's error is measured as the paper's designers would check a
@@ -272,8 +276,9 @@ def decompose(
     A convex mesh is kept as its hull (the same solid). Any other mesh is cut
     exactly along its face planes (`sim.bsp`) when that takes at most
     ``settings.exact_cells`` cells, else a static one is kept as its own
-    triangles (``"surface"``, unless ``settings.static`` is "pieces") and any
-    other goes to the approximate decomposer with every piece replaced by its
+    triangles (``"surface"``, unless ``settings.static`` is "pieces"; an open
+    static one at once: its inside is not defined) and any other goes to the
+    approximate decomposer with every piece replaced by its
     convex hull. The result's excess and missed volume are measured (Monte
     Carlo) and cached with it.
 
@@ -292,12 +297,15 @@ def decompose(
     if vol > 0 and is_convex(mesh):
         hull = convex_hull(mesh)
         return Decomposition((hull,), "convex", vol, hull.volume, False, key)
+    surface = static and settings.static == "surface"
+    if surface and open_edges(mesh.faces):  # an open mesh has no inside to cut: its faces are all there is
+        return Decomposition((mesh,), "surface", vol, vol, False, key)
     file = (settings.cache_dir or default_cache_dir()) / f"{key}.npz"
     hit = _cached_pieces(file)
     if hit is not None:
         return _decomposition(hit, cached=True, key=key)
     entry = _exact(mesh, settings) if settings.exact else None
-    if entry is None and static and settings.static == "surface":
+    if entry is None and surface:
         return Decomposition((mesh,), "surface", vol, vol, False, key)
     if entry is None:
         if vol <= 0 and settings.method != "slice":  # the slicer reads a soup, not windings

@@ -464,3 +464,22 @@ def test_a_concave_mesh_is_cut_exactly_in_the_3d_picture() -> None:
     u, v = np.meshgrid(np.linspace(low[0], high[0], 120), np.linspace(low[1], high[1], 120))
     truth = ((np.abs(u) < 13.5) & (np.abs(v) < 2.25)) | ((u > 9.0) & (u < 13.5) & (v > -2.25) & (v < 10.75))
     assert np.array_equal(inside, truth)
+
+
+def test_an_open_static_mesh_keeps_its_faces_and_a_closed_one_is_cut_exactly(tmp_path: Path) -> None:
+    from sim.decompose import DecompositionSettings, decompose
+    from sim.mesh import TriMesh
+
+    l_solid = l_prism()
+    closed = TriMesh(np.asarray(l_solid.vertices), np.asarray(l_solid.faces))
+    top = np.asarray(l_solid.vertices)[np.asarray(l_solid.faces)][:, :, 2].min(axis=1) > 0.99  # the top cap
+    opened = TriMesh(closed.vertices, closed.faces[~top])
+    settings = DecompositionSettings(cache_dir=tmp_path)
+    # closed: the exact cut, static or not (two pieces make an L)
+    assert decompose(closed, settings, static=True).method == "bsp"
+    assert len(decompose(closed, settings, static=True).pieces) == 2
+    # open: its faces as they are, not a solid the exact cut would close with walls that are not there
+    dec = decompose(opened, settings, static=True)
+    assert dec.method == "surface" and dec.pieces[0] is opened
+    assert decompose(opened, settings).method == "bsp"  # a part is still cut, its gaps closed
+    assert decompose(opened, DecompositionSettings(cache_dir=tmp_path, static="pieces"), static=True).method == "bsp"

@@ -8,7 +8,8 @@ part shrunk: every convex piece eroded by a margin, the smallest of
 then moves along that path, at full size, with a person's hand: uneven speed, slow drifting jitter, and
 capture that is denser in contact (60 Hz) than in free space (10 Hz). In the
 real scene the path sinks into the obstacles, so the pipeline does real work.
-Deterministic for a given seed (up to the planners' time limits).
+Deterministic for a given seed (up to the planners' time limits), whatever ran
+before it in the process: a capture restarts OMPL's seed generator at its seed.
 
 Why erosion and not a scale: scaling a part about its origin moves its far
 ends by ``(1 - s)`` times its length, so a long part played back at full size
@@ -27,6 +28,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from planner.baseline import plan_baseline
+from planner.ompl_setup import reseed_ompl
 from planner.report import PlanReport
 from sim import BoxShape, MeshShape, ParameterError, PartSpec, SceneSpec, World, load_scene
 from sim.mesh import erode_convex, inradius_bound
@@ -310,11 +312,25 @@ def capture(
 ) -> VirtualUserPath:
     """Find a rough path in a loosened copy of ``scene`` and capture it with a person's hand.
 
+    Args:
+        scene: The scene (at full size; the user plans in a loosened copy).
+        seed: Seed of the user's hand and of its searches: OMPL's seed
+            generator is restarted at it (`planner.ompl_setup.reseed_ompl`),
+            so the take does not depend on what ran before in the process
+            (None: the hand unseeded, OMPL's stream as it is).
+        params: How the user loosens the scene and moves.
+        device: The recording header's device name.
+
     Raises:
         NoRoughPathError: when even the loosened scene has no path within the time limit.
     """
     params = params or VirtualUserParams()
     rng = np.random.default_rng(seed)
+    if seed is not None:
+        # OMPL seeds every RNG it makes from one process-wide generator, and each plan restarts it
+        # from a stream of its own: without this, a sweep's take of seed N depended on how far the
+        # plans before it drew (on their budgets, and where a plan's time cap cut it, on the load)
+        reseed_ompl(seed)
     t0 = time.perf_counter()
     # like a person who relaxes more when stuck: loosen until a way is found
     route: list[np.ndarray] | None = None

@@ -434,3 +434,22 @@ def test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slic
     assert _find_way(scene, 10.0, 5) is None
     assert [c[1] for c in lost.calls[:2]] == ["se2", "se3"] and lost.calls[-1][1:2] == ("se3",)
     assert lost.calls[-1][4] == pytest.approx(2.0) and len(lost.calls) > 3
+
+
+def test_a_capture_does_not_depend_on_what_ran_before_it_in_the_process() -> None:
+    # OMPL seeds each RNG it makes from one process-wide generator, which every search moves on (here
+    # another capture's, and RNGs made by hand): a sweep's take of seed N used to depend on how far the
+    # plans before it drew, and so, where a plan's time cap cut it, on the machine's load
+    import ompl.util as ou
+
+    scene = load_scene("lhole", {"radius": 7.0})
+    first = capture(scene, seed=3)
+    other = capture(scene, seed=4)
+    [ou.RNG().uniform01() for _ in range(3)]
+    again = capture(scene, seed=3)
+    assert [s.q for s in again.samples] == [s.q for s in first.samples]
+    assert [s.q for s in other.samples] != [s.q for s in first.samples]  # the seed does choose the way
+    # and the take is a take: from the start to the goal, its depths those of the model of the scene
+    assert first.samples[0].q == pytest.approx(scene.start) and first.samples[-1].q == pytest.approx(scene.goal)
+    depths = [max(0.0, model_penetration(s.q, 7.0)) for s in first.samples]
+    assert [s.penetration for s in first.samples] == pytest.approx(depths, abs=1e-3)

@@ -146,6 +146,9 @@ def _guide_distance(centres: np.ndarray, configs: np.ndarray) -> np.ndarray:
     return np.asarray(np.sqrt(((configs[:, None, :k] - centres[None, :, :]) ** 2).sum(axis=-1).min(axis=1)))
 
 
+#: A split's midpoint is retracted with its progress held when the seeds' origins lie this far apart [scene units].
+HOLD_MIN = 0.5
+
 #: How far `pull_towards` tries to move a vertex: all the way into the tube, then these fractions of it.
 PULL_FRACTIONS = (1.0, 0.5, 0.25)
 
@@ -459,7 +462,14 @@ def _connect_rec(
     if depth > 0 and not stop.reached(ctx.world.collision_checks):
         world = ctx.world
         mid = interpolate(world.space, qa, qb, 0.5)
-        r = retract(world, mid, rparams, rng, stop=stop)
+        # the midpoint keeps its progress from qa to qb where it can: a free descent at a hole's entry
+        # backs the part out or pushes it on, next to one of the two seeds, and the split splits
+        # nothing; where no placement fits at that progress (a shut wall), it is retracted freely
+        k = 2 if world.space == "se2" else 3
+        way = np.asarray(qb[:k]) - np.asarray(qa[:k])
+        r = retract(world, mid, rparams, rng, stop=stop, hold=way) if float(np.linalg.norm(way)) > HOLD_MIN else None
+        if r is None or not r.success:
+            r = retract(world, mid, rparams, rng, stop=stop)
         far = world.distance_bound(r.q, qa) < 1e-6 or world.distance_bound(r.q, qb) < 1e-6
         if r.success and not far:
             left = _connect_rec(ctx, segment, qa, r.q, params, rng, rparams, stop, depth - 1, t0, tubes)
@@ -477,6 +487,9 @@ def _connect_rec(
                     segment, qa, qb, False, (), False, nodes, tries, time.perf_counter() - t0,
                     right.start_tree, right.goal_tree, right.nearest_pair,
                 )  # fmt: skip
+            # the left half failed: its searches count too (nodes and attempts are over all of them)
+            nodes0 += left.num_nodes
+            tries0 += left.attempts
     return Connection(
         segment, qa, qb, False, (), False, nodes0, tries0, time.perf_counter() - t0,
         att.start_tree, att.goal_tree, att.nearest_pair,

@@ -22,7 +22,17 @@ from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, reseed_ompl
 from planner.report import NO_DEVIATION, Failure, PlanReport, Times, certificate_failure, certified
 from planner.retraction import Retraction, RetractionParams, retract
-from planner.seeds import FAR_FACTOR, FAR_SLACK, Seed, SeedParams, make_seeds, seeds_from
+from planner.seeds import (
+    CLOSE_FACTOR,
+    CLOSE_SLACK,
+    EXTRA_TRIES,
+    FAR_FACTOR,
+    FAR_SLACK,
+    Seed,
+    SeedParams,
+    make_seeds,
+    seeds_from,
+)
 from planner.smoothing import RoughPath, part_corners, smooth_within
 from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
@@ -232,6 +242,78 @@ class InteractivePlanner:
             return None
         return replace(b, q=r.q, valid=True, retraction=r)
 
+    def _way(self, seeds: Sequence[Seed], i: int, configs: Sequence[ConfigLike]) -> np.ndarray | None:
+        """The user's direction from seed i's sample to seed i + 1's (a unit vector of the origin's), or None.
+
+        Where the two samples' origins lie closer than ``reseed_spacing`` (the
+        part turned on the spot), the samples of the neighbouring seeds are
+        taken; None if they are that close too.
+        """
+        k = 2 if self.world.space == "se2" else 3
+        for lo, hi in ((i, i + 1), (max(0, i - 1), min(len(seeds) - 1, i + 2))):
+            a = np.asarray(configs[seeds[lo].sample_index][:k], dtype=np.float64)
+            chord = np.asarray(configs[seeds[hi].sample_index][:k], dtype=np.float64) - a
+            length = float(np.linalg.norm(chord))
+            if length > self.params.seeds.reseed_spacing:
+                return chord / length
+        return None
+
+    def _held_seeds(
+        self, lo: int, hi: int, way: np.ndarray, configs: Sequence[ConfigLike], stop: Stop | None = None
+    ) -> list[Seed]:
+        """Seeds of the rough samples strictly between ``lo`` and ``hi``, each retracted at its own progress along ``way``.
+
+        Each sample is retracted with its origin held along the user's way
+        (`planner.retraction.retract`'s ``hold``), so its seed keeps the
+        user's insertion depth and finds the turn and offset at which the
+        part fits there. The samples are thinned to one per
+        ``reseed_spacing`` of part travel. Each descent starts from the last
+        seed's turn and offset moved on by the user's progress since its
+        sample, so the seeds turn together; where that lands farther from the
+        sample than `planner.seeds.CLOSE_FACTOR` x its depth +
+        `planner.seeds.CLOSE_SLACK`, fresh descents are tried too and the
+        nearest seed is kept, as in the first seeding. The descents end at
+        ``stop`` (the segment's budget); a sample that cannot be retracted so
+        is left out. No far bound: the seeds are where the user was along
+        the way, only turned and moved across it.
+        """
+        world = self.world
+        spacing = self.params.seeds.reseed_spacing
+        k = len(way)
+        out: list[Seed] = []
+        last = configs[lo]
+        prev: tuple[np.ndarray, np.ndarray] | None = None  # the last seed and its sample
+        for j in range(lo + 1, hi):
+            if stop is not None and stop.reached(world.collision_checks):
+                break
+            if world.distance_bound(last, configs[j]) < spacing:
+                continue
+            last = configs[j]
+            q = world.normalize(configs[j])
+            pen = world.penetration(q)
+            if pen <= 0.0 and world.in_bounds(q):
+                out.append(Seed(tuple(q.tolist()), j, "free", True, 0.0))
+                prev = (q, q)
+                continue
+            hint = None
+            if prev is not None:  # the last seed's turn and offset, at this sample's progress
+                hint = prev[0].copy()
+                hint[:k] += float((q[:k] - prev[1][:k]) @ way) * way
+            best: Retraction | None = None
+            for h in (hint, *([None] * EXTRA_TRIES)):
+                r = retract(world, q, self.params.retraction, self.rng, hint=h, stop=stop, hold=way)
+                self.logger.log_retraction(j, r)
+                self.extra_retractions += 1
+                if r.success and (best is None or world.distance_bound(q, r.q) < world.distance_bound(q, best.q)):
+                    best = r
+                if best is not None and world.distance_bound(q, best.q) <= CLOSE_FACTOR * pen + CLOSE_SLACK:
+                    break
+            if best is None:
+                continue
+            out.append(Seed(best.q, j, "contact", True, pen, best))
+            prev = (np.asarray(best.q), q)
+        return out
+
     def plan(
         self, samples: Sequence[Sample], *, max_penetration: float = 0.0, start: ConfigLike | None = None
     ) -> PipelineResult:
@@ -317,9 +399,18 @@ class InteractivePlanner:
             )
             same_sided: set[int] = set()
             stepped_back: set[int] = set()  # each sample's seed moved to its far neighbour's side once
+            across: set[tuple[int, int]] = set()  # pairs (sample indices) re-seeded at the user's progress
             spent_nodes = 0
             # each segment's check budget starts at its first attempt (a re-seeded segment keeps its start)
             budget_from: dict[int, int] = {}
+
+            def forget_after(k: int) -> None:
+                """Seeds were put after seed k: the pairs after segment k are new, each gets a budget of its own.
+
+                (Only a step back leaves a later segment's budget behind.)
+                """
+                for j in [j for j in budget_from if j > k]:
+                    del budget_from[j]
 
             def spent(check_end: int | None) -> bool:
                 """Whether the plan's time or the segment's checks are used up."""
@@ -345,6 +436,7 @@ class InteractivePlanner:
                     if extra:
                         log.log_text(f"segment {i}: re-seeded from {len(extra)} rough-path samples between its seeds")
                         seeds[i + 1 : i + 1] = extra
+                        forget_after(i)
                         spent_nodes += conn.num_nodes  # counted, not logged: the segment is re-made
                         continue
                 if (
@@ -380,6 +472,38 @@ class InteractivePlanner:
                         ctx, i, seeds[i].q, seeds[i + 1].q, cparams, self.rng,
                         retraction=params.retraction, deadline=deadline, check_deadline=check_end, guide=guide(i),
                     )  # fmt: skip
+                # a pair that straddles a hole's entry or exit (seeds backed out on one side, pushed on on
+                # the other): the run of contact seeds around it made again at the user's progress along
+                # the pair's way, turned to fit there, and joined again from the free seed before the run
+                way = self._way(seeds, i, configs) if not conn.success and not spent(check_end) else None
+                if way is not None:
+                    lo, hi = i, i + 1
+                    while lo > 0 and seeds[lo].kind == "contact":
+                        lo -= 1
+                    while hi < len(seeds) - 1 and seeds[hi].kind == "contact":
+                        hi += 1
+                    span = (seeds[lo].sample_index, seeds[hi].sample_index)
+                    if span not in across:
+                        across.add(span)
+                        held = self._held_seeds(*span, way, configs, Stop(deadline, check_end))
+                        if held:
+                            log.log_text(
+                                f"segment {i}: seeds {lo + 1}-{hi - 1} made again from {len(held)} rough-path "
+                                f"samples held at the user's progress; joined again from seed {lo}"
+                            )
+                            seeds[lo + 1 : hi] = held
+                            kept = {s.sample_index for s in held}
+                            same_sided |= kept  # their side is the user's: not moved to a neighbour's
+                            stepped_back |= kept
+                            reseeded.update(range(span[0] + 1, span[1]))  # nor re-seeded by a free descent
+                            spent_nodes += conn.num_nodes
+                            while len(connections) > lo:  # the path back to seed lo
+                                back = connections.pop()
+                                spent_nodes += back.num_nodes
+                                del path[len(path) - len(back.path) + bool(connections) :]
+                            i = lo
+                            forget_after(i - 1)
+                            continue
                 # last resort while the segment's budget lasts: the same pair with ever longer
                 # searches, then searches of the longest kind until the budget is spent
                 longer = cparams

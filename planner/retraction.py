@@ -127,10 +127,20 @@ class Retraction:
     trace: tuple[RetractionStep, ...]
 
 
-def _directions(rng: np.random.Generator, dims: int, block: int = 64) -> Iterator[list[float]]:
-    """Random unit vectors in ``dims`` dimensions, drawn from ``rng`` a block at a time."""
+def _directions(
+    rng: np.random.Generator, dims: int, block: int = 64, hold: np.ndarray | None = None
+) -> Iterator[list[float]]:
+    """Random unit vectors in ``dims`` dimensions, drawn from ``rng`` a block at a time.
+
+    With ``hold`` (a unit vector of the translation's components), each
+    vector's translation has no component along it: the vectors span the
+    other ``dims - 1`` dimensions.
+    """
     while True:
         u = rng.standard_normal((block, dims))
+        if hold is not None:
+            k = len(hold)
+            u[:, :k] -= np.outer(u[:, :k] @ hold, hold)
         u /= np.linalg.norm(u, axis=1, keepdims=True)
         yield from u.tolist()
 
@@ -156,6 +166,7 @@ def retract(
     *,
     hint: ConfigLike | None = None,
     stop: Stop | None = None,
+    hold: ConfigLike | None = None,
 ) -> Retraction:
     """Push ``q`` out of collision onto the contact surface by random descent.
 
@@ -171,6 +182,14 @@ def retract(
         stop: The budget the descent belongs to (a plan's or a segment's
             collision checks, a deadline): it ends there like at its
             iteration cap, so a plan's budget bounds its retractions too.
+        hold: A direction of the part origin's translation (2 components in
+            SE(2), 3 in SE(3)) that the descent does not move along: every
+            step turns the part and moves it across that direction only, so
+            the origin's coordinate along it stays that of ``q`` (with a
+            ``hint``, of the hint). Along the user's way through a hole this
+            keeps the user's insertion depth, and the descent finds the turn
+            and offset at which the part fits there, where a free descent
+            backs the part out or pushes it through.
 
     Returns:
         The retraction; ``success`` is False ("could not retract") when the
@@ -182,7 +201,13 @@ def retract(
     thr = tol if params.threshold is None else params.threshold
     clearance = 2.0 * world.scene.resolution if params.clearance is None else params.clearance
     radius = max(world.part_radius, 1e-9)
-    directions = _directions(rng, 3 if space == "se2" else 6)
+    held = None
+    if hold is not None:
+        held = np.asarray(hold, dtype=np.float64).reshape(-1)
+        if held.shape != (2 if space == "se2" else 3,) or not np.linalg.norm(held) > 0:
+            raise ParameterError(f"a held direction has the position's components, not all zero; got {hold!r}")
+        held = held / np.linalg.norm(held)
+    directions = _directions(rng, 3 if space == "se2" else 6, hold=held)
     checks = 0
 
     def sd(x: Vec) -> float:

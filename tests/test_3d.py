@@ -15,8 +15,9 @@ from planner.retraction import RetractionParams, retract
 from planner.seeds import Seed
 from planner.stage_log import NullLogger
 from planner.virtual_user import capture
-from sim import MeshShape, World, load_scene
+from sim import MeshShape, ParameterError, World, load_scene
 from sim.planar import planar_slice
+from sim.recording import load_recording
 from sim.space import axis_angle_quaternion, quat_multiply
 from tests.geometry_model import path_penetration
 from tests.geometry_model import penetration as model_penetration
@@ -42,7 +43,7 @@ def test_lhole3d_radius5_pipeline_from_a_virtual_user_path_is_verified() -> None
         assert max(model_penetration(s.q, 5.0) for s in vu.samples) > 0.1
         # a wall-clock cap far beyond what the check budgets need (17,000-43,000 checks here), so that a loaded
         # machine does not cut the search: with its OMPL stream its own, the plan's outcome rests on the counts.
-        # Plan seed 2 on this take (when the capture runs first in its process) once met a seed 0.0011 deep that
+        # Plan seed 2 on this take (capture seed 1, the same take in any process) once met a seed 0.0011 deep that
         # the retraction called valid and OMPL skipped as an invalid goal, until the segment's budget was spent
         params = PipelineParams(time_budget=120.0)
         seen = _Seeds()
@@ -90,6 +91,21 @@ def test_se3_retraction_pushes_a_tilted_part_out_of_the_plate() -> None:
         assert -2.0 * scene.resolution - 1e-2 <= model_penetration(r.q, 5.0) <= scene.tolerance + 1e-6
 
 
+def test_a_held_retraction_keeps_the_origins_progress_along_the_held_direction() -> None:
+    # the L's long arm 1.5 into the hole and tilted, its tip in the plate: held along x, the part is turned
+    # and moved across x only, so it is freed where the user was, not backed out of the hole
+    scene = load_scene("lhole3d", {"radius": 5.0})
+    with World(scene) as world:
+        q0 = np.array([-15.0, 3.0, 1.0, *axis_angle_quaternion([0.3, 1.0, 0.2], 0.25)])
+        assert model_penetration(q0, 5.0) > 0.5
+        r = retract(world, q0, RetractionParams(), np.random.default_rng(0), hold=(2.0, 0.0, 0.0))
+        assert r.success and world.is_valid(r.q)
+        assert r.q[0] == pytest.approx(q0[0], abs=1e-9)
+        assert model_penetration(r.q, 5.0) <= scene.tolerance + 1e-6  # free by the model too
+        with pytest.raises(ParameterError, match="held direction"):
+            retract(world, q0, RetractionParams(), np.random.default_rng(0), hold=(0.0, 0.0))
+
+
 def test_rrd_of_a_mesh_scene_holds_the_pieces_as_mesh3d_and_the_part_pose_in_3d(tmp_path: Path) -> None:
     from review.logger import RerunLogger
     from sim.recording import Sample
@@ -111,3 +127,34 @@ def test_rrd_of_a_mesh_scene_holds_the_pieces_as_mesh3d_and_the_part_pose_in_3d(
     assert "Transform3D:quaternion" in rrd.columns["/scene/part"]
     assert "Transform3D:quaternion" in rrd.columns["/user/part"] and "capture_time" in rrd.timelines["/user/part"]
     assert rrd.rows["/user/part"] >= 1
+
+
+class _Texts(NullLogger):
+    """A logger that keeps the plan's text lines."""
+
+    def __init__(self) -> None:
+        self.texts: list[str] = []
+
+    def log_text(self, text: str, level: str = "INFO") -> None:
+        self.texts.append(text)
+
+
+def test_a_take_whose_seeds_straddle_the_holes_entry_is_joined_at_the_users_progress() -> None:
+    # lhole3d_mesh's take of seed 9 (recorded): at the entry the user's turn does not fit the real L for
+    # samples 0.7-1.3 deep; their seeds are backed out in front of the plate (x = -13.2 to -13.8, the
+    # user at -10.5) and the next one pushed into the hole (-7.8). No search joined that pair within its
+    # budget (47,299 checks, a deficit of 0.083 per side). Made again at the user's progress along the way,
+    # turned to fit there, the run of contact seeds joins. Counts only: the wall-clock cap is far beyond them
+    root = Path(__file__).resolve().parent.parent
+    scene = load_scene(str(root / "scenes" / "lhole3d_mesh.toml"), {})
+    take = load_recording(root / "recordings" / "lhole3d_mesh_entry.jsonl", scene=scene)
+    texts = _Texts()
+    with World(scene) as world:
+        planner = InteractivePlanner(world, PipelineParams(time_budget=600.0), seed=9, logger=texts)
+        report = planner.plan(take.samples, max_penetration=take.header.max_penetration).report
+    assert report.success and report.certificate is not None and report.certificate.valid
+    assert any("held at the user's progress" in t for t in texts.texts)
+    assert np.allclose(report.path[0], scene.start) and np.allclose(report.path[-1], scene.goal, atol=1e-6)
+    # the mesh scene is lhole3d at radius 5: the independent box model re-checks the path
+    slip = scene.tolerance + scene.resolution / 2 + 1e-3
+    assert path_penetration(report.path, 5.0, step=0.02) <= slip

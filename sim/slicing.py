@@ -190,7 +190,7 @@ class _Probe:
         hull = self.hull(pts)
         return None if hull is None else np.asarray(hull.equations)
 
-    def part(self, tri: Surface, planes: tuple[Plane, ...] = ()) -> _Part | None:
+    def part(self, surface: Surface, planes: tuple[Plane, ...] = ()) -> _Part | None:
         """A part with its depth (0 when at most ``self.depth``) and deepest point; None when it is flat.
 
         Only probes that may lie deeper than the limit are measured: the
@@ -198,18 +198,18 @@ class _Probe:
         above, so most are dropped before the exact distance, and the inside
         test runs only on the rest.
         """
-        pts = _points(tri)
+        pts = _points(surface)
         hull = self.hull(pts)
         if hull is None or hull.volume <= 0.0:
             return None
         probe = np.vstack([pts[hull.simplices].mean(axis=1), self._in_hull(pts, hull.equations)])
-        face = tri.fan()
+        face = surface.fan()
         if not len(face):
             return None
         upper, _ = cKDTree(np.vstack([face.reshape(-1, 3), face.mean(axis=1)])).query(probe)
         probe = probe[upper > self.depth]
         if not len(probe):
-            return _Part(tri, 0.0, pts[0], planes)
+            return _Part(surface, 0.0, pts[0], planes)
         dist = point_triangle_distance(probe, face, upper[upper > self.depth])
         order = np.argsort(-dist)
         order = order[dist[order] > self.depth]
@@ -218,9 +218,9 @@ class _Probe:
             take = order[start : start + batch]
             out = take[~self.inside(probe[take])]
             if len(out):
-                return _Part(tri, float(dist[out[0]]), probe[out[0]], planes)
+                return _Part(surface, float(dist[out[0]]), probe[out[0]], planes)
             start, batch = start + batch, 4 * batch
-        return _Part(tri, 0.0, pts[0], planes)
+        return _Part(surface, 0.0, pts[0], planes)
 
     def covers(self, whole: Surface, parts: list[Surface]) -> bool:
         """Whether the parts' hulls hold every sampled point of the solid in the hull of ``whole``."""
@@ -260,12 +260,12 @@ def _rows(x: NDArray[np.float64]) -> NDArray[np.void]:
     return x.view(np.dtype((np.void, 8 * x.shape[1]))).ravel()
 
 
-def _points(tri: Surface) -> NDArray[np.float64]:
+def _points(surface: Surface) -> NDArray[np.float64]:
     """The distinct vertices of a surface, sorted by (x, y, z): ``np.unique(axis=0)``, bit for bit, faster.
 
     The order matters: the hulls' facets, and so the probes and the cuts, follow it.
     """
-    x = tri.vertices()
+    x = surface.vertices()
     if not len(x):
         return np.asarray(x)
     xs = x[np.lexsort(x.T[::-1])]
@@ -330,21 +330,21 @@ def _joined(a: Surface, b: Surface) -> Surface:
     )
 
 
-def clip(tri: Surface, normal: NDArray[np.float64], offset: float, eps: float) -> tuple[Surface, Surface]:
+def clip(surface: Surface, normal: NDArray[np.float64], offset: float, eps: float) -> tuple[Surface, Surface]:
     """The surface's parts in front of (``n.x >= d``) and behind the plane; polygons and points in it go to both."""
-    s = tri.poly @ normal - offset  # a polygon's padding repeats its last vertex, and so its sign
+    s = surface.poly @ normal - offset  # a polygon's padding repeats its last vertex, and so its sign
     pos = np.asarray((s > eps).any(axis=1))
     neg = np.asarray((s < -eps).any(axis=1))
     cross = pos & neg
-    c, sc, size = tri.poly[cross], s[cross], tri.size[cross]
-    sq = tri.corners @ normal - offset
-    front = _joined(tri.take(~neg, tri.corners[sq >= -eps]), _keep(c, size, sc, eps))
-    back = _joined(tri.take(~pos, tri.corners[sq <= eps]), _keep(c, size, -sc, eps))
+    c, sc, size = surface.poly[cross], s[cross], surface.size[cross]
+    sq = surface.corners @ normal - offset
+    front = _joined(surface.take(~neg, surface.corners[sq >= -eps]), _keep(c, size, sc, eps))
+    back = _joined(surface.take(~pos, surface.corners[sq <= eps]), _keep(c, size, -sc, eps))
     return front, back
 
 
-def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list[Surface]:
-    """``tri`` split into parts that come no closer than ``gap`` and whose hulls lie that far apart.
+def _components(surface: Surface, probe: _Probe, quantum: float, gap: float) -> list[Surface]:
+    """``surface`` split into parts that come no closer than ``gap`` and whose hulls lie that far apart.
 
     A cut can leave one side in pieces (a ring cut across: two arcs), and
     each piece is a part of its own. Surfaces that share no vertex but whose
@@ -355,21 +355,21 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     split is kept only when the parts' hulls cover the solid between them
     (`_Probe.covers`); else the side stays one part, for a later cut.
     """
-    if len(tri.corners):
-        corners, tri = tri.corners, replace(tri, corners=np.zeros((0, 3)))
-        if not len(tri):
+    if len(surface.corners):
+        corners, surface = surface.corners, replace(surface, corners=np.zeros((0, 3)))
+        if not len(surface):
             return []
-        groups = _components(tri, probe, quantum, gap)
+        groups = _components(surface, probe, quantum, gap)
         if len(groups) == 1:
             return [groups[0].with_corners(corners)]
         trees = [cKDTree(g.vertices()) for g in groups]
         near = np.argmin(np.column_stack([t.query(corners)[0] for t in trees]), axis=1)
         return [g.with_corners(corners[near == k]) for k, g in enumerate(groups)]
-    m, k = tri.poly.shape[:2]
+    m, k = surface.poly.shape[:2]
     if not m:
         return []
     # a polygon's padding repeats its last vertex: it joins nothing that vertex does not
-    snapped = np.round(tri.poly.reshape(-1, 3) / quantum) + 0.0  # + 0.0: no -0.0 beside 0.0
+    snapped = np.round(surface.poly.reshape(-1, 3) / quantum) + 0.0  # + 0.0: no -0.0 beside 0.0
     _, first, inv = np.unique(_rows(snapped), return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     nv = len(first)
@@ -380,7 +380,7 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     _, labels = connected_components(graph, directed=False)
     labels = labels[:m]
     ids = np.unique(labels)
-    groups = [tri.take(labels == g) for g in ids]
+    groups = [surface.take(labels == g) for g in ids]
     if len(groups) == 1:
         return groups
     pts = [_points(g) for g in groups]
@@ -400,9 +400,9 @@ def _components(tri: Surface, probe: _Probe, quantum: float, gap: float) -> list
     joined: dict[int, list[int]] = {}
     for i in range(len(groups)):
         joined.setdefault(root(i), []).append(i)
-    parts = [tri.take(np.isin(labels, ids[ix])) for ix in joined.values()]
-    if len(parts) > 1 and not probe.covers(tri, parts):
-        return [tri]
+    parts = [surface.take(np.isin(labels, ids[ix])) for ix in joined.values()]
+    if len(parts) > 1 and not probe.covers(surface, parts):
+        return [surface]
     return parts
 
 
@@ -413,8 +413,8 @@ def _apart(pts: NDArray[np.float64], eq: NDArray[np.float64] | None, gap: float)
     return bool(np.any(np.all(pts @ eq[:, :3].T + eq[:, 3] > gap, axis=0)))
 
 
-def _hull_volume(tri: Surface, probe: _Probe) -> float:
-    hull = probe.hull(_points(tri))
+def _hull_volume(surface: Surface, probe: _Probe) -> float:
+    hull = probe.hull(_points(surface))
     return 0.0 if hull is None else float(hull.volume)
 
 

@@ -138,6 +138,8 @@ class World:
             [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in scene.part.shapes],
             dtype=np.float64,
         ).reshape(-1, 3)
+        #: How far a piece centre lies from the part's origin, in space: the part's radius is planar in se2.
+        self._centre_reach = float(np.linalg.norm(self._centres, axis=1).max())
         pos, orn = config_to_pose(scene.space, scene.start)
         self.part = create_body(
             cid, scene.part.shapes, mass=1.0, concave_ok=False, color=scene.part.color, position=pos, orientation=orn
@@ -251,7 +253,7 @@ class World:
     ) -> bool:
         """Whether a closed concave-mesh obstacle holds the centre of a part piece at this pose."""
         grid, lo, hi = solid
-        r = self.part_radius
+        r = self._centre_reach
         if any(pos[k] + r < lo[k] or pos[k] - r > hi[k] for k in range(3)):
             return False
         pts = rotate_points(orn, self._centres) + np.asarray(pos)

@@ -521,6 +521,23 @@ def test_a_concave_mesh_obstacle_agrees_with_the_boxes_of_its_l_inside_and_out()
     assert touch_within < -1.0
 
 
+def test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_raised_mesh() -> None:
+    # se2 measures the part's radius in the plane (0.71 here), but the box sits 3 above the part's origin,
+    # inside the long arm of an L raised by 3 (z in [0.75, 5.25]): wholly inside, so deep, not free
+    verts, faces = _l_mesh()
+    raised = MeshShape.from_arrays("l_part.obj", verts, faces, position=(0.0, 0.0, 3.0))
+    scene = SceneSpec(
+        name="raised", params={}, space="se2", bounds_low=(-20.0, -20.0), bounds_high=(20.0, 20.0),
+        start=(0.0, 15.0, 0.0), goal=(5.0, 15.0, 0.0),
+        part=PartSpec("block", (BoxShape((0.5, 0.5, 0.5), position=(0.0, 0.0, 3.0)),)),
+        obstacles=(ObstacleSpec("l", (raised,)),),
+    )  # fmt: skip
+    with World(scene) as w:
+        assert w.part_radius < 0.75  # planar: below the raised L's floor at z = 0.75
+        assert w.signed_distance([0.0, 0.0, 0.3], 0.0) == pytest.approx(-w.part_radius)  # inside the arm
+        assert w.signed_distance([0.0, 15.0, 0.0]) > 3.0  # far from it (12.25 above the arm), free
+
+
 def test_normalize_gives_the_worlds_own_configuration_form(lhole3d: World) -> None:
     q = lhole3d.normalize([1.0, 2.0, 3.0, 0.0, 0.0, 2.0, 0.0])  # a quaternion of length 2
     assert np.allclose(q, [1.0, 2.0, 3.0, 0.0, 0.0, 1.0, 0.0])

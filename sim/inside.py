@@ -65,13 +65,13 @@ class InsideGrid:
         span = flat.max(axis=0) - flat.min(axis=0)
         pad = 1e-6 * float(np.linalg.norm(span)) + 1e-12
         size = max(float(np.prod(span + 2 * pad)) ** (1.0 / 3.0) / max_cells ** (1.0 / 3.0), pad)
-        # one cell of margin all round, so the outside is one region around the solid
-        self.low = flat.min(axis=0) - pad - size
         self.shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
         while math.prod(self.shape) > max_cells:
             size *= 1.05
             self.shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
         self.size = size
+        # one cell of margin all round (of the final size), so the outside is one region around the solid
+        self.low = flat.min(axis=0) - pad - size
         surface = np.zeros(self.shape, dtype=bool)
         cells = np.floor((_surface_samples(tri, size) - self.low) / size).astype(np.int64)
         cells = np.clip(cells, 0, np.asarray(self.shape) - 1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -56,3 +57,16 @@ def test_a_hollow_cubes_cavity_is_outside_and_its_shell_inside() -> None:
     # the cavity is a region of cells of its own, found outside by its parity
     assert grid.holds(np.zeros((1, 3)))[0] == np.False_
     assert not grid.holds(np.array([[5.0, 0.0, 0.0]]))[0]
+
+
+@pytest.mark.parametrize("cells", [500, 20_000, 200_000])
+def test_the_grid_is_as_fine_as_its_cell_budget_allows_with_a_cell_of_margin_all_round(cells: int) -> None:
+    m = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")
+    grid = InsideGrid(m, max_cells=cells)
+    lo, hi = np.array([-13.5, -2.25, -2.25]), np.array([13.5, 10.75, 2.25])  # the L's box
+    # the budget kept, and within the 5 % steps by which the cell grows (1.05^3 in volume, and a cell's rounding)
+    assert math.prod(grid.shape) <= cells
+    assert math.prod(grid.shape) > cells / 1.5
+    assert np.all(grid.low <= lo - grid.size) and np.all(grid.low > lo - 2 * grid.size)
+    top = grid.low + np.asarray(grid.shape) * grid.size
+    assert np.all(top >= hi + grid.size) and np.all(top < hi + 3 * grid.size)

@@ -35,6 +35,23 @@ WORK = ROOT / "build" / "mutation"
 #: What the tests need besides the mutated packages.
 COPY = ("planner", "sim", "passage", "haptics", "review", "bench", "scenes", "recordings", "tests")
 
+#: The fast tests of the obstacles kept as their own triangles (the world's inside test).
+_CONCAVE_WORLD = (
+    "tests/test_world.py::test_a_concave_obstacle_keeps_its_notch_and_a_concave_part_is_measured_as_convex",
+    "tests/test_world.py::test_a_concave_mesh_obstacle_agrees_with_the_boxes_of_its_l_inside_and_out",
+    "tests/test_ompl_app.py::test_a_curved_world_is_kept_as_its_own_triangles_and_agrees_with_the_analytic_torus",
+)
+#: The fast tests of the convexity test and the decomposition (not the minute-long slicing of cracked exports).
+_DECOMPOSED = (
+    "tests/test_bsp.py",
+    *_CONCAVE_WORLD,
+    "tests/test_scene_file.py::test_concave_obstacle_mesh_is_decomposed_and_penetrable",
+    "tests/test_scene_file.py::test_mesh_part_gives_the_depths_of_its_boxes",
+    "tests/test_scene_file.py::test_decomposition_is_cached_by_content",
+    "tests/test_slicing.py::test_decompose_slices_a_curved_mesh_when_the_exact_cut_gives_up",
+    "tests/test_slicing.py::test_a_hollow_part_keeps_its_cavity_and_a_sunk_body_stays_solid",
+)
+
 #: Module -> the fast tests that exercise it (test files or node ids).
 MODULES: dict[str, tuple[str, ...]] = {
     "planner/retraction.py": (
@@ -77,7 +94,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_pipeline.py::test_seeds_are_denser_in_contact_and_keep_start_and_goal",
         "tests/test_retraction.py::test_seeds_with_clearance_join_straight_more_often",
     ),
-    "sim/world.py": ("tests/test_world.py", "tests/test_space.py"),
+    "sim/world.py": ("tests/test_world.py", "tests/test_space.py", _CONCAVE_WORLD[2]),
     "planner/budget.py": (
         "tests/test_connect.py",
         "tests/test_retraction.py::test_a_descent_ends_at_its_budgets_check_count",
@@ -169,6 +186,20 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_baseline.py::test_baseline_names_its_method_after_the_planner",
         "tests/test_baseline.py::test_baseline_throws_error_if_timeout_is_not_positive",
     ),
+    # the concave-mesh obstacles, against the L's two boxes, a hollow cube and the analytic torus
+    "sim/inside.py": (
+        "tests/test_inside.py",
+        *_CONCAVE_WORLD,
+    ),
+    # run with --mutants 'sim.shapes.x_concave_mesh*': the rest of the module is the builders' own
+    "sim/shapes.py": (
+        *_CONCAVE_WORLD,
+        "tests/test_window.py::test_a_concave_mesh_obstacle_is_drawn_as_its_triangles_not_its_hull",
+        "tests/test_scene_file.py::test_concave_obstacle_mesh_is_decomposed_and_penetrable",
+    ),
+    # run with --mutants 'sim.mesh.x_is_convex*'; and sim/decompose.py with 'sim.decompose.x_decompose*'
+    "sim/mesh.py": _DECOMPOSED,
+    "sim/decompose.py": _DECOMPOSED,
     # in process only: mutmut maps a mutant to the tests that called its function in the same process
     "planner/baseline.py": tuple(
         f"tests/test_baseline.py::{t}"

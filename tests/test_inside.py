@@ -70,3 +70,20 @@ def test_the_grid_is_as_fine_as_its_cell_budget_allows_with_a_cell_of_margin_all
     assert np.all(grid.low <= lo - grid.size) and np.all(grid.low > lo - 2 * grid.size)
     top = grid.low + np.asarray(grid.shape) * grid.size
     assert np.all(top >= hi + grid.size) and np.all(top < hi + 3 * grid.size)
+
+
+def test_a_mesh_of_large_and_tiny_triangles_has_every_triangle_sampled() -> None:
+    # a cube of half 1 (triangles 2.8 long, many cells) and one of half 0.02 at (3, 3, 3) (under a cell) in
+    # one mesh: each triangle needs its own number of samples
+    big, tiny = _cube(1.0), _cube(0.02)
+    both = TriMesh(np.vstack([big.vertices, tiny.vertices + 3.0]), np.vstack([big.faces, tiny.faces + 8]))
+    grid = InsideGrid(both, max_cells=100_000)
+    assert grid.size > 0.05  # the tiny cube's edges (0.04, 0.057 across) are each within one cell
+    rng = np.random.default_rng(2)
+    pts = np.vstack([rng.uniform(-1.5, 3.5, (20000, 3)), rng.uniform(2.97, 3.03, (3000, 3))])
+    truth = (np.abs(pts).max(axis=1) < 1.0) | (np.abs(pts - 3.0).max(axis=1) < 0.02)
+    got = grid.holds(pts)
+    assert got.dtype == np.bool_ and np.array_equal(got, truth)
+    assert truth[:20000].sum() > 1000 and truth[20000:].sum() > 500
+    # most of the big cube's inside is answered from its cells: its faces are marked all over
+    assert (grid.state == INSIDE).sum() > 0.5 * (2.0 / grid.size) ** 3

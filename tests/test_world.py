@@ -521,6 +521,33 @@ def test_a_concave_mesh_obstacle_agrees_with_the_boxes_of_its_l_inside_and_out()
     assert touch_within < -1.0
 
 
+def test_a_part_wholly_inside_the_l_next_to_each_face_of_its_box_reads_deep() -> None:
+    # a box part's piece (half (1, 0.5, 0.75)) inside the L, 0.1 to 0.15 within the L's box at each of its
+    # six faces; the piece sits 3.5 from the part's origin, so the origin is beyond the face and the reach
+    # passes it: still inside by the L's two boxes, so deep
+    verts, faces = _l_mesh()
+    half, offset = np.array([1.0, 0.5, 0.75]), np.array([-2.0, -2.0, -2.0])
+    piece = BoxShape(tuple(half), position=tuple(offset))
+    scene = _mesh_scene((piece,), (MeshShape.from_arrays("l_part.obj", verts, faces),))
+    centres = np.array(
+        [
+            [-13.5 + 1.1, 0.0, 0.0], [13.5 - 1.1, 0.0, 0.0],  # the long arm's ends, x = -13.5 and 13.5
+            [0.0, -2.25 + 0.6, 0.0], [11.25, 10.75 - 0.6, 0.0],  # the long arm's floor, the short arm's top
+            [0.0, 0.0, -2.25 + 0.9], [11.25, 6.0, 2.25 - 0.9],  # below and above
+        ]
+    )  # fmt: skip
+    corners = centres[:, None, :] + half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    lows, highs = (
+        np.array([[-13.5, -2.25, -2.25], [9.0, -2.25, -2.25]]),
+        np.array([[13.5, 2.25, 2.25], [13.5, 10.75, 2.25]]),
+    )
+    in_arm = [np.all((c > lows[:, None]) & (c < highs[:, None]), axis=2).all(axis=1) for c in corners]
+    assert all(a.any() for a in in_arm)  # every corner within one arm: wholly inside the L
+    with World(scene) as w:
+        for c in centres:
+            assert w.signed_distance([*(c - offset), 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-w.part_radius)
+
+
 def test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_raised_mesh() -> None:
     # se2 measures the part's radius in the plane (0.71 here), but the box sits 3 above the part's origin,
     # inside the long arm of an L raised by 3 (z in [0.75, 5.25]): wholly inside, so deep, not free

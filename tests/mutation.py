@@ -50,6 +50,7 @@ _DECOMPOSED = (
     "tests/test_scene_file.py::test_decomposition_is_cached_by_content",
     "tests/test_slicing.py::test_decompose_slices_a_curved_mesh_when_the_exact_cut_gives_up",
     "tests/test_slicing.py::test_a_hollow_part_keeps_its_cavity_and_a_sunk_body_stays_solid",
+    "tests/test_slicing.py::test_a_static_mesh_the_exact_cut_gives_up_on_is_kept_as_its_own_triangles",
 )
 
 #: Module -> the fast tests that exercise it (test files or node ids).

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from sim.decompose import DecompositionSettings, decompose
+from sim.errors import SceneError
 from sim.mesh import TriMesh, convex_inside, point_triangle_distance
 from sim.slicing import capped, slice_pieces
 
@@ -271,3 +272,21 @@ def test_a_surface_cut_many_times_keeps_one_polygon_per_triangle() -> None:
     area = 0.5 * np.linalg.norm(np.cross(fan[:, 1] - fan[:, 0], fan[:, 2] - fan[:, 0]), axis=1).sum()
     perimeter = n * 2.0 * math.sin(math.pi / n)
     assert area == pytest.approx(0.5 * perimeter, rel=0.02)
+
+
+def test_a_static_mesh_the_exact_cut_gives_up_on_is_kept_as_its_own_triangles(tmp_path: Path) -> None:
+    mesh = washer()
+    volume = 0.5 * 64 * math.sin(2.0 * math.pi / 64) * (10.0**2 - 6.0**2) * 2.0  # the 64-gon ring, 2 high
+    settings = DecompositionSettings(cache_dir=tmp_path, exact_cells=4)
+    kept = decompose(mesh, settings, static=True)
+    assert kept.method == "surface" and kept.pieces == (mesh,) and not kept.cached
+    assert kept.mesh_volume == pytest.approx(volume) and kept.hull_volume == pytest.approx(volume)
+    assert kept.excess == 0.0 and kept.missed == 0.0
+    # asked for pieces, or not static: sliced as a part is, under the same key, which is not the surface's
+    pieces = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=4, static="pieces"), static=True)
+    moving = decompose(mesh, settings)
+    assert pieces.method == "slice" and len(pieces.pieces) > 1 and not pieces.cached
+    assert moving.method == "slice" and moving.cached and moving.key == pieces.key != kept.key
+    assert decompose(mesh, settings, static=True).method == "surface"  # the pieces cached do not replace it
+    with pytest.raises(SceneError, match=r"unknown static obstacle kind 'hull'; valid: surface, pieces"):
+        DecompositionSettings(static="hull")

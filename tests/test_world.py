@@ -548,6 +548,33 @@ def test_a_part_wholly_inside_the_l_next_to_each_face_of_its_box_reads_deep() ->
             assert w.signed_distance([*(c - offset), 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-w.part_radius)
 
 
+def test_an_obstacle_of_vertices_alone_is_their_hull_and_one_of_one_triangle_is_that_triangle() -> None:
+    # a box part of half 0.5: inside the hull of a cube's corners (half 2) it reads 2.5 deep (out through a
+    # face); resting on one triangle in the plane z = 0 it reads 0 (no margin), a quarter above it 0.25
+    corners = np.array([[x, y, z] for x in (-2.0, 2.0) for y in (-2.0, 2.0) for z in (-2.0, 2.0)])
+    hull = MeshShape.from_arrays("corners", corners, np.zeros((0, 3), dtype=np.int64))
+    flat = MeshShape.from_arrays(
+        "floor", np.array([[-10.0, -10.0, 0.0], [10.0, -10.0, 0.0], [0.0, 10.0, 0.0]]), np.array([[0, 1, 2]])
+    )
+    part = (BoxShape((0.5, 0.5, 0.5)),)
+    with World(_mesh_scene(part, (hull,))) as w:
+        assert w.signed_distance([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-2.5, abs=1e-3)
+    with World(_mesh_scene(part, (flat,))) as w:
+        assert w.signed_distance([0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(0.0, abs=1e-6)
+        assert w.signed_distance([0.0, 0.0, 0.75, 0.0, 0.0, 0.0, 1.0]) == pytest.approx(0.25, abs=1e-6)
+
+
+def test_a_mesh_piece_is_asked_at_its_own_centre_not_its_frames_origin() -> None:
+    # a part of one cube mesh (half 0.5) whose vertices lie 5 below its frame's origin in y: at (0, 5, 0)
+    # the cube is wholly inside the L's long arm (|y| < 2.25) and the origin outside it
+    verts, faces = _l_mesh()
+    cube = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-5.5, -4.5) for z in (-0.5, 0.5)])
+    piece = MeshShape.from_arrays("cube", cube, np.zeros((0, 3), dtype=np.int64))
+    with World(_mesh_scene((piece,), (MeshShape.from_arrays("l_part.obj", verts, faces),))) as w:
+        assert w.signed_distance([0.0, 5.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-w.part_radius)
+        assert w.signed_distance([0.0, 8.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0) == 0.0  # 0.25 above the arm: free
+
+
 def test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_raised_mesh() -> None:
     # se2 measures the part's radius in the plane (0.71 here), but the box sits 3 above the part's origin,
     # inside the long arm of an L raised by 3 (z in [0.75, 5.25]): wholly inside, so deep, not free

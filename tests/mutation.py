@@ -39,6 +39,10 @@ COPY = ("planner", "sim", "passage", "haptics", "review", "bench", "scenes", "re
 _CONCAVE_WORLD = (
     "tests/test_world.py::test_a_concave_obstacle_keeps_its_notch_and_a_concave_part_is_measured_as_convex",
     "tests/test_world.py::test_a_concave_mesh_obstacle_agrees_with_the_boxes_of_its_l_inside_and_out",
+    "tests/test_world.py::test_a_part_wholly_inside_the_l_next_to_each_face_of_its_box_reads_deep",
+    "tests/test_world.py::test_an_obstacle_of_vertices_alone_is_their_hull_and_one_of_one_triangle_is_that_triangle",
+    "tests/test_world.py::test_a_mesh_piece_is_asked_at_its_own_centre_not_its_frames_origin",
+    "tests/test_world.py::test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_raised_mesh",
     "tests/test_ompl_app.py::test_a_curved_world_is_kept_as_its_own_triangles_and_agrees_with_the_analytic_torus",
 )
 #: The fast tests of the convexity test and the decomposition (not the minute-long slicing of cracked exports).
@@ -95,7 +99,7 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_pipeline.py::test_seeds_are_denser_in_contact_and_keep_start_and_goal",
         "tests/test_retraction.py::test_seeds_with_clearance_join_straight_more_often",
     ),
-    "sim/world.py": ("tests/test_world.py", "tests/test_space.py", _CONCAVE_WORLD[2]),
+    "sim/world.py": ("tests/test_world.py", "tests/test_space.py", _CONCAVE_WORLD[-1]),
     "planner/budget.py": (
         "tests/test_connect.py",
         "tests/test_retraction.py::test_a_descent_ends_at_its_budgets_check_count",

@@ -521,6 +521,77 @@ def test_a_concave_mesh_obstacle_agrees_with_the_boxes_of_its_l_inside_and_out()
     assert touch_within < -1.0
 
 
+def test_a_part_wholly_inside_the_l_next_to_each_face_of_its_box_reads_deep() -> None:
+    # a box part's piece (half (1, 0.5, 0.75)) inside the L, 0.1 to 0.15 within the L's box at each of its
+    # six faces; the piece sits 3.5 from the part's origin, so the origin is beyond the face and the reach
+    # passes it: still inside by the L's two boxes, so deep
+    verts, faces = _l_mesh()
+    half, offset = np.array([1.0, 0.5, 0.75]), np.array([-2.0, -2.0, -2.0])
+    piece = BoxShape(tuple(half), position=tuple(offset))
+    scene = _mesh_scene((piece,), (MeshShape.from_arrays("l_part.obj", verts, faces),))
+    centres = np.array(
+        [
+            [-13.5 + 1.1, 0.0, 0.0], [13.5 - 1.1, 0.0, 0.0],  # the long arm's ends, x = -13.5 and 13.5
+            [0.0, -2.25 + 0.6, 0.0], [11.25, 10.75 - 0.6, 0.0],  # the long arm's floor, the short arm's top
+            [0.0, 0.0, -2.25 + 0.9], [11.25, 6.0, 2.25 - 0.9],  # below and above
+        ]
+    )  # fmt: skip
+    corners = centres[:, None, :] + half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    lows, highs = (
+        np.array([[-13.5, -2.25, -2.25], [9.0, -2.25, -2.25]]),
+        np.array([[13.5, 2.25, 2.25], [13.5, 10.75, 2.25]]),
+    )
+    in_arm = [np.all((c > lows[:, None]) & (c < highs[:, None]), axis=2).all(axis=1) for c in corners]
+    assert all(a.any() for a in in_arm)  # every corner within one arm: wholly inside the L
+    with World(scene) as w:
+        for c in centres:
+            assert w.signed_distance([*(c - offset), 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-w.part_radius)
+
+
+def test_an_obstacle_of_vertices_alone_is_their_hull_and_one_of_one_triangle_is_that_triangle() -> None:
+    # a box part of half 0.5: inside the hull of a cube's corners (half 2) it reads 2.5 deep (out through a
+    # face); resting on one triangle in the plane z = 0 it reads 0 (no margin), a quarter above it 0.25
+    corners = np.array([[x, y, z] for x in (-2.0, 2.0) for y in (-2.0, 2.0) for z in (-2.0, 2.0)])
+    hull = MeshShape.from_arrays("corners", corners, np.zeros((0, 3), dtype=np.int64))
+    flat = MeshShape.from_arrays(
+        "floor", np.array([[-10.0, -10.0, 0.0], [10.0, -10.0, 0.0], [0.0, 10.0, 0.0]]), np.array([[0, 1, 2]])
+    )
+    part = (BoxShape((0.5, 0.5, 0.5)),)
+    with World(_mesh_scene(part, (hull,))) as w:
+        assert w.signed_distance([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-2.5, abs=1e-3)
+    with World(_mesh_scene(part, (flat,))) as w:
+        assert w.signed_distance([0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(0.0, abs=1e-6)
+        assert w.signed_distance([0.0, 0.0, 0.75, 0.0, 0.0, 0.0, 1.0]) == pytest.approx(0.25, abs=1e-6)
+
+
+def test_a_mesh_piece_is_asked_at_its_own_centre_not_its_frames_origin() -> None:
+    # a part of one cube mesh (half 0.5) whose vertices lie 5 below its frame's origin in y: at (0, 5, 0)
+    # the cube is wholly inside the L's long arm (|y| < 2.25) and the origin outside it
+    verts, faces = _l_mesh()
+    cube = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-5.5, -4.5) for z in (-0.5, 0.5)])
+    piece = MeshShape.from_arrays("cube", cube, np.zeros((0, 3), dtype=np.int64))
+    with World(_mesh_scene((piece,), (MeshShape.from_arrays("l_part.obj", verts, faces),))) as w:
+        assert w.signed_distance([0.0, 5.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-w.part_radius)
+        assert w.signed_distance([0.0, 8.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0) == 0.0  # 0.25 above the arm: free
+
+
+def test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_raised_mesh() -> None:
+    # se2 measures the part's radius in the plane (0.71 here), but the box sits 3 above the part's origin,
+    # inside the long arm of an L raised by 3 (z in [0.75, 5.25]): wholly inside, so deep, not free
+    verts, faces = _l_mesh()
+    raised = MeshShape.from_arrays("l_part.obj", verts, faces, position=(0.0, 0.0, 3.0))
+    scene = SceneSpec(
+        name="raised", params={}, space="se2", bounds_low=(-20.0, -20.0), bounds_high=(20.0, 20.0),
+        start=(0.0, 15.0, 0.0), goal=(5.0, 15.0, 0.0),
+        part=PartSpec("block", (BoxShape((0.5, 0.5, 0.5), position=(0.0, 0.0, 3.0)),)),
+        obstacles=(ObstacleSpec("l", (raised,)),),
+    )  # fmt: skip
+    with World(scene) as w:
+        assert w.part_radius < 0.75  # planar: below the raised L's floor at z = 0.75
+        assert w.signed_distance([0.0, 0.0, 0.3], 0.0) == pytest.approx(-w.part_radius)  # inside the arm
+        assert w.signed_distance([0.0, 15.0, 0.0]) > 3.0  # far from it (12.25 above the arm), free
+
+
 def test_normalize_gives_the_worlds_own_configuration_form(lhole3d: World) -> None:
     q = lhole3d.normalize([1.0, 2.0, 3.0, 0.0, 0.0, 2.0, 0.0])  # a quaternion of length 2
     assert np.allclose(q, [1.0, 2.0, 3.0, 0.0, 0.0, 1.0, 0.0])

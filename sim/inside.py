@@ -62,6 +62,8 @@ class InsideGrid:
     def __init__(self, mesh: TriMesh, *, max_cells: int = MAX_CELLS) -> None:
         tri = mesh.vertices[mesh.faces]
         flat = tri.reshape(-1, 3)
+        #: The mesh's own box (low corner, high corner) [scene units]: no point outside it is inside.
+        self.box = (tuple(flat.min(axis=0).tolist()), tuple(flat.max(axis=0).tolist()))
         span = flat.max(axis=0) - flat.min(axis=0)
         pad = 1e-6 * float(np.linalg.norm(span)) + 1e-12
         size = max(float(np.prod(span + 2 * pad)) ** (1.0 / 3.0) / max_cells ** (1.0 / 3.0), pad)

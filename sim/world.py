@@ -120,19 +120,19 @@ class World:
         self.part_radius = scene.part.radius(scene.space)
         self._obstacles: list[int] = []
         self.obstacle_names: dict[int, str] = {}
-        #: Closed concave-mesh obstacles: body id -> (inside test, box low, box high).
-        self._solids: dict[int, tuple[InsideGrid, tuple[float, ...], tuple[float, ...]]] = {}
+        #: Closed concave-mesh obstacles: body id -> their inside test.
+        self._solids: dict[int, InsideGrid] = {}
         for obs in scene.obstacles:
-            body = create_body(cid, obs.shapes, mass=0.0, concave_ok=True, color=obs.color)
+            # whether the obstacle is one concave mesh is decided once, here, for PyBullet and the inside test
+            mesh = concave_mesh(obs.shapes)
+            body = create_body(cid, obs.shapes, mass=0.0, concave_ok=mesh is not None, color=obs.color)
             self._obstacles.append(body)
             self.obstacle_names[body] = obs.name
-            mesh = concave_mesh(obs.shapes)
             if mesh is not None:
                 p.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)
                 solid = TriMesh(mesh.corners(), np.asarray(mesh.faces, dtype=np.int64))
                 if not open_edges(solid.faces):
-                    lo, hi = solid.vertices.min(axis=0), solid.vertices.max(axis=0)
-                    self._solids[body] = (InsideGrid(solid), tuple(lo.tolist()), tuple(hi.tolist()))
+                    self._solids[body] = InsideGrid(solid)
         #: The centre of each part piece in the part's frame, for the solids' inside test.
         self._centres = np.array(
             [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in scene.part.shapes],
@@ -246,13 +246,10 @@ class World:
         return float(best)
 
     def _inside(
-        self,
-        solid: tuple[InsideGrid, tuple[float, ...], tuple[float, ...]],
-        pos: tuple[float, float, float],
-        orn: tuple[float, float, float, float],
+        self, grid: InsideGrid, pos: tuple[float, float, float], orn: tuple[float, float, float, float]
     ) -> bool:
         """Whether a closed concave-mesh obstacle holds the centre of a part piece at this pose."""
-        grid, lo, hi = solid
+        lo, hi = grid.box
         r = self._centre_reach
         if any(pos[k] + r < lo[k] or pos[k] - r > hi[k] for k in range(3)):
             return False

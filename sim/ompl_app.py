@@ -243,7 +243,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 4
+MESH_CACHE_VERSION = 5
 
 
 def _mesh_key(

@@ -20,6 +20,13 @@ each part's convex hull as a piece:
   disconnected are separated when their hulls lie apart and still hold the
   solid between them (a ring's inner and outer walls, a thick arc, stay one).
 - It stops when every part is at most ``depth`` deep, or at ``max_pieces``.
+  A part that cut after cut stays as deep (`STALLS`) is kept as it is, and
+  its depth is reported: the candidate planes all pass through its deepest
+  point, and some pockets stay in both sides of every one.
+- The cuts go in rounds: the `ROUND` deepest parts are cut side by side, in
+  forked worker processes on a multi-core machine (`slice_pieces`'s
+  ``workers``). Each part's cut draws its random probes from a stream of its
+  own, so the pieces are the same however many processes cut.
 
 It reads the faces as a soup (windings, cracks and duplicates do not matter)
 and takes a few seconds on meshes of tens of thousands of triangles.
@@ -28,6 +35,10 @@ and takes a few seconds on meshes of tens of thousands of triangles.
 from __future__ import annotations
 
 import heapq
+import math
+import multiprocessing as mp
+import os
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -40,6 +51,20 @@ from sim.bsp import open_edges
 from sim.mesh import ParityVote, TriMesh, convex_hull, point_triangle_distance
 
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
+
+#: Parts cut side by side in one round: the deepest few. Fixed, so that the pieces do not depend
+#: on how many processes cut them.
+ROUND = 4
+#: A mesh of fewer triangles is cut in the calling process: its cuts take less than the workers' start.
+PARALLEL_FACES = 500
+#: A part is kept as it is after `STALLS` cuts in a row that each left every side no more than
+#: `STALL_GAIN` shallower than the least depth of the part's ancestors. A pocket of the hull that every candidate plane passes
+#: through stays in both sides, and a few facets of a curved surface bulge as much however they
+#: are cut, up to the probes' noise: cutting on would spend the piece budget on slivers.
+STALLS = 6
+STALL_GAIN = 0.01
+#: Each part's cut draws its random probes from a stream seeded by this and the part's number.
+SEED = 0
 Plane = tuple[tuple[float, float, float], float]  # the half-space n.x >= d
 
 
@@ -126,6 +151,8 @@ class _Part:
     depth: float
     deepest: NDArray[np.float64]
     planes: tuple[Plane, ...] = ()
+    stalls: int = 0  # cuts in a row, down to this part, that left every side no shallower than its ancestors
+    floor: float = math.inf  # the least depth of its ancestors
 
 
 def _corners(planes: tuple[Plane, ...], eps: float) -> NDArray[np.float64]:
@@ -538,7 +565,9 @@ def _convex_rim(rim: NDArray[np.float64], tol: float = 0.02) -> bool:
     return area >= (1.0 - tol) * hull
 
 
-def slice_pieces(mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples: int = 128) -> SliceResult:
+def slice_pieces(
+    mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples: int = 128, workers: int | None = None
+) -> SliceResult:
     """Cut ``mesh``'s solid by planes until each part is at most ``depth`` deep; the parts' hulls.
 
     Args:
@@ -546,6 +575,8 @@ def slice_pieces(mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples:
         depth: How deep a part may stay concave [scene units] (see the module doc).
         max_pieces: Stop cutting at this many parts.
         samples: Random points per hull for the bulge (besides its facets' centroids).
+        workers: Processes that cut (default: one per core, up to `ROUND`, for a mesh of at
+            least `PARALLEL_FACES` triangles; else 1). The pieces do not depend on it.
     """
     mesh = capped(mesh)
     tri = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces, dtype=np.int64)]
@@ -561,19 +592,88 @@ def slice_pieces(mesh: TriMesh, *, depth: float, max_pieces: int = 256, samples:
     heap: list[tuple[float, int, _Part]] = [(-first.depth, 0, first)]
     done: list[_Part] = []
     counter, cuts = 1, 0
-    while heap and len(heap) + len(done) < max_pieces:
-        neg, _, part = heapq.heappop(heap)
-        if -neg <= depth:
-            heapq.heappush(heap, (neg, counter, part))
-            break
-        pieces = _split(part, probe, eps, quantum, gap)
-        if pieces is None:
-            done.append(part)
-            continue
-        cuts += 1
-        for p in pieces:
-            heapq.heappush(heap, (-p.depth, counter, p))
-            counter += 1
+    with _Cutter(probe, tri, (eps, quantum, gap), _workers(workers, len(tri))) as cutter:
+        while heap and len(heap) + len(done) < max_pieces:
+            batch: list[tuple[int, _Part]] = []
+            room = min(ROUND, max_pieces - len(heap) - len(done))
+            while heap and len(batch) < room and -heap[0][0] > depth:  # the deepest few, each cut apart
+                _, key, part = heapq.heappop(heap)
+                if part.stalls >= STALLS:
+                    done.append(part)  # cutting it only makes slivers of the same bulge
+                else:
+                    batch.append((key, part))
+            if not batch:
+                break
+            for (_, part), pieces in zip(batch, cutter.split(batch)):
+                if pieces is None:
+                    done.append(part)
+                    continue
+                cuts += 1
+                floor = min(part.floor, part.depth)
+                stalls = part.stalls + 1 if max(p.depth for p in pieces) >= (1.0 - STALL_GAIN) * floor else 0
+                for p in pieces:
+                    p = replace(p, stalls=stalls, floor=floor)
+                    heapq.heappush(heap, (-p.depth, counter, p))
+                    counter += 1
     parts = done + [p for _, _, p in heap]
     hulls = tuple(convex_hull(TriMesh(_points(p.surface), np.zeros((0, 3), np.int64))) for p in parts)
     return SliceResult(hulls, max((p.depth for p in parts), default=0.0), cuts)
+
+
+def _workers(asked: int | None, faces: int) -> int:
+    """How many processes cut: ``asked``, else one per core (at most `ROUND`) for a mesh worth the start-up."""
+    if asked is not None:
+        return max(1, asked)
+    if faces < PARALLEL_FACES:
+        return 1
+    return max(1, min(ROUND, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1))
+
+
+def _split_keyed(probe: _Probe, part: _Part, key: int, tol: tuple[float, float, float]) -> list[_Part] | None:
+    """`_split` with the probe's random stream set from the part's key, so the cut does not depend on the order."""
+    probe.rng = np.random.default_rng((SEED, key))
+    return _split(part, probe, *tol)
+
+
+#: The probe and tolerances of a worker process (set once, by `_start_worker`).
+_WORKER: tuple[_Probe, tuple[float, float, float]] | None = None
+
+
+def _start_worker(tri: Tris, depth: float, samples: int, tol: tuple[float, float, float]) -> None:
+    global _WORKER
+    _WORKER = (_Probe(TriMesh(tri.reshape(-1, 3), np.arange(3 * len(tri)).reshape(-1, 3)), depth, samples), tol)
+
+
+def _split_in_worker(job: tuple[int, _Part]) -> list[_Part] | None:
+    assert _WORKER is not None, "a worker process is started by _start_worker"
+    probe, tol = _WORKER
+    return _split_keyed(probe, job[1], job[0], tol)
+
+
+class _Cutter:
+    """Cuts a round of parts, in this process or in ``workers`` forked ones: the same pieces either way."""
+
+    def __init__(self, probe: _Probe, tri: Tris, tol: tuple[float, float, float], workers: int) -> None:
+        self.probe, self.tol = probe, tol
+        self.pool: ProcessPoolExecutor | None = None
+        if workers > 1 and "fork" in mp.get_all_start_methods():
+            # forked: the workers need no import of the caller's main module, and start in milliseconds
+            self.pool = ProcessPoolExecutor(
+                workers,
+                mp_context=mp.get_context("fork"),
+                initializer=_start_worker,
+                initargs=(tri, probe.depth, probe.samples, tol),
+            )
+
+    def __enter__(self) -> _Cutter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+
+    def split(self, batch: list[tuple[int, _Part]]) -> list[list[_Part] | None]:
+        """Each part's best cut (`_split`), None where no plane cuts it."""
+        if self.pool is None or len(batch) == 1:
+            return [_split_keyed(self.probe, part, key, self.tol) for key, part in batch]
+        return list(self.pool.map(_split_in_worker, batch))

@@ -9,16 +9,18 @@ a cracked tube as a shell of its own, fails by several units.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import sim.slicing
 from sim.decompose import DecompositionSettings, decompose
 from sim.errors import SceneError
 from sim.mesh import TriMesh, convex_inside, point_triangle_distance
-from sim.slicing import capped, slice_pieces
+from sim.slicing import STALLS, capped, slice_pieces
 
 R_MAJOR, R_MINOR = 10.0, 2.0
 
@@ -107,6 +109,45 @@ def test_a_torus_is_cut_into_arcs_that_cover_it_and_bulge_at_most_the_depth() ->
     assert not inside_any(cut.pieces, np.array([[0.0, 0.0, 0.0], [3.0, -3.0, 0.0]])).any()
     # bounded: a ring needs at least a dozen arcs at this depth, and no swarm of slivers
     assert 8 <= len(cut.pieces) <= 64
+
+
+def test_the_pieces_are_the_same_whether_one_process_cuts_or_two() -> None:
+    """The rounds' cuts run in forked workers; each part's probes have their own stream, so nothing differs."""
+    one = slice_pieces(torus(), depth=0.3, workers=1)
+    two = slice_pieces(torus(), depth=0.3, workers=2)
+    assert (one.cuts, one.depth, len(one.pieces)) == (two.cuts, two.depth, len(two.pieces))
+    for a, b in zip(one.pieces, two.pieces):
+        assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+    missed, bulge = check_cover(two.pieces, 0.3)  # and the parallel pieces are a cover like the serial ones
+    assert missed == 0.0 and bulge <= 0.4
+
+
+def test_a_part_that_cut_after_cut_stays_as_deep_is_kept_not_cut_into_slivers(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A pocket every candidate plane passes through stays in both sides: the cap is not spent on it.
+
+    The cut is replaced by one that halves the part's first polygon off and
+    leaves both sides as deep as the part, the way a stalled pocket reads.
+    Without the rule the slicer would cut until the cap.
+    """
+    real = sim.slicing._split
+    calls: list[float] = []
+
+    def stalled(part: sim.slicing._Part, *args: object) -> list[sim.slicing._Part] | None:
+        pieces = real(part, *args)  # type: ignore[arg-type]
+        if pieces is None:
+            return None
+        calls.append(part.depth)
+        return [dataclasses.replace(p, depth=max(part.depth, 0.5)) for p in pieces]
+
+    monkeypatch.setattr(sim.slicing, "_split", stalled)
+    cap = 256
+    cut = slice_pieces(torus(), depth=0.3, max_pieces=cap, workers=1)
+    # every cut stalls: each lineage is cut STALLS times, then kept (a cut may leave more than two sides)
+    assert len(cut.pieces) < cap
+    assert len(calls) < 2**STALLS + 2 ** (STALLS - 1)
+    assert cut.depth == pytest.approx(max(calls))  # the depth left is reported, not hidden
 
 
 def test_a_cracked_export_is_cut_as_one_solid_not_as_shells() -> None:

@@ -575,6 +575,22 @@ def test_a_mesh_piece_is_asked_at_its_own_centre_not_its_frames_origin() -> None
         assert w.signed_distance([0.0, 8.0, 0.0, 0.0, 0.0, 0.0, 1.0], 0.0) == 0.0  # 0.25 above the arm: free
 
 
+def test_a_part_at_the_low_corner_of_an_l_whose_first_triangle_lies_high_reads_deep() -> None:
+    # the L's faces reordered so the first lies on the short arm's top (every corner at z = 2.25, two at
+    # y = 10.75): the box that spares the inside test must still reach the L's low corner (-13.5, -2.25,
+    # -2.25) in every axis; a cube of half 0.5 at (-12.8, -1.6, -1.6) is wholly inside the long arm
+    verts, faces = _l_mesh()
+    top = int(np.flatnonzero((verts[faces][:, :, 2] > 2.0).all(axis=1) & (verts[faces][:, :, 1] > 10.0).any(axis=1))[0])
+    faces = np.roll(faces, -top, axis=0)
+    lo, hi = np.array(L_BOXES[0][0]) - L_BOXES[0][1], np.array(L_BOXES[0][0]) + L_BOXES[0][1]
+    assert np.all(verts[faces[0]].min(axis=1) > lo)  # the k-th corner's least coordinate above the low corner's k-th
+    centre = np.array([-12.8, -1.6, -1.6])
+    assert np.all(centre - 0.5 > lo) and np.all(centre + 0.5 < hi)  # inside the long arm, by its box
+    with World(_mesh_scene((BoxShape((0.5, 0.5, 0.5)),), (MeshShape.from_arrays("l", verts, faces),))) as w:
+        assert w.signed_distance([*centre, 0.0, 0.0, 0.0, 1.0], 0.0) == pytest.approx(-w.part_radius)
+        assert w.signed_distance([-12.8, -1.6, -3.0, 0.0, 0.0, 0.0, 1.0], 0.0) == 0.0  # below the arm: free
+
+
 def test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_raised_mesh() -> None:
     # se2 measures the part's radius in the plane (0.71 here), but the box sits 3 above the part's origin,
     # inside the long arm of an L raised by 3 (z in [0.75, 5.25]): wholly inside, so deep, not free

@@ -360,8 +360,8 @@ def coverage_error(
     hi = np.max([mesh.vertices.max(axis=0), *[pc.vertices.max(axis=0) for pc in pieces]], axis=0)
     pts = rng.uniform(lo, hi, size=(samples, 3))
     box = float(np.prod(hi - lo))
-    if closed:
-        in_mesh = parity_inside(mesh, pts)
+    if closed:  # each face once: a double-sided export's faces, counted twice, give every ray an even count
+        in_mesh = parity_inside(solid, pts)
     else:
         shut = capped(solid)
         in_mesh = ParityVote(shut.vertices[shut.faces]).inside(pts)

@@ -43,20 +43,9 @@ _CONCAVE_WORLD = (
     "tests/test_world.py::test_an_obstacle_of_vertices_alone_is_their_hull_and_one_of_one_triangle_is_that_triangle",
     "tests/test_world.py::test_a_mesh_piece_is_asked_at_its_own_centre_not_its_frames_origin",
     "tests/test_world.py::test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_raised_mesh",
+    "tests/test_world.py::test_a_part_at_the_low_corner_of_an_l_whose_first_triangle_lies_high_reads_deep",
     "tests/test_ompl_app.py::test_a_curved_world_is_kept_as_its_own_triangles_and_agrees_with_the_analytic_torus",
 )
-#: The fast tests of the convexity test and the decomposition (not the minute-long slicing of cracked exports).
-_DECOMPOSED = (
-    "tests/test_bsp.py",
-    *_CONCAVE_WORLD,
-    "tests/test_scene_file.py::test_concave_obstacle_mesh_is_decomposed_and_penetrable",
-    "tests/test_scene_file.py::test_mesh_part_gives_the_depths_of_its_boxes",
-    "tests/test_scene_file.py::test_decomposition_is_cached_by_content",
-    "tests/test_slicing.py::test_decompose_slices_a_curved_mesh_when_the_exact_cut_gives_up",
-    "tests/test_slicing.py::test_a_hollow_part_keeps_its_cavity_and_a_sunk_body_stays_solid",
-    "tests/test_slicing.py::test_a_static_mesh_the_exact_cut_gives_up_on_is_kept_as_its_own_triangles",
-)
-
 #: Module -> the fast tests that exercise it (test files or node ids).
 MODULES: dict[str, tuple[str, ...]] = {
     "planner/retraction.py": (
@@ -202,9 +191,11 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_window.py::test_a_concave_mesh_obstacle_is_drawn_as_its_triangles_not_its_hull",
         "tests/test_scene_file.py::test_concave_obstacle_mesh_is_decomposed_and_penetrable",
     ),
-    # run with --mutants 'sim.mesh.x_is_convex*'; and sim/decompose.py with 'sim.decompose.x_decompose*'
-    "sim/mesh.py": _DECOMPOSED,
-    "sim/decompose.py": _DECOMPOSED,
+    # run with --mutants 'sim.mesh.x_is_convex*'; and sim/decompose.py with 'sim.decompose.x_decompose*':
+    # analytic shapes judged in seconds, not the slicer's minute-long cuts (a mutant that sends a mesh there
+    # would time out rather than be judged)
+    "sim/mesh.py": ("tests/test_convexity.py",),
+    "sim/decompose.py": ("tests/test_convexity.py",),
     # in process only: mutmut maps a mutant to the tests that called its function in the same process
     "planner/baseline.py": tuple(
         f"tests/test_baseline.py::{t}"
@@ -221,11 +212,12 @@ MODULES: dict[str, tuple[str, ...]] = {
 }
 
 
-def _config(module: str, tests: tuple[str, ...]) -> str:
-    """The ``[tool.mutmut]`` table for one module."""
+def _config(module: str, tests: tuple[str, ...], timeout_multiplier: float = 15.0) -> str:
+    """The ``[tool.mutmut]`` table for one module (see ``--timeout-multiplier``)."""
     quoted = ", ".join(f'"{t}"' for t in tests)
     return (
         "[tool.mutmut]\n"
+        f"timeout_multiplier = {timeout_multiplier!r}\n"
         'source_paths = ["planner", "sim"]\n'
         f'only_mutate = ["{module}"]\n'
         'also_copy = ["passage", "haptics", "review", "bench", "scenes", "recordings"]\n'
@@ -234,7 +226,7 @@ def _config(module: str, tests: tuple[str, ...]) -> str:
     )
 
 
-def prepare(module: str) -> Path:
+def prepare(module: str, timeout_multiplier: float = 15.0) -> Path:
     """Copy the tree into the module's directory (keeping times, so unchanged files are not re-tested)."""
     work = WORK / module.replace("/", "_").removesuffix(".py")
     work.mkdir(parents=True, exist_ok=True)
@@ -247,7 +239,7 @@ def prepare(module: str) -> Path:
                 ignore=shutil.ignore_patterns("__pycache__", "*.pyc", ".hypothesis"),
             )
     pyproject = (ROOT / "pyproject.toml").read_text()
-    (work / "pyproject.toml").write_text(pyproject + "\n" + _config(module, MODULES[module]))
+    (work / "pyproject.toml").write_text(pyproject + "\n" + _config(module, MODULES[module], timeout_multiplier))
     return work
 
 
@@ -270,6 +262,13 @@ def main() -> int:
         metavar="NAME",
         help="run only these mutants (names or fnmatch patterns, as `mutmut results` prints them)",
     )
+    ap.add_argument(
+        "--timeout-multiplier",
+        type=float,
+        default=15.0,
+        help="a mutant is stopped after 2 x this x (its tests' clean time + 1 s) of CPU time (mutmut's "
+        "default 15); a changed value re-runs the mutants that timed out",
+    )
     args = ap.parse_args()
     if args.list:
         for m, tests in MODULES.items():
@@ -283,7 +282,7 @@ def main() -> int:
     env = {**os.environ, "RERUN_ANALYTICS": "off", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     summary = []
     for module in args.modules or list(MODULES):
-        work = prepare(module)
+        work = prepare(module, args.timeout_multiplier)
         run = [mutmut, "run", "--max-children", str(args.max_children), *args.mutants]
         subprocess.run(run, cwd=work, env=env, check=False)
         c = counts(work, mutmut)

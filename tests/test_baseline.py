@@ -15,6 +15,7 @@ import pytest
 
 from planner import baseline, plan_baseline
 from sim import BoxShape, MotionCheck, ParameterError, SceneSpec, World, load_scene
+from tests.cli_in_process import passage_main
 from tests.geometry_model import path_penetration
 
 PASSAGE = [sys.executable, "-m", "passage"]
@@ -58,7 +59,7 @@ def test_bad_radius_is_one_line_exit_2_and_keeps_the_old_report(tmp_path: Path) 
 
 
 def test_unknown_planner_lists_the_valid_ones() -> None:
-    proc = run_passage("plan", "--planner", "astar")
+    proc = passage_main("plan", "--planner", "astar")  # in process: the same `main` the command runs
     assert proc.returncode == 2
     assert "rrtconnect" in proc.stderr and "Traceback" not in proc.stderr
 
@@ -72,7 +73,7 @@ def test_baseline_in_process_counts_checks_and_nodes(lhole8: World) -> None:
 
 def test_usage_errors_are_one_line_and_exit_2() -> None:
     for args in (("plan", "--timeout", "abc"), ("frobnicate",), ("play",)):
-        proc = run_passage(*args)
+        proc = passage_main(*args)  # in process (the process's own status: test_bad_radius_is_one_line_exit_2...)
         assert proc.returncode == 2, args
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
         assert "Traceback" not in proc.stderr

@@ -19,6 +19,7 @@ from bench.harness import BASIC, CSV_COLUMNS, INTERACTIVE, BenchRow, make_spec, 
 from bench.ompl_log import log_name, log_planner_name, ompl_log
 from bench.results import load_results
 from sim import ParameterError, SceneError
+from tests.cli_in_process import passage_main
 
 PASSAGE = [sys.executable, "-m", "passage"]
 ENV = {**os.environ, "RERUN_ANALYTICS": "off"}
@@ -156,8 +157,12 @@ def test_tasks_alternate_methods_and_seed_each_run() -> None:
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path: Path, args: tuple[str, ...], needle: str) -> None:
     out = tmp_path / "out"
-    proc = run_passage("bench", "--radii", "8", "--runs", "1", "--out", str(out), *args, timeout=30)
+    # in process (the same `main` the command runs); the first case also as the process a user starts
+    proc = passage_main("bench", "--radii", "8", "--runs", "1", "--out", str(out), *args)
     assert proc.returncode == 2, proc.stderr
+    if args == ("--radii", "0"):
+        run = run_passage("bench", "--radii", "8", "--runs", "1", "--out", str(out), *args, timeout=30)
+        assert (run.returncode, run.stderr.strip()) == (2, proc.stderr.strip())
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], proc.stderr
     assert not out.exists()

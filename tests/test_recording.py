@@ -18,6 +18,7 @@ from sim.recording import (
     load_recording,
     parse_recording,
 )
+from tests.cli_in_process import passage_main
 from tests.test_baseline import run_passage
 
 HEADER = RecordingHeader(
@@ -185,12 +186,12 @@ def test_play_bad_recording_is_exit_2_one_line_and_keeps_the_old_report(tmp_path
     rec.write_text(content)
     report = tmp_path / "report.json"
     report.write_text("earlier")
-    proc = run_passage("play", str(rec), "--report", str(report))
+    proc = passage_main("play", str(rec), "--report", str(report))  # in process: the same `main` the command runs
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) <= 3 and "Traceback" not in proc.stderr
     assert report.read_text() == "earlier"
 
 
 def test_play_missing_file_is_exit_2(tmp_path: Path) -> None:
-    proc = run_passage("play", str(tmp_path / "none.jsonl"))
+    proc = run_passage("play", str(tmp_path / "none.jsonl"))  # the process a user starts
     assert proc.returncode == 2 and "no such file" in proc.stderr

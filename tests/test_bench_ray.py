@@ -17,6 +17,7 @@ import ray  # requirements.txt installs the passage[ray] extra, so the backend i
 from bench.harness import BASIC, CSV_COLUMNS, INTERACTIVE, BenchRow, make_spec, make_tasks
 from bench.ray_backend import import_ray, run_ray
 from sim import ParameterError
+from tests.cli_in_process import passage_main
 
 PASSAGE = [sys.executable, "-m", "passage"]
 ENV = {**os.environ, "RERUN_ANALYTICS": "off", "RAY_USAGE_STATS_ENABLED": "0"}
@@ -155,8 +156,8 @@ def test_missing_ray_is_a_parameter_error_naming_the_extra(monkeypatch: pytest.M
 
 def test_ray_address_without_the_ray_backend_exits_2_with_one_line(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    cmd = [*PASSAGE, "bench", "--radii", "8", "--runs", "1", "--ray-address", "auto", "--out", str(out)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=30)
+    # in process: the same `main` the command runs (a real process's status: tests/test_bench.py)
+    proc = passage_main("bench", "--radii", "8", "--runs", "1", "--ray-address", "auto", "--out", str(out))
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--ray-address" in lines[0], proc.stderr

@@ -117,28 +117,35 @@ def test_seeds_are_denser_in_contact_and_keep_start_and_goal(lhole5: World) -> N
         assert lhole5.distance_bound(a.q, b.q) > 1e-3  # duplicates dropped
 
 
-def test_radius_2_2_fails_with_a_collision_free_nearest_pair_and_named_obstacles(lhole22: World) -> None:
-    rec = load_recording(RECORDINGS / "lhole_r2.2.jsonl")
-    result = InteractivePlanner(lhole22, seed=1).plan(rec.samples, max_penetration=rec.header.max_penetration)
-    rep = result.report
-    assert not rep.success and rep.failure is not None
-    q_a, q_b = rep.failure.nearest_pair
+@pytest.fixture(scope="module")
+def blocked_play(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, dict[str, Any]]:
+    """The radius-2.2 recording (no way through) played once as a user types it: status, stderr, report."""
+    report = tmp_path_factory.mktemp("blocked") / "report.json"
+    proc = run_passage("play", str(RECORDINGS / "lhole_r2.2.jsonl"), "--report", str(report), "--seed", "1")
+    return proc.returncode, proc.stderr, json.loads(report.read_text()) if report.exists() else {}
+
+
+def test_radius_2_2_fails_with_a_collision_free_nearest_pair_and_named_obstacles(
+    lhole22: World, blocked_play: tuple[int, str, dict[str, Any]]
+) -> None:
+    # the report of the play below: its nearest pair re-checked by the world and by the analytic model
+    rep = blocked_play[2]
+    assert rep["success"] is False and rep["failure"] is not None
+    q_a, q_b = rep["failure"]["nearest_pair"]
     for q in (q_a, q_b):
         assert lhole22.is_valid(q)
         assert penetration(q, 2.2) <= 1e-3 + 1e-6
-    assert rep.failure.interference
-    assert {i.obstacle for i in rep.failure.interference} <= {"wall_top", "wall_bottom"}
-    assert rep.failure.gap["workspace"] > 0
-    assert "wall_" in rep.failure.suggestion
+    assert rep["failure"]["interference"]
+    assert {i["obstacle"] for i in rep["failure"]["interference"]} <= {"wall_top", "wall_bottom"}
+    assert rep["failure"]["gap"]["workspace"] > 0
+    assert "wall_" in rep["failure"]["suggestion"]
 
 
-def test_play_exits_1_with_a_failure_report_on_the_blocked_case(tmp_path: Path) -> None:
-    report = tmp_path / "report.json"
-    proc = run_passage("play", str(RECORDINGS / "lhole_r2.2.jsonl"), "--report", str(report), "--seed", "2")
-    assert proc.returncode == 1, proc.stderr
-    data = json.loads(report.read_text())
+def test_play_exits_1_with_a_failure_report_on_the_blocked_case(blocked_play: tuple[int, str, dict[str, Any]]) -> None:
+    code, stderr, data = blocked_play
+    assert code == 1, stderr
     assert data["success"] is False and data["failure"]["interference"]
-    assert "leaked" not in proc.stderr
+    assert "leaked" not in stderr
 
 
 def test_play_exits_0_and_writes_the_report(tmp_path: Path) -> None:

@@ -100,6 +100,10 @@ def convex_hull(mesh: TriMesh) -> TriMesh:
     return TriMesh(v[used].copy(), remap[faces])
 
 
+#: How many face-plane pairs `is_convex` measures at once (bounds its memory on a big hull).
+CONVEX_CHUNK = 1 << 20
+
+
 def is_convex(mesh: TriMesh, *, tolerance: float | None = None) -> bool:
     """Whether the mesh's surface lies on its convex hull's boundary, so the hull is the mesh exactly.
 
@@ -120,16 +124,44 @@ def is_convex(mesh: TriMesh, *, tolerance: float | None = None) -> bool:
     _, first = np.unique(np.round(eq / tol), axis=0, return_index=True)
     eq = eq[first]
     used = v[np.unique(np.asarray(mesh.faces, dtype=np.int64))]
-    for s in range(0, len(used), 4096):  # a corner inside the hull (a dent) answers at once
-        if np.any((used[s : s + 4096] @ eq[:, :3].T + eq[:, 3]).max(axis=1) < -tol):
+    step = max(1, min(4096, CONVEX_CHUNK // len(eq)))  # points or faces x planes at a time: memory bounded
+    for s in range(0, len(used), step):  # a corner inside the hull (a dent) answers at once
+        if np.any((used[s : s + step] @ eq[:, :3].T + eq[:, 3]).max(axis=1) < -tol):
             return False
     tri = v[mesh.faces]
-    for s in range(0, len(tri), 4096):
-        t = tri[s : s + 4096]
+    tri = tri[~_on_nearest_plane(tri, eq, tol, diag)]  # most faces: the hull plane nearest their own
+    for s in range(0, len(tri), step):
+        t = tri[s : s + step]
         dist = np.abs(np.einsum("fjk,pk->fpj", t, eq[:, :3]) + eq[None, :, 3, None]).max(axis=2)
         if not np.all(dist.min(axis=1) <= tol):
             return False
     return True
+
+
+def _on_nearest_plane(tri: NDArray[np.float64], eq: NDArray[np.float64], tol: float, size: float) -> NDArray[np.bool_]:
+    """Which triangles lie within ``tol`` of the hull plane nearest their own plane (either winding).
+
+    A plane is a point (normal, offset / size) in four dimensions, and a k-d
+    tree finds its nearest hull plane; only that plane's distance to the
+    three corners decides. A face it does not clear (a sliver, whose own
+    normal is ill-defined) is left to the test against every plane.
+    """
+    from scipy.spatial import cKDTree
+
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    norm = np.linalg.norm(n, axis=1)
+    ok = norm > 0.0
+    n = np.where(ok[:, None], n / np.where(ok, norm, 1.0)[:, None], 0.0)
+    off = -np.einsum("ij,ij->i", n, tri[:, 0])
+    scale = max(size, 1e-300)
+    tree = cKDTree(np.column_stack([eq[:, :3], eq[:, 3] / scale]))
+    near = np.zeros(len(tri), dtype=bool)
+    for sign in (1.0, -1.0):
+        _, k = tree.query(np.column_stack([sign * n, sign * off / scale]))
+        plane = eq[k]
+        dist = np.abs(np.einsum("fjk,fk->fj", tri, plane[:, :3]) + plane[:, 3:4]).max(axis=1)
+        near |= ok & (dist <= tol)
+    return near
 
 
 def inradius_bound(vertices: NDArray[np.float64]) -> float:

@@ -147,6 +147,39 @@ def test_a_twisted_prism_with_every_corner_on_its_hull_is_convex_only_when_split
     assert not is_convex(TriMesh(folded.vertices, folded.faces[::-1].copy()))  # face order does not matter
 
 
+def folded_top_cube(rise: float, *, ridge: bool) -> TriMesh:
+    """A unit cube with its top corner (1, 1, 1) raised by ``rise``, the top split along a ridge or a valley.
+
+    Every corner is a hull vertex either way. Split along the diagonal
+    through the raised corner (the ridge), the top lies on the hull. Split
+    along the other one (the valley), the triangle of the three low corners
+    lies ``rise`` below the hull's planes through the raised corner.
+    """
+    cube = box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    v = cube.vertices.copy()
+    v[7, 2] += rise  # corner 7 = (1, 1, 1)
+    faces = [f for f in cube.faces.tolist() if not all(v[i, 2] > 0.5 for i in f)]
+    top = [(4, 5, 7), (4, 7, 6)] if ridge else [(4, 5, 6), (5, 7, 6)]
+    return TriMesh(v, np.array(faces + top, dtype=np.int64))
+
+
+def test_a_face_off_every_hull_plane_by_a_few_tolerances_makes_a_mesh_concave() -> None:
+    """Each face is matched to the hull plane nearest its own; the match must hold within the tolerance."""
+    tol = math.sqrt(3.0) * 1e-6
+    assert is_convex(folded_top_cube(5 * tol, ridge=True))
+    assert not is_convex(folded_top_cube(5 * tol, ridge=False))
+    assert is_convex(folded_top_cube(0.5 * tol, ridge=False))  # within the tolerance: flat enough
+    # a fine sphere (a hull of 2,000 points, about 4,000 faces) is convex, and stays so turned inside out
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(2000, 3))
+    pts /= np.linalg.norm(pts, axis=1)[:, None]
+    from scipy.spatial import ConvexHull
+
+    sphere = TriMesh(pts, np.asarray(ConvexHull(pts).simplices, dtype=np.int64))
+    assert is_convex(sphere)
+    assert is_convex(TriMesh(pts, sphere.faces[:, ::-1].copy()))
+
+
 def test_a_fine_mesh_is_judged_in_every_chunk_of_corners_and_faces() -> None:
     cube = fine_cube(27)
     assert len(cube.vertices) > 4096 and len(cube.faces) > 2 * 4096

@@ -29,6 +29,8 @@ from sim.spec import BoxShape, SceneSpec
 
 #: How far [scene units] `signed_distance` looks by default before it caps the answer.
 DEFAULT_QUERY_DISTANCE = 4.0
+#: How many answered poses `World` remembers (about 25 MB at most); the memory is emptied when full.
+MEMO_SIZE = 1 << 16
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,19 @@ class World:
     cap)``, so a benchmark can replay exactly those queries on bare PyBullet;
     it is None (off) by default.
 
+    The scene is static, so a signed distance is a function of the part's
+    pose alone: the world remembers the poses it measured (`MEMO_SIZE` of
+    them) and answers a pose asked again from memory where the answer is
+    known, i.e. it was measured exactly (below its cap then) or the new cap
+    is no larger. A motion check asks again for its ends, which the check
+    before it measured; the smoothing tries many moves of one vertex, each
+    with the motions from the same neighbours; the final dense check asks
+    for the smoothing's own motions. The answer is the one PyBullet gives
+    (its queries are deterministic), and such a query is counted in
+    `collision_checks` as any, so every budget counted in checks spends as
+    before and a plan is the same with the memory and without it;
+    `memo_hits` counts those answered from memory.
+
     Each obstacle and the part is one PyBullet body, whatever its number of
     pieces: up to 16 one compound, more a multi-link body of 16 per link
     (`sim.shapes.create_body`). Queries on a body cover all its links, so
@@ -111,7 +126,11 @@ class World:
         self.space = scene.space
         self.query_distance = float(query_distance)
         self.collision_checks = 0
+        #: Queries of `collision_checks` answered from memory, not by PyBullet.
+        self.memo_hits = 0
         self.query_log: list[Query] | None = None
+        #: Measured poses: (position, quaternion) -> (signed distance, the cap it was measured with).
+        self._memo: dict[tuple[tuple[float, ...], tuple[float, ...]], tuple[float, float]] = {}
         self._client = p.connect(p.GUI if gui else p.DIRECT)
         if self._client < 0:
             raise SceneError("could not start a PyBullet client")
@@ -223,10 +242,16 @@ class World:
     def _distance_at(
         self, pos: tuple[float, float, float], orn: tuple[float, float, float, float], cap: float
     ) -> float:
-        """The counted query behind `signed_distance`, for a PyBullet pose."""
+        """The counted query behind `signed_distance`, for a PyBullet pose (answered from memory where known)."""
         self.collision_checks += 1
         if self.query_log is not None:
             self.query_log.append((pos, orn, cap))
+        key = (pos, orn)
+        known = self._memo.get(key)
+        # measured below its cap, the distance is exact; else it is at least that cap
+        if known is not None and (known[0] < known[1] or cap <= known[1]):
+            self.memo_hits += 1
+            return min(known[0], cap)
         cid = self._client
         part = self.part
         p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
@@ -243,7 +268,12 @@ class World:
             # a part touching the mesh within tolerance may still lie inside it: ask whenever it reads valid
             if near >= -tol and body in solids and self._inside(solids[body], pos, orn):
                 best = min(best, -self.part_radius)
-        return float(best)
+        best = float(best)
+        if len(self._memo) >= MEMO_SIZE:
+            self._memo.clear()
+        if known is None or cap > known[1]:
+            self._memo[key] = (best, cap)
+        return best
 
     def _inside(
         self, grid: InsideGrid, pos: tuple[float, float, float], orn: tuple[float, float, float, float]

@@ -76,6 +76,35 @@ def _overlap_depth(a: Array, b: Array) -> float:
     return best
 
 
+def _point_segment(p: Array, a: Array, b: Array) -> float:
+    """Distance from point ``p`` to the segment from ``a`` to ``b``."""
+    ab = b - a
+    t = min(1.0, max(0.0, float((p - a) @ ab) / float(ab @ ab)))
+    return float(np.linalg.norm(p - (a + t * ab)))
+
+
+def _polygon_gap(a: Array, b: Array) -> float:
+    """Distance between two convex polygons that do not overlap: the least corner-to-edge distance either way."""
+    return min(
+        _point_segment(p, q[i], q[(i + 1) % len(q)]) for x, q in ((a, b), (b, a)) for p in x for i in range(len(q))
+    )
+
+
+def signed_distance_2d(q: Sequence[float], radius: float) -> float:
+    """The lhole signed distance of the part at ``q``: minus the deepest overlap, else the smallest gap.
+
+    Where an arm and a wall overlap, the separating-axis overlap is the
+    exact depth; where none do, the gap of two convex polygons is the least
+    distance from a corner of one to an edge of the other.
+    """
+    x, y, yaw = (float(v) for v in q)
+    pairs = [(arm, w) for arm in l_part(x, y, yaw) for w in walls(radius)]
+    depth = max(_overlap_depth(arm, w) for arm, w in pairs)
+    if depth > 0.0:
+        return -depth
+    return min(_polygon_gap(arm, w) for arm, w in pairs)
+
+
 # --- space: oriented boxes -------------------------------------------------------------------
 
 #: The L's arms as (centre in the part frame, half extents).

@@ -13,7 +13,7 @@ import pytest
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneError, SceneSpec, World, load_scene
 from sim.space import interpolate
 from sim.world import MotionCheck
-from tests.geometry_model import obb_depths, path_penetration, penetrations_2d, rotation_matrices
+from tests.geometry_model import obb_depths, path_penetration, penetrations_2d, rotation_matrices, signed_distance_2d
 from tests.geometry_model import penetration as model_penetration
 
 # The long arm spans x in [q.x - 13.5, q.x + 13.5]; the wall face is at x = -3.5.
@@ -89,6 +89,29 @@ def test_query_log_records_each_query_and_replays_to_the_same_answer(lhole5: Wor
     assert min(pt[8] for pt in pts) == pytest.approx(d)
     lhole5.signed_distance([0.0, 0.0, 0.0])
     assert len(log) == 1 + m.checks  # off again
+
+
+def test_a_pose_asked_again_is_answered_as_the_model_says_whatever_the_cap_before(lhole5: World) -> None:
+    # each pose asked with a short look after a long one, and a long look after a short one: the world
+    # remembers what it measured, and must answer from memory only what it knows (an exact distance, or
+    # one capped no shorter than asked)
+    rng = np.random.default_rng(5)
+    caps = (0.05, 4.0, 0.05, 0.0, 1.0, 4.0, 0.3, 0.05)
+    poses = [
+        [float(rng.uniform(-24, 24)), float(rng.uniform(-12, 12)), float(rng.uniform(-0.6, 0.6))] for _ in range(60)
+    ]
+    truth = [signed_distance_2d(q, 5.0) for q in poses]
+    assert sum(t < 0 for t in truth) > 10 and sum(0.05 < t < 4.0 for t in truth) > 10  # in, near and farther out
+    lhole5.query_log = []
+    c0, h0 = lhole5.collision_checks, lhole5.memo_hits
+    for k, cap in enumerate(caps):
+        for i in rng.permutation(len(poses)) if k % 2 else range(len(poses)):
+            assert lhole5.signed_distance(poses[i], cap) == pytest.approx(min(cap, truth[i]), abs=1e-3), (poses[i], cap)
+    asked = len(caps) * len(poses)
+    log, lhole5.query_log = lhole5.query_log, None
+    # every question is counted and logged, those answered from memory too, and the memory answered many
+    assert lhole5.collision_checks - c0 == len(log) == asked
+    assert asked / 2 < lhole5.memo_hits - h0 < asked
 
 
 def test_a_short_look_finds_the_same_steps_and_clearance_reports_the_true_distance(lhole5: World) -> None:

@@ -237,11 +237,16 @@ class RoughPath:
 
         Only the rough placements within ``cap`` by the probe corners' bound (`_corner_distances`) can
         be that close, so only those are measured; the closest of them is the closest of all when it
-        is within ``cap``.
+        is within ``cap``. A part of few corners is measured against every rough placement instead, as
+        `corner_distances` measures it: one product per corner is cheaper than the pruning's queries.
         """
         n = len(configs)
         out = np.full(n, np.inf)
         if self._tree is None or n == 0:
+            return out
+        if self._placed is not None:
+            out = self._every_pair(np.asarray(configs))
+            out[out > cap] = np.inf
             return out
         keys = placements(self.world, configs, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
         i, j = self._ball_pairs(keys, cap)
@@ -435,29 +440,51 @@ def _strays(
     rough: RoughPath,
     cfgs: Sequence[np.ndarray],
     a: int,
-    b: int,
+    ends: Sequence[int],
     limit: float,
     slack: float,
     own_corner: np.ndarray | None,
     profile: OriginProfile | None,
-) -> bool:
-    """Whether the jump from ``cfgs[a]`` to ``cfgs[b]`` strays too far from ``rough`` (see `shortcut`).
+) -> list[bool]:
+    """Whether each jump from ``cfgs[a]`` to a vertex of ``ends`` strays too far from ``rough`` (see `shortcut`).
 
     ``own_corner`` holds the corner deviations of the motions of ``cfgs``
     (`RoughPath.motion_deviations`) and ``profile`` their origin distances
-    (`RoughPath.origin_profile`), both None without a slack.
+    (`RoughPath.origin_profile`), both None without a slack. The jumps are
+    measured together (one densified batch, one query of each measure): the
+    shortcut asks about a kept vertex's few jumps in turn, and one call per
+    jump cost more in numpy's overhead than in the measures themselves.
     """
+    if not len(ends):
+        return []
+    world = rough.world
     local = math.isfinite(slack) and own_corner is not None and profile is not None
-    dense = _densify(rough.world, [cfgs[a], cfgs[b]], rough.step)
-    if local:
-        assert profile is not None
-        # the origin, point by point (checked first: one distance matrix, where the corners take one each):
-        # at each fraction of its length the jump may be at most the slack farther from the user's path than
-        # the piece at the same fraction of its own (a piece close to the user but for one far vertex would
-        # otherwise let a jump stay that far all along)
+    q = np.asarray([cfgs[a], *(cfgs[b] for b in ends)], dtype=np.float64)
+    # each jump densified as `_densify` does it alone: its start, then ``counts`` points on to its end
+    bound = displacement_bounds(world.space, np.repeat(q[:1], len(ends), axis=0), q[1:], world.part_radius)
+    counts = np.maximum(1, np.ceil(bound / rough.step)).astype(np.int64)
+    jump_of = np.repeat(np.arange(len(ends)), counts)
+    k = np.arange(len(jump_of)) - np.repeat(np.cumsum(counts) - counts, counts) + 1
+    dense = interpolate_many(world.space, q[np.zeros_like(jump_of)], q[jump_of + 1], k / counts[jump_of])
+    first = np.cumsum(counts + 1) - counts - 1  # where each jump's start sits once the starts are put in
+    dense = np.insert(dense, first - np.arange(len(ends)), q[0], axis=0)
+    origin = rough.origin_distances(dense) if local else None
+    corner = rough.corner_distances(dense)
+
+    def strays(m: int, b: int) -> bool:
+        part = slice(int(first[m]), int(first[m] + counts[m] + 1))  # jump m's points in ``dense``
+        worst = float(corner[part].max())
+        if worst > limit + 1e-9:
+            return True
+        if not local:
+            return False
+        assert profile is not None and own_corner is not None and origin is not None
+        # the origin, point by point: at each fraction of its length the jump may be at most the slack
+        # farther from the user's path than the piece at the same fraction of its own (a piece close to the
+        # user but for one far vertex would otherwise let a jump stay that far all along)
         lo, hi = int(profile.vertex[a]), int(profile.vertex[b])
         span = profile.travel[hi] - profile.travel[lo]
-        jump = rough.origin_distances(dense)
+        jump = origin[part]
         if span <= 0.0:
             if jump.max() > float(profile.origin[lo : hi + 1].max()) + slack + 1e-9:
                 return True
@@ -468,13 +495,9 @@ def _strays(
             )  # fmt: skip
             if (jump > piece + slack + 1e-9).any():
                 return True
-    corner = float(rough.corner_distances(dense).max())
-    if corner > limit + 1e-9:
-        return True
-    if not local:
-        return False
-    assert own_corner is not None
-    return corner > float(own_corner[a:b].max()) + slack + 1e-9
+        return worst > float(own_corner[a:b].max()) + slack + 1e-9
+
+    return [strays(m, b) for m, b in enumerate(ends)]
 
 
 #: How many vertices past a run of vertices beyond the limit `cut_beyond` tries to jump to.
@@ -507,10 +530,9 @@ def cut_beyond(
             m += 1
         own_corner = rough.motion_deviations(cfgs)[0] if math.isfinite(slack) else None
         profile = rough.origin_profile(cfgs) if math.isfinite(slack) else None
-        for j in range(m, min(len(cfgs), m + 1 + CUT_REACH)):
-            if not _strays(rough, cfgs, k - 1, j, limit, slack, own_corner, profile) and (
-                world.check_motion(cfgs[k - 1], cfgs[j]).valid
-            ):
+        reach = range(m, min(len(cfgs), m + 1 + CUT_REACH))
+        for j, strays in zip(reach, _strays(rough, cfgs, k - 1, reach, limit, slack, own_corner, profile)):
+            if not strays and world.check_motion(cfgs[k - 1], cfgs[j]).valid:
                 del cfgs[k:j], corner[k:j]
                 break
         else:
@@ -552,15 +574,18 @@ def shortcut(
     own_corner = rough.motion_deviations(cfgs)[0] if local and rough is not None else None
     profile = rough.origin_profile(cfgs) if local and rough is not None else None
 
-    def far(a: int, b: int) -> bool:
-        if rough is None:
-            return False
-        return _strays(rough, cfgs, a, b, limit, slack, own_corner, profile)
-
     while i < n - 1:
-        j = n - 1
-        while j > i + 1 and (far(i, j) or not world.check_motion(cfgs[i], cfgs[j]).valid):
-            j = i + (j - i) // 2
+        # the jumps tried from vertex i, the last first and halved on every failure, down to the next vertex
+        tries = [n - 1]
+        while tries[-1] > i + 1:
+            tries.append(i + (tries[-1] - i) // 2)
+        longer = tries[:-1]  # the last, to the next vertex, is a motion of the valid path
+        far = (
+            [False] * len(longer)
+            if rough is None
+            else _strays(rough, cfgs, i, longer, limit, slack, own_corner, profile)
+        )
+        j = next((b for b, f in zip(longer, far) if not f and world.check_motion(cfgs[i], cfgs[b]).valid), i + 1)
         out.append(cfgs[j])
         i = j
     return out

@@ -330,8 +330,16 @@ DRAW_GAIN = 0.1
 
 
 def valid_between(world: World, before: ConfigLike, q: ConfigLike, after: ConfigLike) -> bool:
-    """Whether ``q`` is valid and so are the motions to it from ``before`` and from it to ``after``."""
-    return world.is_valid(q) and world.check_motion(before, q).valid and world.check_motion(q, after).valid
+    """Whether ``q`` is valid and so are the motions to it from ``before`` and from it to ``after``.
+
+    The motion on to ``after`` is checked first: the draw moves vertices in
+    path order, so ``before`` was drawn towards the user already and
+    ``after`` not yet, and the motion on is the one that fails (56 of the 57
+    failed motions in the draws of the three r5 bench takes). The answer is
+    the same in either order; a failure found first costs the other
+    motion's checks no more.
+    """
+    return world.is_valid(q) and world.check_motion(q, after).valid and world.check_motion(before, q).valid
 
 
 @functools.lru_cache(maxsize=2)
@@ -392,9 +400,11 @@ def towards_user(
     the wall keeps from the user's position at its closest turns still moves
     part of the way); the first that is valid, gains at least `DRAW_GAIN`
     and leaves both motions to its neighbours valid is taken.
-    `DRAW_PASSES` passes (a moved vertex lets its neighbour move further),
-    until ``checks`` collision checks are spent: a count, so the outcome does
-    not depend on the machine's load.
+    `DRAW_PASSES` passes (a moved vertex lets its neighbour move further;
+    a vertex tried in vain is tried again only once it or a neighbour has
+    moved, as its moves would be answered the same), until ``checks``
+    collision checks are spent: a count, so the outcome does not depend on
+    the machine's load.
 
     Args:
         world: The world whose checks the moved path passes.
@@ -410,13 +420,17 @@ def towards_user(
     # the caps come from the path as connected: passes cannot ratchet a vertex's corner deviation up
     own_corner, _ = rough.motion_deviations(cfgs)
     end = world.collision_checks + checks
+    # a vertex tried in vain is tried again only once it or a neighbour has moved: its moves, their
+    # caps and both motions would be the same, and so would their checks' answers
+    retry = [True] * n
     for _ in range(DRAW_PASSES):
         origin = rough.origin_distances(np.asarray(cfgs))
         for i in range(1, n - 1):
-            if origin[i] <= DRAW_FROM:
+            if origin[i] <= DRAW_FROM or not retry[i]:
                 continue
             if world.collision_checks >= end:
                 return cfgs
+            retry[i] = False
             q = cfgs[i]
             cap = max(limit, float(own_corner[i - 1]), float(own_corner[i])) + 1e-9
             moves = _draw_moves(world.space, q, rough.nearest_origin(q))
@@ -432,6 +446,7 @@ def towards_user(
             for m in ok[rank < DRAW_TRIES]:
                 if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
                     cfgs[i] = moves[m]
+                    retry[i - 1] = retry[i] = retry[i + 1] = True
                     break
     return cfgs
 

@@ -536,3 +536,73 @@ def test_a_run_beyond_the_limit_is_not_cut_by_a_jump_through_the_wall(lhole8_m: 
     for slack in (math.inf, 1.0):
         out = cut_beyond(lhole8_m, path, rough, limit=10.0, slack=slack)
         assert [tuple(q) for q in out] == path
+
+
+@pytest.mark.parametrize(
+    ("before", "q", "after", "blocked"),
+    [
+        ((-25.0, 12.0, 0.0), (-20.0, 12.0, 0.0), (25.0, 12.0, 0.0), "on"),  # the motion on crosses wall_top
+        ((25.0, 12.0, 0.0), (-20.0, 12.0, 0.0), (-25.0, 12.0, 0.0), "from"),  # the motion to it does
+        ((-25.0, 12.0, 0.0), (-20.0, 12.0, 0.0), (-22.0, 14.0, 0.1), ""),
+    ],
+)
+def test_a_move_is_between_its_neighbours_where_the_model_finds_it_and_both_motions_clear(
+    lhole8_m: World, before: tuple[float, ...], q: tuple[float, ...], after: tuple[float, ...], blocked: str
+) -> None:
+    from planner.smoothing import valid_between
+
+    # the neighbours and the move are clear by the model, the blocked motion goes through the wall by it
+    assert max(penetration(x, 8.0) for x in (before, q, after)) < -1.0
+    assert (path_penetration([list(before), list(q)], 8.0, step=0.05) > 1.0) == (blocked == "from")
+    assert (path_penetration([list(q), list(after)], 8.0, step=0.05) > 1.0) == (blocked == "on")
+    c0 = lhole8_m.collision_checks
+    assert valid_between(lhole8_m, before, q, after) == (not blocked)
+    spent = lhole8_m.collision_checks - c0
+    # the motion on is checked first: where it is blocked, the motion from ``before`` costs nothing
+    if blocked == "on":
+        assert spent == 1 + lhole8_m.check_motion(q, after).checks
+
+
+def test_a_vertex_the_draw_cannot_move_is_tried_in_one_pass_only(
+    monkeypatch: pytest.MonkeyPatch, lhole5: World
+) -> None:
+    from planner.smoothing import _draw_moves, towards_user
+
+    # the path goes straight through the r5 hole, the user 12 above it, through wall_top: by the model, every
+    # move the draw has for each inner vertex (towards the user's line, turned) puts the arm in the wall
+    path = [(-3.0, 0.0, 0.0), (-1.5, 0.0, 0.0), (0.0, 0.0, 0.0), (1.5, 0.0, 0.0), (3.0, 0.0, 0.0)]
+    assert path_penetration([list(q) for q in path], 5.0, step=0.05) < 0
+    user = [(float(x), 12.0, 0.0) for x in np.linspace(-25.0, 25.0, 51)]
+    for q in path[1:-1]:
+        moves = _draw_moves("se2", np.asarray(q), np.array([q[0], 12.0]))
+        assert min(penetration(m, 5.0) for m in moves) > 0.1
+    rough = RoughPath(lhole5, user)
+    spent = []
+    for passes in (1, 2):
+        monkeypatch.setattr(smoothing, "DRAW_PASSES", passes)
+        c0 = lhole5.collision_checks
+        out = towards_user(lhole5, path, rough, limit=30.0, checks=20000)
+        spent.append(lhole5.collision_checks - c0)
+        assert [tuple(q) for q in out] == path
+    # nothing moved in the first pass, so the second asks nothing: each move would be answered the same
+    assert spent[0] > 3 * 4 and spent[1] == spent[0]
+
+
+def test_a_vertex_moved_in_the_first_pass_is_drawn_on_from_there_in_the_second(
+    monkeypatch: pytest.MonkeyPatch, lhole8_m: World
+) -> None:
+    from planner.smoothing import towards_user
+
+    # the path goes through the r8 hole, the user above it, through wall_top at y = 11: the last inner vertex,
+    # past the wall, is drawn up part of the way in the first pass, and on from there in the second
+    path = [
+        (-26.0, 11.0, 0.0), (-18.026, -3.746, -0.043), (11.212, -3.217, 0.136), (16.656, -1.319, 0.19), (26.0, 11.0, 0.0)
+    ]  # fmt: skip
+    assert path_penetration([list(q) for q in path], 8.0, step=0.05) < 0
+    rough = RoughPath(lhole8_m, [(float(x), 11.0, 0.0) for x in np.linspace(-26.0, 26.0, 53)])
+    drawn = {}
+    for passes in (1, 2):
+        monkeypatch.setattr(smoothing, "DRAW_PASSES", passes)
+        drawn[passes] = towards_user(lhole8_m, path, rough, limit=30.0, checks=20000)
+        assert path_penetration([list(q) for q in drawn[passes]], 8.0, step=0.05) < 0  # clear by the model
+    assert path[3][1] < drawn[1][3][1] < drawn[2][3][1] <= 11.0

@@ -676,4 +676,7 @@ class _Cutter:
         """Each part's best cut (`_split`), None where no plane cuts it."""
         if self.pool is None or len(batch) == 1:
             return [_split_keyed(self.probe, part, key, self.tol) for key, part in batch]
-        return list(self.pool.map(_split_in_worker, batch))
+        # the largest parts first, so that no worker starts a large one last while the others wait
+        order = sorted(range(len(batch)), key=lambda i: -len(batch[i][1].surface.poly))
+        futures = {i: self.pool.submit(_split_in_worker, batch[i]) for i in order}
+        return [futures[i].result() for i in range(len(batch))]

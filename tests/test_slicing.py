@@ -113,8 +113,9 @@ def test_a_torus_is_cut_into_arcs_that_cover_it_and_bulge_at_most_the_depth() ->
 
 def test_the_pieces_are_the_same_whether_one_process_cuts_or_two() -> None:
     """The rounds' cuts run in forked workers; each part's probes have their own stream, so nothing differs."""
-    one = slice_pieces(torus(), depth=0.3, workers=1)
-    two = slice_pieces(torus(), depth=0.3, workers=2)
+    ring = torus(strips=4, gap=0.01)  # cracked: a round's parts differ in size, and go to the workers out of order
+    one = slice_pieces(ring, depth=0.3, workers=1)
+    two = slice_pieces(ring, depth=0.3, workers=2)
     assert (one.cuts, one.depth, len(one.pieces)) == (two.cuts, two.depth, len(two.pieces))
     for a, b in zip(one.pieces, two.pieces):
         assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)

@@ -68,6 +68,9 @@ class BenchSpec:
         radii: Hole half-widths to sweep [scene units].
         runs: Runs per (radius, method), >= 1.
         timeout: Time cap of every planner and of the pipeline's connection budget [s].
+        max_checks: Cap in collision checks of every OMPL planner run alone (None: the time cap
+            only). A machine loaded by others then does the same search, only slower, so the
+            ratio of the methods describes the methods, not the load; the time cap still guards.
         seed: Base seed; run ``k`` (1-based) of every method uses ``seed + k``.
         planners: Extra OMPL planners run besides the two methods (``rrtconnect`` is basic_birrt).
         backend: Name of the backend of `BACKENDS` that runs the tasks.
@@ -86,6 +89,7 @@ class BenchSpec:
     backend: str = "local"
     workers: int = 1
     sweeps_radius: bool = True
+    max_checks: int | None = None
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -106,6 +110,7 @@ class BenchTask:
         run: Run number, 1-based.
         seed: Seed of OMPL's RNG, the retraction and the virtual user.
         timeout: Time cap [s].
+        max_checks: Cap in collision checks of an OMPL planner run alone (None: none).
     """
 
     scene: str
@@ -115,6 +120,7 @@ class BenchTask:
     run: int
     seed: int
     timeout: float
+    max_checks: int | None = None
 
 
 @dataclass(frozen=True)
@@ -137,7 +143,7 @@ class BenchRow:
             teleop loop's wall time (0 for plain planners).
         seed: Seed of the run.
         path_length: Length of the final path in OMPL's metric, NaN without a path.
-        capped: The run ended at the time cap.
+        capped: The run ended at the time cap, or at the cap in checks.
         error: Why the run could not plan at all (empty when it could).
         user_dev_mean: Mean distance of the final path from the user's rough
             path by the corner measure (the report's ``user_deviation``) [scene
@@ -194,12 +200,13 @@ def make_spec(
     planners: Sequence[str] = ("rrtconnect", "kpiece1", "bitstar", "prm"),
     backend: str = "local",
     workers: int = 1,
+    max_checks: int | None = None,
 ) -> BenchSpec:
     """A checked sweep; every bad input raises before anything runs.
 
     Raises:
         SceneError: unknown scene, a scene without a radius, or a radius it rejects.
-        ParameterError: runs < 1, timeout <= 0, workers < 1, unknown planner or backend.
+        ParameterError: runs < 1, timeout <= 0, workers < 1, max_checks < 1, unknown planner or backend.
     """
     if not radii:
         raise ParameterError("--radii needs at least one radius")
@@ -209,6 +216,8 @@ def make_spec(
         raise ParameterError(f"--baseline-timeout must be > 0 seconds, got {timeout}")
     if workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {workers}")
+    if max_checks is not None and max_checks < 1:
+        raise ParameterError(f"--baseline-checks must be >= 1, got {max_checks}")
     if backend not in BACKENDS:
         raise ParameterError(f"unknown backend {backend!r}; valid: {', '.join(BACKENDS)}")
     if backend == "ray":
@@ -241,6 +250,7 @@ def make_spec(
         backend=backend,
         workers=int(workers),
         sweeps_radius=sweeps,
+        max_checks=None if max_checks is None else int(max_checks),
     )
 
 
@@ -257,20 +267,26 @@ def make_tasks(spec: BenchSpec) -> list[BenchTask]:
         for run in range(1, spec.runs + 1):
             k = (run - 1) % len(methods)
             for method in methods[k:] + methods[:k]:
-                tasks.append(BenchTask(spec.scene, params, r, method, run, spec.seed + run, spec.timeout))
+                tasks.append(
+                    BenchTask(spec.scene, params, r, method, run, spec.seed + run, spec.timeout, spec.max_checks)
+                )
     return tasks
 
 
 # -- one task -------------------------------------------------------------------------
 
 
-def plan_first_solution(world: World, *, planner: str, timeout: float, seed: int | None) -> PlanReport:
+def plan_first_solution(
+    world: World, *, planner: str, timeout: float, seed: int | None, max_checks: int | None = None
+) -> PlanReport:
     """Like `plan_baseline`, but asymptotically optimal planners stop at their first exact solution.
 
     BIT*, RRT* and PRM* otherwise spend the whole time limit improving a path;
     the benchmark compares time to a verified path.
     """
-    report = plan_baseline(world, planner=planner, timeout=timeout, seed=seed, first_solution=True)
+    report = plan_baseline(
+        world, planner=planner, timeout=timeout, seed=seed, first_solution=True, max_checks=max_checks
+    )
     return replace(report, method=planner)
 
 
@@ -298,7 +314,11 @@ def _row(task: BenchTask, report: PlanReport, world: World, user_s: float = 0.0)
         user_s=user_s,
         seed=task.seed,
         path_length=_path_length(world, report.path),
-        capped=not report.success and t.connection >= 0.98 * task.timeout,
+        capped=not report.success
+        and (
+            t.connection >= 0.98 * task.timeout
+            or (task.max_checks is not None and report.collision_checks >= task.max_checks)
+        ),
         user_dev_mean=dev.get("mean", math.nan),
         user_dev_max=dev.get("max", math.nan),
         user_dev_origin_mean=dev.get("origin_mean", math.nan),
@@ -339,9 +359,13 @@ def run_task(task: BenchTask) -> BenchRow:
             return _run_interactive(task, scene)
         with World(scene) as world:
             if task.method == BASIC:
-                report = plan_baseline(world, planner="rrtconnect", timeout=task.timeout, seed=task.seed)
+                report = plan_baseline(
+                    world, planner="rrtconnect", timeout=task.timeout, seed=task.seed, max_checks=task.max_checks
+                )
             else:
-                report = plan_first_solution(world, planner=task.method, timeout=task.timeout, seed=task.seed)
+                report = plan_first_solution(
+                    world, planner=task.method, timeout=task.timeout, seed=task.seed, max_checks=task.max_checks
+                )
             return _row(task, report, world)
     except Exception as e:  # noqa: BLE001 - recorded in the row, the sweep goes on
         return failed_row(task, f"{type(e).__name__}: {e}")

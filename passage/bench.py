@@ -115,6 +115,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=60.0,
         help="time cap of every planner and of the pipeline [s] (default 60)",
     )
+    p.add_argument(
+        "--baseline-checks",
+        type=int,
+        metavar="N",
+        help="also stop every OMPL planner run alone after N collision checks, so a loaded machine runs the "
+        "same search, only slower (default: the time cap only)",
+    )
     p.add_argument("--seed", type=int, default=0, help="base seed; run k uses seed + k")
     p.add_argument("--out", default="runs/bench", help="output directory (default runs/bench)")
     p.add_argument(
@@ -146,6 +153,7 @@ def spec_from_args(args: argparse.Namespace) -> BenchSpec:
         planners=planners,
         backend=args.backend,
         workers=args.workers,
+        max_checks=getattr(args, "baseline_checks", None),
     )
 
 

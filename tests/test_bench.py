@@ -15,9 +15,10 @@ import ompl
 import pytest
 
 import bench.harness as bench_module
-from bench.harness import BASIC, CSV_COLUMNS, INTERACTIVE, BenchRow, make_spec, make_tasks, run_local
+from bench.harness import BASIC, CSV_COLUMNS, INTERACTIVE, BenchRow, make_spec, make_tasks, run_local, run_task
 from bench.ompl_log import log_name, log_planner_name, ompl_log
 from bench.results import load_results
+from bench.tables import table_md
 from sim import ParameterError, SceneError
 from tests.cli_in_process import passage_main
 
@@ -152,6 +153,7 @@ def test_tasks_alternate_methods_and_seed_each_run() -> None:
         (("--planners", "rrtconnect,nosuch"), "nosuch"),
         (("--backend", "cloud"), "backend"),
         (("--workers", "0"), "--workers"),
+        (("--baseline-checks", "0"), "--baseline-checks"),
         (("--scene", "nosuchscene"), "nosuchscene"),
     ],
 )
@@ -233,3 +235,19 @@ position = [100.0, 0.0, 0.0]
     )
     rate = measure_check_rate(str(tmp_path / "far.toml"), (), samples=50)
     assert rate.samples == 50 and rate.raw_near_per_s > 0 and rate.world_near_per_s > 0
+
+
+def test_a_cap_in_checks_stops_the_planner_alone_and_marks_its_row_capped() -> None:
+    """RRTConnect alone cannot pass the radius-5 hole in 3,000 checks: it stops there, long before its time cap.
+
+    With a cap in checks the search is the same on a loaded machine as on a
+    quiet one, so the printed ratio compares the methods, not the load.
+    """
+    spec = make_spec(radii=[5], runs=1, timeout=60.0, planners=["rrtconnect"], max_checks=3000)
+    task = next(t for t in make_tasks(spec) if t.method == "basic_birrt")
+    assert task.max_checks == 3000
+    row = run_task(task)
+    assert not row.success and row.capped
+    assert 3000 <= row.collision_checks < 3600  # stopped at the cap, give or take one tree extension
+    table = table_md(spec, [row])
+    assert "planners alone capped at 3,000 checks" in table

@@ -592,7 +592,7 @@ def slice_pieces(
     heap: list[tuple[float, int, _Part]] = [(-first.depth, 0, first)]
     done: list[_Part] = []
     counter, cuts = 1, 0
-    with _Cutter(probe, tri, (eps, quantum, gap), _workers(workers, len(tri))) as cutter:
+    with _Cutter(probe, (eps, quantum, gap), _workers(workers, len(tri))) as cutter:
         while heap and len(heap) + len(done) < max_pieces:
             batch: list[tuple[int, _Part]] = []
             room = min(ROUND, max_pieces - len(heap) - len(done))
@@ -639,9 +639,10 @@ def _split_keyed(probe: _Probe, part: _Part, key: int, tol: tuple[float, float, 
 _WORKER: tuple[_Probe, tuple[float, float, float]] | None = None
 
 
-def _start_worker(tri: Tris, depth: float, samples: int, tol: tuple[float, float, float]) -> None:
+def _start_worker(probe: _Probe, tol: tuple[float, float, float]) -> None:
+    """A forked worker's start: it keeps the caller's probe, inside test built, as the fork copied it."""
     global _WORKER
-    _WORKER = (_Probe(TriMesh(tri.reshape(-1, 3), np.arange(3 * len(tri)).reshape(-1, 3)), depth, samples), tol)
+    _WORKER = (probe, tol)
 
 
 def _split_in_worker(job: tuple[int, _Part]) -> list[_Part] | None:
@@ -653,16 +654,14 @@ def _split_in_worker(job: tuple[int, _Part]) -> list[_Part] | None:
 class _Cutter:
     """Cuts a round of parts, in this process or in ``workers`` forked ones: the same pieces either way."""
 
-    def __init__(self, probe: _Probe, tri: Tris, tol: tuple[float, float, float], workers: int) -> None:
+    def __init__(self, probe: _Probe, tol: tuple[float, float, float], workers: int) -> None:
         self.probe, self.tol = probe, tol
         self.pool: ProcessPoolExecutor | None = None
         if workers > 1 and "fork" in mp.get_all_start_methods():
-            # forked: the workers need no import of the caller's main module, and start in milliseconds
+            # forked: the workers need no import of the caller's main module, start in milliseconds, and
+            # share the probe (a fork copies it, nothing is pickled) instead of building its inside test again
             self.pool = ProcessPoolExecutor(
-                workers,
-                mp_context=mp.get_context("fork"),
-                initializer=_start_worker,
-                initargs=(tri, probe.depth, probe.samples, tol),
+                workers, mp_context=mp.get_context("fork"), initializer=_start_worker, initargs=(probe, tol)
             )
 
     def __enter__(self) -> _Cutter:

@@ -31,7 +31,7 @@ from planner.pipeline import InteractivePlanner  # noqa: E402
 from planner.rough_variants import sloppy_hand, wrong_side  # noqa: E402
 from planner.virtual_user import capture  # noqa: E402
 from sim import World, load_scene  # noqa: E402
-from sim.space import interpolate  # noqa: E402
+from sim.space import POSITION_DIM, interpolate  # noqa: E402
 
 
 def origin_distances(
@@ -39,7 +39,7 @@ def origin_distances(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The path's origin every ``step`` of travel: its distance [scene units] to the rough path's origin
     polyline, and the index of the closest segment of it."""
-    k = 2 if space == "se2" else 3
+    k = POSITION_DIM[space]
     pts = [path[0][:k]]
     for a, b in zip(path[:-1], path[1:]):
         n = max(1, int(np.ceil(np.linalg.norm(b[:k] - a[:k]) / step)))

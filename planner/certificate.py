@@ -66,7 +66,7 @@ from numpy.typing import NDArray
 from sim.bsp import open_edges
 from sim.mesh import PointParity
 from sim.mesh_repair import face_components
-from sim.space import ConfigLike, config_to_pose, displacement_bound, interpolate, quaternions_to_matrices
+from sim.space import POSITION_DIM, ConfigLike, config_to_pose, displacement_bound, interpolate, quaternions_to_matrices
 from sim.spec import BoxShape, SceneSpec, Shape
 
 #: The certificate's engine, as the report names it.
@@ -324,7 +324,7 @@ class CoalScene:
         With ``upward``: doubling from ``2 * tolerance`` to the part's diameter (an upper bound of the depth).
         """
 
-        k = 2 if self.space == "se2" else 3  # se2 prisms are tall: only in-plane moves can free them
+        k = POSITION_DIM[self.space]  # se2 prisms are tall: only in-plane moves can free them
         dirs = [n * s for n in normals if np.linalg.norm(n[:k]) > 1e-9 for s in (1.0, -1.0)]
         for i in range(k):
             for s in (1.0, -1.0):

@@ -16,7 +16,7 @@ from planner.ompl_setup import OmplContext
 from planner.retraction import RetractionParams, retract
 from planner.smoothing import valid_between
 from sim import ParameterError, World
-from sim.space import ConfigLike, interpolate
+from sim.space import POSITION_DIM, ConfigLike, interpolate
 
 Edge = tuple[tuple[float, ...], tuple[float, ...]]
 
@@ -131,7 +131,7 @@ def tube_centres(space: str, guide: np.ndarray, spacing: float) -> np.ndarray:
         guide: Configurations (N x dim), in order along the user's path.
         spacing: Largest gap between consecutive centres [scene units].
     """
-    k = 2 if space == "se2" else 3
+    k = POSITION_DIM[space]
     pts = np.asarray(guide, dtype=np.float64).reshape(len(guide), -1)[:, :k]
     out = [pts[:1]]
     for a, b in zip(pts[:-1], pts[1:]):
@@ -196,7 +196,7 @@ def _tup(q: ConfigLike) -> tuple[float, ...]:
 
 def _distance(space: str, radius: float, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
     """Displacement-bound distances between configurations broadcast along the last axis."""
-    k = 2 if space == "se2" else 3
+    k = POSITION_DIM[space]
     trans = np.linalg.norm(qa[..., :k] - qb[..., :k], axis=-1)
     if space == "se2":
         return trans + radius * np.abs((qa[..., 2] - qb[..., 2] + math.pi) % (2 * math.pi) - math.pi)
@@ -465,7 +465,7 @@ def _connect_rec(
         # the midpoint keeps its progress from qa to qb where it can: a free descent at a hole's entry
         # backs the part out or pushes it on, next to one of the two seeds, and the split splits
         # nothing; where no placement fits at that progress (a shut wall), it is retracted freely
-        k = 2 if world.space == "se2" else 3
+        k = POSITION_DIM[world.space]
         way = np.asarray(qb[:k]) - np.asarray(qa[:k])
         r = retract(world, mid, rparams, rng, stop=stop, hold=way) if float(np.linalg.norm(way)) > HOLD_MIN else None
         if r is None or not r.success:

@@ -34,7 +34,7 @@ from sim import ParameterError, World
 from sim.mesh import inradius_bound
 from sim.recording import Sample
 from sim.scenes import BUILTIN_SCENES, WALL_SPAN
-from sim.space import interpolate
+from sim.space import POSITION_DIM, interpolate
 from sim.spec import BoxShape, SceneSpec
 
 #: Contacts within this distance [scene units] of the nearest pair count as blocking.
@@ -94,7 +94,7 @@ PROBE_KEEP = 0.05
 
 def max_erosion(scene: SceneSpec) -> float:
     """Largest erosion [scene units] a probe gives the part: all but `PROBE_KEEP` of its thinnest inradius."""
-    k = 2 if scene.space == "se2" else 3
+    k = POSITION_DIM[scene.space]
     radii = [
         min(s.half_extents[:k]) if isinstance(s, BoxShape) else inradius_bound(np.asarray(s.vertices))
         for s in scene.part.shapes

@@ -37,7 +37,7 @@ from planner.smoothing import RoughPath, part_corners, smooth_within
 from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
 from sim.recording import Recording, Sample
-from sim.space import ConfigLike
+from sim.space import POSITION_DIM, ConfigLike
 
 
 @dataclass(frozen=True)
@@ -249,7 +249,7 @@ class InteractivePlanner:
         part turned on the spot), the samples of the neighbouring seeds are
         taken; None if they are that close too.
         """
-        k = 2 if self.world.space == "se2" else 3
+        k = POSITION_DIM[self.world.space]
         for lo, hi in ((i, i + 1), (max(0, i - 1), min(len(seeds) - 1, i + 2))):
             a = np.asarray(configs[seeds[lo].sample_index][:k], dtype=np.float64)
             chord = np.asarray(configs[seeds[hi].sample_index][:k], dtype=np.float64) - a

@@ -23,6 +23,7 @@ import numpy as np
 from planner.budget import Stop
 from sim import ParameterError, World
 from sim.space import (
+    POSITION_DIM,
     ConfigLike,
     Vec,
     axis_angle_quaternion,
@@ -204,7 +205,7 @@ def retract(
     held = None
     if hold is not None:
         held = np.asarray(hold, dtype=np.float64).reshape(-1)
-        if held.shape != (2 if space == "se2" else 3,) or not np.linalg.norm(held) > 0:
+        if held.shape != (POSITION_DIM[space],) or not np.linalg.norm(held) > 0:
             raise ParameterError(f"a held direction has the position's components, not all zero; got {hold!r}")
         held = held / np.linalg.norm(held)
     directions = _directions(rng, 3 if space == "se2" else 6, hold=held)

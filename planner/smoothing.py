@@ -26,6 +26,7 @@ from scipy.spatial.distance import cdist
 from planner.report import NO_DEVIATION
 from sim import PartSpec, World
 from sim.space import (
+    POSITION_DIM,
     ConfigLike,
     axis_angle_quaternion,
     config_dim,
@@ -125,7 +126,7 @@ class RoughPath:
         self.world = world
         self.step = step
         self._pts = part_corners(world)
-        self._k = 2 if world.space == "se2" else 3  # se2 placements all lie in z = 0
+        self._k = POSITION_DIM[world.space]  # se2 placements all lie in z = 0
         dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3 if world.space == "se2" else 7))
         self._n = len(dense)
         self._rot, self._pos = poses(world.space, dense)  # R x 3 x 3, R x 3

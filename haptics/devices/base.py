@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from sim.errors import DeviceError
-from sim.space import Vec
+from sim.space import POSITION_DIM, Vec
 
 #: Number of twist components per space: planar (vx, vy, wz) or spatial (vx, vy, vz, wx, wy, wz).
 TWIST_DIM: dict[str, int] = {"se2": 3, "se3": 6}
@@ -161,7 +161,7 @@ class InputDevice(ABC):
 
 def clamp_twist(twist: Vec, space: str, speeds: Speeds) -> Vec:
     """``twist`` scaled down uniformly so neither speed limit is exceeded."""
-    k = 2 if space == "se2" else 3
+    k = POSITION_DIM[space]
     lin = float(np.linalg.norm(twist[:k]))
     ang = float(np.linalg.norm(twist[k:]))
     scale = 1.0

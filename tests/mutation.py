@@ -35,6 +35,9 @@ WORK = ROOT / "build" / "mutation"
 #: What the tests need besides the mutated packages.
 COPY = ("planner", "sim", "passage", "haptics", "review", "bench", "scenes", "recordings", "tests")
 
+#: mutmut's own default: a mutant is stopped after 2 x this x (its tests' clean time + 1 s) of CPU time.
+TIMEOUT_MULTIPLIER = 15.0
+
 #: The fast tests of the obstacles kept as their own triangles (the world's inside test).
 _CONCAVE_WORLD = (
     "tests/test_world.py::test_a_concave_obstacle_keeps_its_notch_and_a_concave_part_is_measured_as_convex",
@@ -212,7 +215,7 @@ MODULES: dict[str, tuple[str, ...]] = {
 }
 
 
-def _config(module: str, tests: tuple[str, ...], timeout_multiplier: float = 15.0) -> str:
+def _config(module: str, tests: tuple[str, ...], timeout_multiplier: float = TIMEOUT_MULTIPLIER) -> str:
     """The ``[tool.mutmut]`` table for one module (see ``--timeout-multiplier``)."""
     quoted = ", ".join(f'"{t}"' for t in tests)
     return (
@@ -226,7 +229,7 @@ def _config(module: str, tests: tuple[str, ...], timeout_multiplier: float = 15.
     )
 
 
-def prepare(module: str, timeout_multiplier: float = 15.0) -> Path:
+def prepare(module: str, timeout_multiplier: float = TIMEOUT_MULTIPLIER) -> Path:
     """Copy the tree into the module's directory (keeping times, so unchanged files are not re-tested)."""
     work = WORK / module.replace("/", "_").removesuffix(".py")
     work.mkdir(parents=True, exist_ok=True)
@@ -265,7 +268,7 @@ def main() -> int:
     ap.add_argument(
         "--timeout-multiplier",
         type=float,
-        default=15.0,
+        default=TIMEOUT_MULTIPLIER,
         help="a mutant is stopped after 2 x this x (its tests' clean time + 1 s) of CPU time (mutmut's "
         "default 15); a changed value re-runs the mutants that timed out",
     )

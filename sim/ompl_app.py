@@ -19,11 +19,12 @@ OMPL.app's conventions, reproduced here:
 
 * its mesh loader (Assimp) turns a ``Z_UP`` COLLADA file to Y-up:
   ``(x, y, z) -> (x, z, -y)``; ``Y_UP`` files (COLLADA's default) stay as they are;
-* the robot is centred at the mean of its vertices as Assimp joins them
-  (``sceneCenter`` after ``JoinIdenticalVertices``: a corner counts once per
-  normal it has, as trimesh's loader joins them too; the mean of distinct
-  positions put Barriers' shipped solution 13 of 93 states in collision, this
-  one none), and the cfg
+* the robot is centred at the mean of every vertex Assimp imports
+  (``sceneCenter`` after ``JoinIdenticalVertices``): a corner once per normal
+  it has, the file's edge lines too, each instance of a geometry
+  (`sim.assimp_centre`; the mean of the triangle mesh's own vertices was
+  0.63 off on Barriers' robot, 5.4 on Twistycooler's, 0.11 on alpha's, and
+  put their shipped solutions in collision), and the cfg
   poses place that centred robot: position, then a rotation of ``theta``
   [rad] about ``axis``;
 * a problem without ``start.z`` is planar: an SE(2) scene with
@@ -52,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.assimp_centre import assimp_centre
 from sim.decompose import CACHE_VERSION, Decomposition, DecompositionSettings, decompose, default_cache_dir, save_npz
 from sim.errors import SceneError, finite_number
 from sim.footprint import footprint_prisms
@@ -243,7 +245,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 5
+MESH_CACHE_VERSION = 6
 
 
 def _mesh_key(
@@ -311,6 +313,21 @@ def _cached_mesh(file: Path) -> tuple[MeshPieces, np.ndarray] | None:
         return None
 
 
+def robot_centre(path: Path, mesh: TriMesh, field: str) -> np.ndarray:
+    """Where OMPL.app puts a robot's origin, in Passage's frame: the mean of Assimp's vertices (`sim.assimp_centre`).
+
+    A COLLADA file is read as Assimp reads it (its edge lines and every
+    instance count); another format by the mean of ``mesh``'s vertices.
+    """
+    if path.suffix.lower() != ".dae":
+        return np.asarray(mesh.vertices.mean(axis=0), dtype=np.float64)
+    try:
+        centre = assimp_centre(path)
+    except SceneError as e:
+        raise SceneError(f"{field}: {e}") from None
+    return to_y_up(centre[None, :], up_axis(path), field=field)[0]
+
+
 def load_mesh_pieces(
     path: Path,
     field: str,
@@ -323,8 +340,8 @@ def load_mesh_pieces(
 ) -> tuple[MeshPieces, np.ndarray]:
     """A problem's mesh file as `MeshPieces`, whole from the cache when its bytes were seen before.
 
-    With ``centred`` (the robot) the mesh is moved so the mean of its
-    vertices as loaded (position and normal joined) is the origin, as OMPL.app does; that mean is returned (zeros
+    With ``centred`` (the robot) the mesh is moved so that OMPL.app's
+    centre (`robot_centre`) is the origin; that centre is returned (zeros
     otherwise). A cached load reads one file: no COLLADA parse, no repair, no cut.
     """
     if not path.is_file():
@@ -343,8 +360,7 @@ def load_mesh_pieces(
     mesh = _load(path, field)
     centre = np.zeros(3)
     if centred:
-        # OMPL.app centres the robot at the mean of its vertices joined by position and normal
-        centre = mesh.vertices.mean(axis=0)
+        centre = robot_centre(path, mesh, field)
         mesh = TriMesh(mesh.vertices - centre, mesh.faces)
     pieces = mesh_pieces(mesh, settings, label=label, planar_half_height=planar_half_height, static=static)
     _store_mesh(file, pieces, centre)

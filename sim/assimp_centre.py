@@ -76,6 +76,8 @@ def _joined(rows: NDArray[np.float64], widths: list[int]) -> NDArray[np.float64]
 
     rows, first = np.unique(rows, axis=0, return_index=True)
     rows = rows[np.argsort(first)]  # in the order the corners come, as Assimp walks them
+    if len(widths) == 1:  # positions only (edge lines): nothing else to compare
+        return rows
     _, where = np.unique(rows[:, :3], axis=0, return_inverse=True)
     # one coordinate per position, far apart from any other, so that only corners at one position pair up
     keyed = np.column_stack([where.reshape(-1).astype(np.float64) * 1e3, rows[:, 3:]])
@@ -85,6 +87,8 @@ def _joined(rows: NDArray[np.float64], widths: list[int]) -> NDArray[np.float64]
         if len(pairs):
             gap = np.linalg.norm(rows[pairs[:, 0], lo:hi] - rows[pairs[:, 1], lo:hi], axis=1)
             pairs = pairs[gap <= JOIN_EPSILON]
+    if not len(pairs):
+        return rows
     n = len(rows)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, label = connected_components(graph, directed=False)

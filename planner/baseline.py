@@ -24,6 +24,7 @@ def plan_baseline(
     simplify_time: float = 1.0,
     first_solution: bool = False,
     max_checks: int | None = None,
+    simplify_checks: int | None = None,
 ) -> PlanReport:
     """Plan from the scene's start to its goal with one OMPL planner.
 
@@ -42,13 +43,18 @@ def plan_baseline(
         max_checks: Also stop after this many of the world's collision checks
             (None: the time limit only). A budget in checks gives the same
             search on a loaded machine as on a quiet one; the time limit then
-            only guards against a machine too slow for the budget.
+            only guards against a machine too slow for the budget
+            (``math.inf``: no time limit, the search a function of its checks).
+        simplify_checks: Also stop the simplifier after this many checks
+            (None: ``simplify_time`` only; with ``simplify_time`` infinite the
+            simplified path does not depend on the machine's load either).
     """
     planner_class(planner)
     if not timeout > 0:
         raise ParameterError(f"timeout must be > 0 seconds, got {timeout}")
-    if max_checks is not None and max_checks < 1:
-        raise ParameterError(f"max_checks must be at least 1, got {max_checks}")
+    for name, count in (("max_checks", max_checks), ("simplify_checks", simplify_checks)):
+        if count is not None and count < 1:
+            raise ParameterError(f"{name} must be at least 1, got {count}")
     seed_ompl(seed)
     scene = world.scene
     checks0 = world.collision_checks
@@ -80,7 +86,7 @@ def plan_baseline(
         if exact:
             ts = time.perf_counter()
             raw = ctx.path_configs(ss.getSolutionPath())
-            path = simplify_path(ctx, raw, max_time=simplify_time)
+            path = simplify_path(ctx, raw, max_time=simplify_time, max_checks=simplify_checks)
             check = verify_path(world, path)
             verified, min_d = check.valid, check.min_distance
             t_smooth = time.perf_counter() - ts

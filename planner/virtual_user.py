@@ -8,8 +8,9 @@ part shrunk: every convex piece eroded by a margin, the smallest of
 then moves along that path, at full size, with a person's hand: uneven speed, slow drifting jitter, and
 capture that is denser in contact (60 Hz) than in free space (10 Hz). In the
 real scene the path sinks into the obstacles, so the pipeline does real work.
-Deterministic for a given seed (up to the planners' time limits), whatever ran
-before it in the process: a capture restarts OMPL's seed generator at its seed.
+Deterministic for a given seed, whatever ran before it in the process and
+however loaded the machine: a capture restarts OMPL's seed generator at its
+seed, and every search is counted in collision checks, not in time.
 
 Why erosion and not a scale: scaling a part about its origin moves its far
 ends by ``(1 - s)`` times its length, so a long part played back at full size
@@ -235,21 +236,27 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
 
 
 #: The search rate a budget in seconds stands for [collision checks / s], about what a mesh scene's
-#: loosened world makes on a quiet machine: each of the user's searches ends after its share of
-#: seconds in checks at this rate (the same search on a loaded machine as on a quiet one), or
-#: after ``WALL_SLACK`` times that share in wall time.
+#: loosened world makes on a quiet machine. Each of the user's searches ends after its share of seconds
+#: in checks at this rate, and its path's simplification after `SIMPLIFY_S` so counted: no wall-clock
+#: limit stops either, so the same seed finds the same way on a loaded machine as on a quiet one, later.
+#: (A wall-clock guard, four times the share, stopped them before: at a load of 5-10 it tripped before
+#: the count, and the way depended on the load.) No guard is needed against a hang: a search ends at its
+#: count, and a guard could not stop a PyBullet query that never returned. A user waits for the checks:
+#: their count times what one costs in the scene.
 CHECKS_PER_S = 15000
-WALL_SLACK = 4.0
+#: The simplifier's share of a search [s], in checks at `CHECKS_PER_S` (its rounds are bounded besides).
+SIMPLIFY_S = 0.5
 
 
 def _search(world: World, seconds: float, seed: int | None) -> PlanReport:
-    """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`)."""
+    """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`) only."""
     return plan_baseline(
         world,
-        timeout=WALL_SLACK * seconds,
+        timeout=math.inf,
         max_checks=max(1, int(CHECKS_PER_S * seconds)),
         seed=seed,
-        simplify_time=0.5,
+        simplify_time=math.inf,
+        simplify_checks=int(CHECKS_PER_S * SIMPLIFY_S),
     )
 
 

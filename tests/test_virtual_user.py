@@ -175,6 +175,37 @@ def test_a_capture_moves_like_a_hand_from_the_start_to_the_goal_and_measures_the
     assert vu.header.max_penetration == pytest.approx(max(depths) + 1e-6, abs=1e-6)
 
 
+class _SlowWorld(World):
+    """A world whose every PyBullet query really takes a millisecond longer: a machine ten times slower."""
+
+    queries = 0
+
+    def _distance_at(
+        self, pos: tuple[float, float, float], orn: tuple[float, float, float, float], cap: float
+    ) -> float:
+        type(self).queries += 1
+        time.sleep(1e-3)
+        return super()._distance_at(pos, orn, cap)
+
+
+def test_a_slow_machine_gives_the_same_take_for_the_seed_as_a_quick_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every search is counted in checks: a machine ten times slower finds the same way, later.
+
+    With the old wall-clock guard (four times each search's share) the slow
+    machine's first searches stopped short, and the user found no way.
+    """
+    import planner.virtual_user as vu_mod
+
+    scene = load_scene("lhole", {"radius": 8.0})
+    params = VirtualUserParams(plan_timeout=0.1, probe_timeout=0.1)  # 1,500 checks, then 750 at each widening
+    quick = capture(scene, seed=1, params=params)
+    monkeypatch.setattr(vu_mod, "World", _SlowWorld)
+    slow = capture(scene, seed=1, params=params)
+    assert _SlowWorld.queries > 1000  # the slow worlds did the searching and the measuring
+    assert slow.samples == quick.samples and slow.loosened == quick.loosened
+    assert slow.samples[0].q == scene.start and slow.samples[-1].q == scene.goal
+
+
 def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:
     scene = load_scene("lhole", {"radius": 2.2})  # loosened once to 3.2: too tight to find in a millisecond
     params = VirtualUserParams(plan_timeout=1e-3, probe_timeout=1e-3, escalations=0)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import time
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -58,7 +59,8 @@ class VirtualUserParams:
         contact_rate: Capture rate near obstacles [Hz].
         contact_margin: "Near" means a signed distance below this [scene units].
         plan_timeout: Time the user may take to find its way, over all loosenings [s], counted
-            in collision checks at `CHECKS_PER_S` (so a loaded machine gives the same way, later).
+            in collision checks at `CHECKS_PER_S` (so a loaded machine gives the same way, later):
+            every search of the capture (slices and corridor too) spends from these checks.
         probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s], counted so too.
         escalations: Built-in hole scenes: when stuck, widen again this many times (by half the
             margin more each time).
@@ -242,22 +244,55 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
 #: (A wall-clock guard, four times the share, stopped them before: at a load of 5-10 it tripped before
 #: the count, and the way depended on the load.) No guard is needed against a hang: a search ends at its
 #: count, and a guard could not stop a PyBullet query that never returned. A user waits for the checks:
-#: their count times what one costs in the scene.
+#: at most ``plan_timeout`` times this many over a capture (450,000 by default, `_Purse`), times what
+#: one costs in the scene.
 CHECKS_PER_S = 15000
 #: The simplifier's share of a search [s], in checks at `CHECKS_PER_S` (its rounds are bounded besides).
 SIMPLIFY_S = 0.5
 
 
+@dataclass
+class _Purse:
+    """The collision checks a capture has left for its searches (each search spends from it).
+
+    Attributes:
+        left: Checks left (a search may overrun it by its simplification and verification).
+    """
+
+    left: int
+
+
+class _OutOfChecksError(Exception):
+    """The capture's purse is spent: no search is left to try."""
+
+
+#: The purse of the capture in progress (None outside `capture`: a search has its own budget only).
+_PURSE: ContextVar[_Purse | None] = ContextVar("virtual_user_purse", default=None)
+
+
 def _search(world: World, seconds: float, seed: int | None) -> PlanReport:
-    """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`) only."""
-    return plan_baseline(
+    """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`) only.
+
+    Within `capture`, never more than the capture's purse holds; an empty purse raises `_OutOfChecksError`.
+    """
+    budget = max(1, int(CHECKS_PER_S * seconds))
+    purse = _PURSE.get()
+    if purse is not None:
+        if purse.left <= 0:
+            raise _OutOfChecksError
+        budget = min(budget, purse.left)
+    checks0 = world.collision_checks
+    report = plan_baseline(
         world,
         timeout=math.inf,
-        max_checks=max(1, int(CHECKS_PER_S * seconds)),
+        max_checks=budget,
         seed=seed,
         simplify_time=math.inf,
         simplify_checks=int(CHECKS_PER_S * SIMPLIFY_S),
     )
+    if purse is not None:
+        purse.left -= world.collision_checks - checks0
+    return report
 
 
 def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
@@ -342,11 +377,18 @@ def capture(
     # like a person who relaxes more when stuck: loosen until a way is found
     route: list[np.ndarray] | None = None
     loose = scene
-    for level, budget in _attempts(scene, params):
-        loose = loosen(scene, params, level)
-        route = _find_way(loose, budget, seed)
-        if route is not None:
-            break
+    # all its searches together spend at most plan_timeout in checks (the slices and the corridor too)
+    purse = _PURSE.set(_Purse(int(CHECKS_PER_S * params.plan_timeout)))
+    try:
+        for level, budget in _attempts(scene, params):
+            loose = loosen(scene, params, level)
+            route = _find_way(loose, budget, seed)
+            if route is not None:
+                break
+    except _OutOfChecksError:
+        route = None
+    finally:
+        _PURSE.reset(purse)
     user_s = time.perf_counter() - t0
     if route is None:
         raise NoRoughPathError(

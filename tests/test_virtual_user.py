@@ -206,6 +206,38 @@ def test_a_slow_machine_gives_the_same_take_for_the_seed_as_a_quick_one(monkeypa
     assert slow.samples[0].q == scene.start and slow.samples[-1].q == scene.goal
 
 
+class _CountingWorld(World):
+    """A world that adds up, over every instance, the collision checks it made."""
+
+    total = 0
+
+    def close(self) -> None:
+        if self.connected:
+            type(self).total += self.collision_checks
+        super().close()
+
+
+def test_all_the_searches_of_a_hopeless_capture_spend_at_most_the_plan_timeout_in_checks(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Every search of the capture spends from one purse of plan_timeout in checks.
+
+    At each of three widenings the user tries the flat slice, five other
+    slices of 0.75 s (11,250 checks) each and six dimensions: some 170,000
+    checks without the purse, 1,500 with it.
+    """
+    import planner.virtual_user as vu_mod
+
+    monkeypatch.setattr(vu_mod, "World", _CountingWorld)
+    scene = load_scene("lhole3d", {"radius": 2.2})
+    params = VirtualUserParams(plan_timeout=0.1, probe_timeout=0.1)
+    with pytest.raises(NoRoughPathError, match="even loosened within 0.1 s"):
+        capture(scene, seed=1, params=params)
+    cap = vu_mod.CHECKS_PER_S * params.plan_timeout
+    # the last search may overrun its share by a motion check and its ends' checks, not by a search
+    assert cap <= _CountingWorld.total <= 2 * cap
+
+
 def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:
     scene = load_scene("lhole", {"radius": 2.2})  # loosened once to 3.2: too tight to find in a millisecond
     params = VirtualUserParams(plan_timeout=1e-3, probe_timeout=1e-3, escalations=0)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from haptics.colors import mix
+from sim.mesh import face_cross
 
 #: Corner indices of a box's six faces, in `BoxShape.corners` order (index = 4 * (x > 0) + 2 * (y > 0) + (z > 0)).
 BOX_FACES = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
@@ -110,7 +111,7 @@ def mesh_faces(view: Axonometric, vertices: np.ndarray, faces: np.ndarray, color
     near ones cover the far ones, as a solid's front covers its back.
     """
     tri = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)[np.asarray(faces, dtype=np.int64).reshape(-1, 3)]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n = face_cross(tri)
     norm = np.linalg.norm(n, axis=1)
     keep = norm > 1e-12
     tri, n = tri[keep], n[keep] / norm[keep, None]

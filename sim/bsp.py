@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from sim.mesh import RAYS, ParityVote, TriMesh, convex_hull
+from sim.mesh import RAYS, ParityVote, TriMesh, convex_hull, face_cross
 
 Points = NDArray[np.float64]
 
@@ -173,14 +173,15 @@ def bsp_cells(mesh: TriMesh, *, max_cells: int = 4000, seed: int = 0) -> tuple[l
     lo, hi = lo - pad, hi + pad
     eps = 1e-9 * max(size, 1e-9) * 100.0
     tri = v[np.asarray(mesh.faces, dtype=np.int64)]
-    keep = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) > 1e-12 * max(size, 1e-9) ** 2
+    area2 = np.linalg.norm(face_cross(tri), axis=1)
+    keep = area2 > 1e-12 * max(size, 1e-9) ** 2
     walls = _gap_walls(mesh, 2.0 * size)
     box = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     min_vol = 1e-12 * float(np.prod(hi - lo))
     rng = np.random.default_rng(seed)
     leaves: list[Points] = []
     volumes: list[float] = []
-    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) / 2.0
+    area = area2 / 2.0
     polys0 = list(tri[keep]) + walls
     areas0 = np.concatenate([area[keep], np.zeros(len(walls))])  # walls are tried after real faces
     stack: list[tuple[Points, list[Points], NDArray[np.float64]]] = [(box, polys0, areas0)]
@@ -247,7 +248,7 @@ def _gap_walls(mesh: TriMesh, size: float) -> list[Points]:
     walls = []
     for a, b, face in open_edges(mesh.faces):
         t = v[mesh.faces[face]]
-        n = np.cross(t[1] - t[0], t[2] - t[0])
+        n = face_cross(t)
         norm = float(np.linalg.norm(n))
         if norm <= 0.0 or np.linalg.norm(v[b] - v[a]) <= 0.0:
             continue
@@ -317,7 +318,7 @@ def distinct_planes(mesh: TriMesh) -> int:
     """How many distinct planes the faces lie in (either orientation, to about 1e-6 of the mesh's size)."""
     v = mesh.vertices
     t = v[mesh.faces]
-    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    n = face_cross(t)
     norm = np.linalg.norm(n, axis=1)
     ok = norm > 0
     n = n[ok] / norm[ok, None]

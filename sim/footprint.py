@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.mesh import TriMesh, convex_hull
+from sim.mesh import TriMesh, convex_hull, face_cross
 
 
 def footprint_prisms(mesh: TriMesh, low: float, high: float) -> list[TriMesh] | None:
@@ -26,7 +26,7 @@ def footprint_prisms(mesh: TriMesh, low: float, high: float) -> list[TriMesh] | 
 
     v = mesh.vertices
     tri = v[mesh.faces]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    cross = face_cross(tri)
     area = np.linalg.norm(cross, axis=1) / 2.0
     nz = np.abs(cross[:, 2]) / np.maximum(2.0 * area, 1e-300)
     cap = nz > 0.5

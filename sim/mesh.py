@@ -41,6 +41,15 @@ class TriMesh:
         return mesh_volume(self.vertices, self.faces)
 
 
+def face_cross(tri: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each triangle's ``(b - a) x (c - a)``: normal to it by its winding, twice its area long.
+
+    Args:
+        tri: Triangles' corners ``a, b, c``, shape ``(..., 3, 3)`` (one triangle: ``(3, 3)``).
+    """
+    return np.cross(tri[..., 1, :] - tri[..., 0, :], tri[..., 2, :] - tri[..., 0, :])
+
+
 def mesh_volume(vertices: Vertices, faces: Faces) -> float:
     """Volume [scene units^3] enclosed by a closed, outward-oriented triangle mesh."""
     v = np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
@@ -91,7 +100,7 @@ def convex_hull(mesh: TriMesh) -> TriMesh:
     faces = np.asarray(hull.simplices, dtype=np.int64).copy()
     v = mesh.vertices
     centre = v[hull.vertices].mean(axis=0)
-    normals = np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+    normals = face_cross(v[faces])
     flip = np.einsum("ij,ij->i", normals, v[faces[:, 0]] - centre) < 0
     faces[flip] = faces[flip][:, ::-1]
     used = np.unique(faces)
@@ -148,7 +157,7 @@ def _on_nearest_plane(tri: NDArray[np.float64], eq: NDArray[np.float64], tol: fl
     """
     from scipy.spatial import cKDTree
 
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n = face_cross(tri)
     norm = np.linalg.norm(n, axis=1)
     ok = norm > 0.0
     n = np.where(ok[:, None], n / np.where(ok, norm, 1.0)[:, None], 0.0)
@@ -501,6 +510,6 @@ def convex_inside(piece: TriMesh, points: NDArray[np.float64]) -> NDArray[np.boo
     """Whether each point is inside the convex, outward-oriented piece."""
     v = piece.vertices
     f = piece.faces
-    n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = face_cross(v[f])
     off = np.einsum("ij,ij->i", n, v[f[:, 0]])
     return np.all(points @ n.T <= off[None, :] + 1e-9 * np.linalg.norm(n, axis=1)[None, :], axis=1)

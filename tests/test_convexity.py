@@ -19,7 +19,7 @@ import pytest
 import sim.decompose
 from sim.decompose import DecompositionSettings, decompose
 from sim.errors import SceneError
-from sim.mesh import TriMesh, is_convex
+from sim.mesh import TriMesh, face_cross, is_convex
 from tests.test_bsp import covered, l_prism
 from tests.test_slicing import washer
 
@@ -99,6 +99,19 @@ def schonhardt(twist_deg: float) -> TriMesh:
         j = (i + 1) % 3
         faces += [(i, j, 3 + j), (i, 3 + j, 3 + i)]  # the diagonal i -> top j
     return TriMesh(np.vstack([bottom, top]), np.array(faces, dtype=np.int64))
+
+
+def test_a_faces_cross_product_is_its_normal_by_its_winding_twice_its_area_long() -> None:
+    # a right triangle with legs 3 and 4 in the plane z = 2: area 6, normal +z counter-clockwise seen from above
+    tri = np.array([[1.0, 1.0, 2.0], [4.0, 1.0, 2.0], [1.0, 5.0, 2.0]])
+    assert np.allclose(face_cross(tri), (0.0, 0.0, 12.0))
+    assert np.allclose(face_cross(tri[[0, 2, 1]]), (0.0, 0.0, -12.0))  # the other winding
+    # many at once, whatever leading shape: turned about x by a quarter turn, the normal turns with it
+    turned = tri[:, [0, 2, 1]] * np.array([1.0, -1.0, 1.0])  # (x, y, z) -> (x, -z, y)
+    many = np.stack([tri, turned, tri[[1, 2, 0]]])
+    assert face_cross(many).shape == (3, 3)
+    assert np.allclose(face_cross(many), [(0.0, 0.0, 12.0), (0.0, -12.0, 0.0), (0.0, 0.0, 12.0)])
+    assert face_cross(many.reshape(1, 3, 3, 3)).shape == (1, 3, 3)
 
 
 def test_a_cube_is_convex_whatever_its_faces_winding_size_or_place() -> None:

@@ -22,17 +22,7 @@ from planner.failure import DeficitParams, analyze_failure
 from planner.ompl_setup import OmplContext, reseed_ompl
 from planner.report import NO_DEVIATION, Failure, PlanReport, Times, certificate_failure, certified
 from planner.retraction import Retraction, RetractionParams, retract
-from planner.seeds import (
-    CLOSE_FACTOR,
-    CLOSE_SLACK,
-    EXTRA_TRIES,
-    FAR_FACTOR,
-    FAR_SLACK,
-    Seed,
-    SeedParams,
-    make_seeds,
-    seeds_from,
-)
+from planner.seeds import EXTRA_TRIES, Seed, SeedParams, close_reach, far_reach, make_seeds, seeds_from
 from planner.smoothing import RoughPath, part_corners, smooth_within
 from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
@@ -219,12 +209,12 @@ class InteractivePlanner:
         faces; moving the second by the first one's correction keeps the pair
         on one side, where a short motion joins them. The descent ends at
         ``stop`` (the segment's budget). A seed so moved farther from its
-        sample than a seed may be (`planner.seeds.FAR_FACTOR` x its depth +
-        `planner.seeds.FAR_SLACK`) is refused, as `planner.seeds.seeds_from`
-        refuses it: else each re-retracted seed hands its correction on to
-        the next, and a chain of them drags the seeds out of the hole the
-        user was in (in an lhole3d_mesh take, to 6.6-9.5 from their samples
-        where the limit was 4.9-5.8, until a pair straddled the hole's entry).
+        sample than a seed may be (`planner.seeds.far_reach` of its depth) is
+        refused, as `planner.seeds.seeds_from` refuses it: else each
+        re-retracted seed hands its correction on to the next, and a chain of
+        them drags the seeds out of the hole the user was in (in an
+        lhole3d_mesh take, to 6.6-9.5 from their samples where the limit was
+        4.9-5.8, until a pair straddled the hole's entry).
         """
         if b.kind != "contact":
             return None
@@ -238,7 +228,7 @@ class InteractivePlanner:
         self.extra_retractions += 1
         if not r.success or world.distance_bound(a.q, r.q) >= world.distance_bound(a.q, b.q):
             return None
-        if world.distance_bound(q_b, r.q) > FAR_FACTOR * b.original_penetration + FAR_SLACK:
+        if world.distance_bound(q_b, r.q) > far_reach(b.original_penetration):
             return None
         return replace(b, q=r.q, valid=True, retraction=r)
 
@@ -270,9 +260,8 @@ class InteractivePlanner:
         ``reseed_spacing`` of part travel. Each descent starts from the last
         seed's turn and offset moved on by the user's progress since its
         sample, so the seeds turn together; where that lands farther from the
-        sample than `planner.seeds.CLOSE_FACTOR` x its depth +
-        `planner.seeds.CLOSE_SLACK`, fresh descents are tried too and the
-        nearest seed is kept, as in the first seeding. The descents end at
+        sample than `planner.seeds.close_reach` of its depth, fresh descents
+        are tried too and the nearest seed is kept, as in the first seeding. The descents end at
         ``stop`` (the segment's budget); a sample that cannot be retracted so
         is left out. No far bound: the seeds are where the user was along
         the way, only turned and moved across it.
@@ -306,7 +295,7 @@ class InteractivePlanner:
                 self.extra_retractions += 1
                 if r.success and (best is None or world.distance_bound(q, r.q) < world.distance_bound(q, best.q)):
                     best = r
-                if best is not None and world.distance_bound(q, best.q) <= CLOSE_FACTOR * pen + CLOSE_SLACK:
+                if best is not None and world.distance_bound(q, best.q) <= close_reach(pen):
                     break
             if best is None:
                 continue

@@ -21,6 +21,19 @@ CLOSE_SLACK = 0.5
 EXTRA_TRIES = 2
 
 
+def far_reach(penetration: float) -> float:
+    """How far [scene units of part travel] a seed may lie from its sample, ``penetration`` deep, and still guide."""
+    return FAR_FACTOR * penetration + FAR_SLACK
+
+
+def close_reach(penetration: float) -> float:
+    """How far [scene units of part travel] a retraction may move a sample ``penetration`` deep.
+
+    Farther, and fresh descents are tried (`EXTRA_TRIES`) for a nearer seed.
+    """
+    return CLOSE_FACTOR * penetration + CLOSE_SLACK
+
+
 @dataclass(frozen=True)
 class SeedParams:
     """How samples become seeds.
@@ -170,7 +183,7 @@ def seeds_from(
         hint = None if delta is None else world.normalize(q + delta)
         r = retract(world, q, retraction_params, rng, hint=hint, stop=stop)
         # (a descent that ran out of iterations would only run out again: no retries for it)
-        if r.success and world.distance_bound(q, r.q) > CLOSE_FACTOR * pen + CLOSE_SLACK:
+        if r.success and world.distance_bound(q, r.q) > close_reach(pen):
             # it went far: a couple of fresh descents, keep the one that moved the part least
             # (the paper's aim is the nearest configuration on the contact surface)
             for _ in range(EXTRA_TRIES):
@@ -180,7 +193,7 @@ def seeds_from(
         retractions.append((i, r))
         # a seed thrown far from the user's path guides nothing: it would only
         # pull the connection out of the passage the user found
-        near = world.distance_bound(q, r.q) <= FAR_FACTOR * pen + FAR_SLACK
+        near = world.distance_bound(q, r.q) <= far_reach(pen)
         if r.success and not near:
             out.append(Seed(q=r.q, sample_index=i, kind="contact", valid=False, original_penetration=pen, retraction=r))
             continue

@@ -154,22 +154,28 @@ def _rows(out: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+#: bench's time cap is also the interactive plan's: one far beyond it, and RRTConnect alone held to a count of
+#: checks, so that neither method's outcome depends on the machine's load.
+BENCH_CAPS = ("--baseline-timeout", "120", "--baseline-checks", "20000")
+
+
 def test_bench_at_the_narrow_radius_gets_the_interactive_method_through(tmp_path: Path) -> None:
     out = tmp_path / "bench"
-    proc = passage("bench", "--radii", "5", "--runs", "1", "--baseline-timeout", "3", "--planners", "rrtconnect",
+    proc = passage("bench", "--radii", "5", "--runs", "1", *BENCH_CAPS, "--planners", "rrtconnect",
                    "--seed", "1", "--out", str(out))  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     rows = {r["method"]: r for r in _rows(out)}
     assert rows["interactive"]["success"] in ("1", "True", "true")
     assert float(rows["interactive"]["user_s"]) > 0.0  # the capture went through the teleop loop, and was timed
-    assert float(rows["basic_birrt"]["total_s"]) >= 3.0 or rows["basic_birrt"]["success"] in ("1", "True", "true")
+    basic = rows["basic_birrt"]
+    assert int(basic["collision_checks"]) >= 20000 or basic["success"] in ("1", "True", "true")
     table = (out / "table.md").read_text()
-    assert "| Hole radius | 5 |" in table
+    assert "| Hole radius | 5 |" in table and "planners alone capped at 20,000 checks" in table
 
 
 def test_bench_on_an_ompl_app_problem_runs_both_methods(tmp_path: Path) -> None:
     out = tmp_path / "bench"
-    proc = passage("bench", "--scene", str(ZSLOT), "--runs", "1", "--baseline-timeout", "5", "--planners",
+    proc = passage("bench", "--scene", str(ZSLOT), "--runs", "1", *BENCH_CAPS, "--planners",
                    "rrtconnect", "--seed", "1", "--out", str(out))  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     rows = _rows(out)

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.errors import SceneError
+from sim.mesh import face_cross
 
 #: Two corners at the same position are one vertex when each of their other attributes
 #: (normal, texture coordinates) is within this distance of the other's. Assimp compares them in
@@ -53,7 +54,7 @@ def _corner_rows(prim: Any, per_face: int) -> NDArray[np.float64]:
     if normal is not None and normal_index is not None and len(normal):
         cols.append(np.asarray(normal, dtype=np.float64)[np.asarray(normal_index, dtype=np.int64).reshape(vi.shape)])
     elif per_face == 3:  # Assimp's GenNormals: the face's own normal on each corner
-        n = np.cross(pos[:, 1] - pos[:, 0], pos[:, 2] - pos[:, 0])
+        n = face_cross(pos)
         n /= np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
         cols.append(np.repeat(n[:, None, :], 3, axis=1))
     for coords, index in zip(getattr(prim, "texcoordset", ()) or (), getattr(prim, "texcoord_indexset", ()) or ()):

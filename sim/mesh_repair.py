@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.mesh import Faces, ParityVote, TriMesh, Vertices, mesh_volume, point_triangle_distance
+from sim.mesh import Faces, ParityVote, TriMesh, Vertices, face_cross, mesh_volume, point_triangle_distance
 
 
 @dataclass(frozen=True)
@@ -135,7 +135,7 @@ def _outward(verts: Vertices, faces: Faces, islands: NDArray[np.int64], diag: fl
     rays from up to five of its largest faces, nudged off axis to miss edges.
     """
     tri = verts[faces]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    cross = face_cross(tri)
     area = np.linalg.norm(cross, axis=1)
     normal = cross / np.maximum(area, 1e-300)[:, None]
     centre = tri.mean(axis=1)
@@ -182,7 +182,7 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
     verts, faces = _merge_vertices(TriMesh(v, np.asarray(mesh.faces, dtype=np.int64)), tol)
     merged = len(v) - len(verts)
     tri = verts[faces]
-    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    area2 = np.linalg.norm(face_cross(tri), axis=1)
     good = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     good &= area2 > (tol * diag)
     degenerate = int(np.sum(~good))
@@ -223,7 +223,7 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
 
 
 def _area(tri: NDArray[np.float64]) -> float:
-    return float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum() / 2.0)
+    return float(np.linalg.norm(face_cross(tri), axis=1).sum() / 2.0)
 
 
 def _lines(

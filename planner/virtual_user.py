@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from contextvars import ContextVar
 from dataclasses import dataclass, replace
 
@@ -394,6 +395,30 @@ def capture(
         raise NoRoughPathError(
             f"the virtual user found no way through {scene.name} even loosened within {params.plan_timeout:g} s"
         )
+    header, samples = follow_route(scene, route, rng=rng, params=params, device=device)
+    return VirtualUserPath(header=header, samples=samples, user_s=user_s, loosened=loose)
+
+
+def follow_route(
+    scene: SceneSpec,
+    route: Sequence[np.ndarray],
+    *,
+    rng: np.random.Generator,
+    params: VirtualUserParams,
+    device: str = "virtual_user",
+) -> tuple[RecordingHeader, tuple[Sample, ...]]:
+    """A person's hand along ``route`` at full size: uneven speed, slow drifting jitter, denser capture in contact.
+
+    Args:
+        scene: The scene (full size): each sample's penetration is measured in it.
+        route: The configurations to pass through, start first, goal last (at least two).
+        rng: The hand's random stream (its drift and speed).
+        params: The hand's speed, jitter and capture rates.
+        device: The recording header's device name.
+
+    Returns:
+        The recording header (its max penetration the deepest sample's) and the samples.
+    """
     samples: list[Sample] = []
     with World(scene) as world:
         k = len(scene.bounds_low)
@@ -444,4 +469,4 @@ def capture(
     header = RecordingHeader(
         scene=scene.describe(), space=scene.space, device=device, max_penetration=round(max_pen + 1e-6, 6)
     )
-    return VirtualUserPath(header=header, samples=tuple(samples), user_s=user_s, loosened=loose)
+    return header, tuple(samples)

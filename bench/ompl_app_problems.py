@@ -37,21 +37,11 @@ import_pybullet_quietly()
 
 from planner.certificate import certify  # noqa: E402
 from sim import ObstacleSpec, PartSpec, PassageError, SceneSpec, World, load_scene  # noqa: E402
-from sim.space import interpolate, normalize_config  # noqa: E402
+from sim.ompl_app import read_states, shipped_solution  # noqa: E402
+from sim.space import interpolate  # noqa: E402
 
 #: A PyBullet compound holds at most this many children.
 MAX_CHILDREN = 16
-
-
-def read_path(path: Path, space: str) -> list[tuple[float, ...]]:
-    """OMPL.app's solution file: one state a line (SE(2) ``x y theta``, SE(3) ``x y z qx qy qz qw``)."""
-    dim = 3 if space == "se2" else 7
-    states = []
-    for line in path.read_text().splitlines():
-        nums = [float(t) for t in line.split()]
-        if len(nums) >= dim:
-            states.append(tuple(float(v) for v in normalize_config(space, nums[:dim])))
-    return states
 
 
 def dense(space: str, states: list[tuple[float, ...]], per_segment: int) -> list[tuple[float, ...]]:
@@ -107,9 +97,9 @@ def measure(cfg: Path, per_segment: int) -> dict[str, object]:
         row[f"{who}_excess"] = g["excess"]
         row[f"{who}_missed"] = g["missed"]
         row[f"{who}_methods"] = g["methods"]
-    solution = cfg.with_suffix(".path")
-    if solution.is_file():
-        states = read_path(solution, scene.space)
+    solution = shipped_solution(scene)
+    if solution is not None:
+        states = read_states(solution, scene.space)
         n, deepest = collisions(scene, states)
         row["states"] = f"{n}/{len(states)}"
         both = dense(scene.space, states, per_segment)

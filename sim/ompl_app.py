@@ -61,7 +61,7 @@ from sim.mesh import TriMesh, load_mesh
 from sim.mesh_repair import Repair, repair_components
 from sim.scene_file import check_endpoints
 from sim.scenes import FILE_LOADERS
-from sim.space import SpaceName, axis_angle_quaternion
+from sim.space import SpaceName, axis_angle_quaternion, normalize_config
 from sim.spec import MeshShape, ObstacleSpec, PartSpec, SceneSpec, Shape
 
 #: Keys of [problem] that are read.
@@ -515,6 +515,41 @@ def load_ompl_app(
     )
     check_endpoints(scene)
     return scene
+
+
+def shipped_solution(scene: SceneSpec) -> Path | None:
+    """OMPL.app's known solution of ``scene`` (``X.path`` beside its ``X.cfg``), or None when there is none."""
+    source = Path(scene.source)
+    if source.suffix.lower() != ".cfg":
+        return None
+    solution = source.with_suffix(".path")
+    return solution if solution.is_file() else None
+
+
+def read_states(path: Path, space: str) -> list[tuple[float, ...]]:
+    """States in OMPL.app's solution format: one a line, SE(2) ``x y theta``, SE(3) ``x y z qx qy qz qw``.
+
+    Lines with fewer numbers (blank ones, a trailing newline) are skipped; extra numbers are ignored.
+
+    Raises:
+        SceneError: the file cannot be read, or a line holds something other than numbers.
+    """
+    dim = 3 if space == "se2" else 7
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"cannot read states {str(path)!r}: {e}") from None
+    states = []
+    for n, line in enumerate(text.splitlines(), 1):
+        try:
+            nums = [float(t) for t in line.split()]
+        except ValueError:
+            raise SceneError(
+                f"{str(path)!r} line {n}: expected {dim} numbers a line, got {line.strip()[:60]!r}"
+            ) from None
+        if len(nums) >= dim:
+            states.append(tuple(float(v) for v in normalize_config(space, nums[:dim])))
+    return states
 
 
 FILE_LOADERS[".cfg"] = load_ompl_app

@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from haptics.devices.scripted import ScriptedDevice
 from haptics.proxy import ProxyParams
 from haptics.session import SessionResult, run_session
+from planner.guided_user import SEARCH_LABEL, Guide, GuidedUserParams, guided_capture
 from planner.virtual_user import VirtualUserParams, VirtualUserPath, capture
 from sim import SceneSpec, World
 from sim.recording import Recording, load_recording, write_recording
@@ -45,6 +46,8 @@ class Take:
             planners, in the loosened scene; `VirtualUserPath.user_s`).
         loop_s: Wall-clock time of the headless teleop loop [s].
         path: The take's file, or None when it was written to a temporary folder.
+        user: Which user made the take: `planner.guided_user.SEARCH_LABEL` (the knowledge-free
+            user, who searched a loosened scene) or the `Guide.label` of the route a guided user followed.
     """
 
     recording: Recording
@@ -55,6 +58,7 @@ class Take:
     plan_s: float
     loop_s: float
     path: Path | None
+    user: str = SEARCH_LABEL
 
     @property
     def user_s(self) -> float:
@@ -86,6 +90,8 @@ def virtual_take(
     user_params: VirtualUserParams | None = None,
     proxy_params: ProxyParams | None = None,
     max_seconds: float | None = MAX_TAKE_S,
+    guide: Guide | None = None,
+    guided_params: GuidedUserParams | None = None,
 ) -> Take:
     """The virtual user finds its way through ``scene`` and drives the teleop loop headless along it.
 
@@ -98,6 +104,10 @@ def virtual_take(
         user_params: How the virtual user loosens the scene and moves.
         proxy_params: Physics settings of the teleop proxy.
         max_seconds: Stop the loop after this much simulated time [s] (None: only when the script ends).
+        guide: The route a guided user follows (`planner.guided_user`); None: the
+            knowledge-free user finds its own way.
+        guided_params: How the guided user's hand strays (with ``guide`` only; its hand
+            is ``user_params`` when given).
 
     Returns:
         The take, with its timings and the loop's statistics.
@@ -105,7 +115,13 @@ def virtual_take(
     Raises:
         PassageError: the virtual user found no way, even loosened.
     """
-    script = capture(scene, seed=seed, params=user_params)
+    if guide is None:
+        script = capture(scene, seed=seed, params=user_params)
+    else:
+        gp = guided_params or GuidedUserParams()
+        if user_params is not None:
+            gp = replace(gp, hand=user_params)
+        script = guided_capture(scene, guide, seed=seed, params=gp)
     max_pen = take_max_penetration(scene, script.header.max_penetration)
     with tempfile.TemporaryDirectory(prefix="passage-take-") as tmp:
         folder = Path(out_dir) if out_dir is not None else Path(tmp)
@@ -113,7 +129,8 @@ def virtual_take(
         write_recording(folder / "script.jsonl", script.header, script.samples, overwrite=True)
         rough = folder / "rough.jsonl"
         rough.unlink(missing_ok=True)  # the previous take in this folder
-        device = ScriptedDevice(scene.space, [s.q for s in script.samples])
+        name = script.header.device if guide is None else f"guided_user:{guide.path}"
+        device = ScriptedDevice(scene.space, [s.q for s in script.samples], name=name)
         t1 = time.perf_counter()
         with World(scene) as world:
             session = run_session(
@@ -137,4 +154,5 @@ def virtual_take(
         plan_s=script.user_s,
         loop_s=loop_s,
         path=rough if out_dir is not None else None,
+        user=SEARCH_LABEL if guide is None else guide.label,
     )

@@ -57,19 +57,26 @@ def _turn(world: World, q: np.ndarray, angle: float, axis: np.ndarray) -> np.nda
 
 
 def sloppy_hand(
-    world: World, samples: Sequence[Sample], seed: int, *, amplitude: float = 2.0, turn: float = 0.25
+    world: World,
+    samples: Sequence[Sample],
+    seed: int,
+    *,
+    amplitude: float = 2.0,
+    turn: float = 0.25,
+    ramp: float = 0.1,
 ) -> list[Sample]:
     """``samples`` with a slow wander of up to ``amplitude`` [scene units] and ``turn`` [rad].
 
     Two to four slow sine waves per coordinate over the take, random phases,
-    tapered over the first and last tenth so the start and goal stay put.
+    tapered over the first and last ``ramp`` of the samples (a tenth by default)
+    so the start and goal stay put.
     """
     rng = np.random.default_rng(seed)
     q = np.array([s.q for s in samples], dtype=np.float64)
     n = len(q)
     k = len(world.scene.bounds_low)
     u = np.linspace(0.0, 1.0, n)
-    w = _taper(n, n // 10)
+    w = _taper(n, int(ramp * n))
     out = q.copy()
     for c in range(k + 1):
         waves = sum(

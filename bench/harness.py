@@ -9,7 +9,8 @@ and one OMPL benchmark log per radius).
 
 Methods: ``basic_birrt`` (RRTConnect from start to goal, the paper's basic
 BiRRT), ``interactive`` (the main job, as ``passage demo`` runs it: a
-virtual user's take through the headless teleop loop,
+virtual user's take, the knowledge-free user's or a guided one's
+(`BenchSpec.guide`), through the headless teleop loop,
 `passage.virtual_take.virtual_take`, then the pipeline; its time excludes the
 take, as the paper's T_all does, and ``user_s`` is the take's: the virtual
 user's planning plus the loop's wall time) and any other
@@ -30,6 +31,7 @@ from typing import Any
 
 from bench.rates import replay_rate
 from planner.baseline import plan_baseline
+from planner.guided_user import check_user, load_guide, user_label
 from planner.ompl_setup import PLANNERS, planner_class, quiet_ompl
 from planner.report import PlanReport
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene
@@ -52,6 +54,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "user_dev_max",
     "user_dev_origin_mean",
     "user_dev_origin_max",
+    "user",
 )
 
 BASIC = "basic_birrt"
@@ -77,6 +80,9 @@ class BenchSpec:
         workers: Worker processes running at once, >= 1.
         sweeps_radius: The scene takes a ``radius``; False for a scene file or OMPL.app
             problem without one, which runs as it is (``radii`` is then ``(0.0,)``, a placeholder).
+        guide: The route file a guided virtual user follows for the interactive takes
+            (`planner.guided_user`); None: the knowledge-free user searches its own way.
+        guide_shipped: ``guide`` is the scene's shipped solution (OMPL.app's ``X.path``).
     """
 
     scene: str
@@ -90,6 +96,13 @@ class BenchSpec:
     workers: int = 1
     sweeps_radius: bool = True
     max_checks: int | None = None
+    guide: str | None = None
+    guide_shipped: bool = False
+
+    @property
+    def user(self) -> str:
+        """Which user makes the interactive takes (`planner.guided_user.user_label`)."""
+        return user_label(self.guide, shipped=self.guide_shipped)
 
     @property
     def methods(self) -> tuple[str, ...]:
@@ -111,6 +124,8 @@ class BenchTask:
         seed: Seed of OMPL's RNG, the retraction and the virtual user.
         timeout: Time cap [s].
         max_checks: Cap in collision checks of an OMPL planner run alone (None: none).
+        guide: The guided user's route file for an interactive take (None: the knowledge-free user).
+        guide_shipped: ``guide`` is the scene's shipped solution.
     """
 
     scene: str
@@ -121,6 +136,13 @@ class BenchTask:
     seed: int
     timeout: float
     max_checks: int | None = None
+    guide: str | None = None
+    guide_shipped: bool = False
+
+    @property
+    def user(self) -> str:
+        """Which user makes this task's take: a label for interactive tasks, empty for plain planners."""
+        return user_label(self.guide, shipped=self.guide_shipped) if self.method == INTERACTIVE else ""
 
 
 @dataclass(frozen=True)
@@ -152,6 +174,8 @@ class BenchRow:
         user_dev_origin_mean: Mean distance of the part's origin from the
             rough path's origins [scene units]; NaN likewise.
         user_dev_origin_max: Its largest value [scene units].
+        user: Which virtual user made the interactive take: ``knowledge-free search`` or
+            ``guided by FILE (...)`` (`planner.guided_user.user_label`); empty for plain planners.
         raw_same_per_s: Bare PyBullet queries per second (``resetBasePositionAndOrientation`` +
             ``getClosestPoints`` per obstacle, with the same distance caps) replaying this run's own
             queries in its process right after it (at most `REPLAY_QUERIES` of them, evenly
@@ -179,6 +203,7 @@ class BenchRow:
     user_dev_max: float = math.nan
     user_dev_origin_mean: float = math.nan
     user_dev_origin_max: float = math.nan
+    user: str = ""
 
     def csv_row(self) -> dict[str, Any]:
         """The ``results.csv`` fields of this row."""
@@ -201,12 +226,22 @@ def make_spec(
     backend: str = "local",
     workers: int = 1,
     max_checks: int | None = None,
+    user: str | None = None,
+    guide: str | None = None,
 ) -> BenchSpec:
     """A checked sweep; every bad input raises before anything runs.
 
+    Args:
+        user: Who makes the interactive takes: ``search`` (the knowledge-free virtual
+            user) or ``guided`` (it follows ``guide``, or the scene's shipped solution);
+            None: ``guided`` with a ``guide``, else ``search``.
+        guide: A route file for the guided user (one state a line); it implies ``guided``.
+
     Raises:
-        SceneError: unknown scene, a scene without a radius, or a radius it rejects.
-        ParameterError: runs < 1, timeout <= 0, workers < 1, max_checks < 1, unknown planner or backend.
+        SceneError: unknown scene, a scene without a radius, or a radius it rejects; an unreadable route.
+        ParameterError: runs < 1, timeout <= 0, workers < 1, max_checks < 1, unknown planner or backend,
+            an unknown user, a route for the knowledge-free user, or a guided user without a route
+            (`planner.guided_user.NoGuideError`).
     """
     if not radii:
         raise ParameterError("--radii needs at least one radius")
@@ -233,7 +268,9 @@ def make_spec(
         raise ParameterError(f"--planners needs at least one planner; valid: {', '.join(PLANNERS)}")
     params = dict(scene_params or {})
     params.pop("radius", None)
-    sweeps = "radius" in load_scene(scene, params).params  # else a fixed problem (a file without a radius)
+    first = load_scene(scene, params)
+    sweeps = "radius" in first.params  # else a fixed problem (a file without a radius)
+    route = check_user(first, user, guide)
     rs: list[float] = []
     for r in radii if sweeps else ():
         load_scene(scene, {**params, "radius": float(r)})  # the scene validates its radius
@@ -251,6 +288,8 @@ def make_spec(
         workers=int(workers),
         sweeps_radius=sweeps,
         max_checks=None if max_checks is None else int(max_checks),
+        guide=None if route is None else str(route.path),
+        guide_shipped=route is not None and route.shipped,
     )
 
 
@@ -268,7 +307,18 @@ def make_tasks(spec: BenchSpec) -> list[BenchTask]:
             k = (run - 1) % len(methods)
             for method in methods[k:] + methods[:k]:
                 tasks.append(
-                    BenchTask(spec.scene, params, r, method, run, spec.seed + run, spec.timeout, spec.max_checks)
+                    BenchTask(
+                        spec.scene,
+                        params,
+                        r,
+                        method,
+                        run,
+                        spec.seed + run,
+                        spec.timeout,
+                        spec.max_checks,
+                        spec.guide,
+                        spec.guide_shipped,
+                    )
                 )
     return tasks
 
@@ -323,6 +373,7 @@ def _row(task: BenchTask, report: PlanReport, world: World, user_s: float = 0.0)
         user_dev_max=dev.get("max", math.nan),
         user_dev_origin_mean=dev.get("origin_mean", math.nan),
         user_dev_origin_max=dev.get("origin_max", math.nan),
+        user=task.user,
     )
 
 
@@ -332,7 +383,8 @@ def _run_interactive(task: BenchTask, scene: SceneSpec) -> BenchRow:
     from planner.pipeline import InteractivePlanner, PipelineParams
 
     try:
-        take = virtual_take(scene, seed=task.seed)
+        guide = None if task.guide is None else load_guide(scene, None if task.guide_shipped else task.guide)
+        take = virtual_take(scene, seed=task.seed, guide=guide)
     except PassageError as e:  # the virtual user found no way: a failed run, not a crash
         return failed_row(task, str(e))
     rough = take.recording
@@ -375,7 +427,21 @@ def run_task(task: BenchTask) -> BenchRow:
 
 def failed_row(task: BenchTask, error: str, user_s: float = 0.0) -> BenchRow:
     return BenchRow(
-        task.radius, task.method, task.run, False, 0.0, 0.0, 0.0, 0.0, 0, 0, 0, user_s, task.seed, error=error
+        task.radius,
+        task.method,
+        task.run,
+        False,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0,
+        0,
+        0,
+        user_s,
+        task.seed,
+        error=error,
+        user=task.user,
     )
 
 

@@ -76,6 +76,20 @@ def faithfulness_md(rows: Sequence[BenchRow], radii: Sequence[float]) -> list[st
     return lines
 
 
+def user_line(spec: BenchSpec) -> str:
+    """``table.md``'s line on who made M-interactive's takes."""
+    if spec.guide is None:
+        return (
+            f"M-interactive's takes: {spec.user}. The virtual user knows nothing of the way; it searched "
+            "its own through a loosened copy of the scene."
+        )
+    return (
+        f"M-interactive's takes: {spec.user}. This virtual user **knows the way**: it follows that route "
+        "with a sloppy hand, where the planners alone know nothing. That is the paper's premise (a person "
+        "who knows roughly how to get through), not a like-for-like search."
+    )
+
+
 def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check_rate: CheckRate | None = None) -> str:
     """``table.md``: Table 2 (mean T per radius), success rates, the ratio, medians, Table 1, query rates."""
     stats = summarize(spec, rows)
@@ -88,6 +102,8 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check
         f"Scene `{spec.scene}`, {spec.runs} run(s) per cell, time cap {spec.timeout:g} s, "
         + (f"planners alone capped at {spec.max_checks:,} checks, " if spec.max_checks is not None else "")
         + f"seeds {spec.seed + 1}..{spec.seed + spec.runs}, backend {spec.backend}, {spec.workers} worker(s).",
+        "",
+        user_line(spec),
         "",
         "### Table 2: mean T (s) per hole radius",
         "",

@@ -22,6 +22,7 @@ from bench.harness import BACKENDS, BenchRow, BenchSpec, make_spec, make_tasks  
 from bench.rates import measure_check_rate_in_process  # noqa: E402
 from bench.results import write_outputs  # noqa: E402
 from bench.tables import label  # noqa: E402
+from planner.guided_user import USERS  # noqa: E402
 from planner.ompl_setup import PLANNERS  # noqa: E402
 from sim import ParameterError, parse_params  # noqa: E402
 
@@ -87,6 +88,24 @@ def _radius(text: str) -> float:
         raise argparse.ArgumentTypeError(f"a radius is a number, got {text!r}") from None
 
 
+def add_user_args(p: argparse.ArgumentParser) -> None:
+    """``--user`` and ``--guide``: which virtual user makes the take (``passage bench`` and ``passage demo``)."""
+    p.add_argument(
+        "--user",
+        choices=USERS,
+        default=None,
+        help="the virtual user who makes the take: search (knows nothing, searches a loosened scene; the "
+        "default) or guided (knows the way: follows --guide, or the scene's shipped solution X.path, "
+        "with a sloppy hand)",
+    )
+    p.add_argument(
+        "--guide",
+        metavar="FILE",
+        default=None,
+        help="the route the guided user follows (one state a line, as OMPL.app's X.path); implies --user guided",
+    )
+
+
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:  # type: ignore[type-arg]
     """Add ``bench`` to the ``passage`` subcommands."""
     help_ = "benchmark the pipeline against plain BiRRT and OMPL's planners over hole radii (the paper's tables)"
@@ -122,6 +141,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="also stop every OMPL planner run alone after N collision checks, so a loaded machine runs the "
         "same search, only slower (default: the time cap only)",
     )
+    add_user_args(p)
     p.add_argument("--seed", type=int, default=0, help="base seed; run k uses seed + k")
     p.add_argument("--out", default="runs/bench", help="output directory (default runs/bench)")
     p.add_argument(
@@ -154,6 +174,8 @@ def spec_from_args(args: argparse.Namespace) -> BenchSpec:
         backend=args.backend,
         workers=args.workers,
         max_checks=getattr(args, "baseline_checks", None),
+        user=getattr(args, "user", None),
+        guide=getattr(args, "guide", None),
     )
 
 

@@ -114,17 +114,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """``passage demo``: the virtual user drives the teleop loop headless, the pipeline plans, outputs go to --out."""
     from passage.run import Outputs, run_pipeline
     from passage.virtual_take import virtual_take
+    from planner.guided_user import check_user
     from planner.report import Failure, Times
     from planner.virtual_user import NoRoughPathError
 
     scene = _scene_from_args(args)
     params = _pipeline_params(args)
+    guide = check_user(scene, args.user, args.guide)
     out = Path(args.out)
     outputs = Outputs(report=out / "report.json", rrd=out / "run.rrd", picture=out / "path.png")
     outputs.check_writable()
-    print(f"virtual user: finding a rough path through {scene.name} {scene.params} (relaxed collisions) ...")
+    if guide is None:
+        print(f"virtual user: finding a rough path through {scene.name} {scene.params} (relaxed collisions) ...")
+    else:
+        print(f"virtual user {guide.label}: it knows the way, and follows it with a sloppy hand ...")
     try:
-        take = virtual_take(scene, seed=args.seed, out_dir=out)
+        take = virtual_take(scene, seed=args.seed, out_dir=out, guide=guide)
     except NoRoughPathError as e:  # a planning failure: a report, exit 1, as when the pipeline finds no path
         report = PlanReport(
             success=False,
@@ -146,7 +151,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     session, recording = take.session, take.recording
     in_contact = sum(s.penetration > 0 for s in recording.samples)
     print(
-        f"virtual user found its way in {take.plan_s:.2f} s and drove the teleop loop headless in {take.loop_s:.2f} s "
+        f"virtual user ({take.user}) found its way in {take.plan_s:.2f} s and drove the teleop loop headless "
+        f"in {take.loop_s:.2f} s "
         f"({take.skipped} of {len(take.script.samples)} targets given up)"
     )
     if take.script.header.max_penetration > take.max_penetration:
@@ -217,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_scene_args(p)
     p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
+    bench_cmd.add_user_args(p)
     p.add_argument("--seed", type=int, default=1, help="seed of the virtual user and the pipeline (default 1)")
     p.add_argument("--time-budget", type=float, default=30.0, help="time limit of the whole plan [s] (default 30)")
     p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")

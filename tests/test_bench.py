@@ -75,6 +75,8 @@ def test_results_csv_has_exactly_the_contract_columns_and_one_row_per_task(tiny_
     basic = next(r for r in rows if r["method"] == BASIC)
     assert float(inter["user_s"]) > 0 and int(inter["num_retractions"]) >= 0
     assert float(basic["user_s"]) == 0 and float(basic["retraction_s"]) == 0
+    # who made the take: the knowledge-free user by default; nobody for the planner alone
+    assert (inter["user"], basic["user"]) == ("knowledge-free search", "")
     # T_all excludes the capture but contains its own stages
     parts = sum(float(inter[k]) for k in ("retraction_s", "connection_s", "smoothing_s"))
     assert parts <= float(inter["total_s"]) + 1e-6
@@ -84,7 +86,8 @@ def test_table_md_has_table_2_success_ratio_and_table_1(tiny_sweep: Path) -> Non
     text = (tiny_sweep / "table.md").read_text()
     for needle in ("Table 2", "| Hole radius | 8 |", "Basic BiRRT: T(s)", "M-interactive: T(s)", "Success rate",
                    "basic / interactive", "Table 1", "T_all(s)", "Num_R", "Collision queries",
-                   "bare PyBullet, the same queries", "M-interactive / bare"):  # fmt: skip
+                   "bare PyBullet, the same queries", "M-interactive / bare",
+                   "M-interactive's takes: knowledge-free search"):  # fmt: skip
         assert needle in text, needle
 
 
@@ -155,6 +158,8 @@ def test_tasks_alternate_methods_and_seed_each_run() -> None:
         (("--workers", "0"), "--workers"),
         (("--baseline-checks", "0"), "--baseline-checks"),
         (("--scene", "nosuchscene"), "nosuchscene"),
+        (("--user", "guided"), "ships no solution"),
+        (("--guide", "nosuch.path"), "nosuch.path"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path: Path, args: tuple[str, ...], needle: str) -> None:

@@ -19,10 +19,10 @@ The route is not the take. The user follows it as a person's hand does:
   only roughly: its error scales with the part it holds, not with the
   passage's clearance, which it cannot see; so in a tight passage it leans on
   the walls (the teleop proxy stops it at the penetration budget), where the
-  route itself, with clearance, never touches them. Measured on OMPL.app's
-  routes: a wander of the penetration budget (0.96 on alpha-1.5, whose part's
-  radius is 197) never touched alpha's walls in three seeds, while 2.5 % of the
-  radius (about 5) leans on them in every seed.
+  route itself, with clearance, never touches them. Measured on alpha-1.5
+  (budget 0.96, the part's radius 197): one to three budgets never touched
+  its walls with seed 1's hand; five budgets (about 2.4 % of the radius)
+  touched them in each of seeds 1-3.
 - then the knowledge-free user's own hand on top (`follow_route`): the small
   fast jitter, the uneven speed, capture denser in contact.
 

@@ -150,8 +150,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
         return EXIT_NO_PATH
     session, recording = take.session, take.recording
     in_contact = sum(s.penetration > 0 for s in recording.samples)
+    way = "found its way" if guide is None else "laid out the route it knows"
     print(
-        f"virtual user ({take.user}) found its way in {take.plan_s:.2f} s and drove the teleop loop headless "
+        f"virtual user ({take.user}) {way} in {take.plan_s:.2f} s and drove the teleop loop headless "
         f"in {take.loop_s:.2f} s "
         f"({take.skipped} of {len(take.script.samples)} targets given up)"
     )

@@ -144,6 +144,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             path_min_distance=float("inf"),
             failure=Failure(-1, (scene.start, scene.goal), {}, (), str(e)),
             seed=args.seed,
+            rough_path_device="virtual_user" if guide is None else f"guided_user:{guide.path}",
         )
         write_report(out / "report.json", report)
         print(f"no path: {e}; wrote {out / 'report.json'}")

@@ -438,7 +438,7 @@ def plan_take(job: PlanJob, progress: Callable[[Progress], None] = _ignore) -> P
         planner = InteractivePlanner(world, job.params, logger=log, seed=job.seed)
         result = planner.plan(samples, max_penetration=rec.header.max_penetration, start=job.prefix.seed)
         log.report("verification", "the spliced path, densely re-checked")
-        report = spliced_report(world, job.prefix, result, samples)
+        report = replace(spliced_report(world, job.prefix, result, samples), rough_path_device=rec.header.device)
         inner.log_result(report)
         log.report("done", "path found and verified" if report.success else "no path")
         nxt = extend_prefix(job.prefix, result, samples) if not report.success else None

@@ -9,7 +9,7 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from planner.pipeline import InteractivePlanner, PipelineParams, PipelineResult
@@ -84,6 +84,7 @@ def run_pipeline(
             log.log_text(w, "WARN")
         planner = InteractivePlanner(world, params, logger=log, seed=seed)
         result = planner.plan(recording.samples, max_penetration=recording.header.max_penetration)
+    result = replace(result, report=replace(result.report, rough_path_device=recording.header.device))
     if outputs.picture is not None:
         from review.picture import save_picture
 

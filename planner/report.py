@@ -119,6 +119,9 @@ class PlanReport:
         failure: Why it failed, or None.
         method: "basic_birrt", "interactive", or an OMPL planner name.
         seed: The seed of the run, if any.
+        rough_path_device: What drove the rough path the plan followed: its
+            recording's device ("gamepad", "virtual_user", "guided_user:FILE",
+            ...); None for a plan without one (a planner alone).
         certificate: The path re-checked by the second engine on the original
             geometry (`planner.certificate`), or None when there is no path.
             A success needs a valid certificate.
@@ -142,6 +145,7 @@ class PlanReport:
     method: str = "interactive"
     seed: int | None = None
     certificate: Certificate | None = None
+    rough_path_device: str | None = None
 
     def __post_init__(self) -> None:
         if self.success and not certified(self.certificate):

@@ -90,6 +90,7 @@ def test_demo_plans_from_the_start_to_the_goal_and_both_engines_accept_it(
     rough = [json.loads(line) for line in (out / "rough.jsonl").read_text().splitlines()[1:]]
     assert len(rough) > 20
     header = json.loads((out / "rough.jsonl").read_text().splitlines()[0])
+    assert report["rough_path_device"] == header["device"] == "virtual_user"  # the knowledge-free user's take
     assert max(s["penetration"] for s in rough) <= header["max_penetration"] + 1e-6
     columns = rrd_columns(out / "run.rrd")
     pen = scalars(columns, "/user/penetration")

@@ -72,6 +72,7 @@ def test_a_guided_demo_strays_off_the_route_into_the_walls_and_plans_a_certified
     report = json.loads((out / "report.json").read_text())
     path = [tuple(q) for q in report["path"]]
     assert report["success"] and report["path_verified"] and report["certificate"]["valid"]
+    assert report["rough_path_device"] == f"guided_user:{tmp_path / 'zslot.path'}"  # who made the take
     assert np.allclose(path[0], scene.start, atol=1e-6) and np.allclose(path[-1], scene.goal, atol=1e-6)
     # the path re-checked here: densely by PyBullet on the pieces, and by coal on the original triangles
     with World(scene) as world:

@@ -18,10 +18,10 @@ own positions:
   triangle meshes of 2,008 vertices, 5,076 vertices walked).
 
 Measured against Assimp 5.2 itself (the Debian library through pyassimp,
-not a dependency) on OMPL.app's robots, this module's centre agrees to
-1e-6; the mean of the loaded triangle mesh's vertices was 0.11 off on
-alpha's robot, which put nine states of alpha-1.2's shipped solution up
-to 0.21 deep in the puzzle's other half.
+not a dependency; `bench/assimp_centres.py`) on OMPL.app's 16 robots, this
+module's centre agrees to 2e-6. The mean of the loaded triangle mesh's vertices was 0.11 off on
+alpha's robot: coal then found alpha-1.2's shipped solution up to 0.1
+deep in the puzzle's other half, and finds it free with this centre.
 
 Where Assimp would make up normals (``GenNormals``: a face's own normal on
 each of its corners), they are made up here the same way.

@@ -116,6 +116,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from passage.virtual_take import virtual_take
     from planner.guided_user import check_user
     from planner.report import Failure, Times
+    from planner.virtual_user import DEVICE as USER_DEVICE
     from planner.virtual_user import NoRoughPathError
 
     scene = _scene_from_args(args)
@@ -144,7 +145,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             path_min_distance=float("inf"),
             failure=Failure(-1, (scene.start, scene.goal), {}, (), str(e)),
             seed=args.seed,
-            rough_path_device="virtual_user" if guide is None else f"guided_user:{guide.path}",
+            rough_path_device=USER_DEVICE if guide is None else guide.device,
         )
         write_report(out / "report.json", report)
         print(f"no path: {e}; wrote {out / 'report.json'}")

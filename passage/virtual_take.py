@@ -129,8 +129,7 @@ def virtual_take(
         write_recording(folder / "script.jsonl", script.header, script.samples, overwrite=True)
         rough = folder / "rough.jsonl"
         rough.unlink(missing_ok=True)  # the previous take in this folder
-        name = script.header.device if guide is None else f"guided_user:{guide.path}"
-        device = ScriptedDevice(scene.space, [s.q for s in script.samples], name=name)
+        device = ScriptedDevice(scene.space, [s.q for s in script.samples], name=script.header.device)
         t1 = time.perf_counter()
         with World(scene) as world:
             session = run_session(

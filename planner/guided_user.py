@@ -72,6 +72,11 @@ class Guide:
         """How outputs name the user who made the take (`user_label`)."""
         return user_label(self.path, shipped=self.shipped)
 
+    @property
+    def device(self) -> str:
+        """The device its takes' recordings name: ``guided_user:FILE``."""
+        return f"guided_user:{self.path}"
+
 
 #: How outputs name the knowledge-free user (`planner.virtual_user.capture`).
 SEARCH_LABEL = "knowledge-free search"
@@ -182,7 +187,7 @@ def guided_capture(
         )
     user_s = time.perf_counter() - t0
     route = [np.asarray(s.q, dtype=np.float64) for s in wandered]
-    header, samples = follow_route(scene, route, rng=rng, params=params.hand, device="guided_user")
+    header, samples = follow_route(scene, route, rng=rng, params=params.hand, device=guide.device)
     return VirtualUserPath(header=header, samples=samples, user_s=user_s, loosened=scene)
 
 

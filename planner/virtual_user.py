@@ -41,6 +41,9 @@ from sim.scenes import BUILTIN_SCENES
 from sim.space import POSITION_DIM, axis_angle_quaternion, interpolate, quat_multiply
 from sim.spec import penetration_limit
 
+#: The device a knowledge-free virtual user's recordings name.
+DEVICE = "virtual_user"
+
 
 class NoRoughPathError(ParameterError):
     """The virtual user found no way even through its loosened scene: a planning failure, not bad input."""
@@ -351,7 +354,7 @@ def capture(
     *,
     seed: int | None = None,
     params: VirtualUserParams | None = None,
-    device: str = "virtual_user",
+    device: str = DEVICE,
 ) -> VirtualUserPath:
     """Find a rough path in a loosened copy of ``scene`` and capture it with a person's hand.
 
@@ -405,7 +408,7 @@ def follow_route(
     *,
     rng: np.random.Generator,
     params: VirtualUserParams,
-    device: str = "virtual_user",
+    device: str = DEVICE,
 ) -> tuple[RecordingHeader, tuple[Sample, ...]]:
     """A person's hand along ``route`` at full size: uneven speed, slow drifting jitter, denser capture in contact.
 

@@ -127,7 +127,7 @@ class RoughPath:
         self.step = step
         self._pts = part_corners(world)
         self._k = POSITION_DIM[world.space]  # se2 placements all lie in z = 0
-        dense = _densify(world, rough, step) if len(rough) else np.zeros((0, 3 if world.space == "se2" else 7))
+        dense = _densify(world, rough, step) if len(rough) else np.zeros((0, config_dim(world.space)))
         self._n = len(dense)
         self._rot, self._pos = poses(world.space, dense)  # R x 3 x 3, R x 3
         self._probe = _spread(self._pts, PROBE_CORNERS)  # a few corners far apart, for a lower bound

@@ -61,7 +61,7 @@ from sim.mesh import TriMesh, load_mesh
 from sim.mesh_repair import Repair, repair_components
 from sim.scene_file import check_endpoints
 from sim.scenes import FILE_LOADERS
-from sim.space import SpaceName, axis_angle_quaternion, normalize_config
+from sim.space import SpaceName, axis_angle_quaternion, config_dim, normalize_config
 from sim.spec import MeshShape, ObstacleSpec, PartSpec, SceneSpec, Shape
 
 #: Keys of [problem] that are read.
@@ -534,7 +534,7 @@ def read_states(path: Path, space: str) -> list[tuple[float, ...]]:
     Raises:
         SceneError: the file cannot be read, or a line holds something other than numbers.
     """
-    dim = 3 if space == "se2" else 7
+    dim = config_dim(space)
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as e:

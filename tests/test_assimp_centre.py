@@ -14,7 +14,7 @@ import trimesh
 
 from sim import World, load_scene
 from sim.assimp_centre import assimp_vertices
-from tests.test_ompl_app import box_mesh, write_dae
+from tests.test_ompl_app import box_mesh, problem_text, write_dae
 
 Tri = list[tuple[int, int]]
 
@@ -92,33 +92,6 @@ def test_every_corner_normal_pair_every_edge_line_and_every_instance_counts(tmp_
     assert np.linalg.norm(want.mean(axis=0) - np.array([5.0, -2.0, 1.0])) > 0.1
 
 
-CFG = """[problem]
-name = edged
-robot = robot.dae
-world = world.dae
-start.x = 0
-start.y = 0
-start.z = 0
-start.theta = 0
-start.axis.x = 0
-start.axis.y = 0
-start.axis.z = 1
-goal.x = -10
-goal.y = 0
-goal.z = 0
-goal.theta = 0
-goal.axis.x = 0
-goal.axis.y = 0
-goal.axis.z = 1
-volume.min.x = -20
-volume.min.y = -20
-volume.min.z = -20
-volume.max.x = 20
-volume.max.y = 20
-volume.max.z = 20
-"""
-
-
 def test_a_robot_with_edge_lines_is_placed_where_ompl_app_places_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -134,7 +107,7 @@ def test_a_robot_with_edge_lines_is_placed_where_ompl_app_places_it(
     gap = 0.1
     wall = box_mesh((face + gap + 1.0, 0.0, 0.0), (1.0, 3.0, 3.0))  # its -x face 0.1 beyond the robot's +x face
     write_dae(tmp_path / "world.dae", wall, z_up=False)
-    (tmp_path / "edged.cfg").write_text(CFG)
+    (tmp_path / "edged.cfg").write_text(problem_text("edged", start=(0.0, 0.0, 0.0), goal=(-10.0, 0.0, 0.0)))
     scene = load_scene(str(tmp_path / "edged.cfg"))  # the triangles' own mean would put the start 0.19 deep
     ompl_app = scene.extra["ompl_app"]
     assert isinstance(ompl_app, dict)

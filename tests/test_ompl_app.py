@@ -42,41 +42,39 @@ def write_dae(path: Path, mesh: trimesh.Trimesh, *, z_up: bool) -> None:
 WORLD_BOXES = (((0.0, 0.0, 0.0), (2.0, 2.0, 2.0)), ((10.0, 0.0, 0.0), (1.0, 3.0, 1.0)))
 
 
+def problem_text(
+    name: str,
+    *,
+    start: tuple[float, ...],
+    goal: tuple[float, ...],
+    goal_axis: tuple[float, float, float] = (0.0, 0.0, 1.0),
+    goal_theta: float = 0.0,
+    low: float = -20.0,
+    high: float = 20.0,
+    extra: str = "",
+) -> str:
+    """An OMPL.app ``[problem]`` of ``robot.dae`` in ``world.dae``: start unturned, goal turned about ``goal_axis``."""
+    lines = ["[problem]", f"name = {name}", "robot = robot.dae", "world = world.dae"]
+    for which, q, axis, theta in (("start", start, (0.0, 0.0, 1.0), 0.0), ("goal", goal, goal_axis, goal_theta)):
+        lines += [f"{which}.{c} = {v!r}" for c, v in zip("xyz", q)]
+        lines += [f"{which}.axis.{c} = {v!r}" for c, v in zip("xyz", axis)] + [f"{which}.theta = {theta!r}"]
+    lines += [f"volume.min.{c} = {low!r}" for c in "xyz"] + [f"volume.max.{c} = {high!r}" for c in "xyz"]
+    return "\n".join(lines) + "\n" + extra
+
+
 def problem_3d(folder: Path, *, start: str = "-8 0 0", extra: str = "") -> Path:
     robot = trimesh.convex.convex_hull(wedge())
     write_dae(folder / "robot.dae", robot, z_up=True)
     world = trimesh.util.concatenate([box_mesh(c, h) for c, h in WORLD_BOXES])
     write_dae(folder / "world.dae", world, z_up=True)
-    sx, sy, sz = start.split()
-    cfg = f"""[problem]
-name = wedge
-robot = robot.dae
-world = world.dae
-start.x = {sx}
-start.y = {sy}
-start.z = {sz}
-start.theta = 0.0
-start.axis.x = 0.0
-start.axis.y = 0.0
-start.axis.z = 1.0
-goal.x = 5.0
-goal.y = 0.0
-goal.z = 0.0
-goal.axis.x = 1.0
-goal.axis.y = 0.0
-goal.axis.z = 0.0
-goal.theta = {math.pi / 2!r}
-volume.min.x = -20
-volume.min.y = -20
-volume.min.z = -20
-volume.max.x = 20
-volume.max.y = 20
-volume.max.z = 20
-{extra}
-[benchmark]
-time_limit = 30.0
-run_count = 10
-"""
+    cfg = problem_text(
+        "wedge",
+        start=tuple(float(v) for v in start.split()),
+        goal=(5.0, 0.0, 0.0),
+        goal_axis=(1.0, 0.0, 0.0),
+        goal_theta=math.pi / 2,
+        extra=extra + "\n[benchmark]\ntime_limit = 30.0\nrun_count = 10\n",
+    )
     path = folder / "wedge.cfg"
     path.write_text(cfg)
     return path

@@ -100,6 +100,12 @@ class OriginProfile:
 PROBE_CORNERS = 4
 #: Parts with at most this many hull corners are measured against every rough placement, without pruning.
 FEW_CORNERS = 32
+#: How many corners, far apart, bound the measure of a pair from below before it is measured over every
+#: corner (parts of more than `FEW_CORNERS`): a pair whose bound is no closer than the best found is
+#: never measured in full.
+BOUND_CORNERS = 24
+#: Pairs per configuration measured in full in each round of `RoughPath._refine`, the lowest bounds first.
+REFINE_ROUND = 2
 
 
 def _spread(pts: np.ndarray, count: int) -> list[int]:
@@ -140,12 +146,19 @@ class RoughPath:
         self._monomials = np.column_stack(
             [x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z, np.ones_like(x)]
         ).T
+        # a part of many corners: a few of them placed along the rough path, for a pair's lower bound
+        self._bound = _spread(self._pts, BOUND_CORNERS)
         # a part of few corners: all of them placed along the rough path, for the plain product of every pair
         self._placed = (
             np.ascontiguousarray(placements(world, dense, self._pts)[:, :, : self._k].transpose(1, 0, 2))
             if self._n and len(self._pts) <= FEW_CORNERS
             else None
         )  # C x R x k
+        self._bound_placed = (
+            placements(world, dense, self._pts[self._bound])[:, :, : self._k]
+            if self._n and self._placed is None
+            else None
+        )  # R x B x k
         self._origins = np.ascontiguousarray(dense[:, : self._k])
         self._origin_tree = cKDTree(self._origins) if self._n else None
 
@@ -214,7 +227,9 @@ class RoughPath:
         A few of the corners (`PROBE_CORNERS`, far apart), their coordinates side by side, make a point
         per placement; the largest coordinate difference of two such points is at most the measure. So
         the measure is taken exactly against the ``first`` rough placements nearest in that (Chebyshev)
-        distance, then against all within the best of those (a k-d tree finds both).
+        distance, then against all within the best of those (a k-d tree finds both). Beyond the
+        nearest, only the pairs that a bound from more corners does not rule out are measured in full
+        (`_refine`).
         """
         n = len(dense)
         if self._tree is None or n == 0:  # no rough path: nothing is close
@@ -226,11 +241,11 @@ class RoughPath:
         m = min(first, self._n)
         _, near = self._tree.query(keys, k=m, p=np.inf)
         near = np.asarray(near).reshape(n, m)
-        best = self._pair_sq(rot, pos, np.repeat(np.arange(n), m), near.reshape(-1)).reshape(n, m).min(axis=1)
-        best = np.maximum(best, 0.0)
+        best = np.maximum(self._pair_sq(rot, pos, np.arange(n), near[:, 0]), 0.0)  # the nearest, in full
+        few = placements(self.world, dense, self._pts[self._bound])[:, :, : self._k]
+        self._refine(rot, pos, few, np.repeat(np.arange(n), m - 1), near[:, 1:].reshape(-1), best)
         i, j = self._ball_pairs(keys, np.sqrt(best))
-        if len(i):
-            np.minimum.at(best, i, self._pair_sq(rot, pos, i, j))
+        self._refine(rot, pos, few, i, j, best)
         return np.asarray(np.sqrt(np.maximum(best, 0.0)))
 
     def corner_capped(self, configs: np.ndarray, cap: float) -> np.ndarray:
@@ -253,7 +268,11 @@ class RoughPath:
         i, j = self._ball_pairs(keys, cap)
         if len(i):
             rot, pos = poses(self.world.space, configs)
-            np.minimum.at(out, i, np.sqrt(np.maximum(self._pair_sq(rot, pos, i, j), 0.0)))
+            above = np.nextafter(cap * cap, np.inf)  # a pair exactly at the cap still counts
+            best = np.full(n, above)
+            few = placements(self.world, configs, self._pts[self._bound])[:, :, : self._k]
+            self._refine(rot, pos, few, i, j, best)
+            out = np.where(best < above, np.sqrt(np.maximum(best, 0.0)), np.inf)
             out[out > cap] = np.inf
         return out
 
@@ -266,6 +285,41 @@ class RoughPath:
             return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         j = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
         return np.repeat(np.arange(len(keys)), sizes), j
+
+    def _refine(
+        self, rot: np.ndarray, pos: np.ndarray, few: np.ndarray, i: np.ndarray, j: np.ndarray, best: np.ndarray
+    ) -> None:
+        """Lower ``best[i]`` (squared) to the measure of each pair (pose ``i``, rough pose ``j``) below it, in place.
+
+        Exact, and cheaper than measuring every pair over every corner: a pair's largest squared
+        displacement of `BOUND_CORNERS` of the corners (``few``: those corners placed at each pose,
+        N x B x k) is at most its measure, so a pair whose bound is not below ``best`` cannot lower it.
+        The rest are measured in full in rounds, the lowest bounds of each configuration first
+        (`REFINE_ROUND`), and what the new best rules out is dropped.
+        """
+        if not len(i):
+            return
+        bound = self._few_sq(few, i, j)
+        keep = bound < best[i]
+        order = np.lexsort((bound[keep], i[keep]))
+        i, j, bound = i[keep][order], j[keep][order], bound[keep][order]
+        while len(i):
+            rank = np.arange(len(i)) - np.searchsorted(i, i)  # place among its configuration's pairs
+            now = rank < REFINE_ROUND
+            np.minimum.at(best, i[now], self._pair_sq(rot, pos, i[now], j[now]))
+            rest = ~now
+            rest[rest] = bound[rest] < best[i[rest]]
+            i, j, bound = i[rest], j[rest], bound[rest]
+
+    def _few_sq(self, few: np.ndarray, i: np.ndarray, j: np.ndarray, block: int = 1_000_000) -> np.ndarray:
+        """The largest squared displacement of the bound corners between pose ``i`` and rough pose ``j``."""
+        assert self._bound_placed is not None
+        out = np.empty(len(i))
+        step = max(1, block // few[0].size)
+        for s in range(0, len(i), step):
+            gap = few[i[s : s + step]] - self._bound_placed[j[s : s + step]]
+            out[s : s + step] = np.einsum("pck,pck->pc", gap, gap).max(axis=1)
+        return out
 
     def _every_pair(self, dense: np.ndarray, block: int = 2_000_000) -> np.ndarray:
         """`_corner_distances` by every pair and corner: faster than pruning when the part has few corners."""

@@ -6,6 +6,7 @@ import gc
 import itertools
 import math
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 import numpy as np
 import pybullet as p
@@ -339,6 +340,50 @@ def test_the_corner_measure_of_a_mesh_part_is_that_of_all_its_points(monkeypatch
         assert np.array_equal(np.isfinite(got_capped), ok), cap
         assert np.allclose(got_capped[ok], gap[ok], atol=1e-9) and np.isinf(got_capped[~ok]).all(), cap
     assert 0 < (gap <= 9.0).sum() < len(near)  # the caps split the configurations
+
+
+@pytest.mark.parametrize("per_round", [1, smoothing.REFINE_ROUND])
+def test_the_corner_measure_of_a_part_of_many_corners_is_that_of_all_its_points(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, per_round: int
+) -> None:
+    # an ellipsoid of 162 hull corners, far above FEW_CORNERS and BOUND_CORNERS: the rough placements are
+    # pruned by the probe corners, the pairs by the bound corners, and only the rest measured in full, in
+    # rounds (one pair per configuration a round: several rounds); the answers must be the brute force's
+    # over every vertex, for the plain and the capped query
+    import trimesh
+
+    monkeypatch.setattr(smoothing, "REFINE_ROUND", per_round)
+    ball = trimesh.creation.icosphere(subdivisions=2)
+    ball.apply_scale((6.0, 2.0, 1.0))
+    ball.export(tmp_path / "egg.obj")
+    (tmp_path / "egg.toml").write_text(
+        'name = "egg"\nspace = "se3"\nstart = [-25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]\n'
+        "goal = [25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]\n"
+        "[bounds]\nlow = [-45.0, -30.0, -30.0]\nhigh = [45.0, 30.0, 30.0]\n"
+        '[part]\nname = "egg"\n[[part.shapes]]\nmesh = "egg.obj"\n'
+        '[[obstacles]]\nname = "post"\n[[obstacles.shapes]]\nbox = [1.0, 1.0, 1.0]\nposition = [0.0, 20.0, 0.0]\n'
+    )
+    scene = load_scene(tmp_path / "egg.toml")
+    rng = np.random.default_rng(5)
+    rough = [
+        normalize_config("se3", [x, 2.0 * math.sin(x / 7.0), 0.0, 0.1 * x, 0.05 * x, 0.0, 1.0]) for x in range(-25, 26)
+    ]
+    near = np.array([normalize_config("se3", q + rng.normal(scale=(1, 1, 1, 0.2, 0.2, 0.2, 0.2))) for q in rough])
+    with World(scene) as world:
+        assert len(part_corners(world)) > 4 * smoothing.BOUND_CORNERS > smoothing.FEW_CORNERS
+        rp = RoughPath(world, rough, step=40.0)
+        got = rp.corner_distances(near)
+        capped = {cap: rp.corner_capped(near, cap) for cap in (1.0, 2.0, 3.0, 5.0)}
+    every = np.asarray(ball.vertices)
+    mine = place_points("se3", near, every)
+    theirs = place_points("se3", np.asarray(rough), every)
+    gap = np.linalg.norm(mine[:, None, :, :] - theirs[None, :, :, :], axis=3).max(axis=2).min(axis=1)
+    assert np.allclose(got, gap, atol=1e-9)
+    for cap, got_capped in capped.items():
+        ok = gap <= cap
+        assert np.array_equal(np.isfinite(got_capped), ok), cap
+        assert np.allclose(got_capped[ok], gap[ok], atol=1e-9), cap
+    assert 0 < (gap <= 3.0).sum() < len(near)  # the caps split the configurations
 
 
 #: The user's way in free space left of the wall: straight along y = 0.

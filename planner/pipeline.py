@@ -13,6 +13,7 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from planner.budget import Stop
 from planner.certificate import certify
@@ -320,6 +321,14 @@ class InteractivePlanner:
             max_penetration: The take's max penetration [scene units] (the smoothing's deviation limit).
             start: Where the path must start: the scene's start, or a re-plan's last good seed.
         """
+        # The plan's numpy work is many products of a few thousand rows (the smoothing's corner measure
+        # above all). OpenBLAS splits each over its threads, and on a machine whose cores are busy the
+        # threads wait for each other: on OMPL.app's alpha-1.5 at load 6, one thread took the smoothing
+        # from 19.7 s to 8.6 s (docs/benchmarks.md). The results do not depend on it.
+        with threadpool_limits(limits=1, user_api="blas"):
+            return self._plan(samples, max_penetration=max_penetration, start=start)
+
+    def _plan(self, samples: Sequence[Sample], *, max_penetration: float, start: ConfigLike | None) -> PipelineResult:
         if len(samples) < 1:
             raise ParameterError("a rough path needs at least one sample")
         world, params, log = self.world, self.params, self.logger

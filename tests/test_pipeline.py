@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import ompl.util as ou
 import pytest
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from planner import pipeline
 from planner.connect import Connection, ConnectParams
@@ -252,6 +253,30 @@ def test_a_plan_counts_every_check_it_made() -> None:
         c0 = world.collision_checks
         rep = InteractivePlanner(world, seed=1).plan(rec.samples, max_penetration=rec.header.max_penetration).report
         assert rep.collision_checks == world.collision_checks - c0 > 100
+
+
+def test_a_plan_runs_its_products_on_one_blas_thread_and_gives_the_process_its_threads_back(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # the smoothing's corner measure is numpy products that OpenBLAS would split over busy cores
+    # (planner.pipeline.plan); the process's own setting (two threads here, whatever the machine) returns
+    def blas_threads() -> set[int]:
+        return {int(lib["num_threads"]) for lib in threadpool_info() if lib["user_api"] == "blas"}
+
+    seen: list[set[int]] = []
+    real = pipeline.smooth_within
+
+    def spy(*args: Any, **kw: Any) -> Any:
+        seen.append(blas_threads())
+        return real(*args, **kw)
+
+    monkeypatch.setattr(pipeline, "smooth_within", spy)
+    with threadpool_limits(limits=2, user_api="blas"):
+        assert blas_threads() == {2}
+        world, result, _ = _plan_r9()
+        world.close()
+        assert blas_threads() == {2}
+    assert result.report.success and seen == [{1}]
 
 
 def test_a_plan_from_a_given_start_begins_there() -> None:

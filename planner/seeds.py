@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -92,20 +93,25 @@ def select_samples(world: World, configs: Sequence[ConfigLike], params: SeedPara
 
     The first and last samples (start and goal) are always kept; in between, a
     sample is kept once the part has moved ``free_spacing`` since the last
-    kept one, or ``contact_spacing`` when it is near or in an obstacle.
+    kept one, or ``contact_spacing`` when it is near or in an obstacle. A
+    sample too close to the last kept one for either spacing is passed over
+    without a collision check: whether it is near an obstacle cannot change
+    that it is dropped.
     """
     n = len(configs)
     if n < 2:
         raise ParameterError("a rough path needs at least two samples")
+    closest = min(params.contact_spacing, params.free_spacing)
     picked: list[tuple[int, float, float]] = []
     last: ConfigLike | None = None
     for i, q in enumerate(configs):
+        travel = math.inf if last is None or i == n - 1 else world.distance_bound(last, q)
+        if travel < closest:
+            continue
         d = world.signed_distance(q, max(params.contact_margin, 0.0))  # no need to look further
         near = d < params.contact_margin
-        if last is not None and i != n - 1:
-            travel = world.distance_bound(last, q)
-            if travel < (params.contact_spacing if near else params.free_spacing):
-                continue
+        if travel < (params.contact_spacing if near else params.free_spacing):
+            continue
         picked.append((i, d, max(0.0, -d)))
         last = q
     return picked

@@ -112,6 +112,26 @@ def test_samples_inside_the_wall_are_kept_densely_with_their_penetration(world: 
         assert d == pytest.approx(-pen)
 
 
+def test_a_take_is_thinned_as_the_rule_says_with_no_check_of_a_sample_too_close_to_matter(
+    world: World, r5_configs: list[tuple[float, ...]]
+) -> None:
+    # the rule applied plainly, every sample checked: what select_samples must pick, with fewer checks
+    params = SeedParams()
+    want: list[int] = []
+    last: ConfigLike | None = None
+    for i, q in enumerate(r5_configs):
+        d = world.signed_distance(q, params.contact_margin)
+        spacing = params.contact_spacing if d < params.contact_margin else params.free_spacing
+        if last is None or i == len(r5_configs) - 1 or world.distance_bound(last, q) >= spacing:
+            want.append(i)
+            last = q
+    c0 = world.collision_checks
+    picked = select_samples(world, r5_configs, params)
+    checks = world.collision_checks - c0
+    assert [i for i, _, _ in picked] == want
+    assert len(want) <= checks < len(r5_configs) / 2  # the take is sampled far finer than a unit of travel
+
+
 def test_a_rough_path_of_fewer_than_two_samples_is_a_parameter_error(world: World) -> None:
     with pytest.raises(ParameterError, match=r"^a rough path needs at least two samples$"):
         select_samples(world, [[-30.0, 0.0, 0.0]], SeedParams())

@@ -550,6 +550,7 @@ class InteractivePlanner:
                     final = list(path)
                 verified, min_d = check.valid, check.min_distance
             elif last is not None:
+                out_of_time = time.perf_counter() >= deadline  # before the failure's own search spends the rest
                 pen = [max(0.0, -world.signed_distance(q, 0.0)) for q in configs]
                 pair = last.nearest_pair or (last.q_a, last.q_b)
                 gap = float(ctx.space.distance(ctx.to_state(pair[0]), ctx.to_state(pair[1])))
@@ -563,6 +564,12 @@ class InteractivePlanner:
                         failure,
                         suggestion=f"the take ended {take_gap:.1f} from the goal and its end could not be "
                         f"connected to the goal; {failure.suggestion}",
+                    )
+                if out_of_time:  # the cause, not the geometry: a user who reads only the gap would re-record
+                    failure = replace(
+                        failure,
+                        suggestion=f"the plan's time budget ({params.time_budget:g} s) ran out before segment "
+                        f"{last.segment} was joined: give the plan more time; {failure.suggestion}",
                     )
                 log.log_failure(failure)
                 log.log_text(failure.suggestion, "WARN")

@@ -312,6 +312,10 @@ def test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path() -> None:
         assert log.connections == [conn]
         assert rep.failure is not None and rep.failure.segment == 0
         assert ("WARN", rep.failure.suggestion) in log.texts
+        # the failure names its cause, the budget, where the geometry alone would say "re-record"
+        assert rep.failure.suggestion.startswith(
+            "the plan's time budget (1e-09 s) ran out before segment 0 was joined: give the plan more time"
+        )
 
 
 def test_a_take_of_one_sample_is_planned_from_the_start_to_the_goal() -> None:

@@ -77,9 +77,12 @@ def take_max_penetration(scene: SceneSpec, script_depth: float) -> float:
     return min(max(min(MIN_MAX_PENETRATION, limit), script_depth), limit)
 
 
-#: A headless take draws one frame in this many (15 of the loop's 60 Hz): nobody watches it,
-#: and drawing every frame was most of its time (Twistycool: 70 s a loop, 43 s now); the take is the same.
-HEADLESS_DRAW_EVERY = 4
+#: A headless take draws one frame in this many (2 of the loop's 60 Hz): nobody watches it, so
+#: the frames only keep the window's drawing in the loop the user runs, and the take is the same
+#: however many are drawn. Drawing was most of a take's time: Twistycool's loop took 70 s drawing
+#: every frame and 43 s drawing one in 4; on alpha-1.5 (42 pieces, each outlined in three views)
+#: one in 4 was 60 % of the loop (docs/benchmarks.md).
+HEADLESS_DRAW_EVERY = 30
 
 
 def virtual_take(

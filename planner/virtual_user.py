@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from contextvars import ContextVar
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -64,7 +63,7 @@ class VirtualUserParams:
         contact_margin: "Near" means a signed distance below this [scene units].
         plan_timeout: Time the user may take to find its way, over all loosenings [s], counted
             in collision checks at `CHECKS_PER_S` (so a loaded machine gives the same way, later):
-            every search of the capture (slices and corridor too) spends from these checks.
+            every search of the capture (slices and corridor too) spends from this `Purse`.
         probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s], counted so too.
         escalations: Built-in hole scenes: when stuck, widen again this many times (by half the
             margin more each time).
@@ -248,16 +247,24 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
 #: (A wall-clock guard, four times the share, stopped them before: at a load of 5-10 it tripped before
 #: the count, and the way depended on the load.) No guard is needed against a hang: a search ends at its
 #: count, and a guard could not stop a PyBullet query that never returned. A user waits for the checks:
-#: at most ``plan_timeout`` times this many over a capture (450,000 by default, `_Purse`), times what
+#: at most ``plan_timeout`` times this many over a capture (450,000 by default, `Purse`), times what
 #: one costs in the scene.
 CHECKS_PER_S = 15000
 #: The simplifier's share of a search [s], in checks at `CHECKS_PER_S` (its rounds are bounded besides).
 SIMPLIFY_S = 0.5
 
 
+class OutOfChecksError(Exception):
+    """The capture's purse is spent: no search is left to try."""
+
+
 @dataclass
-class _Purse:
-    """The collision checks a capture has left for its searches (each search spends from it).
+class Purse:
+    """The collision checks a capture has left for its searches.
+
+    Every search of one capture (each loosening, slice and corridor) is
+    given its checks by `checks_for` and pays with `pay`, so that all of
+    them together spend about the purse.
 
     Attributes:
         left: Checks left (a search may overrun it by its simplification and verification).
@@ -265,26 +272,32 @@ class _Purse:
 
     left: int
 
+    @classmethod
+    def of(cls, seconds: float) -> Purse:
+        """A purse of ``seconds`` of search, at `CHECKS_PER_S`."""
+        return cls(int(CHECKS_PER_S * seconds))
 
-class _OutOfChecksError(Exception):
-    """The capture's purse is spent: no search is left to try."""
+    def checks_for(self, seconds: float) -> int:
+        """The collision checks a search of ``seconds`` may make, the purse permitting.
+
+        Raises:
+            OutOfChecksError: when the purse is spent.
+        """
+        if self.left <= 0:
+            raise OutOfChecksError
+        return min(max(1, int(CHECKS_PER_S * seconds)), self.left)
+
+    def pay(self, checks: int) -> None:
+        """Take ``checks`` collision checks out of the purse."""
+        self.left -= checks
 
 
-#: The purse of the capture in progress (None outside `capture`: a search has its own budget only).
-_PURSE: ContextVar[_Purse | None] = ContextVar("virtual_user_purse", default=None)
-
-
-def _search(world: World, seconds: float, seed: int | None) -> PlanReport:
+def _search(world: World, seconds: float, seed: int | None, purse: Purse) -> PlanReport:
     """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`) only.
 
-    Within `capture`, never more than the capture's purse holds; an empty purse raises `_OutOfChecksError`.
+    Never more than ``purse`` holds; an empty purse raises `OutOfChecksError`.
     """
-    budget = max(1, int(CHECKS_PER_S * seconds))
-    purse = _PURSE.get()
-    if purse is not None:
-        if purse.left <= 0:
-            raise _OutOfChecksError
-        budget = min(budget, purse.left)
+    budget = purse.checks_for(seconds)
     checks0 = world.collision_checks
     report = plan_baseline(
         world,
@@ -294,12 +307,11 @@ def _search(world: World, seconds: float, seed: int | None) -> PlanReport:
         simplify_time=math.inf,
         simplify_checks=int(CHECKS_PER_S * SIMPLIFY_S),
     )
-    if purse is not None:
-        purse.left -= world.collision_checks - checks0
+    purse.pay(world.collision_checks - checks0)
     return report
 
 
-def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
+def _find_way(scene: SceneSpec, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray] | None:
     """A path through ``scene`` within about ``budget`` seconds (more when slices are tried), or None.
 
     Like a person, the user first keeps an SE(3) part in a plane: flat and
@@ -309,18 +321,18 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
     Twistycool's hole lies on that line). Then it holds the part a quarter
     turn otherwise or slides it in an upright plane (a short try each); only
     then all six dimensions in the whole scene. With the corridor an attempt
-    can take up to about twice ``budget``.
+    can take up to about twice ``budget``. Every search spends from ``purse``.
     """
     for k, cut in enumerate(_slices(scene)):
         if k == 1:
-            route = _straight_at_it(scene, budget, seed)
+            route = _straight_at_it(scene, budget, seed, purse)
             if route is not None:
                 return route
         with World(cut.scene) as fw:
             if not (fw.is_valid(cut.scene.start) and fw.is_valid(cut.scene.goal)):
                 continue
             timeout = FIRST_SLICE_SHARE * budget if k == 0 else SLICE_PROBE_S
-            plan = _search(fw, timeout, seed)
+            plan = _search(fw, timeout, seed, purse)
         if plan.success:
             # turn the part to the held orientation at the start, and to the goal's at the end
             lifted = [cut.lift(q) for q in plan.path]
@@ -328,17 +340,17 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
     flat = scene.space == "se3"
     with World(scene) as lw:
         timeout = (1.0 - FIRST_SLICE_SHARE) * budget if flat else budget
-        plan = _search(lw, timeout, seed)
+        plan = _search(lw, timeout, seed, purse)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 
-def _straight_at_it(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
+def _straight_at_it(scene: SceneSpec, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray] | None:
     """A way in the `corridor` to the goal (SE(3) scene files and OMPL.app problems only), or None."""
     if scene.space != "se3" or scene.source == "builtin":
         return None
     lane = corridor(scene, CORRIDOR_PAD * scene.part.radius(scene.space))
     with World(lane) as cw:
-        plan = _search(cw, CORRIDOR_SHARE * budget, seed)
+        plan = _search(cw, CORRIDOR_SHARE * budget, seed, purse)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 
@@ -382,17 +394,15 @@ def capture(
     route: list[np.ndarray] | None = None
     loose = scene
     # all its searches together spend at most plan_timeout in checks (the slices and the corridor too)
-    purse = _PURSE.set(_Purse(int(CHECKS_PER_S * params.plan_timeout)))
+    purse = Purse.of(params.plan_timeout)
     try:
         for level, budget in _attempts(scene, params):
             loose = loosen(scene, params, level)
-            route = _find_way(loose, budget, seed)
+            route = _find_way(loose, budget, seed, purse)
             if route is not None:
                 break
-    except _OutOfChecksError:
+    except OutOfChecksError:
         route = None
-    finally:
-        _PURSE.reset(purse)
     user_s = time.perf_counter() - t0
     if route is None:
         raise NoRoughPathError(

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.virtual_user import NoRoughPathError, VirtualUserParams, capture, loosen, shrink_part
+from planner.virtual_user import NoRoughPathError, Purse, VirtualUserParams, capture, loosen, shrink_part
 from sim import ParameterError, SceneError, World, load_scene
 from sim.mesh import erode_convex
 from sim.planar import plane_slice
@@ -346,7 +346,7 @@ def test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_t
         assert abs(b.q[1] - a.q[1]) <= 2 * math.pi * 0.8 * cap * dt + cap * 1.4 * params.speed * dt / 3.0 + 1e-9
 
 
-def _along_x(scene: Any, budget: float, seed: int | None) -> list[np.ndarray]:
+def _along_x(scene: Any, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray]:
     """A way found at once: the straight line from the start to the goal (the hole scenes' y = 0 at r20)."""
     return [np.asarray(scene.start, dtype=np.float64), np.asarray(scene.goal, dtype=np.float64)]
 
@@ -407,16 +407,20 @@ def test_a_user_stuck_in_a_widened_hole_widens_it_again_and_plans_with_its_seed(
     import planner.virtual_user as vu_mod
 
     tried: list[tuple[float, float, int | None]] = []
+    purses: list[Purse] = []
 
-    def stuck_twice(scene: Any, budget: float, seed: int | None) -> list[np.ndarray] | None:
+    def stuck_twice(scene: Any, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray] | None:
         tried.append((scene.params["radius"], budget, seed))
-        return _along_x(scene, budget, seed) if len(tried) == 3 else None
+        purses.append(purse)
+        return _along_x(scene, budget, seed, purse) if len(tried) == 3 else None
 
     monkeypatch.setattr(vu_mod, "_find_way", stuck_twice)
     scene = load_scene("lhole", {"radius": 8.0})
     vu = capture(scene, seed=7, params=VirtualUserParams(plan_timeout=8.0, escalations=3))
     # widened by 1, 1.5, 2 (half a margin more each time); half the time first, the rest shared
     assert tried == [(9.0, 4.0, 7), (9.5, 4.0 / 3, 7), (10.0, 4.0 / 3, 7)]
+    # every attempt spends from the one purse of the capture: 8 s of checks, none spent by these stand-ins
+    assert all(p is purses[0] for p in purses) and purses[0] == Purse.of(8.0)
     assert vu.loosened.params["radius"] == 10.0 and vu.loosened.extra["loosening"] == {"hole_margin": 2.0}
     assert vu.samples[0].q == scene.start and vu.samples[-1].q == scene.goal
 
@@ -428,7 +432,7 @@ class _Searches:
         self.win = win
         self.calls: list[tuple[str, str, tuple[float, ...], tuple[float, ...], float, int | None]] = []
 
-    def __call__(self, world: World, seconds: float, seed: int | None) -> Any:
+    def __call__(self, world: World, seconds: float, seed: int | None, purse: Purse) -> Any:
         from types import SimpleNamespace
 
         s = world.scene
@@ -446,7 +450,7 @@ def test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_si
     scene = load_scene("lhole3d", {"radius": 5.0})
     searches = _Searches()
     monkeypatch.setattr(vu_mod, "_search", searches)
-    assert _find_way(scene, 10.0, 3) is None
+    assert _find_way(scene, 10.0, 3, Purse.of(30.0)) is None
     # a built-in scene gets no corridor: the flat slice with 0.8 of the budget, five other slices 0.75 s
     # each, then the whole SE(3) scene with the rest
     assert [(c[0], c[1], c[4], c[5]) for c in searches.calls] == [
@@ -457,7 +461,7 @@ def test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_si
     # found in the third slice (a quarter turn about y): the route starts and ends at the scene's own start
     # and goal and holds the part turned in between, at the slice's height
     monkeypatch.setattr(vu_mod, "_search", _Searches(win=3))
-    route = _find_way(scene, 10.0, 3)
+    route = _find_way(scene, 10.0, 3, Purse.of(30.0))
     assert route is not None and len(route) == 4
     assert np.allclose(route[0], scene.start) and np.allclose(route[-1], scene.goal)
     turned = (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5))
@@ -467,7 +471,7 @@ def test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_si
     flat = _Searches(win=1)
     monkeypatch.setattr(vu_mod, "_search", flat)
     plane = load_scene("lhole", {"radius": 5.0})
-    way = _find_way(plane, 10.0, 2)
+    way = _find_way(plane, 10.0, 2, Purse.of(30.0))
     assert [(c[0], c[1], c[4], c[5]) for c in flat.calls] == [("lhole", "se2", 10.0, 2)]
     assert way is not None and [tuple(q) for q in way] == [plane.start, plane.goal]
 
@@ -481,7 +485,7 @@ def test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slic
     scene = load_scene(str(SCENES / "lhole3d_mesh.toml"), {})
     searches = _Searches(win=2)
     monkeypatch.setattr(vu_mod, "_search", searches)
-    route = _find_way(scene, 10.0, 5)
+    route = _find_way(scene, 10.0, 5, Purse.of(30.0))
     assert route is not None and [tuple(q) for q in route] == [scene.start, scene.goal]
     (_, space0, *_), (name, space, low, high, seconds, seed) = searches.calls
     assert space0 == "se2" and space == "se3" and seconds == 10.0 and seed == 5
@@ -494,7 +498,7 @@ def test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slic
     # nothing found: no way, after the corridor, the other slices and the whole scene
     lost = _Searches()
     monkeypatch.setattr(vu_mod, "_search", lost)
-    assert _find_way(scene, 10.0, 5) is None
+    assert _find_way(scene, 10.0, 5, Purse.of(30.0)) is None
     assert [c[1] for c in lost.calls[:2]] == ["se2", "se3"] and lost.calls[-1][1:2] == ("se3",)
     assert lost.calls[-1][4] == pytest.approx(2.0) and len(lost.calls) > 3
 

@@ -70,7 +70,7 @@ class BenchSpec:
         scene_params: Other scene parameters, applied at every radius.
         radii: Hole half-widths to sweep [scene units].
         runs: Runs per (radius, method), >= 1.
-        timeout: Time cap of every planner and of the pipeline's connection budget [s].
+        timeout: Time cap of every planner run alone [s].
         max_checks: Cap in collision checks of every OMPL planner run alone (None: the time cap
             only). A machine loaded by others then does the same search, only slower, so the
             ratio of the methods describes the methods, not the load; the time cap still guards.
@@ -83,6 +83,8 @@ class BenchSpec:
         guide: The route file a guided virtual user follows for the interactive takes
             (`planner.guided_user`); None: the knowledge-free user searches its own way.
         guide_shipped: ``guide`` is the scene's shipped solution (OMPL.app's ``X.path``).
+        interactive_timeout: Time cap of the interactive plan [s]: the pipeline's time budget
+            (`planner.pipeline.PipelineParams.time_budget`, ``passage demo --time-budget``).
     """
 
     scene: str
@@ -98,6 +100,7 @@ class BenchSpec:
     max_checks: int | None = None
     guide: str | None = None
     guide_shipped: bool = False
+    interactive_timeout: float = 60.0
 
     @property
     def user(self) -> str:
@@ -122,7 +125,7 @@ class BenchTask:
         method: ``basic_birrt``, ``interactive`` or an OMPL planner name.
         run: Run number, 1-based.
         seed: Seed of OMPL's RNG, the retraction and the virtual user.
-        timeout: Time cap [s].
+        timeout: Time cap of this task's method [s]: the interactive plan's or the planner's.
         max_checks: Cap in collision checks of an OMPL planner run alone (None: none).
         guide: The guided user's route file for an interactive take (None: the knowledge-free user).
         guide_shipped: ``guide`` is the scene's shipped solution.
@@ -228,6 +231,7 @@ def make_spec(
     max_checks: int | None = None,
     user: str | None = None,
     guide: str | None = None,
+    interactive_timeout: float = 60.0,
 ) -> BenchSpec:
     """A checked sweep; every bad input raises before anything runs.
 
@@ -236,10 +240,13 @@ def make_spec(
             user) or ``guided`` (it follows ``guide``, or the scene's shipped solution);
             None: ``guided`` with a ``guide``, else ``search``.
         guide: A route file for the guided user (one state a line); it implies ``guided``.
+        timeout: The time cap of every planner run alone [s].
+        interactive_timeout: The time cap of the interactive plan [s] (not ``timeout``: a short
+            cap that makes the planners quick does not cut the method they are compared with).
 
     Raises:
         SceneError: unknown scene, a scene without a radius, or a radius it rejects; an unreadable route.
-        ParameterError: runs < 1, timeout <= 0, workers < 1, max_checks < 1, unknown planner or backend,
+        ParameterError: runs < 1, timeout or interactive_timeout <= 0, workers < 1, max_checks < 1, unknown planner or backend,
             an unknown user, a route for the knowledge-free user, or a guided user without a route
             (`planner.guided_user.NoGuideError`).
     """
@@ -247,8 +254,9 @@ def make_spec(
         raise ParameterError("--radii needs at least one radius")
     if runs < 1:
         raise ParameterError(f"--runs must be >= 1, got {runs}")
-    if not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
-        raise ParameterError(f"--baseline-timeout must be > 0 seconds, got {timeout}")
+    for flag, cap in (("--baseline-timeout", timeout), ("--interactive-timeout", interactive_timeout)):
+        if not (isinstance(cap, (int, float)) and math.isfinite(cap) and cap > 0):
+            raise ParameterError(f"{flag} must be > 0 seconds, got {cap}")
     if workers < 1:
         raise ParameterError(f"--workers must be >= 1, got {workers}")
     if max_checks is not None and max_checks < 1:
@@ -290,6 +298,7 @@ def make_spec(
         max_checks=None if max_checks is None else int(max_checks),
         guide=None if route is None else str(route.path),
         guide_shipped=route is not None and route.shipped,
+        interactive_timeout=float(interactive_timeout),
     )
 
 
@@ -297,7 +306,9 @@ def make_tasks(spec: BenchSpec) -> list[BenchTask]:
     """One task per (radius, run, method), methods alternating within a radius.
 
     Run ``k`` starts with method ``k - 1`` (mod the number of methods), so no
-    method always runs first after a radius change or a cold cache.
+    method always runs first after a radius change or a cold cache. An
+    interactive task is capped at ``spec.interactive_timeout``, every other
+    at ``spec.timeout``.
     """
     methods = spec.methods
     tasks: list[BenchTask] = []
@@ -314,7 +325,7 @@ def make_tasks(spec: BenchSpec) -> list[BenchTask]:
                         method,
                         run,
                         spec.seed + run,
-                        spec.timeout,
+                        spec.interactive_timeout if method == INTERACTIVE else spec.timeout,
                         spec.max_checks,
                         spec.guide,
                         spec.guide_shipped,

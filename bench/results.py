@@ -107,6 +107,7 @@ def load_results(path: str | os.PathLike[str]) -> tuple[BenchSpec, list[BenchRow
     doc = json.loads(Path(path).read_text(encoding="utf-8"))
     sp = dict(doc["spec"])
     sp.pop("methods", None)
+    sp.setdefault("interactive_timeout", sp["timeout"])  # older files: the planners' cap was the pipeline's too
     spec = BenchSpec(
         **{
             **sp,

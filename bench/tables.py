@@ -99,7 +99,8 @@ def table_md(spec: BenchSpec, rows: Sequence[BenchRow], command: str = "", check
     if command:
         lines += [f"Command: `{command}`", ""]
     lines += [
-        f"Scene `{spec.scene}`, {spec.runs} run(s) per cell, time cap {spec.timeout:g} s, "
+        f"Scene `{spec.scene}`, {spec.runs} run(s) per cell, time cap {spec.timeout:g} s "
+        f"(the interactive plan {spec.interactive_timeout:g} s), "
         + (f"planners alone capped at {spec.max_checks:,} checks, " if spec.max_checks is not None else "")
         + f"seeds {spec.seed + 1}..{spec.seed + spec.runs}, backend {spec.backend}, {spec.workers} worker(s).",
         "",

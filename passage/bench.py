@@ -132,7 +132,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "--baseline-timeout",
         type=float,
         default=60.0,
-        help="time cap of every planner and of the pipeline [s] (default 60)",
+        help="time cap of every planner run alone [s] (default 60); the interactive plan has its own, "
+        "--interactive-timeout",
+    )
+    p.add_argument(
+        "--interactive-timeout",
+        type=float,
+        default=60.0,
+        metavar="S",
+        help="time cap of the interactive plan [s], the pipeline's budget as passage demo's --time-budget "
+        "(default 60); the virtual user's capture is counted in checks, not capped by it",
     )
     p.add_argument(
         "--baseline-checks",
@@ -176,6 +185,7 @@ def spec_from_args(args: argparse.Namespace) -> BenchSpec:
         max_checks=getattr(args, "baseline_checks", None),
         user=getattr(args, "user", None),
         guide=getattr(args, "guide", None),
+        interactive_timeout=getattr(args, "interactive_timeout", 60.0),
     )
 
 

@@ -145,6 +145,41 @@ def test_tasks_alternate_methods_and_seed_each_run() -> None:
     assert {(t.run, t.seed) for t in tasks} == {(1, 1), (2, 2), (3, 3)}
 
 
+def test_the_interactive_tasks_get_their_own_time_cap_and_the_planners_alone_the_baselines() -> None:
+    spec = make_spec(radii=[7], runs=2, timeout=0.5, interactive_timeout=45.0, planners=["rrtconnect", "prm"])
+    caps = {(t.method, t.timeout) for t in make_tasks(spec)}
+    assert caps == {(BASIC, 0.5), (INTERACTIVE, 45.0), ("prm", 0.5)}
+    assert make_spec(radii=[7]).interactive_timeout == 60.0  # as the planners' default cap
+
+
+def test_a_short_baseline_timeout_caps_the_planners_alone_not_the_interactive_plan(tmp_path: Path) -> None:
+    """``--baseline-timeout 0.001`` makes RRTConnect give up at once; the interactive plan keeps its own 60 s.
+
+    (Before bench had ``--interactive-timeout``, the pipeline's time budget
+    was the planners' cap, and a millisecond cut its seeding.)
+    """
+    out = tmp_path / "out"
+    proc = run_passage(
+        "bench", "--radii", "8", "--runs", "1", "--baseline-timeout", "0.001", "--planners", "rrtconnect",
+        "--seed", "2", "--out", str(out),
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    spec, rows, doc = load_results(out / "results.json")
+    assert (spec.timeout, spec.interactive_timeout) == (0.001, 60.0)
+    inter = next(r for r in rows if r.method == INTERACTIVE)
+    assert inter.success and not inter.capped
+    assert {r.method for r in rows} == {BASIC, INTERACTIVE}
+    assert "time cap 0.001 s (the interactive plan 60 s)" in (out / "table.md").read_text()
+    # OMPL's log gives each method its own time limit
+    log = (out / "lhole_r8.log").read_text()
+    assert "time_limit REAL = 0.001" in log and "time_limit REAL = 60" in log
+    # a results.json written before the option existed: its one cap was the interactive plan's too
+    del doc["spec"]["interactive_timeout"]
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(doc))
+    assert load_results(old)[0].interactive_timeout == 0.001
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
@@ -153,6 +188,8 @@ def test_tasks_alternate_methods_and_seed_each_run() -> None:
         (("--runs", "0"), "--runs"),
         (("--baseline-timeout", "0"), "--baseline-timeout"),
         (("--baseline-timeout", "-3"), "--baseline-timeout"),
+        (("--interactive-timeout", "0"), "--interactive-timeout"),
+        (("--interactive-timeout", "nan"), "--interactive-timeout"),
         (("--planners", "rrtconnect,nosuch"), "nosuch"),
         (("--backend", "cloud"), "backend"),
         (("--workers", "0"), "--workers"),

@@ -62,8 +62,9 @@ class VirtualUserParams:
         contact_rate: Capture rate near obstacles [Hz].
         contact_margin: "Near" means a signed distance below this [scene units].
         plan_timeout: Time the user may take to find its way, over all loosenings [s], counted
-            in collision checks at `CHECKS_PER_S` (so a loaded machine gives the same way, later):
-            every search of the capture (slices and corridor too) spends from this `Purse`.
+            in collision checks at `CHECKS_PER_S`, each weighed by the part's pieces (`check_cost`), so
+            a loaded machine gives the same way, later: every search of the capture (slices and corridor
+            too) spends from this `Purse`.
         probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s], counted so too.
         escalations: Built-in hole scenes: when stuck, widen again this many times (by half the
             margin more each time).
@@ -240,18 +241,39 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
     return replace(scene, bounds_low=tuple(float(v) for v in low), bounds_high=tuple(float(v) for v in high))
 
 
-#: The search rate a budget in seconds stands for [collision checks / s], about what a mesh scene's
-#: loosened world makes on a quiet machine. Each of the user's searches ends after its share of seconds
-#: in checks at this rate, and its path's simplification after `SIMPLIFY_S` so counted: no wall-clock
-#: limit stops either, so the same seed finds the same way on a loaded machine as on a quiet one, later.
-#: (A wall-clock guard, four times the share, stopped them before: at a load of 5-10 it tripped before
-#: the count, and the way depended on the load.) No guard is needed against a hang: a search ends at its
-#: count, and a guard could not stop a PyBullet query that never returned. A user waits for the checks:
-#: at most ``plan_timeout`` times this many over a capture (450,000 by default, `Purse`), times what
-#: one costs in the scene.
+#: The search rate a budget in seconds stands for [collision checks / s] of a part of at most
+#: `REFERENCE_PIECES` convex pieces, about what a mesh scene's loosened world makes on a quiet machine. Each
+#: of the user's searches ends after its share of seconds in checks at this rate, and its path's
+#: simplification after `SIMPLIFY_S` so counted: no wall-clock limit stops either, so the same seed finds the
+#: same way on a loaded machine as on a quiet one, later. (A wall-clock guard, four times the share, stopped
+#: them before: at a load of 5-10 it tripped before the count, and the way depended on the load.) No guard is
+#: needed against a hang: a search ends at its count, and a guard could not stop a PyBullet query that never
+#: returned. A part of more pieces gets fewer checks for the same seconds (`check_cost`), since each of its
+#: checks tests every piece. A user waits for the work: over a capture at most ``plan_timeout`` times this
+#: many checks of a small part (450,000 by default, `Purse`), times what one costs in the scene.
 CHECKS_PER_S = 15000
 #: The simplifier's share of a search [s], in checks at `CHECKS_PER_S` (its rounds are bounded besides).
 SIMPLIFY_S = 0.5
+#: The most convex pieces a part may have for one of its collision checks to cost one check of `CHECKS_PER_S`.
+#: The parts the budgets were measured with, the hole scenes' L (two boxes), zslot's and Twistycool's
+#: (three pieces), all cost about the same a check (55-130 µs of CPU: the call's own overhead, OMPL's and
+#: one PyBullet call per obstacle, is most of it); alpha's robot of 42 pieces costs 1.6 ms.
+REFERENCE_PIECES = 3
+
+
+def check_cost(scene: SceneSpec) -> int:
+    """What one collision check in ``scene`` takes from a capture's `Purse` [piece checks]: the part's pieces.
+
+    A check tests each of the part's convex pieces against the obstacles, so
+    its cost grows with them: a check of alpha's robot (42 pieces) costs 14
+    checks of a part of up to `REFERENCE_PIECES`, and took about that many
+    times the time (1.6 ms of CPU against 55-130 µs, docs/benchmarks.md). A
+    smaller part costs `REFERENCE_PIECES`, so its budgets are what they were.
+    What a dense obstacle mesh adds (bugtrap's 2,604 triangles around a
+    one-piece plate: 2.5 ms a check) is not counted: it depends on where the
+    part is, not on a count the scene gives.
+    """
+    return max(REFERENCE_PIECES, len(scene.part.shapes))
 
 
 class OutOfChecksError(Exception):
@@ -260,44 +282,53 @@ class OutOfChecksError(Exception):
 
 @dataclass
 class Purse:
-    """The collision checks a capture has left for its searches.
+    """The work a capture has left for its searches, in piece checks (`check_cost` per collision check).
 
     Every search of one capture (each loosening, slice and corridor) is
     given its checks by `checks_for` and pays with `pay`, so that all of
-    them together spend about the purse.
+    them together spend about the purse, whatever the scene's part. The
+    counts stay whole numbers: a part of up to `REFERENCE_PIECES` gets
+    exactly ``int(CHECKS_PER_S * seconds)`` checks for ``seconds``.
 
     Attributes:
-        left: Checks left (a search may overrun it by its simplification and verification).
+        left: Piece checks left (a search may overrun it by its simplification and verification).
     """
 
     left: int
 
     @classmethod
     def of(cls, seconds: float) -> Purse:
-        """A purse of ``seconds`` of search, at `CHECKS_PER_S`."""
-        return cls(int(CHECKS_PER_S * seconds))
+        """A purse of ``seconds`` of search: `CHECKS_PER_S` checks a second of a part of `REFERENCE_PIECES`."""
+        return cls(_piece_checks(seconds, REFERENCE_PIECES))
 
-    def checks_for(self, seconds: float) -> int:
-        """The collision checks a search of ``seconds`` may make, the purse permitting.
+    def checks_for(self, seconds: float, cost: int) -> int:
+        """The collision checks a search of ``seconds`` may make at ``cost`` piece checks each, the purse permitting.
 
         Raises:
-            OutOfChecksError: when the purse is spent.
+            OutOfChecksError: when the purse holds less than one check.
         """
-        if self.left <= 0:
+        if self.left < cost:
             raise OutOfChecksError
-        return min(max(1, int(CHECKS_PER_S * seconds)), self.left)
+        return max(1, min(_piece_checks(seconds, REFERENCE_PIECES), self.left) // cost)
 
-    def pay(self, checks: int) -> None:
-        """Take ``checks`` collision checks out of the purse."""
-        self.left -= checks
+    def pay(self, checks: int, cost: int) -> None:
+        """Take ``checks`` collision checks at ``cost`` piece checks each out of the purse."""
+        self.left -= checks * cost
+
+
+def _piece_checks(seconds: float, cost: int) -> int:
+    """``seconds`` of search in piece checks: `CHECKS_PER_S` checks a second at ``cost`` piece checks each."""
+    return int(CHECKS_PER_S * seconds) * cost
 
 
 def _search(world: World, seconds: float, seed: int | None, purse: Purse) -> PlanReport:
     """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`) only.
 
-    Never more than ``purse`` holds; an empty purse raises `OutOfChecksError`.
+    Never more than ``purse`` holds, each check taking `check_cost` from it;
+    an empty purse raises `OutOfChecksError`.
     """
-    budget = purse.checks_for(seconds)
+    cost = check_cost(world.scene)
+    budget = purse.checks_for(seconds, cost)
     checks0 = world.collision_checks
     report = plan_baseline(
         world,
@@ -305,9 +336,9 @@ def _search(world: World, seconds: float, seed: int | None, purse: Purse) -> Pla
         max_checks=budget,
         seed=seed,
         simplify_time=math.inf,
-        simplify_checks=int(CHECKS_PER_S * SIMPLIFY_S),
+        simplify_checks=max(1, _piece_checks(SIMPLIFY_S, REFERENCE_PIECES) // cost),
     )
-    purse.pay(world.collision_checks - checks0)
+    purse.pay(world.collision_checks - checks0, cost)
     return report
 
 

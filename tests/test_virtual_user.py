@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -11,8 +12,16 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.virtual_user import NoRoughPathError, Purse, VirtualUserParams, capture, loosen, shrink_part
-from sim import ParameterError, SceneError, World, load_scene
+from planner.virtual_user import (
+    NoRoughPathError,
+    OutOfChecksError,
+    Purse,
+    VirtualUserParams,
+    capture,
+    loosen,
+    shrink_part,
+)
+from sim import BoxShape, ParameterError, PartSpec, SceneError, World, load_scene
 from sim.mesh import erode_convex
 from sim.planar import plane_slice
 from sim.space import axis_angle_quaternion
@@ -236,6 +245,63 @@ def test_all_the_searches_of_a_hopeless_capture_spend_at_most_the_plan_timeout_i
     cap = vu_mod.CHECKS_PER_S * params.plan_timeout
     # the last search may overrun its share by a motion check and its ends' checks, not by a search
     assert cap <= _CountingWorld.total <= 2 * cap
+
+
+def _cut(box: BoxShape, k: int, axis: int) -> list[BoxShape]:
+    """``box`` cut into ``k`` equal boxes along ``axis``: the same solid in more convex pieces."""
+    h, c = list(box.half_extents), list(box.position)
+    out = []
+    for i in range(k):
+        hh, cc = list(h), list(c)
+        hh[axis] = h[axis] / k
+        cc[axis] = c[axis] - h[axis] + (2 * i + 1) * h[axis] / k
+        out.append(BoxShape((hh[0], hh[1], hh[2]), (cc[0], cc[1], cc[2]), box.orientation))
+    return out
+
+
+def test_a_part_of_more_pieces_gets_as_many_fewer_checks_from_the_same_purse(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each collision check tests every convex piece of the part: the purse counts checks times pieces.
+
+    The L of lhole3d cut into 12 boxes (the same solid) in a hole too narrow
+    for it even eroded: the capture spends a quarter of the checks the L of
+    two boxes (counted as `REFERENCE_PIECES`) spends, as counted by the worlds.
+    """
+    import planner.virtual_user as vu_mod
+
+    monkeypatch.setattr(vu_mod, "World", _CountingWorld)
+    scene = load_scene("lhole3d", {"radius": 2.2})
+    long_arm, short_arm = scene.part.shapes
+    assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
+    params = VirtualUserParams(plan_timeout=0.1, probe_timeout=0.1)
+    spent = {}
+    for shapes in ((long_arm, short_arm), (*_cut(long_arm, 6, 0), *_cut(short_arm, 6, 1))):
+        # not a built-in hole scene (whose loosening reloads the scene's own L): the part is eroded instead
+        cut = replace(scene, name="cut-L", part=PartSpec("L", shapes, scene.part.color))
+        assert np.allclose(cut.part.points().min(axis=0), scene.part.points().min(axis=0))
+        _CountingWorld.total = 0
+        with pytest.raises(NoRoughPathError):
+            capture(cut, seed=1, params=params)
+        spent[len(shapes)] = _CountingWorld.total
+    purse = 3 * 1500  # 0.1 s of checks of a part of up to three pieces, each three piece checks
+    assert vu_mod.REFERENCE_PIECES == 3 and Purse.of(0.1) == Purse(purse)
+    # each overruns its last share by a motion check and its ends' checks at most, not by a search
+    assert purse <= 3 * spent[2] <= 2 * purse
+    assert purse <= 12 * spent[12] <= 2 * purse
+
+
+def test_a_purse_shares_its_piece_checks_out_as_whole_checks_of_the_part() -> None:
+    purse = Purse.of(0.1)  # 1,500 checks of a small part: 4,500 piece checks
+    assert purse.left == 4500
+    assert purse.checks_for(0.05, 3) == 750  # a small part's share: int(15,000 x 0.05), as before the pieces
+    assert purse.checks_for(0.05, 42) == 2250 // 42  # alpha's 42 pieces: the same work in fewer checks
+    purse.pay(1000, 3)
+    assert purse.left == 1500 and purse.checks_for(1.0, 3) == 500  # the share, cut to what is left
+    purse.pay(480, 3)
+    assert purse.left == 60 and purse.checks_for(1.0, 42) == 1  # less than two of alpha's checks: one
+    purse.pay(1, 42)
+    with pytest.raises(OutOfChecksError):
+        purse.checks_for(1.0, 42)  # 18 left: not one check of 42 pieces
+    assert purse.checks_for(1e-9, 3) == 1  # a share below one check is still one
 
 
 def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:

@@ -155,8 +155,8 @@ def _rows(out: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-#: bench's time cap is also the interactive plan's: one far beyond it, and RRTConnect alone held to a count of
-#: checks, so that neither method's outcome depends on the machine's load.
+#: RRTConnect alone held to a count of checks, with a time cap far beyond it, and the interactive plan at its
+#: own cap (--interactive-timeout, 60 s), so that neither method's outcome depends on the machine's load.
 BENCH_CAPS = ("--baseline-timeout", "120", "--baseline-checks", "20000")
 
 

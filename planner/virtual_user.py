@@ -264,14 +264,15 @@ REFERENCE_PIECES = 3
 def check_cost(scene: SceneSpec) -> int:
     """What one collision check in ``scene`` takes from a capture's `Purse` [piece checks]: the part's pieces.
 
-    A check tests each of the part's convex pieces against the obstacles, so
-    its cost grows with them: a check of alpha's robot (42 pieces) costs 14
-    checks of a part of up to `REFERENCE_PIECES`, and took about that many
-    times the time (1.6 ms of CPU against 55-130 µs, docs/benchmarks.md). A
-    smaller part costs `REFERENCE_PIECES`, so its budgets are what they were.
-    What a dense obstacle mesh adds (bugtrap's 2,604 triangles around a
-    one-piece plate: 2.5 ms a check) is not counted: it depends on where the
-    part is, not on a count the scene gives.
+    A check tests each of the part's convex pieces against the obstacles: a
+    check of alpha's robot (42 pieces) costs 14 checks of a part of up to
+    `REFERENCE_PIECES`, and took about that many times the time (1.6 ms of
+    CPU against 55-130 µs, docs/benchmarks.md). A smaller part costs
+    `REFERENCE_PIECES`, so its budgets are what they were. The count is a
+    proxy for the work, not a model of it: PyBullet skips the pieces far
+    from the obstacles (the L cut into 42 boxes costs 1.5 times the L of
+    two a check), and what a dense obstacle mesh adds (bugtrap's one-piece
+    plate in 2,604 triangles: 2.5 ms a check) is not counted.
     """
     return max(REFERENCE_PIECES, len(scene.part.shapes))
 

@@ -165,7 +165,7 @@ class BenchRow:
         num_retractions: In-collision configurations retracted.
         collision_checks: Signed-distance queries made.
         user_s: The virtual user's own time [s]: its planning plus the headless
-            teleop loop's wall time (0 for plain planners).
+            teleop loop's wall time, or until it gave up (0 for plain planners).
         seed: Seed of the run.
         path_length: Length of the final path in OMPL's metric, NaN without a path.
         capped: The run ended at the time cap, or at the cap in checks.
@@ -393,11 +393,12 @@ def _run_interactive(task: BenchTask, scene: SceneSpec) -> BenchRow:
     from passage.virtual_take import virtual_take
     from planner.pipeline import InteractivePlanner, PipelineParams
 
+    t0 = time.perf_counter()
     try:
         guide = None if task.guide is None else load_guide(scene, None if task.guide_shipped else task.guide)
         take = virtual_take(scene, seed=task.seed, guide=guide)
-    except PassageError as e:  # the virtual user found no way: a failed run, not a crash
-        return failed_row(task, str(e))
+    except PassageError as e:  # the virtual user found no way: a failed run, not a crash, after the user's time
+        return failed_row(task, str(e), user_s=time.perf_counter() - t0)
     rough = take.recording
     with World(scene) as world:
         planner = InteractivePlanner(world, PipelineParams(time_budget=task.timeout), seed=task.seed)

@@ -8,6 +8,7 @@ import os
 import sqlite3
 import subprocess
 import sys
+import time
 from datetime import datetime
 from pathlib import Path
 
@@ -150,6 +151,27 @@ def test_the_interactive_tasks_get_their_own_time_cap_and_the_planners_alone_the
     caps = {(t.method, t.timeout) for t in make_tasks(spec)}
     assert caps == {(BASIC, 0.5), (INTERACTIVE, 45.0), ("prm", 0.5)}
     assert make_spec(radii=[7]).interactive_timeout == 60.0  # as the planners' default cap
+
+
+def test_a_virtual_user_who_finds_no_way_gives_a_failed_row_with_the_time_it_searched(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The table's "virtual user's own time" counts a user who gave up, as it counts one who found its way."""
+    import passage.virtual_take as take_module
+    from planner.virtual_user import NoRoughPathError
+
+    searched = []
+
+    def gives_up(scene: object, **_: object) -> None:
+        searched.append(time.perf_counter())
+        raise NoRoughPathError("the virtual user found no way through lhole even loosened within 30 s")
+
+    monkeypatch.setattr(take_module, "virtual_take", gives_up)
+    task = next(t for t in make_tasks(make_spec(radii=[8], runs=1, planners=["rrtconnect"])) if t.method == INTERACTIVE)
+    t0 = time.perf_counter()
+    row = run_task(task)
+    assert searched and not row.success and "found no way" in row.error
+    assert 0.0 < row.user_s <= time.perf_counter() - t0
 
 
 def test_a_short_baseline_timeout_caps_the_planners_alone_not_the_interactive_plan(tmp_path: Path) -> None:

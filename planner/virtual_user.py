@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from contextvars import ContextVar
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -63,8 +62,9 @@ class VirtualUserParams:
         contact_rate: Capture rate near obstacles [Hz].
         contact_margin: "Near" means a signed distance below this [scene units].
         plan_timeout: Time the user may take to find its way, over all loosenings [s], counted
-            in collision checks at `CHECKS_PER_S` (so a loaded machine gives the same way, later):
-            every search of the capture (slices and corridor too) spends from these checks.
+            in collision checks at `CHECKS_PER_S`, each weighed by the part's pieces (`check_cost`), so
+            a loaded machine gives the same way, later: every search of the capture (slices and corridor
+            too) spends from this `Purse`.
         probe_timeout: Time for each of `part_margins` but the last, which gets the rest [s], counted so too.
         escalations: Built-in hole scenes: when stuck, widen again this many times (by half the
             margin more each time).
@@ -241,50 +241,95 @@ def corridor(scene: SceneSpec, pad: float) -> SceneSpec:
     return replace(scene, bounds_low=tuple(float(v) for v in low), bounds_high=tuple(float(v) for v in high))
 
 
-#: The search rate a budget in seconds stands for [collision checks / s], about what a mesh scene's
-#: loosened world makes on a quiet machine. Each of the user's searches ends after its share of seconds
-#: in checks at this rate, and its path's simplification after `SIMPLIFY_S` so counted: no wall-clock
-#: limit stops either, so the same seed finds the same way on a loaded machine as on a quiet one, later.
-#: (A wall-clock guard, four times the share, stopped them before: at a load of 5-10 it tripped before
-#: the count, and the way depended on the load.) No guard is needed against a hang: a search ends at its
-#: count, and a guard could not stop a PyBullet query that never returned. A user waits for the checks:
-#: at most ``plan_timeout`` times this many over a capture (450,000 by default, `_Purse`), times what
-#: one costs in the scene.
+#: The search rate a budget in seconds stands for [collision checks / s] of a part of at most
+#: `REFERENCE_PIECES` convex pieces, about what a mesh scene's loosened world makes on a quiet machine. Each
+#: of the user's searches ends after its share of seconds in checks at this rate, and its path's
+#: simplification after `SIMPLIFY_S` so counted: no wall-clock limit stops either, so the same seed finds the
+#: same way on a loaded machine as on a quiet one, later. (A wall-clock guard, four times the share, stopped
+#: them before: at a load of 5-10 it tripped before the count, and the way depended on the load.) No guard is
+#: needed against a hang: a search ends at its count, and a guard could not stop a PyBullet query that never
+#: returned. A part of more pieces gets fewer checks for the same seconds (`check_cost`), since each of its
+#: checks tests every piece. A user waits for the work: over a capture at most ``plan_timeout`` times this
+#: many checks of a small part (450,000 by default, `Purse`), times what one costs in the scene.
 CHECKS_PER_S = 15000
 #: The simplifier's share of a search [s], in checks at `CHECKS_PER_S` (its rounds are bounded besides).
 SIMPLIFY_S = 0.5
+#: The most convex pieces a part may have for one of its collision checks to cost one check of `CHECKS_PER_S`.
+#: The parts the budgets were measured with, the hole scenes' L (two boxes), zslot's and Twistycool's
+#: (three pieces), all cost about the same a check (55-130 µs of CPU: the call's own overhead, OMPL's and
+#: one PyBullet call per obstacle, is most of it); alpha's robot of 42 pieces costs 1.6 ms.
+REFERENCE_PIECES = 3
+
+
+def check_cost(scene: SceneSpec) -> int:
+    """What one collision check in ``scene`` takes from a capture's `Purse` [piece checks]: the part's pieces.
+
+    A check tests each of the part's convex pieces against the obstacles: a
+    check of alpha's robot (42 pieces) costs 14 checks of a part of up to
+    `REFERENCE_PIECES`, and took about that many times the time (1.6 ms of
+    CPU against 55-130 µs, docs/benchmarks.md). A smaller part costs
+    `REFERENCE_PIECES`, so its budgets are what they were. The count is a
+    proxy for the work, not a model of it: PyBullet skips the pieces far
+    from the obstacles (the L cut into 42 boxes costs 1.5 times the L of
+    two a check), and what a dense obstacle mesh adds (bugtrap's one-piece
+    plate in 2,604 triangles: 2.5 ms a check) is not counted.
+    """
+    return max(REFERENCE_PIECES, len(scene.part.shapes))
+
+
+class OutOfChecksError(Exception):
+    """The capture's purse is spent: no search is left to try."""
 
 
 @dataclass
-class _Purse:
-    """The collision checks a capture has left for its searches (each search spends from it).
+class Purse:
+    """The work a capture has left for its searches, in piece checks (`check_cost` per collision check).
+
+    Every search of one capture (each loosening, slice and corridor) is
+    given its checks by `checks_for` and pays with `pay`, so that all of
+    them together spend about the purse, whatever the scene's part. The
+    counts stay whole numbers: a part of up to `REFERENCE_PIECES` gets
+    exactly ``int(CHECKS_PER_S * seconds)`` checks for ``seconds``.
 
     Attributes:
-        left: Checks left (a search may overrun it by its simplification and verification).
+        left: Piece checks left (a search may overrun it by its simplification and verification).
     """
 
     left: int
 
+    @classmethod
+    def of(cls, seconds: float) -> Purse:
+        """A purse of ``seconds`` of search: `CHECKS_PER_S` checks a second of a part of `REFERENCE_PIECES`."""
+        return cls(_piece_checks(seconds, REFERENCE_PIECES))
 
-class _OutOfChecksError(Exception):
-    """The capture's purse is spent: no search is left to try."""
+    def checks_for(self, seconds: float, cost: int) -> int:
+        """The collision checks a search of ``seconds`` may make at ``cost`` piece checks each, the purse permitting.
+
+        Raises:
+            OutOfChecksError: when the purse holds less than one check.
+        """
+        if self.left < cost:
+            raise OutOfChecksError
+        return max(1, min(_piece_checks(seconds, REFERENCE_PIECES), self.left) // cost)
+
+    def pay(self, checks: int, cost: int) -> None:
+        """Take ``checks`` collision checks at ``cost`` piece checks each out of the purse."""
+        self.left -= checks * cost
 
 
-#: The purse of the capture in progress (None outside `capture`: a search has its own budget only).
-_PURSE: ContextVar[_Purse | None] = ContextVar("virtual_user_purse", default=None)
+def _piece_checks(seconds: float, cost: int) -> int:
+    """``seconds`` of search in piece checks: `CHECKS_PER_S` checks a second at ``cost`` piece checks each."""
+    return int(CHECKS_PER_S * seconds) * cost
 
 
-def _search(world: World, seconds: float, seed: int | None) -> PlanReport:
+def _search(world: World, seconds: float, seed: int | None, purse: Purse) -> PlanReport:
     """One of the user's searches: ``seconds`` of budget, counted in collision checks (`CHECKS_PER_S`) only.
 
-    Within `capture`, never more than the capture's purse holds; an empty purse raises `_OutOfChecksError`.
+    Never more than ``purse`` holds, each check taking `check_cost` from it;
+    an empty purse raises `OutOfChecksError`.
     """
-    budget = max(1, int(CHECKS_PER_S * seconds))
-    purse = _PURSE.get()
-    if purse is not None:
-        if purse.left <= 0:
-            raise _OutOfChecksError
-        budget = min(budget, purse.left)
+    cost = check_cost(world.scene)
+    budget = purse.checks_for(seconds, cost)
     checks0 = world.collision_checks
     report = plan_baseline(
         world,
@@ -292,14 +337,13 @@ def _search(world: World, seconds: float, seed: int | None) -> PlanReport:
         max_checks=budget,
         seed=seed,
         simplify_time=math.inf,
-        simplify_checks=int(CHECKS_PER_S * SIMPLIFY_S),
+        simplify_checks=max(1, _piece_checks(SIMPLIFY_S, REFERENCE_PIECES) // cost),
     )
-    if purse is not None:
-        purse.left -= world.collision_checks - checks0
+    purse.pay(world.collision_checks - checks0, cost)
     return report
 
 
-def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
+def _find_way(scene: SceneSpec, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray] | None:
     """A path through ``scene`` within about ``budget`` seconds (more when slices are tried), or None.
 
     Like a person, the user first keeps an SE(3) part in a plane: flat and
@@ -309,18 +353,18 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
     Twistycool's hole lies on that line). Then it holds the part a quarter
     turn otherwise or slides it in an upright plane (a short try each); only
     then all six dimensions in the whole scene. With the corridor an attempt
-    can take up to about twice ``budget``.
+    can take up to about twice ``budget``. Every search spends from ``purse``.
     """
     for k, cut in enumerate(_slices(scene)):
         if k == 1:
-            route = _straight_at_it(scene, budget, seed)
+            route = _straight_at_it(scene, budget, seed, purse)
             if route is not None:
                 return route
         with World(cut.scene) as fw:
             if not (fw.is_valid(cut.scene.start) and fw.is_valid(cut.scene.goal)):
                 continue
             timeout = FIRST_SLICE_SHARE * budget if k == 0 else SLICE_PROBE_S
-            plan = _search(fw, timeout, seed)
+            plan = _search(fw, timeout, seed, purse)
         if plan.success:
             # turn the part to the held orientation at the start, and to the goal's at the end
             lifted = [cut.lift(q) for q in plan.path]
@@ -328,17 +372,17 @@ def _find_way(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndar
     flat = scene.space == "se3"
     with World(scene) as lw:
         timeout = (1.0 - FIRST_SLICE_SHARE) * budget if flat else budget
-        plan = _search(lw, timeout, seed)
+        plan = _search(lw, timeout, seed, purse)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 
-def _straight_at_it(scene: SceneSpec, budget: float, seed: int | None) -> list[np.ndarray] | None:
+def _straight_at_it(scene: SceneSpec, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray] | None:
     """A way in the `corridor` to the goal (SE(3) scene files and OMPL.app problems only), or None."""
     if scene.space != "se3" or scene.source == "builtin":
         return None
     lane = corridor(scene, CORRIDOR_PAD * scene.part.radius(scene.space))
     with World(lane) as cw:
-        plan = _search(cw, CORRIDOR_SHARE * budget, seed)
+        plan = _search(cw, CORRIDOR_SHARE * budget, seed, purse)
     return [np.asarray(q) for q in plan.path] if plan.success else None
 
 
@@ -382,17 +426,15 @@ def capture(
     route: list[np.ndarray] | None = None
     loose = scene
     # all its searches together spend at most plan_timeout in checks (the slices and the corridor too)
-    purse = _PURSE.set(_Purse(int(CHECKS_PER_S * params.plan_timeout)))
+    purse = Purse.of(params.plan_timeout)
     try:
         for level, budget in _attempts(scene, params):
             loose = loosen(scene, params, level)
-            route = _find_way(loose, budget, seed)
+            route = _find_way(loose, budget, seed, purse)
             if route is not None:
                 break
-    except _OutOfChecksError:
+    except OutOfChecksError:
         route = None
-    finally:
-        _PURSE.reset(purse)
     user_s = time.perf_counter() - t0
     if route is None:
         raise NoRoughPathError(

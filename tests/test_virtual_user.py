@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -11,8 +12,16 @@ import numpy as np
 import pytest
 import trimesh
 
-from planner.virtual_user import NoRoughPathError, VirtualUserParams, capture, loosen, shrink_part
-from sim import ParameterError, SceneError, World, load_scene
+from planner.virtual_user import (
+    NoRoughPathError,
+    OutOfChecksError,
+    Purse,
+    VirtualUserParams,
+    capture,
+    loosen,
+    shrink_part,
+)
+from sim import BoxShape, ParameterError, PartSpec, SceneError, World, load_scene
 from sim.mesh import erode_convex
 from sim.planar import plane_slice
 from sim.space import axis_angle_quaternion
@@ -238,6 +247,63 @@ def test_all_the_searches_of_a_hopeless_capture_spend_at_most_the_plan_timeout_i
     assert cap <= _CountingWorld.total <= 2 * cap
 
 
+def _cut(box: BoxShape, k: int, axis: int) -> list[BoxShape]:
+    """``box`` cut into ``k`` equal boxes along ``axis``: the same solid in more convex pieces."""
+    h, c = list(box.half_extents), list(box.position)
+    out = []
+    for i in range(k):
+        hh, cc = list(h), list(c)
+        hh[axis] = h[axis] / k
+        cc[axis] = c[axis] - h[axis] + (2 * i + 1) * h[axis] / k
+        out.append(BoxShape((hh[0], hh[1], hh[2]), (cc[0], cc[1], cc[2]), box.orientation))
+    return out
+
+
+def test_a_part_of_more_pieces_gets_as_many_fewer_checks_from_the_same_purse(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each collision check tests every convex piece of the part: the purse counts checks times pieces.
+
+    The L of lhole3d cut into 12 boxes (the same solid) in a hole too narrow
+    for it even eroded: the capture spends a quarter of the checks the L of
+    two boxes (counted as `REFERENCE_PIECES`) spends, as counted by the worlds.
+    """
+    import planner.virtual_user as vu_mod
+
+    monkeypatch.setattr(vu_mod, "World", _CountingWorld)
+    scene = load_scene("lhole3d", {"radius": 2.2})
+    long_arm, short_arm = scene.part.shapes
+    assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
+    params = VirtualUserParams(plan_timeout=0.1, probe_timeout=0.1)
+    spent = {}
+    for shapes in ((long_arm, short_arm), (*_cut(long_arm, 6, 0), *_cut(short_arm, 6, 1))):
+        # not a built-in hole scene (whose loosening reloads the scene's own L): the part is eroded instead
+        cut = replace(scene, name="cut-L", part=PartSpec("L", shapes, scene.part.color))
+        assert np.allclose(cut.part.points().min(axis=0), scene.part.points().min(axis=0))
+        _CountingWorld.total = 0
+        with pytest.raises(NoRoughPathError):
+            capture(cut, seed=1, params=params)
+        spent[len(shapes)] = _CountingWorld.total
+    purse = 3 * 1500  # 0.1 s of checks of a part of up to three pieces, each three piece checks
+    assert vu_mod.REFERENCE_PIECES == 3 and Purse.of(0.1) == Purse(purse)
+    # each overruns its last share by a motion check and its ends' checks at most, not by a search
+    assert purse <= 3 * spent[2] <= 2 * purse
+    assert purse <= 12 * spent[12] <= 2 * purse
+
+
+def test_a_purse_shares_its_piece_checks_out_as_whole_checks_of_the_part() -> None:
+    purse = Purse.of(0.1)  # 1,500 checks of a small part: 4,500 piece checks
+    assert purse.left == 4500
+    assert purse.checks_for(0.05, 3) == 750  # a small part's share: int(15,000 x 0.05), as before the pieces
+    assert purse.checks_for(0.05, 42) == 2250 // 42  # alpha's 42 pieces: the same work in fewer checks
+    purse.pay(1000, 3)
+    assert purse.left == 1500 and purse.checks_for(1.0, 3) == 500  # the share, cut to what is left
+    purse.pay(480, 3)
+    assert purse.left == 60 and purse.checks_for(1.0, 42) == 1  # less than two of alpha's checks: one
+    purse.pay(1, 42)
+    with pytest.raises(OutOfChecksError):
+        purse.checks_for(1.0, 42)  # 18 left: not one check of 42 pieces
+    assert purse.checks_for(1e-9, 3) == 1  # a share below one check is still one
+
+
 def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:
     scene = load_scene("lhole", {"radius": 2.2})  # loosened once to 3.2: too tight to find in a millisecond
     params = VirtualUserParams(plan_timeout=1e-3, probe_timeout=1e-3, escalations=0)
@@ -346,7 +412,7 @@ def test_the_hands_drift_off_a_straight_way_is_capped_by_the_scenes_budget_and_t
         assert abs(b.q[1] - a.q[1]) <= 2 * math.pi * 0.8 * cap * dt + cap * 1.4 * params.speed * dt / 3.0 + 1e-9
 
 
-def _along_x(scene: Any, budget: float, seed: int | None) -> list[np.ndarray]:
+def _along_x(scene: Any, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray]:
     """A way found at once: the straight line from the start to the goal (the hole scenes' y = 0 at r20)."""
     return [np.asarray(scene.start, dtype=np.float64), np.asarray(scene.goal, dtype=np.float64)]
 
@@ -407,16 +473,20 @@ def test_a_user_stuck_in_a_widened_hole_widens_it_again_and_plans_with_its_seed(
     import planner.virtual_user as vu_mod
 
     tried: list[tuple[float, float, int | None]] = []
+    purses: list[Purse] = []
 
-    def stuck_twice(scene: Any, budget: float, seed: int | None) -> list[np.ndarray] | None:
+    def stuck_twice(scene: Any, budget: float, seed: int | None, purse: Purse) -> list[np.ndarray] | None:
         tried.append((scene.params["radius"], budget, seed))
-        return _along_x(scene, budget, seed) if len(tried) == 3 else None
+        purses.append(purse)
+        return _along_x(scene, budget, seed, purse) if len(tried) == 3 else None
 
     monkeypatch.setattr(vu_mod, "_find_way", stuck_twice)
     scene = load_scene("lhole", {"radius": 8.0})
     vu = capture(scene, seed=7, params=VirtualUserParams(plan_timeout=8.0, escalations=3))
     # widened by 1, 1.5, 2 (half a margin more each time); half the time first, the rest shared
     assert tried == [(9.0, 4.0, 7), (9.5, 4.0 / 3, 7), (10.0, 4.0 / 3, 7)]
+    # every attempt spends from the one purse of the capture: 8 s of checks, none spent by these stand-ins
+    assert all(p is purses[0] for p in purses) and purses[0] == Purse.of(8.0)
     assert vu.loosened.params["radius"] == 10.0 and vu.loosened.extra["loosening"] == {"hole_margin": 2.0}
     assert vu.samples[0].q == scene.start and vu.samples[-1].q == scene.goal
 
@@ -428,7 +498,7 @@ class _Searches:
         self.win = win
         self.calls: list[tuple[str, str, tuple[float, ...], tuple[float, ...], float, int | None]] = []
 
-    def __call__(self, world: World, seconds: float, seed: int | None) -> Any:
+    def __call__(self, world: World, seconds: float, seed: int | None, purse: Purse) -> Any:
         from types import SimpleNamespace
 
         s = world.scene
@@ -446,7 +516,7 @@ def test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_si
     scene = load_scene("lhole3d", {"radius": 5.0})
     searches = _Searches()
     monkeypatch.setattr(vu_mod, "_search", searches)
-    assert _find_way(scene, 10.0, 3) is None
+    assert _find_way(scene, 10.0, 3, Purse.of(30.0)) is None
     # a built-in scene gets no corridor: the flat slice with 0.8 of the budget, five other slices 0.75 s
     # each, then the whole SE(3) scene with the rest
     assert [(c[0], c[1], c[4], c[5]) for c in searches.calls] == [
@@ -457,7 +527,7 @@ def test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_si
     # found in the third slice (a quarter turn about y): the route starts and ends at the scene's own start
     # and goal and holds the part turned in between, at the slice's height
     monkeypatch.setattr(vu_mod, "_search", _Searches(win=3))
-    route = _find_way(scene, 10.0, 3)
+    route = _find_way(scene, 10.0, 3, Purse.of(30.0))
     assert route is not None and len(route) == 4
     assert np.allclose(route[0], scene.start) and np.allclose(route[-1], scene.goal)
     turned = (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5))
@@ -467,7 +537,7 @@ def test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_si
     flat = _Searches(win=1)
     monkeypatch.setattr(vu_mod, "_search", flat)
     plane = load_scene("lhole", {"radius": 5.0})
-    way = _find_way(plane, 10.0, 2)
+    way = _find_way(plane, 10.0, 2, Purse.of(30.0))
     assert [(c[0], c[1], c[4], c[5]) for c in flat.calls] == [("lhole", "se2", 10.0, 2)]
     assert way is not None and [tuple(q) for q in way] == [plane.start, plane.goal]
 
@@ -481,7 +551,7 @@ def test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slic
     scene = load_scene(str(SCENES / "lhole3d_mesh.toml"), {})
     searches = _Searches(win=2)
     monkeypatch.setattr(vu_mod, "_search", searches)
-    route = _find_way(scene, 10.0, 5)
+    route = _find_way(scene, 10.0, 5, Purse.of(30.0))
     assert route is not None and [tuple(q) for q in route] == [scene.start, scene.goal]
     (_, space0, *_), (name, space, low, high, seconds, seed) = searches.calls
     assert space0 == "se2" and space == "se3" and seconds == 10.0 and seed == 5
@@ -494,7 +564,7 @@ def test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slic
     # nothing found: no way, after the corridor, the other slices and the whole scene
     lost = _Searches()
     monkeypatch.setattr(vu_mod, "_search", lost)
-    assert _find_way(scene, 10.0, 5) is None
+    assert _find_way(scene, 10.0, 5, Purse.of(30.0)) is None
     assert [c[1] for c in lost.calls[:2]] == ["se2", "se3"] and lost.calls[-1][1:2] == ("se3",)
     assert lost.calls[-1][4] == pytest.approx(2.0) and len(lost.calls) > 3
 

@@ -2,7 +2,8 @@
 
 CAD exports (SketchUp's COLLADA among them) write every face twice, once per
 winding, and every vertex once per face; `repair_components` merges, drops
-copies, splits into components, winds each consistently and turns it outwards.
+copies, stitches seams (`sim.mesh_stitch`), splits into components, winds
+each consistently and turns it outwards.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.mesh import Faces, ParityVote, TriMesh, Vertices, face_cross, mesh_volume, point_triangle_distance
+from sim.mesh_stitch import stitch_seams
 
 
 @dataclass(frozen=True)
@@ -28,6 +30,10 @@ class Repair:
         flat_components: Components dropped as enclosing no volume (a flat sheet or a line).
         nested_components: Components found inside another and joined to it (a hollow part's
             inner wall, a cavity), wound inwards where they bound a cavity.
+        stitched_vertices: Rim vertices merged into a facing rim's vertex (`stitch_seams`).
+        inserted_vertices: Rim vertices inserted into a facing rim's edge (`stitch_seams`).
+        seam_edges: Open edges the stitch closed.
+        open_edges: Open edges left after it (a tube's open ends, real holes).
     """
 
     components: tuple[TriMesh, ...]
@@ -37,6 +43,10 @@ class Repair:
     open_components: int
     flat_components: int
     nested_components: int = 0
+    stitched_vertices: int = 0
+    inserted_vertices: int = 0
+    seam_edges: int = 0
+    open_edges: int = 0
 
     def summary(self) -> dict[str, int]:
         """A JSON-ready summary for `SceneSpec.extra`."""
@@ -48,6 +58,10 @@ class Repair:
             "open_components": self.open_components,
             "flat_components": self.flat_components,
             "nested_components": self.nested_components,
+            "stitched_vertices": self.stitched_vertices,
+            "inserted_vertices": self.inserted_vertices,
+            "seam_edges": self.seam_edges,
+            "open_edges": self.open_edges,
         }
 
 
@@ -166,10 +180,12 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
     CAD exports (SketchUp's COLLADA among them) write every face twice, once
     per winding, and every vertex once per face: such a mesh encloses no
     volume. This merges vertices closer than ``tolerance``, drops degenerate
-    faces and every copy of a face after the first (in either winding), splits
-    the rest into components joined across edges, winds each consistently and
-    turns it outwards (positive volume). A component with a boundary is
-    replaced by its convex hull; one without volume (a sheet) is dropped.
+    faces and every copy of a face after the first (in either winding),
+    stitches seams whose rims face each other a hair apart (`stitch_seams`:
+    strips exported without shared vertices), splits the rest into components
+    joined across edges, winds each consistently and turns it outwards
+    (positive volume). A component with a boundary left is kept as it is
+    (counted in ``open_components``); one without volume (a sheet) is dropped.
 
     Args:
         mesh: Any triangle soup.
@@ -192,6 +208,9 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
     faces = faces[np.sort(first)]
     if len(faces) == 0:
         return Repair((), merged, duplicates, degenerate, 0, 0)
+    seam = stitch_seams(verts, faces)
+    faces = seam.faces
+    stitched = (seam.snapped, seam.inserted, seam.open_before - seam.open_after, seam.open_after)
     count, labels = face_components(faces)
     out: list[TriMesh] = []
     open_count = flat = 0
@@ -219,7 +238,7 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
         out.append(part)
     out.sort(key=lambda m: -m.volume)
     joined, nested = _join_nested(out)
-    return Repair(joined, merged, duplicates, degenerate, open_count, flat, nested)
+    return Repair(joined, merged, duplicates, degenerate, open_count, flat, nested, *stitched)
 
 
 def _area(tri: NDArray[np.float64]) -> float:

@@ -218,6 +218,11 @@ def mesh_pieces(
             f"{label} encloses no volume (open, flat, or inside out) even after repair: "
             f"{rep.flat_components} flat component(s), {len(mesh.faces)} faces"
         )
+    if rep.seam_edges:
+        progress(
+            f"{label}: stitched {rep.seam_edges} open edges at seams ({rep.stitched_vertices} vertices merged, "
+            f"{rep.inserted_vertices} inserted), {rep.open_edges} left open"
+        )
     decs = []
     n = len(rep.components)
     for i, comp in enumerate(rep.components):
@@ -245,7 +250,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 6
+MESH_CACHE_VERSION = 7
 
 
 def _mesh_key(

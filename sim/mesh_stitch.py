@@ -211,7 +211,7 @@ def _round(
             merged = int(np.sum(root[moved] != moved)) if len(moved) else 0
             return out, merged, len(split) - len(faces)  # each inserted vertex adds one face
         touched = np.isin(root[vert], bad) | np.isin(root[rims.start[edge]], bad) | np.isin(root[rims.end[edge]], bad)
-        if touched.all():
+        if touched.all() or not touched.any():  # nothing left, or no match to blame: the round is dropped
             break
         vert, edge, t, end_tol = vert[~touched], edge[~touched], t[~touched], end_tol[~touched]
     return None

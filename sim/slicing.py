@@ -12,7 +12,7 @@ each part's convex hull as a piece:
   The pieces thus cover the solid (nothing is *missed*) and add volume only
   where a part is still concave.
 - A part's *depth* (its bulge) is how far points of its hull that ray
-  parity puts outside the solid lie from the part's surface: 0 for a convex
+  parity puts outside the solid lie from the solid's surface: 0 for a convex
   part, the sagitta for a bent tube's segment, the inner radius for a ring.
 - The deepest part is cut next, by one of a few planes: through its deepest
   point, across each of its principal axes, or through its middle; they
@@ -178,11 +178,17 @@ def _corners(planes: tuple[Plane, ...], eps: float) -> NDArray[np.float64]:
 
 
 class _Probe:
-    """The bulge of a part's hull: how far its points outside the solid are from the part's surface.
+    """The bulge of a part's hull: how far its points outside the solid are from the solid's surface.
 
     Outside means outside by ray parity, the majority of three oblique rays:
     real exports leave holes (a tube's open ends, cracks between strips)
-    through which one ray may escape.
+    through which one ray may escape. The probes are the hull's facet
+    centroids, random points in its volume and random points on its facets:
+    the bulge of a bent part is a thin lens between its surface and its hull,
+    deepest on the hull's facets, where points in the volume seldom fall.
+    A point is only as deep as its distance to the whole solid's surface, so
+    a facet probe that lies on the surface (where parity has no answer) or
+    near another part's surface reads no deeper than it is.
     """
 
     def __init__(self, solid: TriMesh, depth: float, samples: int, seed: int = 0) -> None:
@@ -190,6 +196,7 @@ class _Probe:
         self.samples = samples
         self.rng = np.random.default_rng(seed)
         tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
+        self.tri = tri
         self.inside = ParityVote(tri).inside
         self._hulls: dict[bytes, ConvexHull | None] = {}
 
@@ -221,15 +228,18 @@ class _Probe:
         """A part with its depth (0 when at most ``self.depth``) and deepest point; None when it is flat.
 
         Only probes that may lie deeper than the limit are measured: the
-        distance to the nearest surface sample bounds a probe's distance from
-        above, so most are dropped before the exact distance, and the inside
-        test runs only on the rest.
+        distance to the nearest surface sample bounds a probe's distance to the
+        part's surface from above, and that bounds its distance to the solid's
+        surface. Probes go deepest bound first; the inside test and the
+        distance to the solid run on them in batches until no bound left
+        exceeds the deepest found.
         """
         pts = _points(surface)
         hull = self.hull(pts)
         if hull is None or hull.volume <= 0.0:
             return None
-        probe = np.vstack([pts[hull.simplices].mean(axis=1), self._in_hull(pts, hull.equations)])
+        facets = pts[hull.simplices]
+        probe = np.vstack([facets.mean(axis=1), self._in_hull(pts, hull.equations), self._on_hull(facets)])
         face = surface.fan()
         if not len(face):
             return None
@@ -238,16 +248,33 @@ class _Probe:
         if not len(probe):
             return _Part(surface, 0.0, pts[0], planes)
         dist = point_triangle_distance(probe, face, upper[upper > self.depth])
-        order = np.argsort(-dist)
+        order = np.argsort(-dist, kind="stable")
         order = order[dist[order] > self.depth]
+        best, deepest = 0.0, pts[0]
         start, batch = 0, 32  # a batch's inside test costs about the same for 8 probes as for 32
-        while start < len(order):  # deepest first: the first probe found outside is the bulge
+        while start < len(order) and dist[order[start]] > max(best, self.depth):
             take = order[start : start + batch]
-            out = take[~self.inside(probe[take])]
+            take = take[dist[take] > max(best, self.depth)]
+            out = take[~self.inside(probe[take])] if len(take) else take
             if len(out):
-                return _Part(surface, float(dist[out[0]]), probe[out[0]], planes)
+                gap = point_triangle_distance(probe[out], self.tri, dist[out])
+                k = int(np.argmax(gap))
+                if gap[k] > max(best, self.depth):
+                    best, deepest = float(gap[k]), probe[out[k]]
             start, batch = start + batch, 4 * batch
-        return _Part(surface, 0.0, pts[0], planes)
+        return _Part(surface, best, deepest, planes)
+
+    def _on_hull(self, facets: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``samples`` points uniform on a hull's facets (by area)."""
+        area = np.linalg.norm(np.cross(facets[:, 1] - facets[:, 0], facets[:, 2] - facets[:, 0]), axis=1)
+        if not area.sum() > 0.0:
+            return np.zeros((0, 3))
+        k = self.rng.choice(len(facets), size=self.samples, p=area / area.sum())
+        u = self.rng.random((self.samples, 2))
+        fold = u.sum(axis=1) > 1.0
+        u[fold] = 1.0 - u[fold]
+        f = facets[k]
+        return np.asarray(f[:, 0] + u[:, :1] * (f[:, 1] - f[:, 0]) + u[:, 1:] * (f[:, 2] - f[:, 0]))
 
     def covers(self, whole: Surface, parts: list[Surface]) -> bool:
         """Whether the parts' hulls hold every sampled point of the solid in the hull of ``whole``."""

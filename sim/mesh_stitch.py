@@ -1,15 +1,17 @@
 """Seams closed: rims of an export's strips that face each other a hair apart, stitched together.
 
-SketchUp writes a bent tube (alpha's robot and world) as ring strips that
-share no vertex: each strip's rim runs 0.05-0.13 beside the next strip's,
-vertex facing vertex. That is a seam, not a hole, but a ray slips through
-it, so ray parity (the slicer's inside test) reads the tube's core as
-outside in places. `stitch_seams` closes such seams: each vertex of an open
-edge (a rim vertex) that lies within a small fraction of its shortest edge
-of another open edge is merged with that edge's nearer end or, between the
-ends, inserted into the edge (its face is split there). Only rim vertices
-move and only open edges are split, so a closed surface is left as it is,
-and a hole wider than the tolerance stays open.
+SketchUp writes a bent tube (alpha's robot and world) as strips whose rims
+run 0.05-0.13 apart, vertex facing vertex. That is a seam, not a hole, but
+a ray slips through it, so ray parity (the slicer's inside test) reads the
+tube's core as outside in places. `stitch_seams` closes such seams: each
+vertex of an open edge (a rim vertex) that lies within a small fraction of
+its shortest edge of another open edge, whose nearer end faces back an edge
+of the vertex, is merged with that end or, between the ends, inserted into
+the edge (its face is split there); a vertex on the edge itself (a
+T-junction) needs no partner. Only rim vertices move and only open edges
+are split, so a closed surface is left as it is, and a hole wider than the
+tolerance stays open, as does a gap where a lone vertex comes near a long
+edge (an obstacle a hair from a wall).
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ from scipy.spatial import cKDTree
 
 from sim.mesh import Faces, Vertices
 
-#: A rim vertex is stitched to an open edge within this fraction of its own shortest edge.
-RATIO = 0.1
+#: A rim vertex is stitched to an open edge within this fraction of its own shortest edge (alpha's seams: at most 0.036).
+RATIO = 0.05
 #: Stitching rounds at most: a face takes one split per round, and a round may open the way for the next.
 ROUNDS = 8
 
@@ -96,7 +98,9 @@ def _matches(
     """Each rim vertex's nearest open edge within its tolerance: (vertex, edge, parameter along the edge).
 
     The edge must not belong to a face of the vertex's own (a sliver's
-    opposite edge is no seam).
+    opposite edge is no seam), and, unless the vertex lies on it, the
+    edge's nearer end must be matched back to an edge of the vertex: two
+    rims facing each other, not a vertex near a long wall.
     """
     rim = np.unique(np.concatenate([rims.start, rims.end]))
     tol = ratio * _shortest_edge(vertices, faces)
@@ -122,7 +126,18 @@ def _matches(
         return empty, empty, np.zeros(0)
     order = np.lexsort((edge, dist, vert))  # per vertex, the nearest edge (ties: the lower edge)
     first = order[np.r_[True, vert[order][1:] != vert[order][:-1]]]
-    return vert[first], edge[first], t[first]
+    vert, edge, t, dist = vert[first], edge[first], t[first], dist[first]
+    # a seam's rims face each other: the facing edge's nearer end is matched back to an edge of this
+    # vertex. A lone vertex near a long edge (an obstacle a hair from a wall) is a gap, not a seam;
+    # one on the edge itself (a T-junction of the export) needs no partner.
+    back = np.full(len(vertices), -1, dtype=np.int64)
+    back[vert] = edge
+    near_end = back[np.where(t < 0.5, rims.start[edge], rims.end[edge])]
+    mutual = (near_end >= 0) & (
+        (rims.start[np.maximum(near_end, 0)] == vert) | (rims.end[np.maximum(near_end, 0)] == vert)
+    )
+    ok = mutual | (dist <= 1e-6 * tol[vert] / ratio)
+    return vert[ok], edge[ok], t[ok]
 
 
 def _merge(count: int, pairs: NDArray[np.int64]) -> NDArray[np.int64]:

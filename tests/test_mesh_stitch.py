@@ -18,9 +18,9 @@ from sim.mesh import TriMesh, parity_inside
 from sim.mesh_repair import repair_components
 from sim.mesh_stitch import RATIO, open_edge_count, stitch_seams
 
-SIDES, RADIUS, STRIPS, HEIGHT = 16, 1.0, 5, 1.0  # a 16-gon prism of 5 strips, each 1 tall
+SIDES, RADIUS, STRIPS, HEIGHT = 32, 1.0, 5, 1.0  # a 32-gon prism of 5 strips, each 1 tall
 EDGE = 2.0 * RADIUS * math.sin(math.pi / SIDES)  # the rim's edge, the shortest edge of the strips
-AREA = 0.5 * SIDES * RADIUS**2 * math.sin(2.0 * math.pi / SIDES)  # the 16-gon's area
+AREA = 0.5 * SIDES * RADIUS**2 * math.sin(2.0 * math.pi / SIDES)  # the 32-gon's area
 
 
 def strip_tube(gap: float, *, twist: float = 0.0, wide: int = -1) -> TriMesh:
@@ -59,7 +59,7 @@ def strip_tube(gap: float, *, twist: float = 0.0, wide: int = -1) -> TriMesh:
 
 
 def prism_inside(p: np.ndarray) -> np.ndarray:
-    """Inside the analytic 16-gon prism (the tube's solid before it was cut into strips)."""
+    """Inside the analytic 32-gon prism (the tube's solid before it was cut into strips)."""
     ang = np.mod(np.arctan2(p[:, 1], p[:, 0]), 2.0 * math.pi / SIDES) - math.pi / SIDES
     apothem = RADIUS * math.cos(math.pi / SIDES)
     radial = np.hypot(p[:, 0], p[:, 1]) * np.cos(ang)
@@ -84,7 +84,7 @@ def test_a_tube_of_strips_a_hair_apart_is_stitched_into_the_closed_prism(twist: 
     far = np.min(np.abs(p[:, 2:3] - np.arange(1, STRIPS)[None, :] * HEIGHT), axis=1) > gap
     if twist:
         # a vertex inserted off an edge's chord tents its face out, towards the cylinder through
-        # every vertex: the solid lies between the 16-gon prism and that cylinder
+        # every vertex: the solid lies between the 32-gon prism and that cylinder
         assert AREA * STRIPS * HEIGHT - (STRIPS - 1) * gap * AREA <= closed.volume <= math.pi * RADIUS**2 * STRIPS
         r = np.hypot(p[:, 0], p[:, 1])
         apothem = RADIUS * math.cos(math.pi / SIDES)
@@ -149,6 +149,19 @@ def test_vertices_of_edges_that_are_not_open_never_move() -> None:
     sheet_v = np.array([[1.001, 0.0, 0.5], [2.0, 0.0, 0.0], [2.0, 0.0, 1.0]])
     v = np.vstack([box_v, sheet_v])
     f = np.vstack([box_f, np.array([[8, 9, 10]])])
+    seam = stitch_seams(v, f)
+    assert seam.snapped == seam.inserted == 0
+    assert np.array_equal(seam.faces, f)
+
+
+def test_a_lone_vertex_a_hair_from_a_long_open_edge_is_a_gap_not_a_seam() -> None:
+    """A small open sheet's corner 0.01 from the middle of a wall's open rim: nothing faces it back, nothing is stitched."""
+    wall_v = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 0.0, 10.0], [0.0, 0.0, 10.0]])
+    wall_f = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64)
+    sheet_v = np.array([[5.0, 0.01, 10.0], [5.5, 1.0, 10.0], [4.5, 1.0, 10.0]])  # its corner 0.01 from the rim z=10
+    v = np.vstack([wall_v, sheet_v])
+    f = np.vstack([wall_f, np.array([[4, 5, 6]])])
+    assert RATIO * 1.0 > 0.01  # within the corner's tolerance (its shortest edge is ~1.1)
     seam = stitch_seams(v, f)
     assert seam.snapped == seam.inserted == 0
     assert np.array_equal(seam.faces, f)

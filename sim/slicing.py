@@ -65,6 +65,10 @@ STALLS = 6
 STALL_GAIN = 0.01
 #: Each part's cut draws its random probes from a stream seeded by this and the part's number.
 SEED = 0
+#: Probes on a part's hull facets, per probe in its volume. The lens of a bent part lies under the
+#: facets: with as many as in the volume, a fat arc's pieces bulged 0.34 at a 0.3 limit; with four
+#: times as many, 0.30 (and 27 pieces, not 46). Most are dropped by a distance bound before any test.
+FACET_SAMPLES = 4
 Plane = tuple[tuple[float, float, float], float]  # the half-space n.x >= d
 
 
@@ -265,12 +269,13 @@ class _Probe:
         return _Part(surface, best, deepest, planes)
 
     def _on_hull(self, facets: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``samples`` points uniform on a hull's facets (by area)."""
+        """`FACET_SAMPLES` times ``samples`` points uniform on a hull's facets (by area)."""
         area = np.linalg.norm(np.cross(facets[:, 1] - facets[:, 0], facets[:, 2] - facets[:, 0]), axis=1)
         if not area.sum() > 0.0:
             return np.zeros((0, 3))
-        k = self.rng.choice(len(facets), size=self.samples, p=area / area.sum())
-        u = self.rng.random((self.samples, 2))
+        n = FACET_SAMPLES * self.samples
+        k = self.rng.choice(len(facets), size=n, p=area / area.sum())
+        u = self.rng.random((n, 2))
         fold = u.sum(axis=1) > 1.0
         u[fold] = 1.0 - u[fold]
         f = facets[k]
@@ -601,7 +606,8 @@ def slice_pieces(
         mesh: The solid's surface (a soup is fine: windings and cracks are not read).
         depth: How deep a part may stay concave [scene units] (see the module doc).
         max_pieces: Stop cutting at this many parts.
-        samples: Random points per hull for the bulge (besides its facets' centroids).
+        samples: Random points in each hull for the bulge (besides its facets' centroids, and
+            `FACET_SAMPLES` times as many on its facets).
         workers: Processes that cut (default: one per core, up to `ROUND`, for a mesh of at
             least `PARALLEL_FACES` triangles; else 1). The pieces do not depend on it.
     """

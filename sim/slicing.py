@@ -192,12 +192,16 @@ class _Probe:
     deepest on the hull's facets, where points in the volume seldom fall.
     A point is only as deep as its distance to the whole solid's surface, so
     a facet probe that lies on the surface (where parity has no answer) or
-    near another part's surface reads no deeper than it is.
+    near another part's surface reads no deeper than it is. On a surface
+    left open after the caps (``facets`` False) there are no facet probes:
+    its inside is not defined, and parity through its holes reads as bulge
+    (spirelli's robot: 349 pieces with them, 221 without).
     """
 
-    def __init__(self, solid: TriMesh, depth: float, samples: int, seed: int = 0) -> None:
+    def __init__(self, solid: TriMesh, depth: float, samples: int, seed: int = 0, *, facets: bool = True) -> None:
         self.depth = depth
         self.samples = samples
+        self.facets = facets
         self.rng = np.random.default_rng(seed)
         tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
         self.tri = tri
@@ -273,7 +277,9 @@ class _Probe:
         area = np.linalg.norm(np.cross(facets[:, 1] - facets[:, 0], facets[:, 2] - facets[:, 0]), axis=1)
         if not area.sum() > 0.0:
             return np.zeros((0, 3))
-        n = FACET_SAMPLES * self.samples
+        n = FACET_SAMPLES * self.samples if self.facets else 0
+        if not n:
+            return np.zeros((0, 3))
         k = self.rng.choice(len(facets), size=n, p=area / area.sum())
         u = self.rng.random((n, 2))
         fold = u.sum(axis=1) > 1.0
@@ -618,7 +624,9 @@ def slice_pieces(
     eps = 1e-9 * max(size, 1e-300)
     quantum = 1e-7 * max(size, 1e-300)
     gap = 1e-3 * max(size, 1e-300)
-    probe = _Probe(mesh, depth, samples)
+    # on a surface still open after the caps, parity leaks through the holes and the facet probes,
+    # which lie where the part's hull is close to it, read the leaks as bulge
+    probe = _Probe(mesh, depth, samples, facets=not open_edges(mesh.faces))
     first = probe.part(Surface.of(tri))
     if first is None:
         return SliceResult((), 0.0, 0)

@@ -195,7 +195,8 @@ class _Probe:
     near another part's surface reads no deeper than it is. On a surface
     left open after the caps (``facets`` False) there are no facet probes:
     its inside is not defined, and parity through its holes reads as bulge
-    (spirelli's robot: 349 pieces with them, 221 without).
+    (spirelli's open robot component, 918 of its 1,824 edges open: the 256-piece cap with
+    them, 134 pieces without).
     """
 
     def __init__(self, solid: TriMesh, depth: float, samples: int, seed: int = 0, *, facets: bool = True) -> None:

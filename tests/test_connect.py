@@ -337,15 +337,17 @@ def test_a_split_pairs_midpoint_retraction_ends_at_the_segments_budget(shut22: t
 
 
 class _SearchSpy:
-    """`planner.connect._search` that fails the first pair it is given and searches the rest for real."""
+    """`planner.connect._search` that fails the first ``fail`` pairs it is given (or the calls numbered in
+    ``only``, from 0) and searches the rest for real."""
 
-    def __init__(self, fail: int = 1) -> None:
+    def __init__(self, fail: int = 1, only: frozenset[int] | None = None) -> None:
         self.fail = fail
+        self.only = only
         self.calls: list[tuple[tuple[float, ...], tuple[float, ...], tuple[object, int, int, float | None]]] = []
         self.real = connect_module._search
 
     def __call__(self, ctx: OmplContext, qa: tuple[float, ...], qb: tuple[float, ...], *args: object) -> object:
-        if len(self.calls) < self.fail:
+        if len(self.calls) in self.only if self.only is not None else len(self.calls) < self.fail:
             out: tuple[object, int, int, float | None] = (
                 connect_module._Attempt(False, [], 5, (), (), (qa, qb)),
                 5,
@@ -390,6 +392,51 @@ def test_a_split_pair_joins_its_halves_into_one_path(
         assert c.start_tree and c.goal_tree
         # the tube of a joined path is the wider of its halves' (none without a guide)
         assert c.tube == (None if g is None else max(left[3], right[3]))  # type: ignore[type-var]
+
+
+def test_a_half_that_fails_is_split_again_and_the_quarters_join_into_one_path(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the whole pair's search and then its left half's are made to fail: with two retries the left half
+    # is split at its own retracted midpoint, and the quarters and the right half are searched for real
+    world, ctx = open14
+    spy = _SearchSpy(fail=2)
+    monkeypatch.setattr(connect_module, "_search", spy)
+    c = connect(ctx, 2, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=2, tube=()), np.random.default_rng(0))
+    pairs = [(qa, qb) for qa, qb, _ in spy.calls]
+    assert len(pairs) == 5, pairs
+    (top, half, quarter_a, quarter_b, right) = pairs
+    mid, mid2 = half[1], quarter_a[1]
+    assert top == (LEFT, RIGHT) and half == (LEFT, mid) and quarter_a == (LEFT, mid2)
+    assert quarter_b == (mid2, mid) and right == (mid, RIGHT)
+    for q in (mid, mid2):  # each midpoint retracted out of the wall, by the model too
+        assert world.is_valid(q) and penetration(q, 14.0) <= world.scene.tolerance + 1e-6
+    assert mid2 not in (LEFT, mid) and world.distance_bound(mid2, LEFT) > 1e-6 < world.distance_bound(mid2, mid)
+    assert c.success is True and (c.segment, c.q_a, c.q_b) == (2, LEFT, RIGHT)
+    paths = [out[0].path for _, _, out in spy.calls[2:]]  # type: ignore[attr-defined]
+    assert list(c.path) == [*paths[0], *paths[1][1:], *paths[2][1:]]
+    assert path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
+    real = [out for _, _, out in spy.calls[2:]]
+    assert c.attempts == 2 + sum(o[2] for o in real) and c.num_nodes == 10 + sum(o[1] for o in real)  # type: ignore[index]
+    # with one retry the left half may not be split again: the pair fails, with the whole pair's nearest
+    # pair, and both failed searches counted
+    spy = _SearchSpy(fail=2)
+    monkeypatch.setattr(connect_module, "_search", spy)
+    once = connect(ctx, 2, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=1, tube=()), np.random.default_rng(0))
+    assert not once.success and len(spy.calls) == 2 and once.nearest_pair == (LEFT, RIGHT)
+    assert (once.attempts, once.num_nodes) == (2, 10)
+    # the right half failing instead is split at its own midpoint, and its quarters joined after the left half
+    spy = _SearchSpy(only=frozenset({0, 2}))
+    monkeypatch.setattr(connect_module, "_search", spy)
+    c = connect(ctx, 2, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=2, tube=()), np.random.default_rng(0))
+    pairs = [(qa, qb) for qa, qb, _ in spy.calls]
+    assert len(pairs) == 5, pairs
+    mid, mid3 = pairs[1][1], pairs[3][1]
+    assert pairs == [(LEFT, RIGHT), (LEFT, mid), (mid, RIGHT), (mid, mid3), (mid3, RIGHT)]
+    assert world.is_valid(mid3) and penetration(mid3, 14.0) <= world.scene.tolerance + 1e-6
+    assert c.success is True and path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
+    paths = [spy.calls[k][2][0].path for k in (1, 3, 4)]  # type: ignore[index]
+    assert list(c.path) == [*paths[0], *paths[1][1:], *paths[2][1:]]
 
 
 def test_a_split_pair_whose_second_half_fails_reports_that_half(

@@ -4,8 +4,9 @@ A bent tube's part bulges in a thin lens between its surface and its hull,
 deepest on the hull's facets, where random points in the hull's volume
 seldom fall. The oracle samples each piece's hull surface densely, judges
 each sample inside or outside the tube by its generalised winding number
-(a sum of solid angles over the triangles, which needs no ray and has no
-parity to lose on a surface), and measures how far the outside ones lie
+(`sim.mesh.winding_inside`, which the slicer does not call: a sum of solid
+angles over the triangles, which needs no ray and has no parity to lose on
+a surface), and measures how far the outside ones lie
 from the tube's triangles.
 
 The slicer's probes are samples too (a few hundred a part), so the limit
@@ -19,7 +20,7 @@ import math
 
 import numpy as np
 
-from sim.mesh import TriMesh, point_triangle_distance
+from sim.mesh import TriMesh, point_triangle_distance, winding_inside
 from sim.slicing import slice_pieces
 
 #: How far over the limit the oracle may find a piece: the slicer's probes are samples.
@@ -52,24 +53,6 @@ def arc(major: float, minor: float, span: float, nu: int, nv: int) -> TriMesh:
     return TriMesh(np.array(verts), np.array(faces, dtype=np.int64))
 
 
-def winding(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """Each point's generalised winding number about the triangles (|1| inside a closed surface, 0 outside)."""
-    out = []
-    for lo in range(0, len(points), 200):
-        p = points[lo : lo + 200]
-        a, b, c = (tri[None, :, k] - p[:, None] for k in range(3))
-        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
-        det = np.einsum("pij,pij->pi", a, np.cross(b, c))
-        dot = (
-            la * lb * lc
-            + np.einsum("pij,pij->pi", a, b) * lc
-            + np.einsum("pij,pij->pi", b, c) * la
-            + np.einsum("pij,pij->pi", c, a) * lb
-        )
-        out.append(np.abs((2.0 * np.arctan2(det, dot)).sum(axis=1) / (4.0 * math.pi)))
-    return np.concatenate(out)
-
-
 def true_bulge(pieces: tuple[TriMesh, ...], mesh: TriMesh, depth: float, per_piece: int = 3000) -> float:
     """How far the pieces' hull surfaces reach outside the tube (winding number), at their deepest."""
     rng = np.random.default_rng(1)
@@ -86,7 +69,7 @@ def true_bulge(pieces: tuple[TriMesh, ...], mesh: TriMesh, depth: float, per_pie
         dist = point_triangle_distance(x, tri)
         far = dist > 0.5 * depth  # nearer than that cannot break the limit
         if far.any():
-            out = winding(x[far], tri) < 0.5
+            out = ~winding_inside(mesh, x[far])
             if out.any():
                 worst = max(worst, float(dist[far][out].max()))
     return worst

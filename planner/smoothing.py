@@ -136,7 +136,9 @@ class RoughPath:
         dense = _densify(world, rough, step) if len(rough) else np.zeros((0, config_dim(world.space)))
         self._n = len(dense)
         self._rot, self._pos = poses(world.space, dense)  # R x 3 x 3, R x 3
-        self._probe = _spread(self._pts, PROBE_CORNERS)  # a few corners far apart, for a lower bound
+        # corners far apart, farthest first: the first few key the k-d tree, more bound a pair from below
+        self._bound = _spread(self._pts, max(BOUND_CORNERS, PROBE_CORNERS))
+        self._probe = self._bound[:PROBE_CORNERS]
         self._tree = None
         if self._n:
             probes = placements(world, dense, self._pts[self._probe])[:, :, : self._k]
@@ -146,8 +148,6 @@ class RoughPath:
         self._monomials = np.column_stack(
             [x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z, np.ones_like(x)]
         ).T
-        # a part of many corners: a few of them placed along the rough path, for a pair's lower bound
-        self._bound = _spread(self._pts, BOUND_CORNERS)
         # a part of few corners: all of them placed along the rough path, for the plain product of every pair
         self._placed = (
             np.ascontiguousarray(placements(world, dense, self._pts)[:, :, : self._k].transpose(1, 0, 2))
@@ -236,13 +236,13 @@ class RoughPath:
             return np.full(n, np.inf)
         if self._placed is not None:
             return self._every_pair(dense)
-        keys = placements(self.world, dense, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
+        few = placements(self.world, dense, self._pts[self._bound])[:, :, : self._k]
+        keys = few[:, : len(self._probe)].reshape(n, -1)  # the probe corners lead the bound's
         rot, pos = poses(self.world.space, dense)
         m = min(first, self._n)
         _, near = self._tree.query(keys, k=m, p=np.inf)
         near = np.asarray(near).reshape(n, m)
         best = np.maximum(self._pair_sq(rot, pos, np.arange(n), near[:, 0]), 0.0)  # the nearest, in full
-        few = placements(self.world, dense, self._pts[self._bound])[:, :, : self._k]
         self._refine(rot, pos, few, np.repeat(np.arange(n), m - 1), near[:, 1:].reshape(-1), best)
         i, j = self._ball_pairs(keys, np.sqrt(best))
         self._refine(rot, pos, few, i, j, best)
@@ -264,13 +264,12 @@ class RoughPath:
             out = self._every_pair(np.asarray(configs))
             out[out > cap] = np.inf
             return out
-        keys = placements(self.world, configs, self._pts[self._probe])[:, :, : self._k].reshape(n, -1)
-        i, j = self._ball_pairs(keys, cap)
+        few = placements(self.world, configs, self._pts[self._bound])[:, :, : self._k]
+        i, j = self._ball_pairs(few[:, : len(self._probe)].reshape(n, -1), cap)
         if len(i):
             rot, pos = poses(self.world.space, configs)
             above = np.nextafter(cap * cap, np.inf)  # a pair exactly at the cap still counts
             best = np.full(n, above)
-            few = placements(self.world, configs, self._pts[self._bound])[:, :, : self._k]
             self._refine(rot, pos, few, i, j, best)
             out = np.where(best < above, np.sqrt(np.maximum(best, 0.0)), np.inf)
             out[out > cap] = np.inf

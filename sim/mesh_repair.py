@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.mesh import Faces, ParityVote, TriMesh, Vertices, face_cross, mesh_volume, point_triangle_distance
-from sim.mesh_stitch import stitch_seams
+from sim.mesh_stitch import distinct_faces, open_edge_count, stitch_seams
 
 
 @dataclass(frozen=True)
@@ -167,13 +167,6 @@ def _outward(verts: Vertices, faces: Faces, islands: NDArray[np.int64], diag: fl
     return out
 
 
-def _has_boundary(faces: Faces) -> bool:
-    """Whether some edge belongs to one face only (a hole, or a T-junction of the export)."""
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return bool(np.any(counts == 1))
-
-
 def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repair:
     """A mesh as closed, outward-oriented connected components, whatever its export did to it.
 
@@ -203,9 +196,9 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
     good &= area2 > (tol * diag)
     degenerate = int(np.sum(~good))
     faces = faces[good]
-    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
-    duplicates = len(faces) - len(first)
-    faces = faces[np.sort(first)]
+    kept = distinct_faces(faces)
+    duplicates = len(faces) - len(kept)
+    faces = kept
     if len(faces) == 0:
         return Repair((), merged, duplicates, degenerate, 0, 0)
     seam = stitch_seams(verts, faces)
@@ -224,7 +217,7 @@ def repair_components(mesh: TriMesh, *, tolerance: float | None = None) -> Repai
         if np.linalg.svd(cv - centre, compute_uv=False)[-1] <= tol:  # a sheet or a line
             flat += 1
             continue
-        if _has_boundary(cf):
+        if open_edge_count(cf):  # a hole, or a T-junction of the export the stitch left
             open_count += 1
         cf, islands = _islands(cf)
         size = max(float(np.ptp(cv, axis=0).max()), 1e-12)

@@ -174,11 +174,17 @@ def _split(
     return np.vstack([faces[keep], *new]) if new else faces
 
 
-def _clean(faces: Faces) -> Faces:
-    """Faces with no repeated corner, each kept once (in either winding), in their order."""
-    faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+def distinct_faces(faces: Faces) -> Faces:
+    """Each face once (the first, in either winding), in their order."""
     _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
     return faces[np.sort(first)]
+
+
+def _clean(faces: Faces) -> Faces:
+    """Faces with no repeated corner, each kept once (in either winding), in their order."""
+    return distinct_faces(
+        faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])]
+    )
 
 
 def _crowded(faces: Faces) -> NDArray[np.int64]:

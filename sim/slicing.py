@@ -48,7 +48,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from sim.bsp import open_edges
-from sim.mesh import ParityVote, TriMesh, convex_hull, point_triangle_distance
+from sim.mesh import ParityVote, TriMesh, convex_hull, face_cross, point_triangle_distance
 
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
 
@@ -275,11 +275,9 @@ class _Probe:
 
     def _on_hull(self, facets: NDArray[np.float64]) -> NDArray[np.float64]:
         """`FACET_SAMPLES` times ``samples`` points uniform on a hull's facets (by area)."""
-        area = np.linalg.norm(np.cross(facets[:, 1] - facets[:, 0], facets[:, 2] - facets[:, 0]), axis=1)
-        if not area.sum() > 0.0:
-            return np.zeros((0, 3))
         n = FACET_SAMPLES * self.samples if self.facets else 0
-        if not n:
+        area = np.linalg.norm(face_cross(facets), axis=1) if n else np.zeros(0)
+        if not n or not area.sum() > 0.0:
             return np.zeros((0, 3))
         k = self.rng.choice(len(facets), size=n, p=area / area.sum())
         u = self.rng.random((n, 2))

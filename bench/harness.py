@@ -107,6 +107,10 @@ class BenchSpec:
         """Which user makes the interactive takes (`planner.guided_user.user_label`)."""
         return user_label(self.guide, shipped=self.guide_shipped)
 
+    def time_cap(self, method: str) -> float:
+        """The time cap of ``method``'s runs [s]: the interactive plan's, or that of a planner run alone."""
+        return self.interactive_timeout if method == INTERACTIVE else self.timeout
+
     @property
     def methods(self) -> tuple[str, ...]:
         """Every method of the sweep, in table order."""
@@ -325,7 +329,7 @@ def make_tasks(spec: BenchSpec) -> list[BenchTask]:
                         method,
                         run,
                         spec.seed + run,
-                        spec.interactive_timeout if method == INTERACTIVE else spec.timeout,
+                        spec.time_cap(method),
                         spec.max_checks,
                         spec.guide,
                         spec.guide_shipped,

@@ -118,7 +118,7 @@ def ompl_log(spec: BenchSpec, radius: float, rows: Sequence[BenchRow], *, total_
         cell = sorted((r for r in rows if r.method == m and r.radius == radius), key=lambda r: r.run)
         out.append(log_planner_name(m))
         out.append("1 common properties")
-        out.append(f"time_limit REAL = {spec.interactive_timeout if m == INTERACTIVE else spec.timeout:g}")
+        out.append(f"time_limit REAL = {spec.time_cap(m):g}")
         out.append(f"{len(_LOG_PROPERTIES)} properties for each run")
         out += [f"{name} {typ}" for name, typ, _ in _LOG_PROPERTIES]
         out.append(f"{len(cell)} runs")

@@ -45,6 +45,12 @@ _OPEN_RAYS = tuple(
 )
 
 
+#: Two cells merge only if each lies within this much (a fraction of the mesh's size) of every
+#: facet plane of the other but the one they share: their union is then convex to within it. On
+#: alpha's tube (1,567 cells, 240 across) 1e-5 gives 1,132 pieces, 1e-4 gives 1,062.
+MERGE_FLATNESS = 1e-5
+
+
 class TooManyCellsError(Exception):
     """The partition grew past its cell limit (the mesh is too finely curved for an exact cut)."""
 
@@ -132,14 +138,19 @@ def _split_cell(points: Points, n: Points, d: float, eps: float) -> tuple[Points
     return front, back
 
 
+#: A cell to cut: its vertices, its volume, the face fragments in it, and the face each came from.
+_Job = tuple[Points, float, list[Points], NDArray[np.int64]]
+
+
 def _choose_plane(
-    polys: list[Points], areas: NDArray[np.float64], eps: float, rng: np.random.Generator
+    polys: list[Points], planes: NDArray[np.float64], areas: NDArray[np.float64], eps: float, rng: np.random.Generator
 ) -> tuple[Points, float]:
     """The splitting plane: of a few candidate faces' planes, the one that cuts the fewest others.
 
     A plane that cuts no other face (a face of a convex region) is free: it
     carves the cell without fragmenting anything. Candidates are the largest
-    faces (by their original triangle's area) and a few at random.
+    faces (by their original triangle's area) and a few at random. ``planes``
+    holds each fragment's plane (its original face's: rows n, d).
     """
     verts = np.concatenate(polys)
     starts = np.cumsum([0] + [len(p) for p in polys[:-1]])
@@ -147,7 +158,7 @@ def _choose_plane(
     extra = rng.choice(len(polys), size=min(len(polys), 8), replace=False)
     best: tuple[int, float, Points, float] | None = None
     for c in dict.fromkeys(int(i) for i in (*largest, *extra)):
-        n, d = _plane(polys[c])
+        n, d = planes[c, :3], float(planes[c, 3])
         s = verts @ n - d
         hi = np.maximum.reduceat(s, starts)
         lo = np.minimum.reduceat(s, starts)
@@ -184,35 +195,48 @@ def bsp_cells(mesh: TriMesh, *, max_cells: int = 4000, seed: int = 0) -> tuple[l
     area = area2 / 2.0
     polys0 = list(tri[keep]) + walls
     areas0 = np.concatenate([area[keep], np.zeros(len(walls))])  # walls are tried after real faces
-    stack: list[tuple[Points, list[Points], NDArray[np.float64]]] = [(box, polys0, areas0)]
+    # a fragment lies in its original face's plane: each plane is computed once
+    planes0 = np.array([(*n, d) for n, d in map(_plane, polys0)]) if polys0 else np.zeros((0, 4))
+    box_hull = _hull(box)
+    assert box_hull is not None
+    stack: list[_Job] = [(box_hull[0], box_hull[1], polys0, np.arange(len(polys0)))]
     while stack:
-        cell, polys, areas = stack.pop()
+        cell, vol, polys, ids = stack.pop()
         if not polys:
-            hv = _hull(cell)
-            if hv is not None:
-                leaves.append(hv[0])
-                volumes.append(hv[1])
+            leaves.append(cell)
+            volumes.append(vol)
             continue
         if len(leaves) + len(stack) >= max_cells:
             raise TooManyCellsError(f"more than {max_cells} cells")
-        n, d = _choose_plane(polys, areas, eps, rng)
+        n, d = _choose_plane(polys, planes0[ids], areas0[ids], eps, rng)
+        # each fragment's side at once; only those the plane crosses are split one by one
+        sv = np.concatenate(polys) @ n - d
+        starts = np.cumsum([0] + [len(p) for p in polys[:-1]])
+        side = (np.maximum.reduceat(sv, starts) > eps).astype(np.int8) - 2 * (np.minimum.reduceat(sv, starts) < -eps)
         front: list[Points] = []
         back: list[Points] = []
-        front_area: list[float] = []
-        back_area: list[float] = []
-        for poly, ar in zip(polys, areas):
-            a, b = _split_polygon(poly, n, d, eps)
-            if a is not None:
-                front.append(a)
-                front_area.append(ar)
-            if b is not None:
-                back.append(b)
-                back_area.append(ar)
+        front_ids: list[int] = []
+        back_ids: list[int] = []
+        for poly, k, face in zip(polys, side.tolist(), ids.tolist()):
+            if k == 1:  # wholly in front
+                front.append(poly)
+                front_ids.append(face)
+            elif k == -2:  # wholly behind
+                back.append(poly)
+                back_ids.append(face)
+            elif k == -1:  # crossing
+                a, b = _split_polygon(poly, n, d, eps)
+                if a is not None:
+                    front.append(a)
+                    front_ids.append(face)
+                if b is not None:
+                    back.append(b)
+                    back_ids.append(face)
         halves = _split_cell(cell, n, d, eps)
-        for half, inner, ar in zip(halves, (front, back), (front_area, back_area)):
+        for half, inner, inner_ids in zip(halves, (front, back), (front_ids, back_ids)):
             hv = _hull(half)
             if hv is not None and hv[1] > min_vol:
-                stack.append((hv[0], inner, np.asarray(ar, dtype=np.float64)))
+                stack.append((hv[0], hv[1], inner, np.asarray(inner_ids, dtype=np.int64)))
     return leaves, volumes
 
 
@@ -257,41 +281,87 @@ def _gap_walls(mesh: TriMesh, size: float) -> list[Points]:
     return walls
 
 
+def _hull_eq(points: Points) -> tuple[Points, float, Points] | None:
+    """The hull's vertices, volume and facet planes (rows n, offset: n.x + offset <= 0 inside)."""
+    try:
+        h = ConvexHull(points)
+    except (QhullError, ValueError):
+        return None
+    return points[h.vertices], float(h.volume), np.asarray(h.equations)
+
+
+def _may_join(points: Points, eq: Points, slack: float) -> bool:
+    """Whether a cell of these vertices may make a convex union with the cell of facets ``eq``.
+
+    Only if it lies beyond one facet plane and within all the others: every
+    other facet stays on the union's boundary, so its plane must support the
+    union too.
+    """
+    s = points @ eq[:, :3].T + eq[:, 3]  # > 0: beyond the facet
+    beyond = s.min(axis=0) >= -slack
+    within = s.max(axis=0) <= slack
+    return bool(np.any(beyond) and np.all(beyond | within))
+
+
 def merge_convex(cells: list[Points], volumes: list[float], *, rel_tol: float = 1e-7) -> list[tuple[Points, float]]:
-    """Greedily merge touching convex cells whose union is convex (its hull adds no volume)."""
-    pieces = [(c, v) for c, v in zip(cells, volumes)]
+    """Greedily merge touching convex cells whose union is convex (its hull adds no volume).
+
+    Two interior-disjoint convex cells have a convex union only if one lies
+    beyond a facet plane of the other and within all its other facet planes
+    (`_may_join`). That test, a product of vertices and planes, rules out
+    most touching pairs before their hull is computed: alpha's tube, 1,567
+    cells, took 34,000 hulls without it.
+    """
+    none = np.zeros((0, 4))
+    pieces = [
+        (c, v, h[2] if (h := _hull_eq(c)) is not None else none, k) for k, (c, v) in enumerate(zip(cells, volumes))
+    ]
+    fresh = len(pieces)  # the next piece's name: a merged piece gets a new one
+    failed: set[tuple[int, int]] = set()  # pairs of pieces found not to merge, not tried again
     total = sum(volumes)
     merged = True
     while merged and len(pieces) > 1:
         merged = False
         lo = np.array([p[0].min(axis=0) for p in pieces])
         hi = np.array([p[0].max(axis=0) for p in pieces])
-        slack = 1e-7 * float(np.max(hi.max(axis=0) - lo.min(axis=0)))
-        order = np.argsort([-p[1] for p in pieces])
-        used: set[int] = set()
-        out: list[tuple[Points, float]] = []
+        size = float(np.max(hi.max(axis=0) - lo.min(axis=0)))
+        slack, flat = 1e-7 * size, MERGE_FLATNESS * size
+        order = np.argsort([-p[1] for p in pieces], kind="stable")
+        rank = np.empty(len(pieces), dtype=np.int64)
+        rank[order] = np.arange(len(pieces))
+        used = np.zeros(len(pieces), dtype=bool)
+        out: list[tuple[Points, float, Points, int]] = []
         for a in order:
             a = int(a)
-            if a in used:
+            if used[a]:
                 continue
-            pa, va = pieces[a]
+            used[a] = True
+            pa, va, eq_a, name_a = pieces[a]
             touch = np.all((lo <= hi[a] + slack) & (hi >= lo[a] - slack), axis=1)
-            for b in order:
-                b = int(b)
-                if b == a or b in used or not touch[b]:
+            after = -1  # the rank of the last cell tried: each pass tries the cells in one order
+            while True:
+                cand = np.flatnonzero(touch & ~used & (rank > after))
+                if not len(cand):
+                    break
+                b = int(cand[np.argmin(rank[cand])])
+                after = int(rank[b])
+                pb, vb, eq_b, name_b = pieces[b]
+                pair = (min(name_a, name_b), max(name_a, name_b))
+                if pair in failed:
                     continue
-                pb, vb = pieces[b]
-                hv = _hull(np.vstack([pa, pb]))
-                if hv is not None and hv[1] <= va + vb + rel_tol * max(total, 1e-300):
-                    pa, va = hv
-                    used.add(b)
+                hv = _hull_eq(np.vstack([pa, pb])) if _may_join(pb, eq_a, flat) and _may_join(pa, eq_b, flat) else None
+                if hv is None or hv[1] > va + vb + rel_tol * max(total, 1e-300):
+                    failed.add(pair)
+                else:
+                    pa, va, eq_a = hv
+                    name_a, fresh = fresh, fresh + 1
+                    used[b] = True
                     merged = True
                     lo[a], hi[a] = pa.min(axis=0), pa.max(axis=0)
                     touch = np.all((lo <= hi[a] + slack) & (hi >= lo[a] - slack), axis=1)
-            used.add(a)
-            out.append((pa, va))
+            out.append((pa, va, eq_a, name_a))
         pieces = out
-    return pieces
+    return [(p, v) for p, v, _, _ in pieces]
 
 
 def bsp_pieces(mesh: TriMesh, *, max_cells: int = 4000) -> BspResult:

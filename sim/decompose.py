@@ -44,7 +44,7 @@ import hashlib
 import math
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,8 +63,12 @@ METHODS: dict[str, str] = {
 }
 #: How static obstacle meshes the exact cut gives up on are kept (`DecompositionSettings.static`).
 STATIC_KINDS = ("surface", "pieces")
+#: A static obstacle kept as its own triangles is cut exactly only within this many cells: its
+#: triangles are exact too, and a finely curved world cut into a thousand pieces is slower to query.
+#: A moving part has no exact fallback, so it gets `DecompositionSettings.exact_cells`.
+STATIC_EXACT_CELLS = 1500
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 6
+CACHE_VERSION = 7
 
 
 @dataclass(frozen=True)
@@ -81,7 +85,9 @@ class DecompositionSettings:
         max_pieces: At most this many pieces (-1: no limit for CoACD, 256 for slicing).
         cache_dir: Where pieces are cached (None: the default cache, see the module doc).
         exact: Try the exact cut (`sim.bsp`) before the approximate decomposer.
-        exact_cells: The exact cut gives up beyond this many partition cells.
+        exact_cells: The exact cut gives up beyond this many partition cells (a static
+            obstacle kept as its own triangles: beyond `STATIC_EXACT_CELLS`, if that is fewer).
+            4000 lets alpha's tube (about 3,150 cells, 1,132 pieces) be cut exactly.
         static: How a static obstacle's mesh that the exact cut gives up on is kept: "surface"
             (its own triangles, exact) or "pieces" (the approximate decomposer, as for the part).
     """
@@ -93,7 +99,7 @@ class DecompositionSettings:
     max_pieces: int = -1
     cache_dir: Path | None = None
     exact: bool = True
-    exact_cells: int = 1500
+    exact_cells: int = 4000
     static: str = "surface"
 
     def __post_init__(self) -> None:
@@ -231,11 +237,32 @@ class _Entry:
     missed: float
 
 
+def pack_pieces(prefix: str, pieces: Sequence[TriMesh]) -> dict[str, np.ndarray]:
+    """Pieces as three arrays (vertices and faces end to end, and each piece's counts) for an ``.npz``.
+
+    One array per piece made a cached load of alpha's 1,132 pieces read 2,264
+    arrays, 1.3 s of its 4.
+    """
+    counts = np.array([(len(p.vertices), len(p.faces)) for p in pieces], dtype=np.int64).reshape(-1, 2)
+    return {
+        f"{prefix}v": np.concatenate([p.vertices for p in pieces]) if pieces else np.zeros((0, 3)),
+        f"{prefix}f": np.concatenate([p.faces for p in pieces]) if pieces else np.zeros((0, 3), dtype=np.int64),
+        f"{prefix}n": counts,
+    }
+
+
+def unpack_pieces(data: Mapping[str, np.ndarray], prefix: str) -> list[TriMesh]:
+    """The pieces `pack_pieces` stored under ``prefix``."""
+    counts = np.asarray(data[f"{prefix}n"], dtype=np.int64).reshape(-1, 2)
+    v, f = np.asarray(data[f"{prefix}v"], dtype=np.float64), np.asarray(data[f"{prefix}f"], dtype=np.int64)
+    vs, fs = np.cumsum(counts[:, 0])[:-1], np.cumsum(counts[:, 1])[:-1]
+    return [TriMesh(pv, pf) for pv, pf in zip(np.split(v, vs), np.split(f, fs))] if len(counts) else []
+
+
 def _cached_pieces(file: Path) -> _Entry | None:
     try:
         with np.load(file) as data:
-            n = int(data["count"])
-            pieces = [TriMesh(data[f"v{i}"], data[f"f{i}"]) for i in range(n)]
+            pieces = unpack_pieces(data, "p")
             return _Entry(
                 pieces, str(data["method"]), float(data["mesh_volume"]), float(data["excess"]), float(data["missed"])
             )
@@ -256,15 +283,12 @@ def save_npz(file: Path, arrays: dict[str, np.ndarray]) -> None:
 
 def _store_pieces(file: Path, entry: _Entry) -> None:
     arrays: dict[str, np.ndarray] = {
-        "count": np.array(len(entry.pieces)),
         "method": np.array(entry.method),
         "mesh_volume": np.array(entry.mesh_volume),
         "excess": np.array(entry.excess),
         "missed": np.array(entry.missed),
+        **pack_pieces("p", entry.pieces),
     }
-    for i, piece in enumerate(entry.pieces):
-        arrays[f"v{i}"] = piece.vertices
-        arrays[f"f{i}"] = piece.faces
     save_npz(file, arrays)
 
 
@@ -304,7 +328,8 @@ def decompose(
     hit = _cached_pieces(file)
     if hit is not None:
         return _decomposition(hit, cached=True, key=key)
-    entry = _exact(mesh, settings) if settings.exact else None
+    cells = min(settings.exact_cells, STATIC_EXACT_CELLS) if surface else settings.exact_cells
+    entry = _exact(mesh, cells) if settings.exact else None
     if entry is None and surface:
         return Decomposition((mesh,), "surface", vol, vol, False, key)
     if entry is None:
@@ -320,10 +345,10 @@ def decompose(
     return _decomposition(entry, cached=False, key=key)
 
 
-def _exact(mesh: TriMesh, settings: DecompositionSettings) -> _Entry | None:
+def _exact(mesh: TriMesh, max_cells: int) -> _Entry | None:
     """The exact cut of ``mesh`` (`bsp_pieces`), its error measured; None when it gives up."""
     try:
-        cut = bsp_pieces(mesh, max_cells=settings.exact_cells)
+        cut = bsp_pieces(mesh, max_cells=max_cells)
     except TooManyCellsError:
         return None
     if not cut.pieces:

@@ -54,7 +54,16 @@ from pathlib import Path
 import numpy as np
 
 from sim.assimp_centre import assimp_centre
-from sim.decompose import CACHE_VERSION, Decomposition, DecompositionSettings, decompose, default_cache_dir, save_npz
+from sim.decompose import (
+    CACHE_VERSION,
+    Decomposition,
+    DecompositionSettings,
+    decompose,
+    default_cache_dir,
+    pack_pieces,
+    save_npz,
+    unpack_pieces,
+)
 from sim.errors import SceneError, finite_number
 from sim.footprint import footprint_prisms
 from sim.mesh import TriMesh, load_mesh
@@ -250,7 +259,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 7
+MESH_CACHE_VERSION = 8
 
 
 def _mesh_key(
@@ -287,8 +296,7 @@ def _store_mesh(file: Path, pieces: MeshPieces, centre: np.ndarray) -> None:
     arrays: dict[str, np.ndarray] = {"meta": np.array(json.dumps(meta)), "centre": centre}
     for i, (comp, dec) in enumerate(zip(rep.components, pieces.decompositions)):
         arrays[f"c{i}v"], arrays[f"c{i}f"] = comp.vertices, comp.faces
-        for k, pc in enumerate(dec.pieces):
-            arrays[f"c{i}p{k}v"], arrays[f"c{i}p{k}f"] = pc.vertices, pc.faces
+        arrays.update(pack_pieces(f"c{i}p", dec.pieces))
     save_npz(file, arrays)
 
 
@@ -299,7 +307,7 @@ def _cached_mesh(file: Path) -> tuple[MeshPieces, np.ndarray] | None:
             comps, decs = [], []
             for i, d in enumerate(meta["decompositions"]):
                 comps.append(TriMesh(data[f"c{i}v"], data[f"c{i}f"]))
-                pcs = tuple(TriMesh(data[f"c{i}p{k}v"], data[f"c{i}p{k}f"]) for k in range(int(d["pieces"])))
+                pcs = tuple(unpack_pieces(data, f"c{i}p"))
                 decs.append(
                     Decomposition(
                         pcs,

@@ -15,7 +15,7 @@ The schema (docs/scenes.md has a full example)::
 
     [decomposition]                # optional: how concave meshes become convex pieces
     exact = true                   # first cut exactly along the mesh's face planes
-    exact_cells = 1500             # ... giving up beyond this many cells, then:
+    exact_cells = 4000             # ... giving up beyond this many cells, then:
     method = "slice"               # plane slicing (sim.slicing), or "coacd", "vhacd"
     depth = 0.002                  # slicing: how far a piece may bulge (x the mesh's diagonal)
     threshold = 0.05               # CoACD's concavity threshold
@@ -227,7 +227,7 @@ def _settings(value: object, folder: Path) -> DecompositionSettings:
     exact = table.get("exact", True)
     if not isinstance(exact, bool):
         raise SceneError(f"decomposition.exact must be true or false, got {exact!r}")
-    exact_cells = _number(table.get("exact_cells", 1500), "decomposition.exact_cells")
+    exact_cells = _number(table.get("exact_cells", DecompositionSettings.exact_cells), "decomposition.exact_cells")
     cache = table.get("cache")
     cache_dir = None if cache is None else (folder / _string(cache, "decomposition.cache")).expanduser()
     return DecompositionSettings(

@@ -54,12 +54,14 @@ def piece_file(shape: MeshShape) -> str:
         faces = tuple(map(tuple, convex_hull(TriMesh(verts, np.zeros((0, 3), dtype=np.int64))).faces.tolist()))  # type: ignore[arg-type]
         verts = convex_hull(TriMesh(verts, np.zeros((0, 3), dtype=np.int64))).vertices
     key = hashlib.sha256(np.ascontiguousarray(verts).tobytes() + repr(faces).encode()).hexdigest()[:32]
-    text = "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in verts.tolist())
-    text += "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces)
+    text = ""  # written only when the file is not there yet (a cached load finds every one)
     for folder in (default_cache_dir().parent / "pieces", Path(tempfile.gettempdir()) / "passage-pieces"):
         path = folder / f"{key}.obj"
         if path.is_file():
             return str(path)
+        text = text or "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in verts.tolist()) + "".join(
+            f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces
+        )
         try:
             folder.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(f".{os.getpid()}.tmp")

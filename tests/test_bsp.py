@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.bsp import TooManyCellsError, bsp_pieces, open_edges, surface
+from sim.bsp import TooManyCellsError, _hull, _split_cell, bsp_pieces, merge_convex, open_edges, surface
 from sim.decompose import DecompositionSettings, decompose
-from sim.mesh import TriMesh, convex_inside, is_convex
+from sim.mesh import TriMesh, convex_inside, is_convex, point_triangle_distance, winding_inside
 
 #: The plate: |x|, |y| <= 5, 0 <= z <= 1, with a square hole |x|, |y| < 1 through it.
 PLATE_VOLUME = 10.0 * 10.0 * 1.0 - 2.0 * 2.0 * 1.0
@@ -113,3 +113,82 @@ def test_the_cut_gives_up_beyond_its_cell_limit_and_decompose_falls_back(tmp_pat
     again = decompose(mesh, DecompositionSettings(cache_dir=tmp_path))
     assert again.cached and again.method == "bsp" and len(again.pieces) == 2
     assert again.mesh_volume == pytest.approx(40.0, rel=1e-9)
+
+
+def twisted_torus(nu: int = 40, nv: int = 10, twist: float = 0.1) -> TriMesh:
+    """A torus (major radius 10, minor 2) whose rings turn by ``twist`` each: every quad folds on its diagonal.
+
+    Like the alpha puzzle's tube: no two neighbouring triangles are coplanar,
+    and half the diagonals are reflex, so it takes over 1,500 cells to cut.
+    """
+    u = 2.0 * np.pi * np.arange(nu)[:, None] / nu
+    v = 2.0 * np.pi * np.arange(nv)[None, :] / nv + twist * np.arange(nu)[:, None]
+    r = 10.0 + 2.0 * np.cos(v)
+    verts = np.stack([r * np.cos(u), r * np.sin(u), 2.0 * np.sin(v)], axis=-1).reshape(-1, 3)
+    faces = []
+    for i in range(nu):
+        for j in range(nv):
+            a, b = i * nv + j, i * nv + (j + 1) % nv
+            c, d = ((i + 1) % nu) * nv + j, ((i + 1) % nu) * nv + (j + 1) % nv
+            faces += [(a, c, d), (a, d, b)]
+    return TriMesh(verts, np.array(faces, dtype=np.int64))
+
+
+def test_a_convex_solid_cut_by_random_planes_merges_back_into_one_piece() -> None:
+    """Cells whose union is convex are merged: the pre-test rules out no true merge.
+
+    The cuts are two families of parallel planes (a grid of cells, rows
+    merging first); random planes in all directions can leave cells that no
+    greedy order of pairwise merges joins.
+    """
+    rng = np.random.default_rng(3)
+    solid = rng.normal(size=(40, 3))
+    cells = [solid]
+    families = [rng.normal(size=3) for _ in range(2)]
+    for k in range(6):
+        n = families[k % 2] / np.linalg.norm(families[k % 2])
+        d = float(rng.uniform(-0.6, 0.6))
+        halves = [_hull(half) for c in cells for half in _split_cell(c, n, d, 1e-12)]
+        cells = [h[0] for h in halves if h is not None and h[1] > 1e-9]  # each half by its hull's vertices
+    hulls = [h for c in cells if (h := _hull(c)) is not None]
+    assert len(hulls) >= 9
+    merged = merge_convex([h[0] for h in hulls], [h[1] for h in hulls])
+    whole = _hull(solid)
+    assert whole is not None
+    assert len(merged) == 1 and merged[0][1] == pytest.approx(whole[1], rel=1e-9)
+
+
+def test_two_cells_that_meet_at_a_slight_fold_stay_two() -> None:
+    """A box and a slab beside it whose top rises 0.1 %: a reflex crease, their hull 0.002 above it."""
+    box = np.array([[x, y, z] for x in (0.0, 4.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+    tilt = 0.001  # the slab's top rises 0.004 over its length of 4: past MERGE_FLATNESS x 8 (the pair's size)
+    slab = np.array([[x, y, z * (1.0 + tilt * (x - 4.0))] for x in (4.0, 8.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+    level = np.array([[x, y, z] for x in (4.0, 8.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
+    for other, pieces in ((level, 1), (slab, 2)):
+        hb, ho = _hull(box), _hull(other)
+        assert hb is not None and ho is not None
+        assert len(merge_convex([hb[0], ho[0]], [hb[1], ho[1]])) == pieces
+
+
+def test_a_twisted_tube_part_is_cut_exactly_and_a_static_one_kept_as_its_triangles(tmp_path: Path) -> None:
+    """Over 1,500 cells: the part is cut exactly (within `exact_cells`), a world kept as it is, both exact.
+
+    The oracle is the winding number of the tube's own triangles: every
+    sample point it puts inside is in a piece, every one outside in none,
+    but for points within a hair of the surface.
+    """
+    tube = twisted_torus()
+    settings = DecompositionSettings(cache_dir=tmp_path)
+    part = decompose(tube, settings)
+    world = decompose(tube, settings, static=True)
+    assert part.method == "bsp" and world.method == "surface"
+    rng = np.random.default_rng(4)
+    pts = rng.uniform((-12.5, -12.5, -2.5), (12.5, 12.5, 2.5), size=(8_000, 3))
+    truth = winding_inside(tube, pts)
+    held = covered(part.pieces, pts)
+    wrong = pts[truth != held]
+    tri = tube.vertices[tube.faces]
+    near = point_triangle_distance(wrong, tri) if len(wrong) else np.zeros(0)
+    assert truth.sum() > 800
+    assert np.all(near < 1e-6)
+    assert part.excess == 0.0 and part.missed == 0.0

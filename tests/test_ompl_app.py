@@ -401,6 +401,11 @@ def test_the_robot_is_centred_as_assimp_joins_its_vertices_position_and_normal(t
     assert np.allclose(lo, np.asarray(soup.vertices).min(axis=0) - listed, atol=1e-5)
     again, centre2 = load_mesh_pieces(tmp_path / "robot.dae", "robot", settings, label="robot", centred=True)
     assert all(d.cached for d in again.decompositions) and np.allclose(centre2, listed)
+    fresh = [p for d in pieces.decompositions for p in d.pieces]
+    read = [p for d in again.decompositions for p in d.pieces]  # read back from the packed arrays
+    assert len(read) == len(fresh) and all(
+        np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces) for a, b in zip(fresh, read)
+    )
 
 
 def test_a_curved_world_is_kept_as_its_own_triangles_and_agrees_with_the_analytic_torus(

@@ -1,6 +1,6 @@
 """OMPL.app's shipped problems loaded by Passage: load times, pieces, decomposition error, solution check.
 
-Usage: .venv/bin/python bench/ompl_app_problems.py RESOURCES_DIR [--only NAME ...] [--dense 8]
+Usage: .venv/bin/python bench/ompl_app_problems.py RESOURCES_DIR [--only NAME ...] [--dense 8] [--exact-cells N]
 
 ``RESOURCES_DIR`` is a copy of OMPL.app's ``resources`` folder (its ``2D`` and
 ``3D`` subfolders hold ``X.cfg``, the COLLADA meshes and most often a known
@@ -73,20 +73,20 @@ def collisions(scene: SceneSpec, states: list[tuple[float, ...]]) -> tuple[int, 
     return int(np.sum(depth > scene.tolerance)), float(depth.max(initial=0.0))
 
 
-def measure(cfg: Path, per_segment: int) -> dict[str, object]:
+def measure(cfg: Path, per_segment: int, params: dict[str, float] | None = None) -> dict[str, object]:
     """One problem's row."""
     row: dict[str, object] = {"problem": cfg.stem}
     with tempfile.TemporaryDirectory(prefix="passage-bench-cache-") as cache:
         os.environ["PASSAGE_CACHE"] = cache
         t0 = time.perf_counter()
         try:
-            scene = load_scene(str(cfg))
+            scene = load_scene(str(cfg), params)
         except PassageError as e:
             row["error"] = str(e)
             return row
         row["cold_s"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        load_scene(str(cfg))
+        load_scene(str(cfg), params)
         row["cached_s"] = time.perf_counter() - t0
     geom = scene.extra["geometry"]
     assert isinstance(geom, dict)
@@ -118,6 +118,7 @@ def main() -> int:
     ap.add_argument("resources", type=Path, help="OMPL.app's resources folder (with 2D/ and 3D/)")
     ap.add_argument("--only", nargs="*", help="problem names (cfg stems) to measure")
     ap.add_argument("--dense", type=int, default=8, help="states per segment in the dense check")
+    ap.add_argument("--exact-cells", type=int, default=None, help="the problems' exact_cells parameter (sim.ompl_app)")
     args = ap.parse_args()
     cfgs = sorted(args.resources.glob("*/*.cfg"))
     if args.only:
@@ -131,7 +132,7 @@ def main() -> int:
     )
     rows = []
     for cfg in cfgs:
-        row = measure(cfg, args.dense)
+        row = measure(cfg, args.dense, None if args.exact_cells is None else {"exact_cells": args.exact_cells})
         rows.append(row)
         print(row, file=sys.stderr, flush=True)
     print(head)

@@ -63,9 +63,9 @@ METHODS: dict[str, str] = {
 }
 #: How static obstacle meshes the exact cut gives up on are kept (`DecompositionSettings.static`).
 STATIC_KINDS = ("surface", "pieces")
-#: A static obstacle kept as its own triangles is cut exactly only within this many cells: its
-#: triangles are exact too, and a finely curved world cut into a thousand pieces is slower to query.
-#: A moving part has no exact fallback, so it gets `DecompositionSettings.exact_cells`.
+#: A static obstacle kept as its own triangles is cut exactly only within this many cells, whatever
+#: `DecompositionSettings.exact_cells` asks for the part: its triangles are exact too, and a finely
+#: curved world cut into a thousand pieces is slower to query.
 STATIC_EXACT_CELLS = 1500
 #: Bumped when the cache's contents change meaning.
 CACHE_VERSION = 7
@@ -87,7 +87,9 @@ class DecompositionSettings:
         exact: Try the exact cut (`sim.bsp`) before the approximate decomposer.
         exact_cells: The exact cut gives up beyond this many partition cells (a static
             obstacle kept as its own triangles: beyond `STATIC_EXACT_CELLS`, if that is fewer).
-            4000 lets alpha's tube (about 3,150 cells, 1,132 pieces) be cut exactly.
+            4000 cuts alpha's tube (about 3,150 cells) into 1,086 exact pieces, where the
+            default slices it into 24: exact, but each check costs 3 times as much and the
+            teleop loop's physics runs at a tenth of the rate (docs/scenes.md).
         static: How a static obstacle's mesh that the exact cut gives up on is kept: "surface"
             (its own triangles, exact) or "pieces" (the approximate decomposer, as for the part).
     """
@@ -99,7 +101,7 @@ class DecompositionSettings:
     max_pieces: int = -1
     cache_dir: Path | None = None
     exact: bool = True
-    exact_cells: int = 4000
+    exact_cells: int = 1500
     static: str = "surface"
 
     def __post_init__(self) -> None:

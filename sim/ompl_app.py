@@ -48,7 +48,7 @@ import re
 import sys
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +73,9 @@ from sim.scenes import FILE_LOADERS
 from sim.space import SpaceName, axis_angle_quaternion, config_dim, normalize_config
 from sim.spec import MeshShape, ObstacleSpec, PartSpec, SceneSpec, Shape
 
+#: Parameters an OMPL.app problem takes (``--param K=V``): ``exact_cells`` lets the robot be cut
+#: exactly where the default slices it (`DecompositionSettings.exact_cells`; alpha's tube: 4000).
+PARAMS = ("exact_cells",)
 #: Keys of [problem] that are read.
 PROBLEM_KEYS = (
     "name",
@@ -431,8 +434,17 @@ def load_ompl_app(
             missing mesh, or a start or goal in collision.
     """
     where = repr(str(path))
-    if params:
-        raise SceneError(f"OMPL.app problem {str(path)!r} takes no parameters, got {', '.join(sorted(params))}")
+    unknown = sorted(set(params) - set(PARAMS))
+    if unknown:
+        raise SceneError(
+            f"OMPL.app problem {str(path)!r} takes only {', '.join(PARAMS)} as parameters, got {', '.join(unknown)}"
+        )
+    settings = settings or DecompositionSettings()
+    if "exact_cells" in params:
+        cells = params["exact_cells"]
+        if not (math.isfinite(cells) and cells >= 1 and cells == int(cells)):
+            raise SceneError(f"OMPL.app problem {str(path)!r}: exact_cells must be a whole number >= 1, got {cells:g}")
+        settings = replace(settings, exact_cells=int(cells))
     # strict=False: OMPL.app's [planner] sections repeat keys (one entry per planner variant)
     parser = configparser.ConfigParser(interpolation=None, inline_comment_prefixes=("#", ";"), strict=False)
     try:
@@ -473,7 +485,6 @@ def load_ompl_app(
     world_path = (folder / problem["world"].strip()).resolve()
     robot_label = f"robot mesh {robot_path.name!r} of {path.name!r}"
     world_label = f"world mesh {world_path.name!r} of {path.name!r}"
-    settings = settings or DecompositionSettings()
     robot_h, world_h = (PLANAR_ROBOT_HALF_HEIGHT, PLANAR_OBSTACLE_HALF_HEIGHT) if planar else (None, None)
     robot_pieces, centre = load_mesh_pieces(
         robot_path, f"{where} [problem] robot", settings, label=robot_label, planar_half_height=robot_h, centred=True
@@ -498,7 +509,7 @@ def load_ompl_app(
     diag = float(np.linalg.norm(np.subtract(high, low)))
     scene = SceneSpec(
         name=str(path.resolve()),
-        params={},
+        params=dict(params),
         space=space,
         bounds_low=low,
         bounds_high=high,

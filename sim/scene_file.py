@@ -15,7 +15,7 @@ The schema (docs/scenes.md has a full example)::
 
     [decomposition]                # optional: how concave meshes become convex pieces
     exact = true                   # first cut exactly along the mesh's face planes
-    exact_cells = 4000             # ... giving up beyond this many cells, then:
+    exact_cells = 1500             # ... giving up beyond this many cells, then:
     method = "slice"               # plane slicing (sim.slicing), or "coacd", "vhacd"
     depth = 0.002                  # slicing: how far a piece may bulge (x the mesh's diagonal)
     threshold = 0.05               # CoACD's concavity threshold

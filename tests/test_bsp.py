@@ -171,16 +171,16 @@ def test_two_cells_that_meet_at_a_slight_fold_stay_two() -> None:
 
 
 def test_a_twisted_tube_part_is_cut_exactly_and_a_static_one_kept_as_its_triangles(tmp_path: Path) -> None:
-    """Over 1,500 cells: the part is cut exactly (within `exact_cells`), a world kept as it is, both exact.
+    """Over 1,500 cells: the part is cut exactly when `exact_cells` allows, a world kept as it is, both exact.
 
     The oracle is the winding number of the tube's own triangles: every
     sample point it puts inside is in a piece, every one outside in none,
     but for points within a hair of the surface.
     """
     tube = twisted_torus()
-    settings = DecompositionSettings(cache_dir=tmp_path)
+    settings = DecompositionSettings(cache_dir=tmp_path, exact_cells=4000)
     part = decompose(tube, settings)
-    world = decompose(tube, settings, static=True)
+    world = decompose(tube, settings, static=True)  # STATIC_EXACT_CELLS: its triangles are as exact
     assert part.method == "bsp" and world.method == "surface"
     rng = np.random.default_rng(4)
     pts = rng.uniform((-12.5, -12.5, -2.5), (12.5, 12.5, 2.5), size=(8_000, 3))

@@ -78,7 +78,11 @@ def test_a_take_that_stops_at_the_wall_is_no_success_and_says_how_far_it_ended(l
     """Stuck left of the r2.2 hole (no way through exists): never a success, and the report says why."""
     rec = load_recording(R22)
     take = [s for s in rec.samples if s.q[0] < -12.0]
-    tight = PipelineParams(time_budget=3.0, connect=ConnectParams(time_limit=0.2, retries=0, escalations=1))
+    # a budget no loaded machine runs out of (else the failure blames the clock, rightly, and not the
+    # take's end): the segments before the wall join at once, and the last one is given up in 0.2 s
+    tight = PipelineParams(
+        time_budget=120.0, deficit=None, connect=ConnectParams(time_limit=0.2, retries=0, escalations=1)
+    )
     report = InteractivePlanner(lhole22, tight, seed=1).plan(take, max_penetration=1.0).report
     assert not report.success and report.path == ()
     assert report.failure is not None

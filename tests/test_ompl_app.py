@@ -486,3 +486,24 @@ def test_an_open_static_mesh_keeps_its_faces_and_a_closed_one_is_cut_exactly(tmp
     assert dec.method == "surface" and dec.pieces[0] is opened
     assert decompose(opened, settings).method == "bsp"  # a part is still cut, its gaps closed
     assert decompose(opened, DecompositionSettings(cache_dir=tmp_path, static="pieces"), static=True).method == "bsp"
+
+
+def test_exact_cells_reaches_the_robots_cut_and_is_kept_with_the_scene(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--param exact_cells=N``: the one parameter an OMPL.app problem takes, and the scene remembers it."""
+    monkeypatch.setenv("PASSAGE_CACHE", str(tmp_path / "cache"))
+    cfg = problem_3d(tmp_path)
+    write_dae(tmp_path / "robot.dae", double_sided(l_prism()), z_up=True)  # concave: cut, not kept whole
+    default = load_scene(str(cfg))
+    few = load_scene(str(cfg), {"exact_cells": 2.0})  # too few for the L's 3 cells: it is sliced
+    geometry = [s.extra["geometry"] for s in (default, few)]
+    assert all(isinstance(g, dict) for g in geometry)
+    assert [g["robot"]["methods"] for g in geometry] == [{"bsp": 1}, {"slice": 1}]  # type: ignore[index]
+    assert default.params == {} and few.params == {"exact_cells": 2.0}
+    again = load_scene(few.name, few.params)  # as a recording reloads its scene
+    assert again.part.shapes == few.part.shapes
+    with pytest.raises(SceneError, match="takes only exact_cells as parameters, got radius"):
+        load_scene(str(cfg), {"radius": 5.0})
+    with pytest.raises(SceneError, match="exact_cells must be a whole number"):
+        load_scene(str(cfg), {"exact_cells": 2.5})

@@ -79,10 +79,11 @@ class SceneGeometry:
     def __init__(self, scene: SceneSpec) -> None:
         self.scene = scene
         self.flat = scene.space == "se2"
-        self.part_boxes = [
-            s for s in (self._display(s, part=True) for s in scene.part.shapes) if isinstance(s, BoxShape)
-        ]
-        self.part_meshes = [self._mesh_points(s, part=True) for s in scene.part.shapes if isinstance(s, MeshShape)]
+        # the part as given, not its convex pieces: alpha's robot is 1,008 triangles however it is cut
+        # (its 1,086 exact pieces drawn at every sample made a demo's log pass 549 MB)
+        shown = scene.part.original_shapes()
+        self.part_boxes = [s for s in (self._display(s, part=True) for s in shown) if isinstance(s, BoxShape)]
+        self.part_meshes = [self._mesh_points(s, part=True) for s in shown if isinstance(s, MeshShape)]
 
     def _display(self, shape: Shape, *, part: bool) -> Shape:
         if not self.flat or not isinstance(shape, BoxShape):

@@ -7,7 +7,7 @@ import re
 import subprocess
 import sys
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +22,7 @@ from review.picture import save_picture
 from review.scene_log import animation_frames
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
 from sim.recording import Sample, load_recording
+from tests.rrd_values import rrd_columns
 
 RERUN = Path(sys.prefix) / "bin" / "rerun"
 REPO = Path(__file__).resolve().parent.parent
@@ -355,3 +356,28 @@ def test_a_logger_dropped_unclosed_leaves_no_temporary_file(tmp_path: Path) -> N
     del log
     gc.collect()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_decomposed_part_is_logged_as_given_not_as_its_pieces(tmp_path: Path) -> None:
+    """The viewer shows the part's own mesh: its convex pieces (here two halves of it) are for the checks."""
+    verts = ((0.0, 0.0, 0.0), (4.0, 0.0, 0.0), (0.0, 4.0, 0.0), (0.0, 0.0, 4.0))
+    faces = ((0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3))
+    whole = MeshShape(path="/nonexistent/tetra.obj", vertices=verts, faces=faces)
+    halves = tuple(
+        MeshShape(path="/nonexistent/tetra.obj", vertices=v)
+        for v in (
+            ((0.0, 0.0, 0.0), (2.0, 0.0, 0.0), (0.0, 4.0, 0.0), (0.0, 0.0, 4.0), (2.0, 0.0, 2.0), (2.0, 2.0, 0.0)),
+            ((2.0, 0.0, 0.0), (4.0, 0.0, 0.0), (2.0, 0.0, 2.0), (2.0, 2.0, 0.0)),
+        )
+    )
+    scene = replace(_mesh_scene(), part=PartSpec("tetra", halves, original=(whole,)))
+    path = tmp_path / "part.rrd"
+    with RerunLogger(path) as log:
+        log.log_scene(scene)
+    columns = rrd_columns(path)
+    # the part in its own frame (one entity per shape) and its ghost at the goal (every shape merged)
+    assert [e for e in columns if e.startswith("/scene/part/mesh_")] == ["/scene/part/mesh_0"]
+    for entity in ("/scene/part/mesh_0", "/scene/goal/mesh"):
+        (positions,) = [v for v in columns[entity]["Mesh3D:vertex_positions"] if v]
+        (triangles,) = [v for v in columns[entity]["Mesh3D:triangle_indices"] if v]
+        assert len(positions) == len(verts) and len(triangles) == len(faces)

@@ -15,7 +15,7 @@ import pytest
 import planner.connect as connect_module
 from planner.connect import ConnectParams, connect, nearest_pair, pairwise_distance, tube_centres
 from planner.ompl_setup import OmplContext, reseed_ompl, seed_ompl
-from planner.retraction import RetractionParams
+from planner.retraction import Retraction, RetractionParams
 from sim import ParameterError, World, load_scene
 from tests.geometry_model import l_part, path_penetration, penetration
 from tests.test_pipeline import SLIP
@@ -244,6 +244,34 @@ def test_the_start_tree_keeps_to_the_users_tube_too(open14: tuple[World, OmplCon
     assert all(_off_polyline(q, guide) <= 3.0 + 1e-9 for q in c.path)
 
 
+def test_a_tube_holds_every_place_within_nearly_its_radius_of_the_users_path(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a guide of few samples (7.5 and 25 apart along its legs): the tube is the balls of its radius
+    # around centres placed along the legs, which must leave no waist narrower than 0.95 of the radius
+    world, ctx = open14
+    guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT, n=2)
+    tubes: list[tuple[np.ndarray, float]] = []
+    real = ctx.set_tube
+
+    def record(centres: np.ndarray | None, radius: float = 0.0) -> None:
+        if centres is not None:
+            tubes.append((np.array(centres, dtype=float), radius))
+        real(centres, radius)
+
+    monkeypatch.setattr(ctx, "set_tube", record)
+    c = connect(ctx, 0, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=0), np.random.default_rng(0), guide=guide)
+    assert c.success and tubes and tubes[0][1] == 3.0
+    for centres, radius in tubes:
+        for a, b in zip(guide[:-1, :2], guide[1:, :2]):
+            leg = b - a
+            normal = np.array([-leg[1], leg[0]]) / np.linalg.norm(leg)
+            for t in np.linspace(0.0, 1.0, 201):
+                for side in (1.0, -1.0):
+                    x = a + t * leg + side * 0.95 * radius * normal
+                    assert np.sqrt(((centres[:, :2] - x) ** 2).sum(axis=1)).min() <= radius, (x, radius)
+
+
 def test_a_blocked_pair_fails_with_a_nearest_pair_one_on_each_side(shut22: tuple[World, OmplContext]) -> None:
     world, ctx = shut22
     # a count, not 0.05 s, ends the search, and OMPL's stream restarts here: the same trees in any
@@ -334,15 +362,22 @@ def test_a_split_pairs_midpoint_retraction_ends_at_the_segments_budget(shut22: t
     )  # fmt: skip
     assert not c.success
     assert world.collision_checks - c0 <= 300 + 2 + 30  # a trial and its landing at most past the budget
+    # and no half is searched from the midpoint the descent left in the wall
+    assert (
+        c.attempts == 1
+        and c.nearest_pair is not None
+        and (_side(c.nearest_pair[0]), _side(c.nearest_pair[1])) == (-1, 1)
+    )
 
 
 class _SearchSpy:
     """`planner.connect._search` that fails the first ``fail`` pairs it is given (or the calls numbered in
-    ``only``, from 0) and searches the rest for real."""
+    ``only``, from 0) and searches the rest for real (those numbered in ``whole`` without the tubes)."""
 
-    def __init__(self, fail: int = 1, only: frozenset[int] | None = None) -> None:
+    def __init__(self, fail: int = 1, only: frozenset[int] | None = None, whole: frozenset[int] = frozenset()) -> None:
         self.fail = fail
         self.only = only
+        self.whole = whole
         self.calls: list[tuple[tuple[float, ...], tuple[float, ...], tuple[object, int, int, float | None]]] = []
         self.real = connect_module._search
 
@@ -355,6 +390,8 @@ class _SearchSpy:
                 None,
             )
         else:
+            if len(self.calls) in self.whole:  # the tubes (the last argument) left out: the whole scene
+                args = (*args[:-1], None)
             out = self.real(ctx, qa, qb, *args)  # type: ignore[arg-type]
         self.calls.append((qa, qb, out))
         return out
@@ -381,6 +418,9 @@ def test_a_split_pair_joins_its_halves_into_one_path(
             and world.is_valid(mid)
             and penetration(mid, 14.0) <= world.scene.tolerance + 1e-6
         )
+        # the midpoint keeps the pair's progress: retracted across the way into the hole at the wall's
+        # x = 0, halfway, not backed out to one side (a free descent of it ended at x = -3.7)
+        assert abs(mid[0]) <= 1e-9 and abs(mid[1]) < 14.0
         assert c.success is True and c.straight is False and (c.segment, c.q_a, c.q_b) == (3, LEFT, RIGHT)
         # the halves' paths, joined at the midpoint once, re-checked by the model
         lp, rp = left[0].path, right[0].path  # type: ignore[attr-defined]
@@ -435,7 +475,7 @@ def test_a_half_that_fails_is_split_again_and_the_quarters_join_into_one_path(
     assert pairs == [(LEFT, RIGHT), (LEFT, mid), (mid, RIGHT), (mid, mid3), (mid3, RIGHT)]
     assert world.is_valid(mid3) and penetration(mid3, 14.0) <= world.scene.tolerance + 1e-6
     assert c.success is True and path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
-    paths = [spy.calls[k][2][0].path for k in (1, 3, 4)]  # type: ignore[index]
+    paths = [spy.calls[k][2][0].path for k in (1, 3, 4)]  # type: ignore[attr-defined]
     assert list(c.path) == [*paths[0], *paths[1][1:], *paths[2][1:]]
 
 
@@ -466,6 +506,85 @@ def test_a_split_pair_whose_second_half_fails_reports_that_half(
     assert c.nearest_pair == (qa2, qb2) and qb2 == RIGHT  # where the failing half ended
     assert c.start_tree == ((qa2, qa2),) and c.goal_tree == ((RIGHT, RIGHT),)
     assert c.attempts == 1 + left[2] + 2 and c.num_nodes == 5 + left[1] + 7
+
+
+def test_a_turn_in_place_is_split_at_a_midpoint_retracted_freely(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # seeds at one place, 3 rad of turn apart: the short arm swings through the wall's top when turned
+    # straight, and the pair's search is made to fail; no progress to hold (the origins coincide), so the
+    # midpoint is retracted freely (it is free already: it stays) and the halves are searched for real
+    world, ctx = open14
+    qa, qb = (-18.0, 15.0, 0.0), (-18.0, 15.0, -3.0)
+    assert world.is_valid(qa) and world.is_valid(qb) and not world.check_motion(qa, qb).valid
+    assert max(penetration(qa, 14.0), penetration(qb, 14.0)) <= 0.0 < path_penetration([qa, qb], 14.0, step=0.1)
+    spy = _SearchSpy()
+    monkeypatch.setattr(connect_module, "_search", spy)
+    c = connect(ctx, 0, qa, qb, ConnectParams(time_limit=5.0, retries=1, tube=()), np.random.default_rng(0))
+    assert len(spy.calls) == 3
+    mid = spy.calls[1][1]
+    assert mid == pytest.approx((-18.0, 15.0, -1.5), abs=1e-9) and spy.calls[2][0] == mid
+    assert c.success is True and c.path[0] == qa and c.path[-1] == qb and mid in c.path
+    assert path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
+
+
+def _retracted_to(q: tuple[float, ...], success: bool = True) -> object:
+    """A stand-in for `planner.connect.retract` whose every descent ends at ``q``."""
+
+    def fake(world: World, mid: object, *args: object, **kwargs: object) -> Retraction:
+        return Retraction(q, 0.0, 0.0, 0, 0, success, 0, ())
+
+    return fake
+
+
+def test_a_midpoint_retracted_onto_an_end_is_not_split_on_and_one_near_an_end_is(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the pair's search is made to fail and the midpoint's retraction made to end where the case says
+    world, ctx = open14
+    params = ConnectParams(time_limit=5.0, retries=1, tube=())
+    near_left, near_right = (-24.5, 15.0, 0.0), (24.4, 15.2, 0.0)
+    assert world.distance_bound(near_left, LEFT) < 1.0 and world.distance_bound(near_right, RIGHT) < 1.0
+    for end in (LEFT, RIGHT):  # a split there would search the same pair again as its own half
+        spy = _SearchSpy()
+        monkeypatch.setattr(connect_module, "_search", spy)
+        monkeypatch.setattr(connect_module, "retract", _retracted_to(end))
+        c = connect(ctx, 4, LEFT, RIGHT, params, np.random.default_rng(0))
+        assert len(spy.calls) == 1 and c.success is False and c.path == ()
+        assert (c.attempts, c.num_nodes, c.nearest_pair, c.segment) == (1, 5, (LEFT, RIGHT), 4)
+    # a descent that could not get the midpoint out of the wall: no half is searched from it either
+    spy = _SearchSpy()
+    monkeypatch.setattr(connect_module, "_search", spy)
+    monkeypatch.setattr(connect_module, "retract", _retracted_to((0.0, 15.0, 0.0), success=False))
+    c = connect(ctx, 4, LEFT, RIGHT, params, np.random.default_rng(0))
+    assert len(spy.calls) == 1 and c.success is False and c.attempts == 1
+    for mid in (near_left, near_right):  # near an end but not on it: split there, and the halves joined
+        assert world.is_valid(mid) and penetration(mid, 14.0) <= 0.0
+        spy = _SearchSpy()
+        monkeypatch.setattr(connect_module, "_search", spy)
+        monkeypatch.setattr(connect_module, "retract", _retracted_to(mid))
+        c = connect(ctx, 4, LEFT, RIGHT, params, np.random.default_rng(0))
+        assert [(a, b) for a, b, _ in spy.calls] == [(LEFT, RIGHT), (LEFT, mid), (mid, RIGHT)]
+        assert c.success is True and c.path[0] == LEFT and c.path[-1] == RIGHT and c.path.count(mid) == 1
+        assert path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
+
+
+def test_a_joined_path_of_which_one_half_left_the_tubes_is_reported_as_found_in_the_whole_scene(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the pair's search is made to fail; the left half is searched in the tubes, the right one (for real,
+    # or a stand-in for a search the tubes could not satisfy) in the whole scene only
+    world, ctx = open14
+    guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT)
+    for whole, tubes in ((frozenset({2}), (3.0, None)), (frozenset({1}), (None, 3.0))):
+        spy = _SearchSpy(whole=whole)
+        monkeypatch.setattr(connect_module, "_search", spy)
+        c = connect(
+            ctx, 0, LEFT, RIGHT, ConnectParams(time_limit=5.0, retries=1), np.random.default_rng(0), guide=guide
+        )
+        assert len(spy.calls) == 3 and tuple(out[3] for _, _, out in spy.calls[1:]) == tubes  # type: ignore[index]
+        assert c.success is True and c.tube is None
+        assert path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
 
 
 class _AttemptSpy:

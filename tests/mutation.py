@@ -100,6 +100,8 @@ MODULES: dict[str, tuple[str, ...]] = {
     "planner/connect.py": (
         "tests/test_connect.py",
         "tests/test_smoothing.py::test_nearest_pair_of_two_large_trees_is_the_brute_force_one",
+        # pull_towards on hand-made paths (test_connect.py reaches it only through one wide-tube search)
+        "tests/test_faithful.py::test_a_detour_found_in_a_wide_tube_is_pulled_back_where_the_way_allows",
     ),
     # the plans of the r9 recording (under a second each), not those of r5 and r2.2 (10-30 s each)
     "planner/pipeline.py": (

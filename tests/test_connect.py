@@ -7,6 +7,7 @@ import gc
 import math
 import time
 from collections.abc import Iterator, Sequence
+from dataclasses import replace
 
 import numpy as np
 import pybullet as p
@@ -86,6 +87,8 @@ def _side(q: Sequence[float]) -> int:
     [
         ({"time_limit": 0.0}, "connection time limits must be > 0, got 0.0 and 1.0"),
         ({"quick_time_limit": 0.0}, "connection time limits must be > 0, got 5.0 and 0.0"),
+        ({"check_limit": 0}, "connection check limits must be >= 1, got 0 and 600"),
+        ({"quick_check_limit": 0}, "connection check limits must be >= 1, got 4000 and 0"),
         ({"retries": -1}, "connection retries and escalations must be >= 0"),
         ({"escalations": -1}, "connection retries and escalations must be >= 0"),
         ({"tube": (0.0, 8.0)}, "connection tube radii must be > 0 and ascending, got (0.0, 8.0)"),
@@ -99,8 +102,10 @@ def test_bad_connection_parameters_are_parameter_errors(kwargs: dict[str, object
 
 
 def test_the_smallest_allowed_connection_parameters_are_accepted() -> None:
-    c = ConnectParams(time_limit=1e-6, quick_time_limit=1e-6, retries=0, escalations=0, tube=())
-    assert c.retries == c.escalations == 0 and c.tube == ()
+    c = ConnectParams(
+        time_limit=1e-6, quick_time_limit=1e-6, check_limit=1, quick_check_limit=1, retries=0, escalations=0, tube=()
+    )
+    assert c.retries == c.escalations == 0 and c.tube == () and c.check_limit == c.quick_check_limit == 1
     assert ConnectParams(tube=(3.0, 3.0)).tube == (3.0, 3.0)
     assert ConnectParams(tube=(0.5, 8.0)).tube == (0.5, 8.0)
 
@@ -290,6 +295,10 @@ def test_a_blocked_pair_fails_with_a_nearest_pair_one_on_each_side(shut22: tuple
     assert (_side(qa), _side(qb)) == (-1, 1)  # the start tree's vertex on the start's side
     assert world.distance_bound(qa, qb) < world.distance_bound(LEFT, RIGHT)
     assert c.start_tree and c.goal_tree
+    # without the trees kept (the pipeline's way without a logger) the same search names the same pair
+    reseed_ompl(22)
+    bare = connect(ctx, 2, LEFT, RIGHT, replace(params, keep_trees=False), np.random.default_rng(0))
+    assert not bare.success and bare.start_tree == bare.goal_tree == () and bare.nearest_pair == c.nearest_pair
 
 
 def test_a_blocked_pair_with_a_guide_searches_each_tube_then_the_whole_scene(shut22: tuple[World, OmplContext]) -> None:
@@ -622,12 +631,16 @@ def test_the_time_limit_is_shared_between_the_tubes_and_the_whole_scene(
         (ConnectParams(check_limit=n, retries=0, tube=(3.0,)), guide, [n // 2, n // 2]),
         (ConnectParams(check_limit=n, retries=0, tube=(3.0,), whole_scene=False), guide, [n]),
         (ConnectParams(check_limit=n, retries=0), None, [n]),
+        (ConnectParams(check_limit=1, retries=0), guide, [1, 1, 1]),  # a share below one check is one
     ]
     for params, g, limits in cases:
         spy = _AttemptSpy()
         monkeypatch.setattr(connect_module, "_rrtconnect", spy)
         c = connect(ctx, 0, LEFT, RIGHT, params, np.random.default_rng(0), guide=g)
         assert [lim for lim, _, _ in spy.calls] == limits
+        # and each attempt's wall-clock cap is at most the same share of the time limit
+        if params.check_limit == n:
+            assert all(s <= params.time_limit * lim / n for s, lim in zip(spy.seconds, limits))
         atts = [a for _, _, a in spy.calls]
         assert not c.success and c.attempts == len(limits)
         assert c.num_nodes == sum(a.num_nodes for a in atts)  # type: ignore[attr-defined]
@@ -656,3 +669,37 @@ def test_the_time_limit_is_shared_between_the_tubes_and_the_whole_scene(
         check_deadline=world.collision_checks + 300,
     )
     assert 0 < spy.calls[0][0] <= 300
+    # with a guide, the first tube's attempt spends what the straight motion and the guide's samples left of
+    # the segment's 300 checks, and no other tube is tried
+    spy = _AttemptSpy()
+    monkeypatch.setattr(connect_module, "_rrtconnect", spy)
+    c0 = world.collision_checks
+    c = connect(
+        ctx, 0, LEFT, RIGHT, ConnectParams(retries=0), np.random.default_rng(0), check_deadline=c0 + 300, guide=guide
+    )
+    assert not c.success and c.attempts == len(spy.calls) == 1 and 0 < spy.calls[0][0] < 300
+    assert 300 <= world.collision_checks - c0 <= 300 + 2
+
+
+def test_a_path_found_only_in_the_wide_tube_is_pulled_back_towards_the_user_where_the_way_allows(
+    open14: tuple[World, OmplContext], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the user pushed straight through the wall's top at y = 15: the narrow tube (origins within 3 of it) has
+    # no way past the wall (the L's arms clear the hole's top edge only with the origin below y = 11.75),
+    # the wide one (8) has
+    world, ctx = open14
+    guide = _guide(LEFT, RIGHT)
+    reseed_ompl(2)  # counts end each search, not the 5 s cap: the same trees at any load and in any order
+    spy = _AttemptSpy()
+    monkeypatch.setattr(connect_module, "_rrtconnect", spy)
+    c = connect(ctx, 0, LEFT, RIGHT, ConnectParams(), np.random.default_rng(0), guide=guide)
+    assert [a.success for _, _, a in spy.calls] == [False, True] and c.success and c.tube == 8.0  # type: ignore[attr-defined]
+    raw = spy.calls[-1][2].path  # type: ignore[attr-defined]
+    assert path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
+    assert len(c.path) == len(raw) and (c.path[0], c.path[-1]) == (raw[0], raw[-1]) == (LEFT, RIGHT)
+    off = [_off_polyline(q, guide) for q in raw]
+    back = [_off_polyline(q, guide) for q in c.path]
+    # no vertex farther from the user's path than the search left it, each turned as it was, and of those
+    # beyond the narrow tube's radius one moved towards it (as far as the wall lets it: not into the tube)
+    assert all(b <= o + 1e-9 for o, b in zip(off, back)) and [q[2] for q in c.path] == [q[2] for q in raw]
+    assert any(b < o - 0.5 for o, b in zip(off, back) if o > 3.0)

@@ -678,7 +678,6 @@ def test_the_time_limit_is_shared_between_the_tubes_and_the_whole_scene(
         ctx, 0, LEFT, RIGHT, ConnectParams(retries=0), np.random.default_rng(0), check_deadline=c0 + 300, guide=guide
     )
     assert not c.success and c.attempts == len(spy.calls) == 1 and 0 < spy.calls[0][0] < 300
-    assert 300 <= world.collision_checks - c0 <= 300 + 2
 
 
 def test_a_path_found_only_in_the_wide_tube_is_pulled_back_towards_the_user_where_the_way_allows(

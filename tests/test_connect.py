@@ -14,7 +14,7 @@ import pybullet as p
 import pytest
 
 import planner.connect as connect_module
-from planner.connect import ConnectParams, connect, nearest_pair, pairwise_distance, tube_centres
+from planner.connect import ConnectParams, connect, nearest_pair, pairwise_distance, pull_towards, tube_centres
 from planner.ompl_setup import OmplContext, reseed_ompl, seed_ompl
 from planner.retraction import Retraction, RetractionParams
 from sim import ParameterError, World, load_scene
@@ -275,6 +275,29 @@ def test_a_tube_holds_every_place_within_nearly_its_radius_of_the_users_path(
                 for side in (1.0, -1.0):
                     x = a + t * leg + side * 0.95 * radius * normal
                     assert np.sqrt(((centres[:, :2] - x) ** 2).sum(axis=1)).min() <= radius, (x, radius)
+
+
+def test_pull_towards_moves_every_inner_vertex_out_of_the_tube_and_only_as_far_as_its_motions_stay_clear(
+    open14: tuple[World, OmplContext],
+) -> None:
+    world, _ = open14
+    # the tube: radius 2 about y = 0 from x = -38 to -20, left of the wall. The start lies outside it and stays
+    # (only inner vertices move); the second vertex lies inside and stays; the third, 10 off, comes to the rim
+    centres = tube_centres("se2", np.array([[-38.0, 0.0, 0.0], [-20.0, 0.0, 0.0]]), 1.0)
+    path = [(-40.0, 5.0, 0.0), (-35.0, 1.0, 0.0), (-30.0, 10.0, 0.0), (-20.0, 0.0, 0.0)]
+    assert path_penetration(path, 14.0, step=0.1) <= 0.0
+    out = pull_towards(world, path, centres, 2.0)
+    assert out[:2] == path[:2] and out[3] == path[3]
+    assert out[2] == pytest.approx((-30.0, 2.0, 0.0), abs=1e-9)
+    # a vertex whose move into the tube (right of the wall, at (10, -7)) would take the motion from the
+    # previous vertex through the wall's bottom, by the model, though the motion to the next is clear
+    prev, v, nxt, rim = (-39.0, -18.0, 0.0), (-6.0, -7.0, 0.0), (-30.0, -4.0, 0.0), (8.0, -7.0, 0.0)
+    assert path_penetration([prev, v, nxt], 14.0, step=0.1) <= 0.0
+    assert path_penetration([prev, rim], 14.0, step=0.1) > SLIP >= path_penetration([rim, nxt], 14.0, step=0.1)
+    out = pull_towards(world, [prev, v, nxt], np.array([[10.0, -7.0]]), 2.0)
+    assert (out[0], out[2]) == (prev, nxt) and path_penetration([list(q) for q in out], 14.0, step=0.1) <= SLIP
+    moved = out[1]
+    assert v[0] < moved[0] < rim[0] and moved[1:] == v[1:]  # part of the way, straight at the tube
 
 
 def test_a_blocked_pair_fails_with_a_nearest_pair_one_on_each_side(shut22: tuple[World, OmplContext]) -> None:

@@ -240,6 +240,21 @@ def test_with_a_guide_the_connection_is_searched_in_the_users_tube(open14: tuple
     assert ctx._tube is None  # lifted afterwards
 
 
+def test_a_guide_that_grazes_the_wall_is_searched_in_the_tube_around_all_of_it(
+    open14: tuple[World, OmplContext],
+) -> None:
+    # the user passed the hole at y = 3.5, the short arm's end scraping the hole's top edge: the blocked samples
+    # (near the wall) pick the failure's nearest pair, but the tube is the whole guide's, which holds the way
+    world, ctx = open14
+    guide = _guide(LEFT, (-25.0, 3.5, 0.0), (25.0, 3.5, 0.0), RIGHT)
+    assert 0 < sum(penetration(tuple(q), 14.0) > 0.0 for q in guide) < len(guide) // 4
+    reseed_ompl(5)  # counts end each search, not the 5 s cap
+    c = connect(ctx, 0, LEFT, RIGHT, ConnectParams(), np.random.default_rng(0), guide=guide)
+    assert c.success and c.tube == 3.0 and c.attempts == 1
+    assert all(_off_polyline(q, guide) <= 3.0 + 1e-9 for q in c.path)
+    assert path_penetration(list(c.path), 14.0, step=0.1) <= SLIP
+
+
 def test_the_start_tree_keeps_to_the_users_tube_too(open14: tuple[World, OmplContext]) -> None:
     world, ctx = open14
     guide = _guide(LEFT, (-25.0, 0.0, 0.0), (25.0, 0.0, 0.0), RIGHT)

@@ -158,6 +158,12 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_a_user_stuck_in_a_widened_hole_widens_it_again_and_plans_with_its_seed",
             "test_an_se3_user_tries_the_flat_slice_then_each_quarter_turn_briefly_then_six_dimensions",
             "test_an_se3_scene_files_user_heads_straight_for_the_goal_after_the_flat_slice",
+            # the capture's purse of checks: its arithmetic, what a search is given and pays, and two hopeless
+            # captures counted by their worlds (under a second each)
+            "test_a_purse_shares_its_piece_checks_out_as_whole_checks_of_the_part",
+            "test_a_users_search_is_bounded_by_checks_alone_and_pays_the_purse_what_its_world_counted",
+            "test_all_the_searches_of_a_hopeless_capture_spend_at_most_the_plan_timeout_in_checks",
+            "test_a_part_of_more_pieces_gets_as_many_fewer_checks_from_the_same_purse",
         )
     ),
     # the plans of r8 and r2.2 (a few seconds each) besides the unit tests: the pipeline anchors every take

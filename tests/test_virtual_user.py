@@ -302,6 +302,54 @@ def test_a_purse_shares_its_piece_checks_out_as_whole_checks_of_the_part() -> No
     with pytest.raises(OutOfChecksError):
         purse.checks_for(1.0, 42)  # 18 left: not one check of 42 pieces
     assert purse.checks_for(1e-9, 3) == 1  # a share below one check is still one
+    assert Purse(42).checks_for(1.0, 42) == 1  # exactly one check of 42 pieces left: that check
+
+
+def test_a_users_search_is_bounded_by_checks_alone_and_pays_the_purse_what_its_world_counted(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """`_search` gives the planner its share of the purse in checks, no clock, and pays what the world counted.
+
+    A stand-in planner records what it is given and makes 40 checks of its own.
+    """
+    import planner.virtual_user as vu_mod
+
+    given: list[dict[str, Any]] = []
+
+    def planner(world: World, **kwargs: Any) -> Any:
+        from types import SimpleNamespace
+
+        given.append(kwargs)
+        for i in range(40):
+            world.is_valid((-30.0 + 0.1 * i, *world.scene.start[1:]))
+        return SimpleNamespace(success=False, path=[])
+
+    monkeypatch.setattr(vu_mod, "plan_baseline", planner)
+    scene = load_scene("lhole3d", {"radius": 5.0})
+    long_arm, short_arm = scene.part.shapes
+    assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
+    cut = replace(
+        scene, name="cut-L", part=PartSpec("L", (*_cut(long_arm, 7, 0), *_cut(short_arm, 7, 1)), scene.part.color)
+    )
+    # the L of two boxes costs REFERENCE_PIECES (3) piece checks a check, the L cut into 14 boxes 14
+    for sc, cost in ((load_scene("lhole", {"radius": 8.0}), 3), (cut, 14)):
+        purse = Purse.of(1.0)  # 15,000 checks of a small part: 45,000 piece checks
+        with World(sc) as world:
+            assert world.is_valid(sc.start) and world.is_valid(sc.goal)  # as the user asks before a search
+            checks0 = world.collision_checks
+            report = vu_mod._search(world, 0.1, 7, purse)
+            assert world.collision_checks - checks0 == 40 and not report.success
+        # 0.1 s is 1,500 checks of a small part (4,500 piece checks), the simplifier's 0.5 s 7,500 checks
+        kwargs = given.pop()
+        assert all(type(v) is int for k, v in kwargs.items() if k.endswith("checks"))  # whole checks
+        assert kwargs == {
+            "timeout": math.inf,
+            "max_checks": 4500 // cost,
+            "seed": 7,
+            "simplify_time": math.inf,
+            "simplify_checks": 22500 // cost,
+        }
+        assert purse.left == 45000 - 40 * cost
 
 
 def test_no_way_within_the_time_is_a_no_rough_path_error() -> None:
@@ -340,18 +388,23 @@ def test_the_smallest_virtual_user_parameters_are_accepted() -> None:
     VirtualUserParams(speed=0.5, free_rate=0.5, contact_rate=0.5)  # slow, sparse: any positive number
 
 
+def _box(shape: object) -> BoxShape:
+    assert isinstance(shape, BoxShape)
+    return shape
+
+
 def test_a_box_part_is_eroded_in_the_plane_for_se2_and_in_every_axis_for_se3() -> None:
     flat = shrink_part(load_scene("lhole", {"radius": 5.0}), 1.0)
     assert flat.name == "lhole-loosened" and flat.extra["loosening"] == {"part_erosion": 1.0}
-    long_arm, short_arm = flat.part.shapes
+    long_arm, short_arm = (_box(a) for a in flat.part.shapes)
     assert long_arm.half_extents == pytest.approx((12.5, 1.25, 40.0))  # the prisms stay tall
     assert short_arm.half_extents == pytest.approx((1.25, 5.5, 40.0))
     solid = shrink_part(load_scene("lhole3d", {"radius": 5.0}), 1.0)
-    assert solid.part.shapes[0].half_extents == pytest.approx((12.5, 1.25, 1.25))
+    assert _box(solid.part.shapes[0]).half_extents == pytest.approx((12.5, 1.25, 1.25))
     # a margin past the thinnest half extent keeps 0.2 of it: the arms 2.25 thick keep 0.45
     thin = shrink_part(load_scene("lhole3d", {"radius": 5.0}), 5.0)
-    assert thin.part.shapes[0].half_extents == pytest.approx((13.5 - 1.8, 0.45, 0.45))
-    assert shrink_part(load_scene("lhole3d", {"radius": 5.0}), 5.0, keep=0.5).part.shapes[0].half_extents == (
+    assert _box(thin.part.shapes[0]).half_extents == pytest.approx((13.5 - 1.8, 0.45, 0.45))
+    assert _box(shrink_part(load_scene("lhole3d", {"radius": 5.0}), 5.0, keep=0.5).part.shapes[0]).half_extents == (
         pytest.approx((13.5 - 1.125, 1.125, 1.125))
     )
     # the pieces stay where they were in the part

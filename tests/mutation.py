@@ -164,6 +164,8 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_a_users_search_is_bounded_by_checks_alone_and_pays_the_purse_what_its_world_counted",
             "test_all_the_searches_of_a_hopeless_capture_spend_at_most_the_plan_timeout_in_checks",
             "test_a_part_of_more_pieces_gets_as_many_fewer_checks_from_the_same_purse",
+            # the capture's seed restarts OMPL's stream (three r7 captures, about 2 s)
+            "test_a_capture_does_not_depend_on_what_ran_before_it_in_the_process",
         )
     ),
     # the plans of r8 and r2.2 (a few seconds each) besides the unit tests: the pipeline anchors every take

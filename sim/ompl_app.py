@@ -55,11 +55,11 @@ import numpy as np
 
 from sim.assimp_centre import assimp_centre
 from sim.decompose import CACHE_VERSION, Decomposition, DecompositionSettings, decompose, default_cache_dir, save_npz
+from sim.endpoint_shift import settle_endpoints
 from sim.errors import SceneError, finite_number
 from sim.footprint import footprint_prisms
 from sim.mesh import TriMesh, load_mesh
 from sim.mesh_repair import Repair, repair_components
-from sim.scene_file import check_endpoints
 from sim.scenes import FILE_LOADERS
 from sim.space import SpaceName, axis_angle_quaternion, config_dim, normalize_config
 from sim.spec import MeshShape, ObstacleSpec, PartSpec, SceneSpec, Shape
@@ -418,9 +418,12 @@ def load_ompl_app(
 ) -> SceneSpec:
     """Load an OMPL.app problem (the `FILE_LOADERS` entry for `.cfg`).
 
+    A start or goal a hair inside an obstacle in the problem's own data is
+    moved out within the scene's resolution (`sim.endpoint_shift`).
+
     Raises:
         SceneError: unreadable file, a missing or unknown [problem] key, a
-            missing mesh, or a start or goal in collision.
+            missing mesh, or a start or goal in collision that cannot be so moved.
     """
     where = repr(str(path))
     if params:
@@ -518,8 +521,8 @@ def load_ompl_app(
             },
         },
     )
-    check_endpoints(scene)
-    return scene
+    meshes = {o.name: f"world mesh {world_path.name!r}" for o in obstacles}
+    return settle_endpoints(scene, source=path.name, meshes=meshes, note=progress)
 
 
 def shipped_solution(scene: SceneSpec) -> Path | None:

@@ -15,11 +15,18 @@ region is wholly inside or wholly outside: one ray-parity test
 region cell is answered from the grid; a point in a surface cell by ray
 parity itself (`sim.mesh.PointParity`), and a point outside the box is
 outside.
+
+Building a grid takes seconds on a large mesh (2.0 s on escape's world,
+15,744 faces), and every `sim.world.World` of the scene builds it again:
+`InsideGrid.cached` keeps it in the decomposition cache, keyed by the
+triangles' bytes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +38,8 @@ from sim.mesh import ParityVote, PointParity, TriMesh
 MAX_CELLS = 2_000_000
 #: Cell states.
 OUTSIDE, INSIDE, SURFACE = 0, 1, 2
+#: Bumped when a cached grid changes meaning.
+CACHE_VERSION = 1
 
 
 def _surface_samples(tri: NDArray[np.float64], size: float) -> NDArray[np.float64]:
@@ -93,6 +102,36 @@ class InsideGrid:
             state = np.where(surface, np.uint8(SURFACE), region[labels]).astype(np.uint8)
         self.state = state
         self._exact = PointParity(tri)
+
+    @classmethod
+    def cached(cls, mesh: TriMesh, *, max_cells: int = MAX_CELLS, cache_dir: Path | None = None) -> InsideGrid:
+        """The grid of ``mesh``, read from the cache when these triangles were seen before, else built and stored.
+
+        ``cache_dir``: default the decomposition cache (`sim.decompose.default_cache_dir`).
+        A missing, unreadable or foreign entry is built again.
+        """
+        from sim.decompose import default_cache_dir, save_npz
+
+        tri = np.ascontiguousarray(mesh.vertices[mesh.faces], dtype=np.float64)
+        h = hashlib.sha256(f"passage-inside-v{CACHE_VERSION}:{max_cells}:".encode())
+        h.update(tri.tobytes())
+        file = (cache_dir or default_cache_dir()) / f"inside-{h.hexdigest()[:32]}.npz"
+        try:
+            with np.load(file) as data:
+                grid = cls.__new__(cls)
+                grid.box = (tuple(data["box"][0].tolist()), tuple(data["box"][1].tolist()))
+                grid.state = np.asarray(data["state"], dtype=np.uint8)
+                grid.shape = tuple(int(v) for v in grid.state.shape)
+                grid.size = float(data["size"])
+                grid.low = np.asarray(data["low"], dtype=np.float64)
+                grid._exact = PointParity(tri)
+                return grid
+        except Exception:  # a missing or broken entry is built again
+            pass
+        grid = cls(mesh, max_cells=max_cells)
+        arrays = {"box": np.array(grid.box), "state": grid.state, "size": np.array(grid.size), "low": grid.low}
+        save_npz(file, arrays)
+        return grid
 
     def holds(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each point (N x 3) lies inside the mesh."""

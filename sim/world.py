@@ -151,7 +151,7 @@ class World:
                 p.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)
                 solid = TriMesh(mesh.corners(), np.asarray(mesh.faces, dtype=np.int64))
                 if not open_edges(solid.faces):
-                    self._solids[body] = InsideGrid(solid)
+                    self._solids[body] = InsideGrid.cached(solid)
         #: The centre of each part piece in the part's frame, for the solids' inside test.
         self._centres = np.array(
             [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in scene.part.shapes],

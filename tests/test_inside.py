@@ -87,3 +87,24 @@ def test_a_mesh_of_large_and_tiny_triangles_has_every_triangle_sampled() -> None
     assert truth[:20000].sum() > 1000 and truth[20000:].sum() > 500
     # most of the big cube's inside is answered from its cells: its faces are marked all over
     assert (grid.state == INSIDE).sum() > 0.5 * (2.0 / grid.size) ** 3
+
+
+def test_a_cached_grid_is_read_back_and_holds_the_same_points(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    m = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")
+    built = InsideGrid.cached(m, max_cells=50_000, cache_dir=tmp_path)
+    assert len(list(tmp_path.glob("inside-*.npz"))) == 1
+
+    def no_build(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a cached grid is not built again")
+
+    monkeypatch.setattr(InsideGrid, "__init__", no_build)
+    read = InsideGrid.cached(m, max_cells=50_000, cache_dir=tmp_path)
+    rng = np.random.default_rng(2)
+    pts = rng.uniform((-15.0, -4.0, -4.0), (15.0, 12.0, 4.0), (8000, 3))
+    truth = _in_boxes(pts, L_BOXES)
+    assert np.array_equal(read.holds(pts), truth) and np.array_equal(built.holds(pts), truth)
+    assert read.box == built.box and read.shape == built.shape
+    # other triangles are another entry: the L moved by 1 is not answered from the L's grid
+    moved = TriMesh(m.vertices + 1.0, m.faces)
+    with pytest.raises(AssertionError, match="not built again"):
+        InsideGrid.cached(moved, max_cells=50_000, cache_dir=tmp_path)

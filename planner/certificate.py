@@ -52,7 +52,6 @@ distance, in steps of a quarter tolerance).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 import weakref
@@ -170,11 +169,35 @@ class _Piece:
     high: NDArray[np.float64]
     tf: Any = None  # its coal.Transform3s in the world: fixed for obstacles, updated per query for the part
     local: Any = None  # its coal.Transform3s in the owner's frame
-    #: One point of each connected component, in the piece's frame (a box: its centre).
-    seeds: NDArray[np.float64] = dataclasses.field(default_factory=lambda: np.zeros((1, 3)))
-    #: A closed mesh's triangles in its frame, for its inside test; None for a box or an open mesh.
-    solid: NDArray[np.float64] | None = None
-    inside: PointParity | None = None  # the inside test of ``solid``, made on first use
+    #: A mesh's vertices and faces, in its frame (None for a box): `seeds` and `solid` are made from them on first use.
+    verts: NDArray[np.float64] | None = None
+    faces: NDArray[np.int64] | None = None
+    inside: PointParity | None = None  # the inside test of `solid`, made on first use
+    _seeds: NDArray[np.float64] | None = None
+    _solid: NDArray[np.float64] | None = None
+    _closed: bool | None = None
+
+    @property
+    def seeds(self) -> NDArray[np.float64]:
+        """One point of each connected component, in the piece's frame (a box: its centre)."""
+        if self._seeds is None:
+            if self.verts is None or self.faces is None:
+                self._seeds = np.zeros((1, 3))
+            else:
+                _, labels = face_components(self.faces)
+                _, first = np.unique(labels, return_index=True)
+                self._seeds = self.verts[self.faces[first, 0]]
+        return self._seeds
+
+    @property
+    def solid(self) -> NDArray[np.float64] | None:
+        """A closed mesh's triangles in its frame, for its inside test; None for a box or an open mesh."""
+        if self._closed is None:
+            self._closed = self.verts is not None and self.faces is not None and not open_edges(self.faces)
+            if self._closed:
+                assert self.verts is not None and self.faces is not None
+                self._solid = self.verts[self.faces]
+        return self._solid
 
 
 #: Obstacle shapes up to this many are all queried; beyond it, only those whose box is near the part shape.
@@ -427,12 +450,9 @@ def _piece(shape: Shape) -> _Piece:
     model.addVertices(verts)
     model.addTriangles(faces)
     model.endModel()
-    _, labels = face_components(faces)
-    _, first = np.unique(labels, return_index=True)
-    seeds = verts[faces[first, 0]]
-    solid = None if open_edges(faces) else verts[faces]
     radius = float(np.max(np.linalg.norm(verts, axis=1)))
-    return _Piece(model, False, rot, pos, radius, low, high, seeds=seeds, solid=solid)
+    # the inside test's seeds and triangles are made on first use: most pairs never need them
+    return _Piece(model, False, rot, pos, radius, low, high, verts=verts, faces=faces)
 
 
 #: Built coal scenes by scene identity; an entry goes when its scene is collected.

@@ -64,7 +64,7 @@ METHODS: dict[str, str] = {
 #: How static obstacle meshes the exact cut gives up on are kept (`DecompositionSettings.static`).
 STATIC_KINDS = ("surface", "pieces")
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 6
+CACHE_VERSION = 7
 
 
 @dataclass(frozen=True)

@@ -68,7 +68,7 @@ STATIC_KINDS = ("surface", "pieces")
 #: curved world cut into a thousand pieces is slower to query.
 STATIC_EXACT_CELLS = 1500
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 7
+CACHE_VERSION = 8
 
 
 @dataclass(frozen=True)

@@ -64,11 +64,11 @@ from sim.decompose import (
     save_npz,
     unpack_pieces,
 )
+from sim.endpoint_shift import settle_endpoints
 from sim.errors import SceneError, finite_number
 from sim.footprint import footprint_prisms
 from sim.mesh import TriMesh, load_mesh
 from sim.mesh_repair import Repair, repair_components
-from sim.scene_file import check_endpoints
 from sim.scenes import FILE_LOADERS
 from sim.space import SpaceName, axis_angle_quaternion, config_dim, normalize_config
 from sim.spec import MeshShape, ObstacleSpec, PartSpec, SceneSpec, Shape
@@ -429,9 +429,12 @@ def load_ompl_app(
 ) -> SceneSpec:
     """Load an OMPL.app problem (the `FILE_LOADERS` entry for `.cfg`).
 
+    A start or goal a hair inside an obstacle in the problem's own data is
+    moved out within the scene's resolution (`sim.endpoint_shift`).
+
     Raises:
         SceneError: unreadable file, a missing or unknown [problem] key, a
-            missing mesh, or a start or goal in collision.
+            missing mesh, or a start or goal in collision that cannot be so moved.
     """
     where = repr(str(path))
     unknown = sorted(set(params) - set(PARAMS))
@@ -537,8 +540,8 @@ def load_ompl_app(
             },
         },
     )
-    check_endpoints(scene)
-    return scene
+    meshes = {o.name: f"world mesh {world_path.name!r}" for o in obstacles}
+    return settle_endpoints(scene, source=path.name, meshes=meshes, note=progress)
 
 
 def shipped_solution(scene: SceneSpec) -> Path | None:

@@ -106,14 +106,15 @@ def test_a_held_retraction_keeps_the_origins_progress_along_the_held_direction()
             retract(world, q0, RetractionParams(), np.random.default_rng(0), hold=(0.0, 0.0))
 
 
-def test_rrd_of_a_mesh_scene_holds_the_pieces_as_mesh3d_and_the_part_pose_in_3d(tmp_path: Path) -> None:
+def test_rrd_of_a_mesh_scene_holds_the_part_as_given_as_mesh3d_and_its_pose_in_3d(tmp_path: Path) -> None:
     from review.logger import RerunLogger
     from sim.recording import Sample
     from tests.test_rerun_log import read_rrd
 
     scene = load_scene(str(Path(__file__).resolve().parent.parent / "scenes" / "lhole3d_mesh.toml"), {})
     pieces = [s for s in scene.part.shapes if isinstance(s, MeshShape)]
-    assert len(pieces) >= 2  # the concave L, decomposed
+    given = [s for s in scene.part.original_shapes() if isinstance(s, MeshShape)]
+    assert len(pieces) >= 2 and len(given) == 1  # the concave L, decomposed for the checks
     path = tmp_path / "mesh.rrd"
     tilted = (-10.0, 1.0, 2.0, *axis_angle_quaternion([0.3, 1.0, 0.2], 0.4))
     with RerunLogger(path) as log:
@@ -121,9 +122,9 @@ def test_rrd_of_a_mesh_scene_holds_the_pieces_as_mesh3d_and_the_part_pose_in_3d(
         log.log_capture_sample(Sample(t=0.0, q=scene.start, penetration=0.0))
         log.log_capture_sample(Sample(t=0.1, q=tilted, penetration=0.0))
     rrd = read_rrd(path)
-    for k in range(len(pieces)):
-        cols = rrd.columns[f"/scene/part/mesh_{k}"]
-        assert {"Mesh3D:vertex_positions", "Mesh3D:triangle_indices"} <= cols
+    # the viewer shows the L as given, not its convex pieces
+    assert [e for e in rrd.columns if e.startswith("/scene/part/mesh_")] == ["/scene/part/mesh_0"]
+    assert {"Mesh3D:vertex_positions", "Mesh3D:triangle_indices"} <= rrd.columns["/scene/part/mesh_0"]
     assert "Transform3D:quaternion" in rrd.columns["/scene/part"]
     assert "Transform3D:quaternion" in rrd.columns["/user/part"] and "capture_time" in rrd.timelines["/user/part"]
     assert rrd.rows["/user/part"] >= 1

@@ -484,24 +484,31 @@ def parity_inside(
     return RayParity(mesh.vertices[mesh.faces], direction).odd(np.asarray(points, dtype=np.float64))
 
 
+def half_solid_angles(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Half the signed solid angle of each triangle seen from the origin (Van Oosterom and Strackee).
+
+    ``a``, ``b``, ``c``: its corners relative to the point, any leading shape, 3 along the last axis.
+    Their sum over a closed outward surface, divided by 2 pi, is the winding number.
+    """
+    la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+    det = np.einsum("...k,...k->...", a, np.cross(b, c))
+    div = (
+        la * lb * lc
+        + np.einsum("...k,...k->...", a, b) * lc
+        + np.einsum("...k,...k->...", a, c) * lb
+        + np.einsum("...k,...k->...", b, c) * la
+    )
+    return np.asarray(np.arctan2(det, div))
+
+
 def winding_inside(mesh: TriMesh, points: NDArray[np.float64], chunk: int = 2048) -> NDArray[np.bool_]:
     """Whether each point is inside the closed mesh (generalised winding number > 0.5)."""
     tri = mesh.vertices[mesh.faces]
     out = np.empty(len(points), dtype=bool)
     for s in range(0, len(points), chunk):
         p = points[s : s + chunk]
-        a = tri[None, :, 0, :] - p[:, None, :]
-        b = tri[None, :, 1, :] - p[:, None, :]
-        c = tri[None, :, 2, :] - p[:, None, :]
-        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
-        det = np.einsum("ijk,ijk->ij", a, np.cross(b, c))
-        div = (
-            la * lb * lc
-            + np.einsum("ijk,ijk->ij", a, b) * lc
-            + np.einsum("ijk,ijk->ij", a, c) * lb
-            + np.einsum("ijk,ijk->ij", b, c) * la
-        )
-        w = np.arctan2(det, div).sum(axis=1) / (2.0 * math.pi)
+        a, b, c = (tri[None, :, k, :] - p[:, None, :] for k in range(3))
+        w = half_solid_angles(a, b, c).sum(axis=1) / (2.0 * math.pi)
         out[s : s + chunk] = w > 0.5
     return out
 

@@ -48,7 +48,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from sim.bsp import open_edges
-from sim.mesh import ParityVote, TriMesh, convex_hull, face_cross, point_triangle_distance
+from sim.mesh import ParityVote, TriMesh, convex_hull, face_cross, half_solid_angles, point_triangle_distance
 
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
 
@@ -549,7 +549,7 @@ class FastWinding:
     longest side, down to `LEAF` each. A cluster farther from the point than
     `FAR` times its radius contributes its dipole (its area-weighted normal
     sum seen from the point); the others, their triangles' solid angles
-    exactly (as `sim.mesh.winding_inside`). On escape's robot (32,414
+    exactly (`sim.mesh.half_solid_angles`, as `sim.mesh.winding_inside`). On escape's robot (32,414
     faces), one point at a time: 1.2 ms against 15.6 ms exact, the same verdict (> 1/2)
     on 599 of 600 points, half of them within 0.05 of the surface.
     """
@@ -597,16 +597,7 @@ class FastWinding:
             owner = np.repeat(p, size)
             first = np.repeat(self.start[k] - (np.cumsum(size) - size), size)
             t = self.tri[self.order[first + np.arange(int(size.sum()))]] - pts[owner][:, None, :]
-            a, b, c = t[:, 0], t[:, 1], t[:, 2]
-            la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
-            det = np.einsum("ij,ij->i", a, np.cross(b, c))
-            div = (
-                la * lb * lc
-                + np.einsum("ij,ij->i", a, b) * lc
-                + np.einsum("ij,ij->i", a, c) * lb
-                + np.einsum("ij,ij->i", b, c) * la
-            )
-            w += np.bincount(owner, np.arctan2(det, div), minlength=len(pts)) / (2.0 * math.pi)
+            w += np.bincount(owner, half_solid_angles(t[:, 0], t[:, 1], t[:, 2]), minlength=len(pts)) / (2.0 * math.pi)
         return np.asarray(w)
 
     def inside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:

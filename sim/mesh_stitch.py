@@ -187,8 +187,8 @@ def _clean(faces: Faces) -> Faces:
     )
 
 
-def _crowded(faces: Faces) -> NDArray[np.int64]:
-    """The edges used by more than two faces, as sorted (a, b) rows."""
+def crowded_edges(faces: Faces) -> NDArray[np.int64]:
+    """The edges used by more than two faces, as sorted (a, b) rows: where a sheet meets a wall."""
     key = np.sort(np.column_stack([faces.reshape(-1), np.roll(faces, -1, axis=1).reshape(-1)]), axis=1)
     uniq, counts = np.unique(key, axis=0, return_counts=True)
     return np.asarray(uniq[counts > 2])
@@ -211,7 +211,7 @@ def _round(
     """
     length = np.linalg.norm(vertices[rims.end[edge]] - vertices[rims.start[edge]], axis=1)
     end_tol = ratio * _shortest_edge(vertices, faces)[vert] / np.maximum(length, 1e-300)
-    crowded = _crowded(faces)
+    crowded = crowded_edges(faces)
     while len(vert):
         to_start, to_end = t <= end_tol, t >= 1.0 - end_tol
         inner = ~(to_start | to_end)
@@ -224,7 +224,7 @@ def _round(
         split = _split(faces, rims, edge[inner], vert[inner], t[inner])
         root = _merge(len(vertices), pairs)
         out = _clean(root[split])
-        now, was = _crowded(out), np.sort(root[crowded], axis=1)
+        now, was = crowded_edges(out), np.sort(root[crowded], axis=1)
         new = now[~(now[:, None, :] == was[None, :, :]).all(axis=2).any(axis=1)] if len(was) else now
         bad = np.unique(new)
         if not len(bad):

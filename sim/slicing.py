@@ -49,6 +49,7 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from sim.bsp import open_edges
 from sim.mesh import ParityVote, TriMesh, convex_hull, face_cross, half_solid_angles, point_triangle_distance
+from sim.mesh_stitch import crowded_edges
 
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
 
@@ -197,7 +198,7 @@ class _Probe:
     its inside is not defined, and parity through its holes reads as bulge
     (spirelli's open robot component, 918 of its 1,824 edges open: the 256-piece cap with
     them, 134 pieces without). A solid with sheets inside it (edges of three
-    faces or more; escape's robot has 854) reads outside behind each sheet,
+    faces or more, `sim.mesh_stitch.crowded_edges`; escape's robot has 854) reads outside behind each sheet,
     where a ray crosses one face too many: there a probe counts as outside
     only if the generalised winding number (`FastWinding`) agrees. Without
     that, escape's deepest parts read up to 1.9 deep where the winding
@@ -213,7 +214,7 @@ class _Probe:
         self.tri = tri
         self.inside = ParityVote(tri).inside
         #: With sheets inside the solid, the winding number that confirms parity's outside (`_outside`).
-        self.winding = FastWinding(tri) if sheet_edges(np.asarray(solid.faces, dtype=np.int64)) else None
+        self.winding = FastWinding(tri) if len(crowded_edges(np.asarray(solid.faces, dtype=np.int64))) else None
         self._hulls: dict[bytes, ConvexHull | None] = {}
 
     def _outside(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -531,15 +532,6 @@ def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -
         if pieces:
             return pieces
     return None
-
-
-def sheet_edges(faces: NDArray[np.int64]) -> int:
-    """How many edges three faces or more share: where a sheet meets a wall (escape's robot: 854)."""
-    if not len(faces):
-        return 0
-    e = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    _, count = np.unique(e, axis=0, return_counts=True)
-    return int(np.sum(count >= 3))
 
 
 class FastWinding:

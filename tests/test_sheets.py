@@ -10,7 +10,8 @@ import numpy as np
 import trimesh
 
 from sim.mesh import TriMesh, point_triangle_distance
-from sim.slicing import FastWinding, Surface, _Probe, sheet_edges
+from sim.mesh_stitch import crowded_edges
+from sim.slicing import FastWinding, Surface, _Probe
 
 #: Where the sheet crosses the box [-1, 1]^3.
 SHEET_X = 0.3
@@ -44,7 +45,7 @@ def box_with_sheet() -> TriMesh:
 
 def test_the_box_has_its_sheet_and_parity_alone_reads_a_phantom_bulge_the_winding_number_removes() -> None:
     mesh = box_with_sheet()
-    assert sheet_edges(mesh.faces) == 4  # the sheet's rim, each edge on two walls and the sheet
+    assert len(crowded_edges(mesh.faces)) == 4  # the sheet's rim, each edge on two walls and the sheet
     tri = mesh.vertices[mesh.faces]
     probe = _Probe(mesh, depth=0.01, samples=256)
     assert probe.winding is not None

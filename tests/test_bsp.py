@@ -10,6 +10,7 @@ import pytest
 from sim.bsp import TooManyCellsError, _hull, _split_cell, bsp_pieces, merge_convex, open_edges, surface
 from sim.decompose import DecompositionSettings, decompose
 from sim.mesh import TriMesh, convex_inside, is_convex, point_triangle_distance, winding_inside
+from tests.test_slicing import torus
 
 #: The plate: |x|, |y| <= 5, 0 <= z <= 1, with a square hole |x|, |y| < 1 through it.
 PLATE_VOLUME = 10.0 * 10.0 * 1.0 - 2.0 * 2.0 * 1.0
@@ -115,25 +116,6 @@ def test_the_cut_gives_up_beyond_its_cell_limit_and_decompose_falls_back(tmp_pat
     assert again.mesh_volume == pytest.approx(40.0, rel=1e-9)
 
 
-def twisted_torus(nu: int = 40, nv: int = 10, twist: float = 0.1) -> TriMesh:
-    """A torus (major radius 10, minor 2) whose rings turn by ``twist`` each: every quad folds on its diagonal.
-
-    Like the alpha puzzle's tube: no two neighbouring triangles are coplanar,
-    and half the diagonals are reflex, so it takes over 1,500 cells to cut.
-    """
-    u = 2.0 * np.pi * np.arange(nu)[:, None] / nu
-    v = 2.0 * np.pi * np.arange(nv)[None, :] / nv + twist * np.arange(nu)[:, None]
-    r = 10.0 + 2.0 * np.cos(v)
-    verts = np.stack([r * np.cos(u), r * np.sin(u), 2.0 * np.sin(v)], axis=-1).reshape(-1, 3)
-    faces = []
-    for i in range(nu):
-        for j in range(nv):
-            a, b = i * nv + j, i * nv + (j + 1) % nv
-            c, d = ((i + 1) % nu) * nv + j, ((i + 1) % nu) * nv + (j + 1) % nv
-            faces += [(a, c, d), (a, d, b)]
-    return TriMesh(verts, np.array(faces, dtype=np.int64))
-
-
 def test_a_convex_solid_cut_by_random_planes_merges_back_into_one_piece() -> None:
     """Cells whose union is convex are merged: the pre-test rules out no true merge.
 
@@ -177,7 +159,7 @@ def test_a_twisted_tube_part_is_cut_exactly_and_a_static_one_kept_as_its_triangl
     sample point it puts inside is in a piece, every one outside in none,
     but for points within a hair of the surface.
     """
-    tube = twisted_torus()
+    tube = torus(40, 10, twist=0.1)  # like alpha's tube: no two neighbouring triangles coplanar
     settings = DecompositionSettings(cache_dir=tmp_path, exact_cells=4000)
     part = decompose(tube, settings)
     world = decompose(tube, settings, static=True)  # STATIC_EXACT_CELLS: its triangles are as exact

@@ -25,21 +25,23 @@ from sim.slicing import STALLS, capped, slice_pieces
 R_MAJOR, R_MINOR = 10.0, 2.0
 
 
-def torus(nu: int = 48, nv: int = 12, *, strips: int = 1, gap: float = 0.0) -> TriMesh:
+def torus(nu: int = 48, nv: int = 12, *, strips: int = 1, gap: float = 0.0, twist: float = 0.0) -> TriMesh:
     """A closed torus about z (major radius 10, minor 2); with ``strips`` > 1, bands of its own vertices.
 
     Each band (a range of the tube's angle v) gets its own copy of its
     border vertices, moved ``gap`` along the tube's normal: a crack between
-    bands, as in OMPL.app's alpha puzzle.
+    bands, as in OMPL.app's alpha puzzle. With ``twist`` (one band only),
+    ring i is turned by ``twist * i`` about the tube: every quad folds on its
+    diagonal, half of them inwards, as alpha's tube does.
     """
     verts: list[tuple[float, float, float]] = []
     faces: list[tuple[int, int, int]] = []
     per = nv // strips
     if strips == 1:  # one closed surface: the last row is the first
         for j in range(nv):
-            v = 2.0 * math.pi * j / nv
             for i in range(nu):
                 u = 2.0 * math.pi * i / nu
+                v = 2.0 * math.pi * j / nv + twist * i
                 r = R_MAJOR + R_MINOR * math.cos(v)
                 verts.append((r * math.cos(u), r * math.sin(u), R_MINOR * math.sin(v)))
         for j in range(nv):

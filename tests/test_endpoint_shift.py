@@ -88,25 +88,35 @@ def test_a_goal_deeper_than_the_resolution_is_refused_with_a_free_pose_to_write(
     assert deepest(pos) <= 1e-3
 
 
-def test_an_endpoint_only_the_pieces_put_in_collision_is_not_moved_but_blamed_on_them() -> None:
-    # the part's piece bulges 0.05 past its original box: only the piece reaches into the obstacle
-    original = trimesh.creation.box(extents=[2.0, 2.0, 2.0])
+#: The wall of the piece scenes: its centre and half extents (x from 1 to 3).
+WALL = (np.array([2.0, 0.0, 0.0]), np.array([1.0, 5.0, 5.0]))
+
+
+def piece_scene(name: str, piece_half_x: float, original_x: float, goal_x: float, **extra: float) -> SceneSpec:
+    """A part whose one box piece is ``piece_half_x`` long each way, given as a box ``original_x`` long; one wall."""
+    original = trimesh.creation.box(extents=[original_x, 2.0, 2.0])
     part = PartSpec(
-        "bulging",
-        (BoxShape((1.05, 1.0, 1.0)),),
+        name,
+        (BoxShape((piece_half_x, 1.0, 1.0)),),
         original=(MeshShape.from_arrays("box", np.asarray(original.vertices), np.asarray(original.faces)),),
     )
-    scene = SceneSpec(
-        name="bulge",
+    return SceneSpec(
+        name=name,
         params={},
         space="se3",
         bounds_low=(-20.0, -20.0, -20.0),
         bounds_high=(20.0, 20.0, 20.0),
         start=(-10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
-        goal=(3.0 + 1.0 + 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),  # the box 0.02 clear, the piece 0.03 in
+        goal=(goal_x, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
         part=part,
-        obstacles=(ObstacleSpec("wall", (BoxShape((1.0, 5.0, 5.0), (2.0, 0.0, 0.0)),)),),
+        obstacles=(ObstacleSpec("wall", (BoxShape(tuple(WALL[1]), tuple(WALL[0])),)),),
+        **extra,  # type: ignore[arg-type]
     )
+
+
+def test_an_endpoint_only_the_pieces_put_in_collision_is_not_moved_but_blamed_on_them() -> None:
+    # the part's piece bulges 0.05 past its original box: only the piece reaches into the obstacle
+    scene = piece_scene("bulge", 1.05, 2.0, 3.0 + 1.0 + 0.02)  # the box 0.02 clear, the piece 0.03 in
     # 0.03 deep is within the resolution (0.05): a goal the data put there would be moved; this one is not
     with pytest.raises(SceneError, match=r"goal: .* 'wall', 0\.03\d* deep, only in Passage's convex pieces"):
         settle_endpoints(scene, source="bulge.cfg", meshes={}, note=lambda _: None)
@@ -114,27 +124,9 @@ def test_an_endpoint_only_the_pieces_put_in_collision_is_not_moved_but_blamed_on
 
 def test_a_moved_endpoint_is_free_on_the_original_triangles_too_not_only_in_the_pieces() -> None:
     # the part's piece misses 0.05 of its original box: PyBullet frees the goal 0.02 out, the triangles need 0.07
-    original = trimesh.creation.box(extents=[2.1, 2.0, 2.0])
-    part = PartSpec(
-        "missing",
-        (BoxShape((1.0, 1.0, 1.0)),),
-        original=(MeshShape.from_arrays("box", np.asarray(original.vertices), np.asarray(original.faces)),),
-    )
-    wall = (np.array([2.0, 0.0, 0.0]), np.array([1.0, 5.0, 5.0]))
-    scene = SceneSpec(
-        name="missing",
-        params={},
-        space="se3",
-        bounds_low=(-20.0, -20.0, -20.0),
-        bounds_high=(20.0, 20.0, 20.0),
-        start=(-10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
-        goal=(3.0 + 1.0 - 0.02, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
-        part=part,
-        obstacles=(ObstacleSpec("wall", (BoxShape(tuple(wall[1]), tuple(wall[0])),)),),
-        resolution=0.2,
-    )
+    scene = piece_scene("missing", 1.0, 2.1, 3.0 + 1.0 - 0.02, resolution=0.2)
     lines: list[str] = []
     moved = settle_endpoints(scene, source="missing.cfg", meshes={}, note=lines.append).goal
     assert len(lines) == 1 and "own triangles too" in lines[0]
     # the original box, by the analytic overlap, is clear of the wall within the tolerance
-    assert overlap_depth(np.asarray(moved[:3]), np.array([1.05, 1.0, 1.0]), *wall) <= scene.tolerance
+    assert overlap_depth(np.asarray(moved[:3]), np.array([1.05, 1.0, 1.0]), *WALL) <= scene.tolerance

@@ -51,8 +51,9 @@ def piece_file(shape: MeshShape) -> str:
     if not faces:  # PyBullet's .obj reader needs faces; any closed surface over the vertices will do
         from sim.mesh import TriMesh, convex_hull
 
-        faces = tuple(map(tuple, convex_hull(TriMesh(verts, np.zeros((0, 3), dtype=np.int64))).faces.tolist()))  # type: ignore[arg-type]
-        verts = convex_hull(TriMesh(verts, np.zeros((0, 3), dtype=np.int64))).vertices
+        hull = convex_hull(TriMesh(verts, np.zeros((0, 3), dtype=np.int64)))
+        faces = tuple(map(tuple, hull.faces.tolist()))  # type: ignore[arg-type]
+        verts = hull.vertices
     key = hashlib.sha256(np.ascontiguousarray(verts).tobytes() + repr(faces).encode()).hexdigest()[:32]
     text = ""  # written only when the file is not there yet (a cached load finds every one)
     for folder in (default_cache_dir().parent / "pieces", Path(tempfile.gettempdir()) / "passage-pieces"):

@@ -72,12 +72,19 @@ class BspResult:
     inside_cells: int
 
 
-def _hull(points: Points) -> tuple[Points, float] | None:
+def _hull_eq(points: Points) -> tuple[Points, float, Points] | None:
+    """The hull's vertices, volume and facet planes (rows n, offset: n.x + offset <= 0 inside)."""
     try:
         h = ConvexHull(points)
     except (QhullError, ValueError):
         return None
-    return points[h.vertices], float(h.volume)
+    return points[h.vertices], float(h.volume), np.asarray(h.equations)
+
+
+def _hull(points: Points) -> tuple[Points, float] | None:
+    """The hull's vertices and volume; None when the points are flat."""
+    hv = _hull_eq(points)
+    return None if hv is None else (hv[0], hv[1])
 
 
 def _plane(poly: Points) -> tuple[Points, float]:
@@ -279,15 +286,6 @@ def _gap_walls(mesh: TriMesh, size: float) -> list[Points]:
         n = n / norm * size
         walls.append(np.array([v[a] - n, v[b] - n, v[b] + n, v[a] + n]))
     return walls
-
-
-def _hull_eq(points: Points) -> tuple[Points, float, Points] | None:
-    """The hull's vertices, volume and facet planes (rows n, offset: n.x + offset <= 0 inside)."""
-    try:
-        h = ConvexHull(points)
-    except (QhullError, ValueError):
-        return None
-    return points[h.vertices], float(h.volume), np.asarray(h.equations)
 
 
 def _may_join(points: Points, eq: Points, slack: float) -> bool:

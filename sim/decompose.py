@@ -68,7 +68,7 @@ STATIC_KINDS = ("surface", "pieces")
 #: curved world cut into a thousand pieces is slower to query.
 STATIC_EXACT_CELLS = 1500
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 8
+CACHE_VERSION = 9
 
 
 @dataclass(frozen=True)
@@ -348,7 +348,18 @@ def decompose(
 
 
 def _exact(mesh: TriMesh, max_cells: int) -> _Entry | None:
-    """The exact cut of ``mesh`` (`bsp_pieces`), its error measured; None when it gives up."""
+    """The exact cut of ``mesh`` (`bsp_pieces`), its error measured; None when it gives up.
+
+    A surface open only where a tube ends (flat, convex holes) is capped first
+    (`sim.slicing.capped`, as the slicer reads it): closed, each cell is
+    inside or outside by exact ray parity. Left open, the cells across the
+    holes were voted on, and alpha's tube got slivers reaching 21 past it.
+    """
+    solid = surface(mesh)
+    if open_edges(solid.faces):
+        shut = capped(solid)
+        if not open_edges(shut.faces):
+            mesh = shut
     try:
         cut = bsp_pieces(mesh, max_cells=max_cells)
     except TooManyCellsError:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import sim.bsp
 import sim.decompose
 from sim.decompose import DecompositionSettings, decompose
 from sim.errors import SceneError
@@ -374,3 +375,24 @@ def test_the_decomposers_pieces_become_hulls_flat_ones_dropped_and_their_error_m
     monkeypatch.setitem(sim.decompose._RUNNERS, "coacd", lambda mesh, settings: [*loose, tetra])
     small = TriMesh(l_prism().vertices * 0.2, l_prism().faces)
     assert decompose(small, settings).mesh_volume == pytest.approx(0.32)
+
+
+def test_a_tube_open_at_its_ends_is_capped_before_its_exact_cut(tmp_path: Path) -> None:
+    """A bent tube with its end caps missing is cut as the capped tube: nothing reaches past it.
+
+    Left open, the cells across its mouths were voted in or out by ray parity
+    through the holes (alpha's tube got slivers 21 past its surface).
+    """
+    from tests.test_slice_bulge import arc
+
+    closed = arc(10.0, 2.0, math.pi, 6, 8)
+    nv = 8
+    open_tube = TriMesh(closed.vertices[:-2], closed.faces[: -2 * nv])  # no end caps, nor their centres
+    assert sim.bsp.open_edges(open_tube.faces)
+    settings = DecompositionSettings(cache_dir=tmp_path)
+    dec = decompose(open_tube, settings)
+    assert dec.method == "bsp"
+    lo, hi = closed.vertices.min(axis=0), closed.vertices.max(axis=0)
+    pts = np.vstack([pc.vertices for pc in dec.pieces])
+    assert (pts >= lo - 1e-6).all() and (pts <= hi + 1e-6).all()
+    assert dec.hull_volume == pytest.approx(closed.volume, rel=1e-6)  # the capped tube, exactly

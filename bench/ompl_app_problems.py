@@ -9,6 +9,8 @@ loaded once with an empty decomposition cache (cold) and once more from it
 (cached).
 
 Per problem it prints: both load times [s], the pieces of robot and world,
+the robot's pieces for the teleop proxy (``feel``: its coarse cut, where the
+exact one has more pieces than the proxy takes; else the same pieces),
 the decomposition's excess and missed volume (fractions of the mesh volume),
 and how many of the shipped solution's states, and of the states between
 them (``--dense`` per segment), are in collision in Passage's world; and
@@ -97,6 +99,8 @@ def measure(cfg: Path, per_segment: int, params: dict[str, float] | None = None)
         row[f"{who}_excess"] = g["excess"]
         row[f"{who}_missed"] = g["missed"]
         row[f"{who}_methods"] = g["methods"]
+    # the robot's coarse pieces for the teleop proxy, where its exact cut has too many (sim.spec.PartSpec.feel)
+    row["robot_feel_pieces"] = len(scene.part.feel_shapes())
     solution = shipped_solution(scene)
     if solution is not None:
         states = read_states(solution, scene.space)
@@ -127,7 +131,7 @@ def main() -> int:
         print(f"no .cfg under {args.resources}/*/", file=sys.stderr)
         return 2
     head = (
-        f"{'problem':22}{'cold s':>8}{'cached':>8}{'pieces r/w':>12}{'excess r/w':>14}{'missed r/w':>14}"
+        f"{'problem':22}{'cold s':>8}{'cached':>8}{'pieces r/w':>12}{'feel':>6}{'excess r/w':>14}{'missed r/w':>14}"
         f"{'states':>10}{'dense':>10}{'deepest':>9}{'coal':>9}"
     )
     rows = []
@@ -142,7 +146,7 @@ def main() -> int:
             continue
         print(
             f"{r['problem']:22}{r['cold_s']:>8.1f}{r['cached_s']:>8.2f}"
-            f"{str(r['robot_pieces']) + '/' + str(r['world_pieces']):>12}"
+            f"{str(r['robot_pieces']) + '/' + str(r['world_pieces']):>12}{r['robot_feel_pieces']:>6}"
             f"{r['robot_excess']:>7.1%}/{r['world_excess']:<6.1%}{r['robot_missed']:>7.1%}/{r['world_missed']:<6.1%}"
             f"{r.get('states', '-'):>10}{r.get('dense', '-'):>10}{r.get('deepest', 0.0):>9.3g}"
             f"{r.get('coal', '-'):>9}"

@@ -76,6 +76,7 @@ class TopView:
             pygame.display.quit()
             raise DeviceError(f"no display to open a window on (SDL fell back to its {driver} driver); use --headless")
         pygame.display.set_caption(f"Passage teleop: {scene.name}")
+        scene = scene.for_feel()  # the part as the proxy moves it
         self.scene = scene
         self.size = size
         self.font = pygame.font.Font(None, 20)

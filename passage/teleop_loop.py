@@ -273,7 +273,7 @@ def teleop_loop(
     outcome: PlanOutcome | None = None
     own: list[InputDevice] = []
     try:
-        with World(scene) as world:
+        with World(scene.for_feel()) as world:  # the proxy moves the part's coarse pieces; plans use the scene's
             while True:
                 result = run_session(
                     world,

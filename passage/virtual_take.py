@@ -134,7 +134,7 @@ def virtual_take(
         rough.unlink(missing_ok=True)  # the previous take in this folder
         device = ScriptedDevice(scene.space, [s.q for s in script.samples], name=script.header.device)
         t1 = time.perf_counter()
-        with World(scene) as world:
+        with World(scene.for_feel()) as world:  # the proxy moves the part's coarse pieces
             session = run_session(
                 world,
                 device,

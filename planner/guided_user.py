@@ -171,6 +171,7 @@ def guided_capture(
     no search is made); ``loosened`` is ``scene`` itself (nothing is loosened).
     """
     params = params or GuidedUserParams()
+    scene = scene.for_feel()  # a person's view: the pieces the proxy moves, whatever the planner checks
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     with World(scene) as world:

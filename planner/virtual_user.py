@@ -415,6 +415,7 @@ def capture(
         NoRoughPathError: when even the loosened scene has no path within the time limit.
     """
     params = params or VirtualUserParams()
+    scene = scene.for_feel()  # a person's view: the pieces the proxy moves, whatever the planner checks
     rng = np.random.default_rng(seed)
     if seed is not None:
         # OMPL seeds every RNG it makes from one process-wide generator, and each plan restarts it

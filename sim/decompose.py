@@ -45,14 +45,14 @@ import math
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from sim.bsp import TooManyCellsError, bsp_pieces, open_edges, surface
 from sim.errors import SceneError
-from sim.mesh import ParityVote, TriMesh, convex_hull, convex_inside, is_convex, parity_inside
+from sim.mesh import ParityVote, TriMesh, convex_hull, convex_inside, face_cross, is_convex, parity_inside
 from sim.slicing import capped, slice_pieces
 
 #: Decomposition methods -> description, for error messages.
@@ -88,8 +88,10 @@ class DecompositionSettings:
         exact_cells: The exact cut gives up beyond this many partition cells (a static
             obstacle kept as its own triangles: beyond `STATIC_EXACT_CELLS`, if that is fewer).
             4000 cuts alpha's tube (about 3,150 cells) into 1,086 exact pieces, where the
-            default slices it into 24: exact, but each check costs 3 times as much and the
-            teleop loop's physics runs at a tenth of the rate (docs/scenes.md).
+            slicer gives 24 that bulge up to 0.3 past it (docs/scenes.md).
+        feel_pieces: A moving part cut exactly into more pieces than this also gets a
+            coarse cut by the approximate decomposer (`feel_cut`) for the teleop proxy, whose
+            physics slows with every piece and whose penetration limit is half the thinnest.
         static: How a static obstacle's mesh that the exact cut gives up on is kept: "surface"
             (its own triangles, exact) or "pieces" (the approximate decomposer, as for the part).
     """
@@ -101,7 +103,8 @@ class DecompositionSettings:
     max_pieces: int = -1
     cache_dir: Path | None = None
     exact: bool = True
-    exact_cells: int = 1500
+    exact_cells: int = 4000
+    feel_pieces: int = 256
     static: str = "surface"
 
     def __post_init__(self) -> None:
@@ -117,6 +120,8 @@ class DecompositionSettings:
             raise SceneError(f"decomposition resolution must be in [10000, 64000000], got {self.resolution}")
         if self.exact_cells < 1:
             raise SceneError(f"decomposition exact_cells must be at least 1, got {self.exact_cells}")
+        if self.feel_pieces < 1:
+            raise SceneError(f"decomposition feel_pieces must be at least 1, got {self.feel_pieces}")
 
 
 @dataclass(frozen=True)
@@ -345,6 +350,53 @@ def decompose(
         entry = _Entry(pieces, settings.method, vol if vol > 0 else err["volume"], err["excess"], err["missed"])
     _store_pieces(file, entry)
     return _decomposition(entry, cached=False, key=key)
+
+
+def feel_cut(
+    mesh: TriMesh, dec: Decomposition, settings: DecompositionSettings | None = None, *, label: str = "a mesh"
+) -> Decomposition | None:
+    """Coarse pieces of a moving part's ``mesh`` for the teleop proxy, when its cut ``dec`` has too many.
+
+    A part cut exactly (``dec.method == "bsp"``) into more than
+    ``settings.feel_pieces`` pieces is also decomposed by the approximate
+    decomposer (cached like any cut): those pieces cover the solid, bulging a
+    little past it, and are few. None when ``dec`` serves the proxy as well
+    (an approximate cut is already coarse; see `sim.spec.PartSpec.feel`).
+    """
+    settings = settings or DecompositionSettings()
+    if dec.method != "bsp" or len(dec.pieces) <= settings.feel_pieces:
+        return None
+    coarse = decompose(mesh, replace(settings, exact=False), label=label)
+    pieces = covering(coarse.pieces, dec.pieces)
+    return replace(coarse, pieces=pieces, hull_volume=float(sum(pc.volume for pc in pieces)))
+
+
+def covering(coarse: Sequence[TriMesh], exact: Sequence[TriMesh]) -> tuple[TriMesh, ...]:
+    """The ``coarse`` pieces grown to hold the ``exact`` ones: each exact piece joins the coarse piece nearest holding it.
+
+    An approximate cut covers the solid only as well as it reads the solid;
+    near a seam or a sliver it can miss a little of what the exact cut keeps
+    (alpha's sliced tube missed three exact vertices, by up to 0.85). The
+    world measures coarse pieces first and trusts them only if they hold the
+    exact ones (`sim.world.World`), so each coarse piece becomes the hull of
+    itself and of the exact pieces it takes: those whose centre lies deepest
+    inside it, or least outside. The union then holds every exact piece by
+    construction.
+    """
+    planes = []
+    for pc in coarse:
+        n = face_cross(pc.vertices[pc.faces])
+        n = n / np.linalg.norm(n, axis=1, keepdims=True)
+        planes.append((n, np.einsum("ij,ij->i", n, pc.vertices[pc.faces[:, 0]])))
+    centres = np.array([pc.vertices.mean(axis=0) for pc in exact]).reshape(-1, 3)
+    # how far each centre lies outside each coarse piece (< 0: inside, by that depth)
+    outside = np.column_stack([np.max(centres @ n.T - off, axis=1) for n, off in planes])
+    owner = np.argmin(outside, axis=1)
+    grown = []
+    for i, pc in enumerate(coarse):
+        taken = [exact[int(j)].vertices for j in np.flatnonzero(owner == i)]
+        grown.append(convex_hull(TriMesh(np.vstack([pc.vertices, *taken]), pc.faces)) if taken else pc)
+    return tuple(grown)
 
 
 def _exact(mesh: TriMesh, max_cells: int) -> _Entry | None:

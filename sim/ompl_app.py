@@ -50,6 +50,7 @@ import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +61,7 @@ from sim.decompose import (
     DecompositionSettings,
     decompose,
     default_cache_dir,
+    feel_cut,
     pack_pieces,
     save_npz,
     unpack_pieces,
@@ -73,9 +75,11 @@ from sim.scenes import FILE_LOADERS
 from sim.space import SpaceName, axis_angle_quaternion, config_dim, normalize_config
 from sim.spec import MeshShape, ObstacleSpec, PartSpec, SceneSpec, Shape
 
-#: Parameters an OMPL.app problem takes (``--param K=V``): ``exact_cells`` lets the robot be cut
-#: exactly where the default slices it (`DecompositionSettings.exact_cells`; alpha's tube: 4000).
-PARAMS = ("exact_cells",)
+#: Parameters an OMPL.app problem takes (``--param K=V``), both `DecompositionSettings` fields:
+#: ``exact_cells``, how far the robot may be cut exactly before it is sliced (alpha's tube needs
+#: about 3,150 of the default 4000), and ``feel_pieces``, how many exact pieces the teleop proxy
+#: moves before the robot also gets coarse pieces for it (`sim.spec.PartSpec.feel`).
+PARAMS = ("exact_cells", "feel_pieces")
 #: Keys of [problem] that are read.
 PROBLEM_KEYS = (
     "name",
@@ -144,10 +148,19 @@ class MeshPieces:
     Attributes:
         repair: What the repair did (components, merged vertices, dropped faces).
         decompositions: One per component, largest first.
+        feel: Per component, its coarse pieces for the teleop proxy (`sim.decompose.feel_cut`),
+            or None where its decomposition serves; empty when no component has any.
     """
 
     repair: Repair
     decompositions: tuple[Decomposition, ...]
+    feel: tuple[Decomposition | None, ...] = ()
+
+    def feel_decompositions(self) -> tuple[Decomposition, ...] | None:
+        """Per component, the pieces the proxy moves; None when they are the decompositions themselves."""
+        if not any(f is not None for f in self.feel):
+            return None
+        return tuple(f or d for f, d in zip(self.feel, self.decompositions))
 
     def summary(self) -> dict[str, object]:
         """Totals for `SceneSpec.extra`: pieces, volumes [scene units^3], excess and missed fractions."""
@@ -165,6 +178,7 @@ class MeshPieces:
             "excess": round(excess / vol, 6) if vol > 0 else 0.0,
             "missed": round(missed / vol, 6) if vol > 0 else 0.0,
             "cache_hits": sum(d.cached for d in self.decompositions),
+            **({"feel_pieces": sum(len(d.pieces) for d in feel)} if (feel := self.feel_decompositions()) else {}),
         }
 
 
@@ -235,7 +249,8 @@ def mesh_pieces(
             f"{label}: stitched {rep.seam_edges} open edges at seams ({rep.stitched_vertices} vertices merged, "
             f"{rep.inserted_vertices} inserted), {rep.open_edges} left open"
         )
-    decs = []
+    decs: list[Decomposition] = []
+    feel: list[Decomposition | None] = []
     n = len(rep.components)
     for i, comp in enumerate(rep.components):
         where = f"{label}, component {i}"
@@ -244,6 +259,8 @@ def mesh_pieces(
         else:
             dec = _planar_piece(comp, planar_half_height, settings, where, static)
         decs.append(dec)
+        coarse = None if static else feel_cut(comp, dec, settings, label=where)
+        feel.append(coarse)
         if dec.method == "surface":
             progress(f"{label}: component {i + 1}/{n} ({len(comp.faces)} faces) kept as its own triangles")
         elif dec.method not in EXACT_METHODS:
@@ -252,7 +269,13 @@ def mesh_pieces(
                 f"{label}: component {i + 1}/{n} ({len(comp.faces)} faces) {dec.method} {state}: "
                 f"{len(dec.pieces)} pieces, excess {dec.excess:.1%}, missed {dec.missed:.1%}"
             )
-    out = MeshPieces(rep, tuple(decs))
+        if coarse is not None:
+            progress(
+                f"{label}: component {i + 1}/{n}: {len(dec.pieces)} exact pieces for the planner, "
+                f"{len(coarse.pieces)} {coarse.method} pieces for the teleop proxy "
+                f"({'cache hit' if coarse.cached else 'cache miss'}, excess {coarse.excess:.1%})"
+            )
+    out = MeshPieces(rep, tuple(decs), tuple(feel) if any(f is not None for f in feel) else ())
     s = out.summary()
     progress(
         f"{label}: {n} components {s['methods']}, {s['pieces']} pieces, excess {s['excess']:.1%}, "
@@ -262,7 +285,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 8
+MESH_CACHE_VERSION = 9
 
 
 def _mesh_key(
@@ -274,32 +297,44 @@ def _mesh_key(
     h.update(f"{settings.static if static else 'moving'}:".encode())
     h.update(f"{settings.method}:{settings.threshold!r}:{settings.depth!r}:{settings.resolution}:".encode())
     h.update(f"{settings.max_pieces}:".encode())
-    h.update(f"{settings.exact}:{settings.exact_cells}:".encode())
+    h.update(f"{settings.exact}:{settings.exact_cells}:{settings.feel_pieces}:".encode())
     h.update(path.read_bytes())
     return h.hexdigest()[:32]
 
 
+def _dec_meta(d: Decomposition) -> dict[str, object]:
+    """A decomposition's figures (not its pieces) for a mesh cache entry's metadata."""
+    return {
+        "method": d.method,
+        "mesh_volume": d.mesh_volume,
+        "hull_volume": d.hull_volume,
+        "key": d.key,
+        "excess": d.excess,
+        "missed": d.missed,
+        "pieces": len(d.pieces),
+    }
+
+
+def _dec_of(d: Mapping[str, Any], pieces: tuple[TriMesh, ...]) -> Decomposition:
+    """The cached decomposition `_dec_meta` described, with its ``pieces``."""
+    vol, hull, excess, missed = (float(d[k]) for k in ("mesh_volume", "hull_volume", "excess", "missed"))
+    return Decomposition(pieces, str(d["method"]), vol, hull, True, str(d["key"]), excess, missed)
+
+
 def _store_mesh(file: Path, pieces: MeshPieces, centre: np.ndarray) -> None:
     rep = pieces.repair
+    feel = pieces.feel or (None,) * len(pieces.decompositions)
     meta = {
         "repair": {k: v for k, v in rep.summary().items() if k != "components"},
-        "decompositions": [
-            {
-                "method": d.method,
-                "mesh_volume": d.mesh_volume,
-                "hull_volume": d.hull_volume,
-                "key": d.key,
-                "excess": d.excess,
-                "missed": d.missed,
-                "pieces": len(d.pieces),
-            }
-            for d in pieces.decompositions
-        ],
+        "decompositions": [_dec_meta(d) for d in pieces.decompositions],
+        "feel": [None if f is None else _dec_meta(f) for f in feel],
     }
     arrays: dict[str, np.ndarray] = {"meta": np.array(json.dumps(meta)), "centre": centre}
-    for i, (comp, dec) in enumerate(zip(rep.components, pieces.decompositions)):
+    for i, (comp, dec, coarse) in enumerate(zip(rep.components, pieces.decompositions, feel)):
         arrays[f"c{i}v"], arrays[f"c{i}f"] = comp.vertices, comp.faces
         arrays.update(pack_pieces(f"c{i}p", dec.pieces))
+        if coarse is not None:
+            arrays.update(pack_pieces(f"c{i}q", coarse.pieces))
     save_npz(file, arrays)
 
 
@@ -307,24 +342,14 @@ def _cached_mesh(file: Path) -> tuple[MeshPieces, np.ndarray] | None:
     try:
         with np.load(file) as data:
             meta = json.loads(str(data["meta"]))
-            comps, decs = [], []
-            for i, d in enumerate(meta["decompositions"]):
+            comps, decs, feel = [], [], []
+            for i, (d, f) in enumerate(zip(meta["decompositions"], meta["feel"])):
                 comps.append(TriMesh(data[f"c{i}v"], data[f"c{i}f"]))
-                pcs = tuple(unpack_pieces(data, f"c{i}p"))
-                decs.append(
-                    Decomposition(
-                        pcs,
-                        str(d["method"]),
-                        float(d["mesh_volume"]),
-                        float(d["hull_volume"]),
-                        True,
-                        str(d["key"]),
-                        float(d["excess"]),
-                        float(d["missed"]),
-                    )
-                )
+                decs.append(_dec_of(d, tuple(unpack_pieces(data, f"c{i}p"))))
+                feel.append(None if f is None else _dec_of(f, tuple(unpack_pieces(data, f"c{i}q"))))
             rep = Repair(tuple(comps), **{k: int(v) for k, v in meta["repair"].items()})
-            return MeshPieces(rep, tuple(decs)), np.asarray(data["centre"], dtype=np.float64)
+            kept = tuple(feel) if any(f is not None for f in feel) else ()
+            return MeshPieces(rep, tuple(decs), kept), np.asarray(data["centre"], dtype=np.float64)
     except Exception:  # a missing or broken entry is recomputed
         return None
 
@@ -371,7 +396,8 @@ def load_mesh_pieces(
     if hit is not None:
         pieces, centre = hit
         s = pieces.summary()
-        progress(f"{label}: cache hit: {s['components']} components {s['methods']}, {s['pieces']} pieces")
+        feel = f", {s['feel_pieces']} for the teleop proxy" if "feel_pieces" in s else ""
+        progress(f"{label}: cache hit: {s['components']} components {s['methods']}, {s['pieces']} pieces{feel}")
         return hit
     mesh = _load(path, field)
     centre = np.zeros(3)
@@ -443,11 +469,19 @@ def load_ompl_app(
             f"OMPL.app problem {str(path)!r} takes only {', '.join(PARAMS)} as parameters, got {', '.join(unknown)}"
         )
     settings = settings or DecompositionSettings()
-    if "exact_cells" in params:
-        cells = params["exact_cells"]
-        if not (math.isfinite(cells) and cells >= 1 and cells == int(cells)):
-            raise SceneError(f"OMPL.app problem {str(path)!r}: exact_cells must be a whole number >= 1, got {cells:g}")
-        settings = replace(settings, exact_cells=int(cells))
+    counts: dict[str, int] = {}
+    for key in PARAMS:
+        if key not in params:
+            continue
+        value = params[key]
+        if not (math.isfinite(value) and value >= 1 and value == int(value)):
+            raise SceneError(f"OMPL.app problem {str(path)!r}: {key} must be a whole number >= 1, got {value:g}")
+        counts[key] = int(value)
+    settings = replace(
+        settings,
+        exact_cells=counts.get("exact_cells", settings.exact_cells),
+        feel_pieces=counts.get("feel_pieces", settings.feel_pieces),
+    )
     # strict=False: OMPL.app's [planner] sections repeat keys (one entry per planner variant)
     parser = configparser.ConfigParser(interpolation=None, inline_comment_prefixes=("#", ";"), strict=False)
     try:
@@ -522,6 +556,7 @@ def load_ompl_app(
             Path(robot_path).stem,
             _shapes(robot_pieces.decompositions, robot_path),
             original=_originals(robot_pieces, range(len(robot_pieces.decompositions)), robot_path, robot_h),
+            feel=() if (coarse := robot_pieces.feel_decompositions()) is None else _shapes(coarse, robot_path),
         ),
         obstacles=tuple(obstacles),
         tolerance=max(1e-3, 1e-5 * diag),

@@ -15,10 +15,11 @@ The schema (docs/scenes.md has a full example)::
 
     [decomposition]                # optional: how concave meshes become convex pieces
     exact = true                   # first cut exactly along the mesh's face planes
-    exact_cells = 1500             # ... giving up beyond this many cells, then:
+    exact_cells = 4000             # ... giving up beyond this many cells, then:
     method = "slice"               # plane slicing (sim.slicing), or "coacd", "vhacd"
     depth = 0.002                  # slicing: how far a piece may bulge (x the mesh's diagonal)
     threshold = 0.05               # CoACD's concavity threshold
+    feel_pieces = 256              # a part cut exactly into more also gets a coarse cut for the proxy
     cache = "cache"                # optional folder, relative to this file
 
     [part]
@@ -57,7 +58,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sim.decompose import Decomposition, DecompositionSettings, decompose
+from sim.decompose import Decomposition, DecompositionSettings, decompose, feel_cut
 from sim.errors import SceneError
 from sim.mesh import load_mesh
 from sim.scenes import FILE_LOADERS
@@ -66,7 +67,17 @@ from sim.spec import BoxShape, MeshShape, ObstacleSpec, PartSpec, Quat, SceneSpe
 
 TOP_KEYS = ("name", "space", "start", "goal", "tolerance", "resolution", "bounds", "decomposition", "part", "obstacles")
 BOUNDS_KEYS = ("low", "high")
-DECOMPOSITION_KEYS = ("method", "threshold", "depth", "resolution", "max_pieces", "cache", "exact", "exact_cells")
+DECOMPOSITION_KEYS = (
+    "method",
+    "threshold",
+    "depth",
+    "resolution",
+    "max_pieces",
+    "cache",
+    "exact",
+    "exact_cells",
+    "feel_pieces",
+)
 BODY_KEYS = ("name", "color", "shapes")
 OBSTACLE_KEYS = (*BODY_KEYS, "group")
 SHAPE_KEYS = ("box", "mesh", "scale", "position", "orientation", "concave")
@@ -129,7 +140,7 @@ class _Context:
 
 def _mesh_shapes(
     table: Mapping[str, Any], where: str, ctx: _Context, *, allow_concave: bool, out: dict[str, Decomposition]
-) -> tuple[list[Shape], Shape]:
+) -> tuple[list[Shape], Shape, list[Shape]]:
     rel = _string(table["mesh"], f"{where}.mesh")
     path = (ctx.folder / rel).resolve()
     raw_scale = table.get("scale", 1.0)
@@ -150,16 +161,25 @@ def _mesh_shapes(
     mesh = load_mesh(path, scale, field=f"{where}.mesh")
     whole = MeshShape.from_arrays(str(path), mesh.vertices, mesh.faces, position, orientation)
     if concave:
-        return [whole], whole
+        return [whole], whole, [whole]
     dec = decompose(mesh, ctx.settings)
     out[where] = dec
-    pieces = [MeshShape.from_arrays(str(path), pc.vertices, pc.faces, position, orientation) for pc in dec.pieces]
-    return pieces, whole  # type: ignore[return-value]
+    # only a part (never concave) gets coarse pieces for the proxy
+    coarse = None if allow_concave else feel_cut(mesh, dec, ctx.settings, label=f"{where}.mesh")
+    if coarse is not None:
+        out[f"{where} (feel)"] = coarse
+
+    def shapes(d: Decomposition) -> list[Shape]:
+        return [MeshShape.from_arrays(str(path), pc.vertices, pc.faces, position, orientation) for pc in d.pieces]
+
+    pieces = shapes(dec)
+    return pieces, whole, pieces if coarse is None else shapes(coarse)
 
 
 def _shape(
     table: Mapping[str, Any], where: str, ctx: _Context, *, allow_concave: bool, out: dict[str, Decomposition]
-) -> tuple[list[Shape], Shape]:
+) -> tuple[list[Shape], Shape, list[Shape]]:
+    """A shape's convex children, the shape as given, and its coarse children for the proxy (`PartSpec.feel`)."""
     table = _table(table, where)
     _keys(table, SHAPE_KEYS, where)
     if ("box" in table) == ("mesh" in table):
@@ -175,7 +195,7 @@ def _shape(
     position = _vec3(table.get("position", [0.0, 0.0, 0.0]), f"{where}.position")
     orientation = _quaternion(table.get("orientation", [0.0, 0.0, 0.0, 1.0]), f"{where}.orientation")
     box = BoxShape(half, position, orientation)
-    return [box], box
+    return [box], box, [box]
 
 
 def _color(value: object, where: str, default: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
@@ -196,8 +216,8 @@ def _body(
     allow_concave: bool,
     out: dict[str, Decomposition],
     keys: tuple[str, ...] = BODY_KEYS,
-) -> tuple[str, tuple[Shape, ...], object, tuple[Shape, ...]]:
-    """A body's name, convex children, colour and original shapes (empty when the children are the original)."""
+) -> tuple[str, tuple[Shape, ...], object, tuple[Shape, ...], tuple[Shape, ...]]:
+    """A body's name, convex children, colour, original shapes and coarse children (each empty when the children serve)."""
     table = _table(value, where)
     _keys(table, keys, where)
     name = _string(table.get("name", default_name), f"{where}.name")
@@ -206,14 +226,16 @@ def _body(
         raise SceneError(f"{where}.shapes: needs at least one shape ([[{where}.shapes]] with box or mesh)")
     shapes: list[Shape] = []
     original: list[Shape] = []
+    coarse: list[Shape] = []
     for i, s in enumerate(raw):
-        pieces, whole = _shape(s, f"{where}.shapes[{i}]", ctx, allow_concave=allow_concave, out=out)
+        pieces, whole, feel = _shape(s, f"{where}.shapes[{i}]", ctx, allow_concave=allow_concave, out=out)
         shapes.extend(pieces)
         original.append(whole)
+        coarse.extend(feel)
     if len(raw) > 1 and any(isinstance(t, Mapping) and t.get("concave") is True for t in raw):
         raise SceneError(f"{where}: a concave mesh (concave = true) must be the obstacle's only shape")
     kept = () if original == shapes else tuple(original)
-    return name, tuple(shapes), table.get("color"), kept
+    return name, tuple(shapes), table.get("color"), kept, () if coarse == shapes else tuple(coarse)
 
 
 def _settings(value: object, folder: Path) -> DecompositionSettings:
@@ -228,6 +250,7 @@ def _settings(value: object, folder: Path) -> DecompositionSettings:
     if not isinstance(exact, bool):
         raise SceneError(f"decomposition.exact must be true or false, got {exact!r}")
     exact_cells = _number(table.get("exact_cells", DecompositionSettings.exact_cells), "decomposition.exact_cells")
+    feel = _number(table.get("feel_pieces", DecompositionSettings.feel_pieces), "decomposition.feel_pieces")
     cache = table.get("cache")
     cache_dir = None if cache is None else (folder / _string(cache, "decomposition.cache")).expanduser()
     return DecompositionSettings(
@@ -239,6 +262,7 @@ def _settings(value: object, folder: Path) -> DecompositionSettings:
         cache_dir=cache_dir,
         exact=exact,
         exact_cells=int(exact_cells),
+        feel_pieces=int(feel),
     )
 
 
@@ -294,7 +318,7 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     folder = path.resolve().parent
     ctx = _Context(folder, _settings(data.get("decomposition", {}), folder))
     decompositions: dict[str, Decomposition] = {}
-    part_name, part_shapes, part_color, part_original = _body(
+    part_name, part_shapes, part_color, part_original, part_feel = _body(
         data["part"], "part", ctx, default_name="part", allow_concave=False, out=decompositions
     )
     raw_obs = data["obstacles"]
@@ -303,7 +327,7 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     obstacles: list[ObstacleSpec] = []
     for i, o in enumerate(raw_obs):
         where_o = f"obstacles[{i}]"
-        oname, oshapes, ocolor, oorig = _body(
+        oname, oshapes, ocolor, oorig, _ = _body(
             o, where_o, ctx, default_name=f"obstacle_{i}", allow_concave=True, out=decompositions, keys=OBSTACLE_KEYS
         )
         color = _color(ocolor, f"{where_o}.color", (0.55, 0.57, 0.62, 1.0))
@@ -315,7 +339,11 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     if dupes:
         raise SceneError(f"obstacles: names must be unique; {dupes[0]!r} is used twice")
     part = PartSpec(
-        part_name, part_shapes, _color(part_color, "part.color", (0.95, 0.55, 0.15, 1.0)), original=part_original
+        part_name,
+        part_shapes,
+        _color(part_color, "part.color", (0.95, 0.55, 0.15, 1.0)),
+        original=part_original,
+        feel=part_feel,
     )
     extra: dict[str, object] = {"label": data.get("name", path.stem)}
     if decompositions:

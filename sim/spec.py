@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -131,16 +131,28 @@ class PartSpec:
         color: RGBA for viewers.
         original: The part as given, before convex decomposition, in the part
             frame; empty when ``shapes`` are the original (see `ObstacleSpec`).
+        feel: Coarser convex pieces covering the part, for what a person feels
+            and sees (the teleop proxy, its window, the virtual user, the
+            penetration limit); empty when ``shapes`` serve. A part cut exactly
+            into many pieces has both: the exact ones keep the planner's checks
+            true to the geometry, the coarse ones keep the proxy's physics
+            fast and its penetration limit that of the part, not of its
+            thinnest sliver (`SceneSpec.for_feel`).
     """
 
     name: str
     shapes: tuple[Shape, ...]
     color: tuple[float, float, float, float] = (0.95, 0.55, 0.15, 1.0)
     original: tuple[Shape, ...] = ()
+    feel: tuple[Shape, ...] = ()
 
     def original_shapes(self) -> tuple[Shape, ...]:
         """``original`` if given, else ``shapes``: the geometry as the scene gave it."""
         return self.original or self.shapes
+
+    def feel_shapes(self) -> tuple[Shape, ...]:
+        """``feel`` if given, else ``shapes``: the pieces the teleop proxy moves."""
+        return self.feel or self.shapes
 
     def points(self) -> np.ndarray:
         """Every corner or vertex of the part (N x 3), in the part frame."""
@@ -226,6 +238,17 @@ class SceneSpec:
         """
         return self.tolerance + 0.5 * self.resolution
 
+    def for_feel(self) -> SceneSpec:
+        """The scene as a person feels and sees it: the part in its coarse pieces (`PartSpec.feel`).
+
+        The same scene (name, parameters, endpoints, obstacles), so a take
+        recorded in it is planned in the scene itself; itself when the part
+        has no coarse pieces.
+        """
+        if not self.part.feel:
+            return self
+        return replace(self, part=replace(self.part, shapes=self.part.feel, feel=()))
+
     def describe(self) -> dict[str, object]:
         """The ``{name, params}`` block of reports and recordings."""
         return {"name": self.name, "params": dict(self.params)}
@@ -238,11 +261,12 @@ def penetration_limit(scene: SceneSpec) -> float:
     deep somewhere on the way, by the part's children as by the obstacles'.
     For se2 only the in-plane extents count (the prisms are tall). Mesh
     children are bounded by their vertices' box. The teleop proxy's limit and
-    the virtual user's penetration budget are both this bound.
+    the virtual user's penetration budget are both this bound; so the part
+    counts in the pieces they move (`PartSpec.feel_shapes`).
     """
     k = POSITION_DIM[scene.space]
     halves: list[float] = []
-    for shape in [*scene.part.shapes, *(s for o in scene.obstacles for s in o.shapes)]:
+    for shape in [*scene.part.feel_shapes(), *(s for o in scene.obstacles for s in o.shapes)]:
         if isinstance(shape, BoxShape):
             halves.append(min(shape.half_extents[:k]))
         elif shape.vertices:

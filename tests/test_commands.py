@@ -14,6 +14,7 @@ import math
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -98,6 +99,32 @@ def test_demo_plans_from_the_start_to_the_goal_and_both_engines_accept_it(
     strips = columns["/result/path"]["LineStrips3D:strips"]
     assert strips and len(strips[-1][0]) == len(report["path"])
     assert_picture(out / "path.png")
+
+
+def test_a_robot_in_more_exact_pieces_than_the_proxy_takes_is_felt_coarse_and_planned_exact(tmp_path: Path) -> None:
+    """``--param feel_pieces=1``: zslot's Z, cut exactly, also gets sliced pieces; the take moves those.
+
+    The take's proxy holds the part to the coarse pieces' penetration limit,
+    and the plan, of the exact pieces, goes from the start to the goal,
+    accepted by both engines.
+    """
+    from sim.spec import penetration_limit
+
+    params = {"feel_pieces": 1.0}
+    scene = load_scene(str(ZSLOT), params)
+    assert scene.part.feel and scene.part.feel != scene.part.shapes
+    out = tmp_path / "demo"
+    proc = passage("demo", "--scene", str(ZSLOT), "--param", "feel_pieces=1", "--out", str(out), "--seed", "1")
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "for the teleop proxy" in proc.stderr and "path found, verified" in proc.stdout
+    report = _report(out / "report.json")
+    assert report["scene"]["params"] == params
+    assert_start_to_goal_certified(report, str(ZSLOT), params)
+    # the proxy held the part to the coarse pieces' limit (half the thinnest slice), not the exact ones'
+    header = json.loads((out / "rough.jsonl").read_text().splitlines()[0])
+    exact_only = replace(scene, part=replace(scene.part, feel=()))
+    assert header["max_penetration"] == pytest.approx(penetration_limit(scene.for_feel()))
+    assert penetration_limit(scene.for_feel()) < 0.9 * penetration_limit(exact_only)
 
 
 def test_play_writes_a_report_an_rrd_and_a_picture_that_read_back(tmp_path: Path) -> None:

@@ -503,7 +503,7 @@ def test_exact_cells_reaches_the_robots_cut_and_is_kept_with_the_scene(
     assert default.params == {} and few.params == {"exact_cells": 2.0}
     again = load_scene(few.name, few.params)  # as a recording reloads its scene
     assert again.part.shapes == few.part.shapes
-    with pytest.raises(SceneError, match="takes only exact_cells as parameters, got radius"):
+    with pytest.raises(SceneError, match="takes only exact_cells, feel_pieces as parameters, got radius"):
         load_scene(str(cfg), {"radius": 5.0})
     with pytest.raises(SceneError, match="exact_cells must be a whole number"):
         load_scene(str(cfg), {"exact_cells": 2.5})

@@ -247,7 +247,7 @@ def test_all_the_searches_of_a_hopeless_capture_spend_at_most_the_plan_timeout_i
     assert cap <= _CountingWorld.total <= 2 * cap
 
 
-def _cut(box: BoxShape, k: int, axis: int) -> list[BoxShape]:
+def cut_box(box: BoxShape, k: int, axis: int) -> list[BoxShape]:
     """``box`` cut into ``k`` equal boxes along ``axis``: the same solid in more convex pieces."""
     h, c = list(box.half_extents), list(box.position)
     out = []
@@ -274,7 +274,7 @@ def test_a_part_of_more_pieces_gets_as_many_fewer_checks_from_the_same_purse(mon
     assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
     params = VirtualUserParams(plan_timeout=0.1, probe_timeout=0.1)
     spent = {}
-    for shapes in ((long_arm, short_arm), (*_cut(long_arm, 6, 0), *_cut(short_arm, 6, 1))):
+    for shapes in ((long_arm, short_arm), (*cut_box(long_arm, 6, 0), *cut_box(short_arm, 6, 1))):
         # not a built-in hole scene (whose loosening reloads the scene's own L): the part is eroded instead
         cut = replace(scene, name="cut-L", part=PartSpec("L", shapes, scene.part.color))
         assert np.allclose(cut.part.points().min(axis=0), scene.part.points().min(axis=0))
@@ -329,7 +329,7 @@ def test_a_users_search_is_bounded_by_checks_alone_and_pays_the_purse_what_its_w
     long_arm, short_arm = scene.part.shapes
     assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
     cut = replace(
-        scene, name="cut-L", part=PartSpec("L", (*_cut(long_arm, 7, 0), *_cut(short_arm, 7, 1)), scene.part.color)
+        scene, name="cut-L", part=PartSpec("L", (*cut_box(long_arm, 7, 0), *cut_box(short_arm, 7, 1)), scene.part.color)
     )
     # the L of two boxes costs REFERENCE_PIECES (3) piece checks a check, the L cut into 14 boxes 14
     for sc, cost in ((load_scene("lhole", {"radius": 8.0}), 3), (cut, 14)):

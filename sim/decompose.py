@@ -376,12 +376,11 @@ def covering(coarse: Sequence[TriMesh], exact: Sequence[TriMesh]) -> tuple[TriMe
 
     An approximate cut covers the solid only as well as it reads the solid;
     near a seam or a sliver it can miss a little of what the exact cut keeps
-    (alpha's sliced tube missed three exact vertices, by up to 0.85). The
-    world measures coarse pieces first and trusts them only if they hold the
-    exact ones (`sim.world.World`), so each coarse piece becomes the hull of
-    itself and of the exact pieces it takes: those whose centre lies deepest
-    inside it, or least outside. The union then holds every exact piece by
-    construction.
+    (alpha's sliced tube missed three exact vertices, by up to 0.85). So
+    each coarse piece becomes the hull of itself and of the exact pieces it
+    takes: those whose centre lies deepest inside it, or least outside. The
+    union then holds every exact piece by construction: the proxy's part is
+    never smaller than the part the planner checks.
     """
     planes = []
     for pc in coarse:

@@ -25,7 +25,7 @@ from sim.space import (
     rotate_points,
     wrap_angle,
 )
-from sim.spec import BoxShape, SceneSpec, Shape
+from sim.spec import BoxShape, SceneSpec
 
 #: How far [scene units] `signed_distance` looks by default before it caps the answer.
 DEFAULT_QUERY_DISTANCE = 4.0
@@ -113,19 +113,6 @@ class World:
     the solid, wholly or in part, is found; such a placement reads as deep as
     the part's radius.
 
-    A part with coarse pieces (`sim.spec.PartSpec.feel`: a part cut exactly
-    into many) is measured in two steps. Its coarse pieces, which hold the
-    exact ones (`sim.decompose.covering`), are a second body, the cover,
-    that takes no part in the physics. The cover is measured first. Where
-    it touches nothing (every obstacle farther than the scene's tolerance,
-    no cover piece inside a mesh obstacle), the exact part touches nothing
-    either and lies at least that far from every obstacle, and that
-    distance is the answer: a lower bound, which a validity check or a step
-    of a motion check may use as it stands. Only where the cover touches is
-    the exact part measured, and its answer is exact. Checks in free space
-    then cost those of the few coarse pieces; alpha's tube in 1,086 exact
-    pieces costs about three times its 24 coarse ones.
-
     Args:
         scene: The scene to build.
         gui: Open PyBullet's GUI instead of DIRECT (needs a display).
@@ -141,8 +128,6 @@ class World:
         self.collision_checks = 0
         #: Queries of `collision_checks` answered from memory, not by PyBullet.
         self.memo_hits = 0
-        #: Queries of `collision_checks` the cover answered alone (see the class doc).
-        self.cover_hits = 0
         self.query_log: list[Query] | None = None
         #: Measured poses: (position, quaternion) -> (signed distance, the cap it was measured with).
         self._memo: dict[tuple[tuple[float, ...], tuple[float, ...]], tuple[float, float]] = {}
@@ -168,22 +153,16 @@ class World:
                 if not open_edges(solid.faces):
                     self._solids[body] = InsideGrid.cached(solid)
         #: The centre of each part piece in the part's frame, for the solids' inside test.
-        self._centres = _centres(scene.part.shapes)
+        self._centres = np.array(
+            [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in scene.part.shapes],
+            dtype=np.float64,
+        ).reshape(-1, 3)
         #: How far a piece centre lies from the part's origin, in space: the part's radius is planar in se2.
         self._centre_reach = float(np.linalg.norm(self._centres, axis=1).max())
         pos, orn = config_to_pose(scene.space, scene.start)
         self.part = create_body(
             cid, scene.part.shapes, mass=1.0, concave_ok=False, color=scene.part.color, position=pos, orientation=orn
         )
-        #: The part's coarse pieces as a body measured before the part (see the class doc), or None.
-        self.cover: int | None = None
-        self._cover_centres = self._centres
-        if scene.part.feel:
-            self.cover = create_body(cid, scene.part.feel, mass=0.0, concave_ok=False, color=(0.0, 0.0, 0.0, 0.0))
-            for link in body_links(cid, self.cover):  # measured only, never in contact with anything
-                p.setCollisionFilterGroupMask(self.cover, link, 0, 0, physicsClientId=cid)
-            self._cover_centres = _centres(scene.part.feel)
-        self._cover_reach = float(np.linalg.norm(self._cover_centres, axis=1).max())
         #: The part's link indices (``-1``, the base, then one per further 16 pieces) for per-link dynamics.
         self.part_links = body_links(cid, self.part)
         self._k = len(scene.bounds_low)
@@ -273,19 +252,6 @@ class World:
         if known is not None and (known[0] < known[1] or cap <= known[1]):
             self.memo_hits += 1
             return min(known[0], cap)
-        best = None if self.cover is None else self._clear_cover(pos, orn, cap)
-        if best is None:
-            best = self._measure(pos, orn, cap)
-        else:
-            self.cover_hits += 1
-        if len(self._memo) >= MEMO_SIZE:
-            self._memo.clear()
-        if known is None or cap > known[1]:
-            self._memo[key] = (best, cap)
-        return best
-
-    def _measure(self, pos: tuple[float, float, float], orn: tuple[float, float, float, float], cap: float) -> float:
-        """The part's signed distance at a PyBullet pose, capped at ``cap``: PyBullet, then the solids' inside test."""
         cid = self._client
         part = self.part
         p.resetBasePositionAndOrientation(part, pos, orn, physicsClientId=cid)
@@ -302,44 +268,22 @@ class World:
             # a part touching the mesh within tolerance may still lie inside it: ask whenever it reads valid
             if near >= -tol and body in solids and self._inside(solids[body], pos, orn):
                 best = min(best, -self.part_radius)
-        return float(best)
-
-    def _clear_cover(
-        self, pos: tuple[float, float, float], orn: tuple[float, float, float, float], cap: float
-    ) -> float | None:
-        """The cover's distance at a PyBullet pose where it touches nothing (a lower bound of the part's), else None."""
-        cid = self._client
-        cover = self.cover
-        assert cover is not None
-        p.resetBasePositionAndOrientation(cover, pos, orn, physicsClientId=cid)
-        best = cap
-        near = self.scene.tolerance  # a margin for PyBullet's own error between two hulls, one inside the other
-        for body in self._obstacles:
-            for pt in p.getClosestPoints(cover, body, cap, physicsClientId=cid):
-                if pt[8] <= near:
-                    return None
-                if pt[8] < best:
-                    best = pt[8]
-        # crossing no triangle, a cover piece is wholly inside a mesh obstacle or wholly outside it
-        for grid in self._solids.values():
-            if self._inside(grid, pos, orn, cover=True):
-                return None
-        return float(best)
+        best = float(best)
+        if len(self._memo) >= MEMO_SIZE:
+            self._memo.clear()
+        if known is None or cap > known[1]:
+            self._memo[key] = (best, cap)
+        return best
 
     def _inside(
-        self,
-        grid: InsideGrid,
-        pos: tuple[float, float, float],
-        orn: tuple[float, float, float, float],
-        *,
-        cover: bool = False,
+        self, grid: InsideGrid, pos: tuple[float, float, float], orn: tuple[float, float, float, float]
     ) -> bool:
-        """Whether a closed concave-mesh obstacle holds the centre of a part piece (a cover piece) at this pose."""
+        """Whether a closed concave-mesh obstacle holds the centre of a part piece at this pose."""
         lo, hi = grid.box
-        r = self._cover_reach if cover else self._centre_reach
+        r = self._centre_reach
         if any(pos[k] + r < lo[k] or pos[k] - r > hi[k] for k in range(3)):
             return False
-        pts = rotate_points(orn, self._cover_centres if cover else self._centres) + np.asarray(pos)
+        pts = rotate_points(orn, self._centres) + np.asarray(pos)
         return bool(grid.holds(pts).any())
 
     def penetration(self, q: ConfigLike) -> float:
@@ -461,10 +405,3 @@ class World:
             if not m.valid:
                 return MotionCheck(False, min_d, checks, (i + m.last_valid) / (len(path) - 1))
         return MotionCheck(True, min_d, checks, 1.0)
-
-
-def _centres(shapes: Sequence[Shape]) -> np.ndarray:
-    """The centre of each piece, in the body's frame (N x 3), for the solids' inside test."""
-    return np.array(
-        [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in shapes], dtype=np.float64
-    ).reshape(-1, 3)

@@ -29,7 +29,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from sim.mesh import ParityVote, PointParity, TriMesh
@@ -63,45 +63,61 @@ def _surface_samples(tri: NDArray[np.float64], size: float) -> NDArray[np.float6
 class InsideGrid:
     """The inside of one closed triangle mesh, as a voxel grid with exact answers near the surface.
 
+    Made by `InsideGrid.build` (or read back by `InsideGrid.cached`); the
+    constructor takes the fields as they are stored.
+
     Args:
-        mesh: A closed mesh (no open edge); its windings are not read.
-        max_cells: At most this many cells.
+        triangles: The mesh's triangles (F x 3 x 3), for the exact answers near the surface.
+        box: The mesh's own box (low corner, high corner) [scene units]: no point outside it is inside.
+        low: The grid's low corner [scene units].
+        size: A cell's edge [scene units].
+        state: Each cell's state (`OUTSIDE`, `INSIDE` or `SURFACE`); its shape is the grid's.
     """
 
-    def __init__(self, mesh: TriMesh, *, max_cells: int = MAX_CELLS) -> None:
-        tri = mesh.vertices[mesh.faces]
+    def __init__(
+        self, triangles: NDArray[np.float64], *, box: ArrayLike, low: ArrayLike, size: float, state: ArrayLike
+    ) -> None:
+        corners = np.asarray(box, dtype=np.float64)
+        self.box = (tuple(corners[0].tolist()), tuple(corners[1].tolist()))
+        self.low = np.asarray(low, dtype=np.float64)
+        self.size = float(size)
+        self.state = np.asarray(state, dtype=np.uint8)
+        self.shape = tuple(int(v) for v in self.state.shape)
+        self._exact = PointParity(np.asarray(triangles, dtype=np.float64))
+
+    @classmethod
+    def build(cls, mesh: TriMesh, *, max_cells: int = MAX_CELLS) -> InsideGrid:
+        """The grid of ``mesh``, a closed mesh (no open edge; its windings are not read), in at most ``max_cells`` cells."""
+        tri = np.ascontiguousarray(mesh.vertices[mesh.faces], dtype=np.float64)
         flat = tri.reshape(-1, 3)
-        #: The mesh's own box (low corner, high corner) [scene units]: no point outside it is inside.
-        self.box = (tuple(flat.min(axis=0).tolist()), tuple(flat.max(axis=0).tolist()))
         span = flat.max(axis=0) - flat.min(axis=0)
         pad = 1e-6 * float(np.linalg.norm(span)) + 1e-12
         size = max(float(np.prod(span + 2 * pad)) ** (1.0 / 3.0) / max_cells ** (1.0 / 3.0), pad)
-        self.shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
-        while math.prod(self.shape) > max_cells:
+        shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
+        while math.prod(shape) > max_cells:
             size *= 1.05
-            self.shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
-        self.size = size
+            shape = tuple(int(math.ceil(float(s) / size)) + 2 for s in span + 2 * pad)
         # one cell of margin all round (of the final size), so the outside is one region around the solid
-        self.low = flat.min(axis=0) - pad - size
-        surface = np.zeros(self.shape, dtype=bool)
-        cells = np.floor((_surface_samples(tri, size) - self.low) / size).astype(np.int64)
-        cells = np.clip(cells, 0, np.asarray(self.shape) - 1)
+        low = flat.min(axis=0) - pad - size
+        surface = np.zeros(shape, dtype=bool)
+        cells = np.floor((_surface_samples(tri, size) - low) / size).astype(np.int64)
+        cells = np.clip(cells, 0, np.asarray(shape) - 1)
         surface[cells[:, 0], cells[:, 1], cells[:, 2]] = True
         surface = ndimage.binary_dilation(surface, structure=np.ones((3, 3, 3), dtype=bool))
         labels, count = ndimage.label(~surface)  # face-connected regions no surface crosses
-        state = np.full(self.shape, SURFACE, dtype=np.uint8)
+        state = np.full(shape, SURFACE, dtype=np.uint8)
         if count:
             flat_labels = labels.ravel()
             ids, first = np.unique(flat_labels, return_index=True)
             keep = ids > 0
             ids, first = ids[keep], first[keep]
-            centres = (np.stack(np.unravel_index(first, self.shape), axis=1) + 0.5) * size + self.low
+            centres = (np.stack(np.unravel_index(first, shape), axis=1) + 0.5) * size + low
             inside = ParityVote(tri).inside(centres)
             region = np.zeros(count + 1, dtype=np.uint8)
             region[ids] = np.where(inside, INSIDE, OUTSIDE)
             state = np.where(surface, np.uint8(SURFACE), region[labels]).astype(np.uint8)
-        self.state = state
-        self._exact = PointParity(tri)
+        box = np.stack([flat.min(axis=0), flat.max(axis=0)])
+        return cls(tri, box=box, low=low, size=size, state=state)
 
     @classmethod
     def cached(cls, mesh: TriMesh, *, max_cells: int = MAX_CELLS, cache_dir: Path | None = None) -> InsideGrid:
@@ -118,19 +134,11 @@ class InsideGrid:
         file = (cache_dir or default_cache_dir()) / f"inside-{h.hexdigest()[:32]}.npz"
         try:
             with np.load(file) as data:
-                grid = cls.__new__(cls)
-                grid.box = (tuple(data["box"][0].tolist()), tuple(data["box"][1].tolist()))
-                grid.state = np.asarray(data["state"], dtype=np.uint8)
-                grid.shape = tuple(int(v) for v in grid.state.shape)
-                grid.size = float(data["size"])
-                grid.low = np.asarray(data["low"], dtype=np.float64)
-                grid._exact = PointParity(tri)
-                return grid
+                return cls(tri, **{name: data[name] for name in data.files})
         except Exception:  # a missing or broken entry is built again
             pass
-        grid = cls(mesh, max_cells=max_cells)
-        arrays = {"box": np.array(grid.box), "state": grid.state, "size": np.array(grid.size), "low": grid.low}
-        save_npz(file, arrays)
+        grid = cls.build(mesh, max_cells=max_cells)
+        save_npz(file, {"box": np.array(grid.box), "low": grid.low, "size": np.array(grid.size), "state": grid.state})
         return grid
 
     def holds(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:

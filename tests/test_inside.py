@@ -31,7 +31,7 @@ def _cube(half: float, inward: bool = False) -> TriMesh:
 @pytest.mark.parametrize("cells", [500, 200_000])
 def test_the_grid_holds_the_points_inside_the_ls_two_boxes(cells: int) -> None:
     m = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")
-    grid = InsideGrid(m, max_cells=cells)
+    grid = InsideGrid.build(m, max_cells=cells)
     rng = np.random.default_rng(0)
     pts = rng.uniform((-15.0, -4.0, -4.0), (15.0, 12.0, 4.0), (6000, 3))
     on_face = pts.copy()
@@ -48,7 +48,7 @@ def test_the_grid_holds_the_points_inside_the_ls_two_boxes(cells: int) -> None:
 def test_a_hollow_cubes_cavity_is_outside_and_its_shell_inside() -> None:
     outer, inner = _cube(1.0), _cube(0.8, inward=True)
     shell = TriMesh(np.vstack([outer.vertices, inner.vertices]), np.vstack([outer.faces, inner.faces + 8]))
-    grid = InsideGrid(shell, max_cells=100_000)
+    grid = InsideGrid.build(shell, max_cells=100_000)
     rng = np.random.default_rng(1)
     pts = rng.uniform(-1.2, 1.2, (20000, 3))
     a = np.abs(pts).max(axis=1)
@@ -62,7 +62,7 @@ def test_a_hollow_cubes_cavity_is_outside_and_its_shell_inside() -> None:
 @pytest.mark.parametrize("cells", [500, 20_000, 200_000])
 def test_the_grid_is_as_fine_as_its_cell_budget_allows_with_a_cell_of_margin_all_round(cells: int) -> None:
     m = load_mesh(Path(__file__).resolve().parent.parent / "scenes" / "l_part.obj")
-    grid = InsideGrid(m, max_cells=cells)
+    grid = InsideGrid.build(m, max_cells=cells)
     lo, hi = np.array([-13.5, -2.25, -2.25]), np.array([13.5, 10.75, 2.25])  # the L's box
     # the budget kept, and within the 5 % steps by which the cell grows (1.05^3 in volume, and a cell's rounding)
     assert math.prod(grid.shape) <= cells
@@ -77,7 +77,7 @@ def test_a_mesh_of_large_and_tiny_triangles_has_every_triangle_sampled() -> None
     # one mesh: each triangle needs its own number of samples
     big, tiny = _cube(1.0), _cube(0.02)
     both = TriMesh(np.vstack([big.vertices, tiny.vertices + 3.0]), np.vstack([big.faces, tiny.faces + 8]))
-    grid = InsideGrid(both, max_cells=100_000)
+    grid = InsideGrid.build(both, max_cells=100_000)
     assert grid.size > 0.05  # the tiny cube's edges (0.04, 0.057 across) are each within one cell
     rng = np.random.default_rng(2)
     pts = np.vstack([rng.uniform(-1.5, 3.5, (20000, 3)), rng.uniform(2.97, 3.03, (3000, 3))])
@@ -97,7 +97,7 @@ def test_a_cached_grid_is_read_back_and_holds_the_same_points(tmp_path: Path, mo
     def no_build(*args: object, **kwargs: object) -> None:
         raise AssertionError("a cached grid is not built again")
 
-    monkeypatch.setattr(InsideGrid, "__init__", no_build)
+    monkeypatch.setattr(InsideGrid, "build", no_build)
     read = InsideGrid.cached(m, max_cells=50_000, cache_dir=tmp_path)
     rng = np.random.default_rng(2)
     pts = rng.uniform((-15.0, -4.0, -4.0), (15.0, 12.0, 4.0), (8000, 3))

@@ -12,7 +12,7 @@ For an endpoint (start or goal) deeper than the scene's tolerance in
 Passage's pieces, `settle_endpoints` asks two questions:
 
 * whose geometry puts it there: coal on the original triangles
-  (`planner.certificate`), the same check OMPL.app's FCL makes. Deep there
+  (`sim.coal_scene`), the same check OMPL.app's FCL makes. Deep there
   too, the problem's own data is in collision; free there, only Passage's
   convex pieces are (a decomposition that bulges);
 * where the nearest free pose is: the endpoint translated, along the
@@ -98,13 +98,13 @@ def find_shift(world: World, label: str, q: tuple[float, ...]) -> EndpointShift 
     The translations grow by `GROWTH` from the depth plus the tolerance up
     to the part's diameter; a candidate counts when PyBullet finds it in
     bounds and within the tolerance and coal finds it clear on the original
-    triangles (`planner.certificate.CoalScene`, with the tolerance).
+    triangles (`sim.coal_scene.CoalScene`, with the tolerance).
     """
     scene = world.scene
     hits = [c for c in world.contacts(q) if c.depth > scene.tolerance]
     if not hits:
         return None
-    from planner.certificate import coal_scene  # the second engine, only for an endpoint in collision
+    from sim.coal_scene import coal_scene  # the second engine, only for an endpoint in collision
 
     worst = hits[0]
     others = tuple(sorted({c.obstacle for c in hits} - {worst.obstacle}))

@@ -186,6 +186,10 @@ MODULES: dict[str, tuple[str, ...]] = {
         "tests/test_certificate.py",
         "tests/test_pipeline.py::test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
     ),
+    "sim/coal_scene.py": (
+        "tests/test_certificate.py",
+        "tests/test_endpoint_shift.py",
+    ),
     "planner/ompl_setup.py": (
         "tests/test_ompl_setup.py",
         "tests/test_connect.py",

@@ -13,10 +13,12 @@ import numpy as np
 import pytest
 import tomli_w
 
-from planner import certificate, plan_baseline
-from planner.certificate import CAP, Certificate, Violation, certify, coal_scene, sample_path
+from planner import plan_baseline
+from planner.certificate import Certificate, certify, sample_path
 from planner.report import PlanReport, Times
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World, load_scene
+from sim import coal_scene as coal_module
+from sim.coal_scene import CAP, Violation, coal_scene
 from sim.mesh import PointParity
 from sim.space import displacement_bound
 from tests import geometry_model as gm
@@ -189,13 +191,13 @@ def test_a_mesh_given_by_its_vertices_alone_is_checked_as_their_hull() -> None:
 
 def test_the_coal_geometry_is_built_once_per_scene_and_goes_with_it() -> None:
     scene = load_scene("lhole", {"radius": 6.0})
-    n = len(certificate._CACHE)
+    n = len(coal_module._CACHE)
     geo = coal_scene(scene)
-    assert coal_scene(scene) is geo and len(certificate._CACHE) == n + 1
+    assert coal_scene(scene) is geo and len(coal_module._CACHE) == n + 1
     assert coal_scene(load_scene("lhole", {"radius": 6.0})) is not geo  # an equal scene is another scene
     del scene, geo
     gc.collect()
-    assert len(certificate._CACHE) == n
+    assert len(coal_module._CACHE) == n
 
 
 def test_the_sampling_radius_is_the_parts_in_the_plane_and_in_space() -> None:

@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -106,35 +107,25 @@ class _Piece:
     high: NDArray[np.float64]
     tf: Any = None  # its coal.Transform3s in the world: fixed for obstacles, updated per query for the part
     local: Any = None  # its coal.Transform3s in the owner's frame
-    #: A mesh's vertices and faces, in its frame (None for a box): `seeds` and `solid` are made from them on first use.
+    #: A mesh's vertices and faces, in its frame (None for a box): `seeds` and `inside` are made from them on first use.
     verts: NDArray[np.float64] | None = None
     faces: NDArray[np.int64] | None = None
-    inside: PointParity | None = None  # the inside test of `solid`, made on first use
-    _seeds: NDArray[np.float64] | None = None
-    _solid: NDArray[np.float64] | None = None
-    _closed: bool | None = None
 
-    @property
+    @cached_property
     def seeds(self) -> NDArray[np.float64]:
         """One point of each connected component, in the piece's frame (a box: its centre)."""
-        if self._seeds is None:
-            if self.verts is None or self.faces is None:
-                self._seeds = np.zeros((1, 3))
-            else:
-                _, labels = face_components(self.faces)
-                _, first = np.unique(labels, return_index=True)
-                self._seeds = self.verts[self.faces[first, 0]]
-        return self._seeds
+        if self.verts is None or self.faces is None:
+            return np.zeros((1, 3))
+        _, labels = face_components(self.faces)
+        _, first = np.unique(labels, return_index=True)
+        return self.verts[self.faces[first, 0]]
 
-    @property
-    def solid(self) -> NDArray[np.float64] | None:
-        """A closed mesh's triangles in its frame, for its inside test; None for a box or an open mesh."""
-        if self._closed is None:
-            self._closed = self.verts is not None and self.faces is not None and not open_edges(self.faces)
-            if self._closed:
-                assert self.verts is not None and self.faces is not None
-                self._solid = self.verts[self.faces]
-        return self._solid
+    @cached_property
+    def inside(self) -> PointParity | None:
+        """A closed mesh's inside test (ray parity on its triangles, in its frame); None for a box or an open mesh."""
+        if self.verts is None or self.faces is None or open_edges(self.faces):
+            return None
+        return PointParity(self.verts[self.faces])
 
 
 #: Obstacle shapes up to this many are all queried; beyond it, only those whose box is near the part shape.
@@ -337,12 +328,11 @@ def _holds(
     Only for shapes whose surfaces do not meet: each component of ``inner`` is
     then wholly inside or wholly outside ``outer``, so one point of it decides.
     """
-    if outer.solid is None:
+    inside = outer.inside
+    if inside is None:
         return False
-    if outer.inside is None:
-        outer.inside = PointParity(outer.solid)
     world = inner.seeds @ inner_rot.T + inner_pos
-    return bool(np.any(outer.inside.inside((world - outer_pos) @ outer_rot)))
+    return bool(np.any(inside.inside((world - outer_pos) @ outer_rot)))
 
 
 def _where(

@@ -25,6 +25,11 @@ When the data is in collision and the free pose is at most the scene's
 checks), the endpoint is moved there and the load says so; anything else is
 an error of one line that names the endpoint, the obstacle and its mesh,
 the depth, whose geometry it is, and a free pose to write in the problem.
+
+A scene file (`.toml`) has its endpoints checked by the same two questions
+(`check_endpoints`), but an endpoint in collision is always the error: a
+file written for Passage is written against Passage's own geometry, so
+nothing in it is moved.
 """
 
 from __future__ import annotations
@@ -136,16 +141,38 @@ def _where(shift: EndpointShift, meshes: dict[str, str]) -> str:
     )
 
 
-def _whose(shift: EndpointShift, source: str) -> str:
+@dataclass(frozen=True)
+class Wording:
+    """How the messages of one kind of problem file name its geometry and the pose to write in it.
+
+    Attributes:
+        given: The geometry as the file gives it (what coal checks).
+        checker: What coal stands for, after its name.
+        keys: Whether a pose is written as keys (``goal.x = 1``, OMPL.app's ``.cfg``) or as the list
+            ``goal = [...]`` of all its coordinates (a scene file).
+    """
+
+    given: str
+    checker: str
+    keys: bool
+
+
+#: OMPL.app's problems (``.cfg``): their meshes, which OMPL.app checks with FCL.
+OMPL_APP = Wording("the meshes' own triangles", "coal, as OMPL.app's FCL check", keys=True)
+#: Passage's scene files (``.toml``): boxes and meshes as the file gives them.
+SCENE_FILE = Wording("the shapes as the file gives them", "coal", keys=False)
+
+
+def _whose(shift: EndpointShift, source: str, wording: Wording) -> str:
     if shift.in_data:
-        return f"on the meshes' own triangles too (coal, as OMPL.app's FCL check): {source}'s {shift.label} is in collision"
-    return (
-        "only in Passage's convex pieces (coal finds the meshes' own triangles clear): the decomposition bulges there"
-    )
+        return f"on {wording.given} too ({wording.checker}): {source}'s {shift.label} is in collision"
+    return f"only in Passage's convex pieces (coal finds {wording.given} clear): the decomposition bulges there"
 
 
-def _pose_keys(shift: EndpointShift) -> str:
+def _pose(shift: EndpointShift, wording: Wording) -> str:
     assert shift.moved is not None
+    if not wording.keys:
+        return f"{shift.label} = [{', '.join(f'{round(v, 6) + 0.0:g}' for v in shift.moved)}]"
     names = ("x", "y", "z")
     k = len(shift.direction)
     return ", ".join(
@@ -153,15 +180,30 @@ def _pose_keys(shift: EndpointShift) -> str:
     )
 
 
-def describe_error(shift: EndpointShift, source: str, meshes: dict[str, str]) -> str:
+def describe_error(shift: EndpointShift, source: str, meshes: dict[str, str], wording: Wording = OMPL_APP) -> str:
     """The one-line error: where, how deep, whose geometry, and what to do."""
-    head = f"{_where(shift, meshes)}, {_whose(shift, source)}"
+    head = f"{_where(shift, meshes)}, {_whose(shift, source, wording)}"
     if shift.moved is None:
         return f"{head}; no translation up to the part's size frees it: give {source} another {shift.label}"
     return (
-        f"{head}; to plan, move it in {source}: {_pose_keys(shift)} is free "
+        f"{head}; to plan, move it in {source}: {_pose(shift, wording)} is free "
         f"({shift.distance:.4g} along {[round(v, 3) for v in shift.direction]})"
     )
+
+
+def endpoint_shifts(scene: SceneSpec) -> list[EndpointShift]:
+    """The start and the goal of ``scene`` that are in collision (in that order), each with its nearest free pose."""
+    from sim.world import World
+
+    with World(scene) as world:
+        shifts = [find_shift(world, label, q) for label, q in (("start", scene.start), ("goal", scene.goal))]
+    return [s for s in shifts if s is not None]
+
+
+def check_endpoints(scene: SceneSpec, *, source: str, meshes: dict[str, str], wording: Wording = SCENE_FILE) -> None:
+    """Raise `SceneError` (`describe_error`) for the first endpoint of ``scene`` in collision; nothing is moved."""
+    for shift in endpoint_shifts(scene):
+        raise SceneError(describe_error(shift, source, meshes, wording))
 
 
 def settle_endpoints(
@@ -183,20 +225,14 @@ def settle_endpoints(
         SceneError: an endpoint in collision that cannot be moved within the scene's resolution, or
             whose original triangles are clear.
     """
-    from sim.world import World
-
     moves: dict[str, object] = {}
     new = {"start": scene.start, "goal": scene.goal}
-    with World(scene) as world:
-        shifts = [find_shift(world, label, new[label]) for label in ("start", "goal")]
-    for shift in shifts:
-        if shift is None:
-            continue
+    for shift in endpoint_shifts(scene):
         if shift.moved is None or not shift.in_data or shift.distance > scene.resolution:
             raise SceneError(describe_error(shift, source, meshes))
         label = shift.label
         note(
-            f"{_where(shift, meshes)}, {_whose(shift, source)}; planning {'from' if label == 'start' else 'to'} "
+            f"{_where(shift, meshes)}, {_whose(shift, source, OMPL_APP)}; planning {'from' if label == 'start' else 'to'} "
             f"it moved {shift.distance:.4g} along {[round(v, 3) for v in shift.direction]} (within the "
             f"resolution {scene.resolution:.4g}): {[round(v, 6) for v in shift.moved]}"
         )

@@ -58,6 +58,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.decompose import Decomposition, DecompositionSettings, decompose
+from sim.endpoint_shift import check_endpoints
 from sim.errors import SceneError
 from sim.mesh import load_mesh
 from sim.scenes import FILE_LOADERS
@@ -336,25 +337,8 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
         extra=extra,
     )
     if check:
-        check_endpoints(scene)
+        check_endpoints(scene, source=path.name, meshes={})
     return scene
-
-
-def check_endpoints(scene: SceneSpec) -> None:
-    """Raise `SceneError` when the start or the goal is in collision, naming the obstacle and depth."""
-    from sim.world import World
-
-    with World(scene) as world:
-        for label, q in (("start", scene.start), ("goal", scene.goal)):
-            hits = [c for c in world.contacts(q) if c.depth > scene.tolerance]
-            if hits:
-                worst = hits[0]
-                others = sorted({c.obstacle for c in hits} - {worst.obstacle})
-                also = f" (also {', '.join(repr(o) for o in others)})" if others else ""
-                raise SceneError(
-                    f"{label}: the part at {[round(v, 6) for v in q]} is in collision with obstacle "
-                    f"{worst.obstacle!r}, {worst.depth:.4g} deep{also}"
-                )
 
 
 def load_scene_file(path: Path, params: Mapping[str, float]) -> SceneSpec:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from sim.mesh import TriMesh, convex_inside, is_convex
 from sim.scene_file import REQUIRED_TOP, TOP_KEYS, parse_scene
 from sim.scenes import lhole3d
 from sim.spec import SceneSpec
+from tests import geometry_model as gm
 
 
 def triangulate(poly: np.ndarray) -> list[tuple[int, int, int]]:
@@ -195,13 +197,29 @@ def test_unknown_key_lists_the_valid_ones(tmp_path: Path) -> None:
         load_scene(str(lhole3d_file(tmp_path, colour=[1, 0, 0, 1])))
 
 
-def test_start_in_collision_names_the_obstacle(tmp_path: Path) -> None:
-    path = lhole3d_file(tmp_path, start=[0.0, 12.0, 0.0, 0.0, 0.0, 0.0, 1.0])
-    with pytest.raises(SceneError, match=r"start: .* in collision with obstacle 'plate_left'"):
+@pytest.mark.parametrize(
+    ("label", "q", "obstacle"),
+    [("start", (0.0, 12.0, 0.0), "plate_left"), ("goal", (0.0, 0.0, -12.0), "plate_bottom")],
+)
+def test_an_endpoint_in_collision_names_the_obstacle_and_a_free_pose_to_write(
+    tmp_path: Path, label: str, q: tuple[float, float, float], obstacle: str
+) -> None:
+    config = [*q, 0.0, 0.0, 0.0, 1.0]
+    path = lhole3d_file(tmp_path, **{label: config})
+    depth = gm.penetration(config, 5.0)
+    with pytest.raises(SceneError) as info:
         load_scene(str(path))
-    path = lhole3d_file(tmp_path, goal=[0.0, 0.0, -12.0, 0.0, 0.0, 0.0, 1.0])
-    with pytest.raises(SceneError, match=r"goal: .* in collision with obstacle 'plate_bottom'"):
-        load_scene(str(path))
+    message = str(info.value)
+    assert "\n" not in message
+    found = re.match(rf"{label}: .* in collision with obstacle '{obstacle}', ([\d.]+) deep", message)
+    assert found and float(found.group(1)) == pytest.approx(depth, abs=0.01), message
+    assert f"the file gives them too (coal): scene.toml's {label} is in collision" in message
+    # the pose it names is written as the file writes it, and is free by the analytic plates
+    listed = re.search(rf"move it in scene.toml: {label} = \[([^\]]*)\] is free", message)
+    assert listed, message
+    free = [float(v) for v in listed.group(1).split(",")]
+    assert len(free) == 7 and free[3:] == config[3:]
+    assert gm.penetration(free, 5.0) <= 1e-3
 
 
 def test_parameters_are_refused(tmp_path: Path) -> None:

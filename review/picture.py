@@ -3,7 +3,10 @@
 The scene's footprint (obstacles filled, the bounds framed), the rough path
 coloured by penetration, the seeds (free and contact in two colours), the
 final path with the part's outline at intervals along it, and on failure the
-nearest pair in red with the interference normals. SE(3) scenes are drawn
+nearest pair in red with the interference normals. The part is drawn as the
+scene gave it (`PartSpec.original_shapes`, as `review.scene_log` logs it),
+not as its convex pieces: a mesh filled as its projection and outlined by
+its silhouette (`_outline_edges`). SE(3) scenes are drawn
 projected on the plane of the two axes along which the path moves most
 (`projection_axes`): a part that drops through a plate is seen from the side.
 Obstacles are cut, as in the teleop window's flat views, by the plane
@@ -22,14 +25,18 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection, PolyCollection
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon, Rectangle
+from matplotlib.patches import PathPatch, Rectangle
+from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
 
 from planner.report import Failure
@@ -111,12 +118,98 @@ def footprint(
     return list(pts[faces][:, :, ax])
 
 
-def _part_outline(scene: SceneSpec, q: Sequence[float], axes: tuple[int, int] = (0, 1)) -> list[NDArray[np.float64]]:
-    polys: list[NDArray[np.float64]] = []
-    for shape in scene.part.shapes:
-        placed = transform_points(scene.space, q, shape.corners())
-        polys.extend(footprint(shape, placed, axes))
-    return polys
+@dataclass(frozen=True)
+class _Drawn:
+    """One placed part on the picture's plane.
+
+    Attributes:
+        fill: Its projection, every triangle (or box hull) one counter-clockwise subpath: filled by
+            matplotlib's non-zero rule, each point is painted once, however many triangles cover it.
+        outline: The projection's edges (S x 2 x 2): a box hull's sides, a mesh's edges where the
+            surface folds over in the projection or ends (`_outline_edges`), not its inner triangles'.
+    """
+
+    fill: MplPath
+    outline: NDArray[np.float64]
+
+
+def _welded(shape: MeshShape) -> NDArray[np.int64]:
+    """``shape``'s faces with coincident vertices made one index (a mesh read from a file splits them at seams)."""
+    verts = np.asarray(shape.vertices, dtype=np.float64).reshape(-1, 3)
+    faces = np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)
+    scale = float(np.ptp(verts, axis=0).max()) if len(verts) else 1.0
+    _, first, index = np.unique(
+        np.round(verts / (1e-9 * max(scale, 1e-12))), axis=0, return_index=True, return_inverse=True
+    )
+    return first[index.reshape(-1)][faces]  # each vertex's index is its first coincident one's
+
+
+def _outline_edges(flat: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The edges (S x 2 x 2) of a mesh projected to the plane (``flat``: its vertices, N x 2) that its projection shows.
+
+    An edge between two faces that lie on its two sides in the projection is
+    inside the projection and is left out; an edge of one face, or of two
+    faces folded onto one side (a silhouette), is kept. Faces seen edge-on
+    (no area in the projection) count as none. The windings are not read.
+    """
+    tri = flat[faces]
+    d1, d2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    area = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    scale = float(np.ptp(flat, axis=0).max()) if len(flat) else 0.0
+    live = faces[np.abs(area) > 1e-9 * scale * scale]
+    if len(live) == 0:
+        return np.zeros((0, 2, 2))
+    a, b, c = (live[:, [0, 1, 2]].ravel(), live[:, [1, 2, 0]].ravel(), live[:, [2, 0, 1]].ravel())
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    e, p = flat[hi] - flat[lo], flat[c] - flat[lo]
+    side = np.sign(e[:, 0] * p[:, 1] - e[:, 1] * p[:, 0])
+    keys, edge = np.unique(np.stack([lo, hi], axis=1), axis=0, return_inverse=True)
+    edge = edge.reshape(-1)
+    left = np.bincount(edge, weights=side > 0, minlength=len(keys))
+    right = np.bincount(edge, weights=side < 0, minlength=len(keys))
+    shown = ~((left == 1) & (right == 1))
+    return flat[keys[shown]]
+
+
+class _PartDrawing:
+    """The part as the scene gave it (`PartSpec.original_shapes`, as the Rerun log shows it), placed and projected."""
+
+    def __init__(self, scene: SceneSpec, axes: tuple[int, int]) -> None:
+        self.scene = scene
+        self.axes = list(axes)
+        shapes = scene.part.original_shapes()
+        self.shapes = [(s, _welded(s) if isinstance(s, MeshShape) and len(s.faces) else None) for s in shapes]
+
+    def at(self, q: Sequence[float]) -> _Drawn:
+        """The part at configuration ``q``."""
+        rings: list[NDArray[np.float64]] = []
+        lines: list[NDArray[np.float64]] = []
+        for shape, faces in self.shapes:
+            placed = transform_points(self.scene.space, q, shape.corners())[:, self.axes]
+            if faces is None:  # a box, or a mesh given by its vertices only: its hull
+                ring = _hull(placed)
+                rings.append(ring)
+                lines.append(np.stack([ring, np.roll(ring, -1, axis=0)], axis=1))
+                continue
+            tri = placed[faces]
+            d1, d2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+            area = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+            rings.extend(np.where((area < 0)[:, None, None], tri[:, ::-1], tri)[area != 0])
+            lines.append(_outline_edges(placed, faces))
+        fill = MplPath.make_compound_path(*(MplPath(np.vstack([r, r[:1]]), closed=True) for r in rings if len(r) >= 3))
+        return _Drawn(fill, np.vstack(lines) if lines else np.zeros((0, 2, 2)))
+
+    def draw(
+        self, ax: Axes, q: Sequence[float], *, fc: Any = None, ec: Any = None, alpha: float, lw: float, zorder: int
+    ) -> None:
+        """Draw the part at ``q``: filled in ``fc`` and outlined in ``ec`` (either None: not)."""
+        drawn = self.at(q)
+        if fc is not None:
+            ax.add_patch(PathPatch(drawn.fill, fc=fc, ec="none", alpha=alpha, zorder=zorder))
+        if ec is not None and len(drawn.outline):
+            ax.add_collection(
+                LineCollection(list(drawn.outline), colors=[ec], linewidths=lw, alpha=alpha, zorder=zorder)
+            )
 
 
 def _along(scene: SceneSpec, path: Sequence[Sequence[float]], n: int) -> list[Sequence[float]]:
@@ -232,11 +325,10 @@ def save_picture(
         polys = [p for s in ob.shapes if cut is None or crossed_by(s, *cut) for p in footprint(s, axes=axes)]
         ax.add_collection(PolyCollection(polys, facecolors=[ob.color], edgecolors="none", zorder=1))
 
+    part = _PartDrawing(scene, axes)
     part_color = scene.part.color[:3]
-    start_goal = [scene.start, scene.goal]
-    for q, alpha in zip(start_goal, (0.9, 0.35)):
-        for poly in _part_outline(scene, q, axes):
-            ax.add_patch(Polygon(poly, closed=True, fc=part_color, alpha=alpha, ec="none", zorder=2))
+    for q, alpha in zip((scene.start, scene.goal), (0.9, 0.35)):
+        part.draw(ax, q, fc=part_color, alpha=alpha, lw=0.0, zorder=2)
 
     if len(rough) >= 2:
         xy = np.array([[q[i], q[j]] for q in rough], dtype=np.float64)
@@ -262,15 +354,13 @@ def save_picture(
         cmap = matplotlib.colormaps["viridis"]
         for k, q_along in enumerate(along):
             edge = cmap(k / max(1, len(along) - 1))  # dark at the start, yellow at the goal
-            for poly in _part_outline(scene, q_along, axes):
-                ax.add_patch(Polygon(poly, closed=True, fill=False, ec=edge, lw=0.9, alpha=0.85, zorder=4))
+            part.draw(ax, q_along, ec=edge, alpha=0.85, lw=0.9, zorder=4)
         xy = np.array([[q[i], q[j]] for q in path_configs], dtype=np.float64)
         ax.plot(xy[:, 0], xy[:, 1], color="k", lw=2.0, zorder=6, label="final path")
 
     if failure is not None:
         for q_pair in failure.nearest_pair:
-            for poly in _part_outline(scene, q_pair, axes):
-                ax.add_patch(Polygon(poly, closed=True, fc="red", alpha=0.3, ec="red", lw=1.0, zorder=7))
+            part.draw(ax, q_pair, fc="red", ec="red", alpha=0.3, lw=1.0, zorder=7)
         if failure.interference:
             p = np.array([i.point for i in failure.interference], dtype=np.float64)
             n = np.array([i.normal for i in failure.interference], dtype=np.float64)

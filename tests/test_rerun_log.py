@@ -321,6 +321,54 @@ def test_save_picture_projects_se3_scenes(tmp_path: Path) -> None:
         assert colors > 20 and ink > 5_000
 
 
+def test_the_picture_draws_the_part_as_given_not_its_convex_pieces(tmp_path: Path) -> None:
+    """The start's fill covers the L's area (its two arms, analytic), not the box of its one convex piece.
+
+    The part's one piece is the L's bounding box (what a coarse cut gives); the
+    part as given is the L itself, a concave prism. A box obstacle of known
+    area in another colour is the picture's own scale.
+    """
+    from PIL import Image
+
+    from tests.test_scene_file import l_outline, prism
+
+    outline = np.asarray(l_outline())
+    low, high = outline.min(axis=0), outline.max(axis=0)
+    box = BoxShape((*((high - low) / 2.0), 2.25), (*((high + low) / 2.0), 0.0))
+    mesh = prism(l_outline(), -2.25, 2.25)
+    l_shape = MeshShape.from_arrays("l", mesh.vertices, mesh.faces)
+    part = PartSpec("L", (box,), color=(0.95, 0.55, 0.15, 1.0), original=(l_shape,))
+    block = ObstacleSpec("block", (BoxShape((10.0, 10.0, 1.0), (40.0, 40.0, 0.0)),), color=(0.2, 0.3, 0.9, 1.0))
+    scene = SceneSpec(
+        name="lpicture", params={}, space="se2", bounds_low=(-60.0, -60.0), bounds_high=(60.0, 60.0),
+        start=(0.0, 0.0, 0.0), goal=(0.0, -40.0, 0.0), part=part, obstacles=(block,),
+    )  # fmt: skip
+    out = tmp_path / "l.png"
+    save_picture(out, scene, rough=[], seeds=[], path_configs=[])
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+
+    def pixels(rgb: np.ndarray) -> int:
+        return int(np.sum(np.all(np.abs(img - rgb) <= 3, axis=2)))
+
+    start_fill = 255 * (0.9 * np.asarray(part.color[:3]) + 0.1)  # drawn at alpha 0.9 over white
+    l_area = 27.0 * 4.5 + 4.5 * 8.5  # the long arm and the short arm above it
+    ratio = pixels(start_fill) / pixels(255 * np.asarray(block.color[:3])) * 400.0
+    assert ratio == pytest.approx(l_area, rel=0.08)  # the piece's box would be 27 x 13 = 351
+
+
+def test_a_mesh_parts_outline_is_its_projections_edges_not_its_triangles() -> None:
+    """The L prism seen from above is outlined by its six sides (top and bottom), none of its faces' diagonals."""
+    from review.picture import _outline_edges
+    from tests.test_scene_file import l_outline, prism
+
+    mesh = prism(l_outline(), -2.25, 2.25)
+    edges = _outline_edges(mesh.vertices[:, :2], np.asarray(mesh.faces))
+    drawn = {tuple(sorted(map(tuple, np.round(e, 9).tolist()))) for e in edges}
+    ring = l_outline()
+    sides = {tuple(sorted((ring[i], ring[(i + 1) % len(ring)]))) for i in range(len(ring))}
+    assert len(edges) == 2 * len(ring) and drawn == sides
+
+
 def test_review_rejects_missing_or_foreign_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     from passage.cli import main
 

@@ -1,10 +1,13 @@
 """How faithful the pipeline stays to its user on held-out rough paths, next to its speed.
 
-Usage: .venv/bin/python bench/faithful.py [--seeds 11 15] [--radius 5] [--birrt 3] [--birrt-timeout 120]
+Usage: .venv/bin/python bench/faithful.py [--seeds 11 15] [--radius 5] [--shift 2.5] [--birrt 3] [--birrt-timeout 120]
 
 Rough paths: fresh virtual-user takes of lhole at ``--radius`` (seeds not
 used by the shipped recordings), each also as a sloppy hand and as the
-wrong side of the hole (`planner.rough_variants`). Per path the pipeline
+wrong side of the hole (`planner.rough_variants`, the crossing moved
+``--shift`` sideways). Each path's deepest penetration is printed beside the
+teleop proxy's limit (`sim.spec.penetration_limit`): a path deeper than the
+limit is one no take through the proxy can record. Per path the pipeline
 plans once; the origin deviation is measured here by plain point-to-segment
 distances from the final path's origins (every 0.25 of travel) to the rough
 path's polyline, not by the pipeline's own measure. With ``--birrt N`` the
@@ -32,6 +35,7 @@ from planner.rough_variants import sloppy_hand, wrong_side  # noqa: E402
 from planner.virtual_user import capture  # noqa: E402
 from sim import World, load_scene  # noqa: E402
 from sim.space import POSITION_DIM, interpolate  # noqa: E402
+from sim.spec import penetration_limit  # noqa: E402
 
 
 def origin_distances(
@@ -65,19 +69,21 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, nargs=2, default=[11, 15], metavar=("FIRST", "LAST"))
     ap.add_argument("--birrt", type=int, default=0, help="basic BiRRT seeds for the speed ratio")
     ap.add_argument("--birrt-timeout", type=float, default=120.0)
+    ap.add_argument("--shift", type=float, default=2.5, help="how far the wrong side moves the crossing")
     args = ap.parse_args()
     quiet_ompl()
     scene = load_scene("lhole", {"radius": args.radius})
     rows: list[tuple[str, int, bool, float, float, float, float, float]] = []
-    print("| path | seed | ok | T_all (s) | origin mean | origin max | corner mean | corner max |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(f"the teleop proxy's penetration limit: {penetration_limit(scene):.3f}")
+    print("| path | seed | deepest | ok | T_all (s) | origin mean | origin max | corner mean | corner max |")
+    print("|---|---|---|---|---|---|---|---|---|")
     with World(scene) as world:
         for seed in range(args.seeds[0], args.seeds[1] + 1):
             take = list(capture(scene, seed=seed).samples)
             for kind, samples in (
                 ("take", take),
                 ("sloppy", sloppy_hand(world, take, seed)),
-                ("wrong side", wrong_side(world, take, shift=2.5 if seed % 2 else -2.5)),
+                ("wrong side", wrong_side(world, take, shift=args.shift if seed % 2 else -args.shift)),
             ):
                 pen = max(s.penetration for s in samples)
                 rep = InteractivePlanner(world, seed=seed).plan(samples, max_penetration=pen).report
@@ -86,7 +92,7 @@ def main() -> int:
                 dev = rep.user_deviation
                 rows.append((kind, seed, rep.success, rep.times_s.total, om, ox, dev["mean"], dev["max"]))
                 print(
-                    f"| {kind} | {seed} | {'yes' if rep.success else 'NO'} | {rep.times_s.total:.3f} | {om:.2f} | "
+                    f"| {kind} | {seed} | {pen:.2f} | {'yes' if rep.success else 'NO'} | {rep.times_s.total:.3f} | {om:.2f} | "
                     f"{ox:.2f} | {dev['mean']:.2f} | {dev['max']:.2f} |",
                     flush=True,
                 )

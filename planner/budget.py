@@ -10,6 +10,32 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from sim.spec import SceneSpec
+
+#: The most convex pieces a part may have for one of its collision checks to cost one check of a budget
+#: counted in piece checks (the virtual user's `planner.virtual_user.Purse`, the plan's
+#: `planner.pipeline.PipelineParams.plan_purse`).
+#: The parts the budgets were measured with, the hole scenes' L (two boxes), zslot's and Twistycool's
+#: (three pieces), all cost about the same a check (55-130 µs of CPU: the call's own overhead, OMPL's and
+#: one PyBullet call per obstacle, is most of it); alpha's robot of 42 pieces costs 1.6 ms.
+REFERENCE_PIECES = 3
+
+
+def check_cost(scene: SceneSpec) -> int:
+    """What one collision check in ``scene`` takes from a budget in piece checks: the part's pieces, at least 3.
+
+    A check tests each of the part's convex pieces against the obstacles: a
+    check of alpha's robot (42 pieces) costs 14 checks of a part of up to
+    `REFERENCE_PIECES`, and took about that many times the time (1.6 ms of
+    CPU against 55-130 µs, docs/benchmarks.md). A smaller part costs
+    `REFERENCE_PIECES`, so its budgets are what they were. The count is a
+    proxy for the work, not a model of it: PyBullet skips the pieces far
+    from the obstacles (the L cut into 42 boxes costs 1.5 times the L of
+    two a check), and what a dense obstacle mesh adds (bugtrap's one-piece
+    plate in 2,604 triangles: 2.5 ms a check) is not counted.
+    """
+    return max(REFERENCE_PIECES, len(scene.part.shapes))
+
 
 @dataclass(frozen=True)
 class Stop:

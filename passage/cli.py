@@ -22,7 +22,7 @@ from passage import review as review_cmd  # noqa: E402
 from passage import teleop  # noqa: E402
 from passage.run import check_writable  # noqa: E402
 from planner import PLANNERS, PlanReport, plan_baseline, quiet_ompl, write_report  # noqa: E402
-from planner.pipeline import PipelineParams  # noqa: E402
+from planner.pipeline import PLAN_PURSE, TIME_BUDGET, PipelineParams  # noqa: E402
 from sim import ParameterError, PassageError, SceneSpec, World, load_scene, parse_params  # noqa: E402
 from sim.recording import load_recording  # noqa: E402
 
@@ -107,7 +107,8 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 def _pipeline_params(args: argparse.Namespace) -> PipelineParams:
     budget = _positive("--time-budget", args.time_budget)
-    return PipelineParams(time_budget=budget)
+    checks = int(_positive("--check-budget", args.check_budget))
+    return PipelineParams(time_budget=budget, plan_purse=checks)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -199,6 +200,24 @@ def _add_scene_args(p: argparse.ArgumentParser, default: str | None = "lhole") -
     p.add_argument("--param", action="append", metavar="K=V", help="scene parameter, e.g. radius=5 (repeatable)")
 
 
+def _add_budget_args(p: argparse.ArgumentParser) -> None:
+    """``--check-budget`` and ``--time-budget``: the plan's two limits (``passage demo`` and ``passage play``)."""
+    p.add_argument(
+        "--check-budget",
+        type=int,
+        default=PLAN_PURSE,
+        metavar="N",
+        help="the plan's budget of collision checks, in piece checks: a check of a part of n convex pieces costs "
+        f"max(3, n); it ends a plan that is not found, whatever the machine's load (default {PLAN_PURSE:,})",
+    )
+    p.add_argument(
+        "--time-budget",
+        type=float,
+        default=TIME_BUDGET,
+        help=f"time limit of the whole plan [s], a guard for a slow machine (default {TIME_BUDGET:g})",
+    )
+
+
 class _Raw(argparse.RawDescriptionHelpFormatter):
     """Help that keeps the epilog's lines as written."""
 
@@ -228,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="runs/demo", help="output directory (default runs/demo)")
     bench_cmd.add_user_args(p)
     p.add_argument("--seed", type=int, default=1, help="seed of the virtual user and the pipeline (default 1)")
-    p.add_argument("--time-budget", type=float, default=30.0, help="time limit of the whole plan [s] (default 30)")
+    _add_budget_args(p)
     p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")
     teleop.add_parser(sub)
     help_ = "plan from a recorded rough path (.jsonl) and write the report, the Rerun recording and a picture"
@@ -238,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rrd", default=None, help="write the Rerun recording of every stage to this file")
     p.add_argument("--picture", default=None, help="write a PNG of the plan to this file")
     p.add_argument("--seed", type=int, default=None, help="seed of the pipeline, for a repeatable run")
-    p.add_argument("--time-budget", type=float, default=30.0, help="time limit of the whole plan [s] (default 30)")
+    _add_budget_args(p)
     p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")
 
     review_cmd.add_parser(sub)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from planner.budget import Stop
+from planner.budget import Stop, check_cost
 from planner.certificate import certify
 from planner.connect import Connection, ConnectParams, connect
 from planner.endpoints import ANCHOR_TOLERANCE, anchor_take, endpoint_gaps
@@ -29,6 +29,13 @@ from planner.stage_log import NullLogger, StageLogger
 from sim import ParameterError, World
 from sim.recording import Recording, Sample
 from sim.space import POSITION_DIM, ConfigLike
+
+#: The plan's default purse [piece checks]: a check of a part of n convex pieces costs max(3, n)
+#: (`planner.budget.check_cost`), as in the virtual user's `planner.virtual_user.Purse`. How it was
+#: chosen: docs/benchmarks.md, "The plan's check budget" (the check counts today's plans use, and the margin).
+PLAN_PURSE = 600_000
+#: The plan's default time budget [s]: a guard for a slow machine, far beyond what `PLAN_PURSE` takes here.
+TIME_BUDGET = 300.0
 
 
 @dataclass(frozen=True)
@@ -68,14 +75,23 @@ class PipelineParams:
         plan_checks: The budget of the whole plan's retraction, re-seeding
             and connection [collision checks]: once spent no descent goes on
             and no attempt starts, and the plan ends with a failure (None: no
-            count limit beyond ``segment_checks``). The failure search's
-            probes plan within it (`planner.failure`), so a probe that fails
-            spends its budget, not a segment budget for every seed pair it
-            made plus its retraction and re-seeding.
-        time_budget: Overall limit [s] from the start of the plan, a cap
-            for slow machines: no connection attempt starts after it and each
-            one is cut to it, so the plan ends with a failure report soon
-            after (smoothing and the dense check of a found path are not cut).
+            count limit beyond ``plan_purse`` and ``segment_checks``). The
+            failure search's probes plan within it (`planner.failure`), so a
+            probe that fails spends its budget, not a segment budget for
+            every seed pair it made plus its retraction and re-seeding.
+        plan_purse: The plan's budget in piece checks, its retraction,
+            re-seeding and connection together: each collision check costs
+            `planner.budget.check_cost` (max(3, the part's pieces)), so a part
+            of many pieces gets as many fewer checks, each of which takes as
+            much longer. Once spent the plan ends as at ``plan_checks``, and
+            its failure says that the budget ran out. It, not the clock, ends
+            a plan that is not found, so that a plan with a given seed is the
+            same on a loaded machine as on a quiet one (None: no such limit).
+        time_budget: Overall limit [s] from the start of the plan, a guard
+            for slow machines far beyond what ``plan_purse`` takes here: no
+            connection attempt starts after it and each one is cut to it, so
+            the plan ends with a failure report soon after (smoothing and the
+            dense check of a found path are not cut).
         deficit: How a failure's clearance deficit is searched (None: not
             searched); when ``time_budget`` is at least twice its budget,
             that much is kept free at the end of ``time_budget`` (connections
@@ -99,7 +115,8 @@ class PipelineParams:
     segment_checks: int | None = 40_000
     seed_checks: int | None = 40_000
     plan_checks: int | None = None
-    time_budget: float = 30.0
+    plan_purse: int | None = PLAN_PURSE
+    time_budget: float = TIME_BUDGET
     deficit: DeficitParams | None = field(default_factory=DeficitParams)
     certify: bool = True
 
@@ -112,6 +129,8 @@ class PipelineParams:
             raise ParameterError(f"seed check budget must be >= 1, got {self.seed_checks}")
         if self.plan_checks is not None and self.plan_checks < 1:
             raise ParameterError(f"plan check budget must be >= 1, got {self.plan_checks}")
+        if self.plan_purse is not None and self.plan_purse < 1:
+            raise ParameterError(f"plan's piece-check budget must be >= 1, got {self.plan_purse}")
         if self.smoothing_slack is not None and not self.smoothing_slack >= 0:
             raise ParameterError(f"smoothing slack must be >= 0, got {self.smoothing_slack}")
         if self.draw_checks < 0:
@@ -346,7 +365,9 @@ class InteractivePlanner:
             reserve = params.deficit.budget
         deadline = end - reserve
         # the plan's own count: its retraction, re-seeding and connection end there
-        plan_stop = Stop(deadline).within(checks0, params.plan_checks)
+        cost = check_cost(scene)
+        purse_checks = None if params.plan_purse is None else max(1, params.plan_purse // cost)
+        plan_stop = Stop(deadline).within(checks0, params.plan_checks).within(checks0, purse_checks)
         log.log_scene(world.scene)
         log.log_rough_path(samples)
 
@@ -523,6 +544,8 @@ class InteractivePlanner:
                 path.extend(conn.path if not path else conn.path[1:])
                 i += 1
             t_c = time.perf_counter() - tc
+            # the purse spent: the plan's count ended it (before the failure's own search counts on)
+            out_of_purse = purse_checks is not None and world.collision_checks >= checks0 + purse_checks
             last = connections[-1] if connections else None
             ok = bool(connections) and all(c.success for c in connections) and len(connections) == len(seeds) - 1
             if ok:
@@ -565,7 +588,14 @@ class InteractivePlanner:
                         suggestion=f"the take ended {take_gap:.1f} from the goal and its end could not be "
                         f"connected to the goal; {failure.suggestion}",
                     )
-                if out_of_time:  # the cause, not the geometry: a user who reads only the gap would re-record
+                if out_of_purse:  # the cause, not the geometry: a user who reads only the gap would re-record
+                    failure = replace(
+                        failure,
+                        suggestion=f"the plan's check budget ({params.plan_purse:,} piece checks, {purse_checks:,} "
+                        f"checks at {cost} a check) ran out before segment {last.segment} was joined: give the plan "
+                        f"a larger check budget; {failure.suggestion}",
+                    )
+                elif out_of_time:
                     failure = replace(
                         failure,
                         suggestion=f"the plan's time budget ({params.time_budget:g} s) ran out before segment "

@@ -29,6 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "RERUN_ANALYTICS": "off", "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
 R5 = REPO / "recordings" / "lhole_r5.jsonl"
 R8 = REPO / "recordings" / "lhole_r8.jsonl"
+R5_TWO_SIDED = REPO / "recordings" / "lhole_r5_two_sided.jsonl"
 ZSLOT = REPO / "scenes" / "zslot" / "zslot.cfg"
 MESH_SCENE = REPO / "scenes" / "lhole3d_mesh.toml"
 
@@ -114,6 +115,41 @@ def test_play_writes_a_report_an_rrd_and_a_picture_that_read_back(tmp_path: Path
     path_points = columns["/result/path"]["LineStrips3D:strips"][-1][0]
     assert np.allclose(path_points[0][:2], report["path"][0][:2]) and np.allclose(path_points[-1][:2], (25.0, 0.0))
     assert_picture(png)
+
+
+def test_a_plan_out_of_its_check_budget_fails_with_a_report_that_names_the_budget(tmp_path: Path) -> None:
+    report_path = tmp_path / "r.json"
+    # 30 piece checks: 10 checks of the L (two boxes cost 3 piece checks a check), fewer than r8's seeding makes
+    proc = passage("play", str(R8), "--seed", "1", "--check-budget", "30", "--report", str(report_path))
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    report = _report(report_path)
+    assert report["success"] is False and report["path"] == []
+    budget = "the plan's check budget (30 piece checks, 10 checks at 3 a check) ran out before segment"
+    assert report["failure"]["suggestion"].startswith(budget)
+    assert budget in proc.stdout and "no path" in proc.stdout
+    assert report["failure"]["segment"] == 0 and report["collision_checks"] >= 10
+
+
+def test_a_plan_within_its_check_budget_is_the_same_plan_whatever_its_time_budget(tmp_path: Path) -> None:
+    """Two time budgets, both ample: the checks end every search, so the seeded plan is the same one.
+
+    (The take pushes into both walls: its quick attempts run out of checks and its searches go on, where a
+    time-dependent limit shows: one that grew with the time budget gave another path here, where r5's take, whose
+    quick attempts all succeed, gave the same one.)
+    """
+    reports = []
+    for seconds in ("60", "600"):
+        out = tmp_path / f"r{seconds}.json"
+        proc = passage("play", str(R5_TWO_SIDED), "--seed", "3", "--time-budget", seconds, "--report", str(out))
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        reports.append(_report(out))
+    a, b = reports
+    assert a["path"] == b["path"] and len(a["path"]) > 2
+    assert (a["collision_checks"], a["num_nodes"], a["num_retractions"]) == (
+        b["collision_checks"],
+        b["num_nodes"],
+        b["num_retractions"],
+    )
 
 
 #: Asymptotically optimal planners improve their path until the time limit: a short one will do.

@@ -443,6 +443,34 @@ def test_a_plans_check_budget_ends_its_retractions() -> None:
     assert 2000 <= rep.collision_checks <= 2000 + 32 + len(rec.samples) + 2
 
 
+@pytest.mark.parametrize("pieces", [2, 14])
+def test_a_plans_purse_is_counted_in_piece_checks_and_its_failure_says_it_ran_out(pieces: int) -> None:
+    """The same take with the L as two boxes (3 piece checks a check) and cut into 14 (14 a check)."""
+    from dataclasses import replace
+
+    from sim import BoxShape, PartSpec
+    from tests.test_virtual_user import _cut
+
+    rec = load_recording(RECORDINGS / "lhole_r2.2.jsonl")  # its retraction alone costs about 36,000 checks
+    scene = rec.scene_spec()
+    if pieces == 14:
+        long_arm, short_arm = scene.part.shapes
+        assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
+        cut = (*_cut(long_arm, 7, 0), *_cut(short_arm, 7, 1))
+        scene = replace(scene, part=PartSpec("L", cut, scene.part.color))
+    cost = max(3, pieces)
+    checks = 42_000 // cost
+    with World(scene) as world:
+        rep = (
+            InteractivePlanner(world, PipelineParams(plan_purse=42_000, deficit=None), seed=1).plan(rec.samples).report
+        )
+    assert not rep.success and rep.failure is not None and rep.path == ()
+    assert checks <= rep.collision_checks <= checks + 32 + len(rec.samples) + 2  # as for plan_checks, above
+    assert rep.failure.suggestion.startswith(
+        f"the plan's check budget (42,000 piece checks, {checks:,} checks at {cost} a check) ran out before segment "
+    )
+
+
 class _CountAtSeeds(_Log):
     """A logger that also notes the world's check count, and the retractions so far, when it is shown seeds."""
 
@@ -625,6 +653,7 @@ def test_a_path_that_stops_short_of_the_goal_is_no_success(monkeypatch: pytest.M
         ({"segment_checks": 0}, "segment check budget must be >= 1, got 0"),
         ({"seed_checks": 0}, "seed check budget must be >= 1, got 0"),
         ({"plan_checks": 0}, "plan check budget must be >= 1, got 0"),
+        ({"plan_purse": 0}, "plan's piece-check budget must be >= 1, got 0"),
         ({"smoothing_slack": -0.1}, "smoothing slack must be >= 0, got -0.1"),
         ({"smoothing_slack": math.nan}, "smoothing slack must be >= 0, got nan"),
         ({"smoothing_window": 1}, "smoothing window must be >= 2 vertices"),
@@ -638,9 +667,10 @@ def test_bad_pipeline_parameters_are_parameter_errors(kwargs: dict[str, Any], me
 
 def test_the_smallest_pipeline_parameters_are_accepted_and_an_empty_take_is_not() -> None:
     PipelineParams(
-        time_budget=1e-9, segment_checks=1, seed_checks=1, plan_checks=1, smoothing_slack=0.0, smoothing_window=2
-    )
-    PipelineParams(segment_checks=None, seed_checks=None, smoothing_slack=None)
+        time_budget=1e-9, segment_checks=1, seed_checks=1, plan_checks=1, plan_purse=1, smoothing_slack=0.0,
+        smoothing_window=2,
+    )  # fmt: skip
+    PipelineParams(segment_checks=None, seed_checks=None, plan_purse=None, smoothing_slack=None)
     with (
         World(load_scene("lhole", {"radius": 9.0})) as world,
         pytest.raises(ParameterError, match="a rough path needs at least one sample"),

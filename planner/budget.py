@@ -33,8 +33,13 @@ def check_cost(scene: SceneSpec) -> int:
     from the obstacles (the L cut into 42 boxes costs 1.5 times the L of
     two a check), and what a dense obstacle mesh adds (bugtrap's one-piece
     plate in 2,604 triangles: 2.5 ms a check) is not counted.
+
+    A part cut exactly into many pieces and coarsely for the proxy
+    (`sim.spec.PartSpec.feel`) counts its coarse pieces: alpha's tube in
+    1,117 exact pieces costs about 1.5 times its 24 coarse ones a check
+    (2.3 against 1.5 ms where it touches the wall), not 46 times.
     """
-    return max(REFERENCE_PIECES, len(scene.part.shapes))
+    return max(REFERENCE_PIECES, len(scene.part.feel_shapes()))
 
 
 @dataclass(frozen=True)

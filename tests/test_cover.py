@@ -55,3 +55,12 @@ def test_the_proxy_moves_the_coarse_pieces_and_its_limit_is_theirs() -> None:
     assert penetration_limit(scene) == pytest.approx(0.9 * 2.25) == penetration_limit(base)
     exact_limit = 0.9 * min(min(b.half_extents) for b in scene.part.shapes if isinstance(b, BoxShape))
     assert exact_limit < 0.9 * 2.25 and not math.isclose(exact_limit, penetration_limit(scene))
+
+
+def test_a_check_of_a_part_with_coarse_pieces_costs_the_coarse_pieces() -> None:
+    """The purses count a check by the pieces the proxy moves: 12 exact boxes with 2 coarse cost as the L."""
+    from planner.budget import REFERENCE_PIECES, check_cost
+
+    scene = cut_l(load_scene("lhole3d", {"radius": 5.0}))
+    assert check_cost(scene) == check_cost(scene.for_feel()) == REFERENCE_PIECES
+    assert check_cost(replace(scene, part=replace(scene.part, feel=()))) == 12

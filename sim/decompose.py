@@ -87,8 +87,8 @@ class DecompositionSettings:
         exact: Try the exact cut (`sim.bsp`) before the approximate decomposer.
         exact_cells: The exact cut gives up beyond this many partition cells (a static
             obstacle kept as its own triangles: beyond `STATIC_EXACT_CELLS`, if that is fewer).
-            4000 cuts alpha's tube (about 3,150 cells) into 1,086 exact pieces, where the
-            slicer gives 24 that bulge up to 0.3 past it (docs/scenes.md).
+            4000 cuts alpha's tube (2,512 cells, its open ends capped) into 1,117 exact
+            pieces, where the slicer gives 24 that bulge up to 0.3 past it (docs/scenes.md).
         feel_pieces: A moving part cut exactly into more pieces than this also gets a
             coarse cut by the approximate decomposer (`feel_cut`) for the teleop proxy, whose
             physics slows with every piece and whose penetration limit is half the thinnest.

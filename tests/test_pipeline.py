@@ -449,14 +449,14 @@ def test_a_plans_purse_is_counted_in_piece_checks_and_its_failure_says_it_ran_ou
     from dataclasses import replace
 
     from sim import BoxShape, PartSpec
-    from tests.test_virtual_user import _cut
+    from tests.test_virtual_user import cut_box
 
     rec = load_recording(RECORDINGS / "lhole_r2.2.jsonl")  # its retraction alone costs about 36,000 checks
     scene = rec.scene_spec()
     if pieces == 14:
         long_arm, short_arm = scene.part.shapes
         assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
-        cut = (*_cut(long_arm, 7, 0), *_cut(short_arm, 7, 1))
+        cut = (*cut_box(long_arm, 7, 0), *cut_box(short_arm, 7, 1))
         scene = replace(scene, part=PartSpec("L", cut, scene.part.color))
     cost = max(3, pieces)
     checks = 42_000 // cost

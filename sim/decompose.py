@@ -368,7 +368,11 @@ def feel_cut(
         return None
     coarse = decompose(mesh, replace(settings, exact=False), label=label)
     pieces = covering(coarse.pieces, dec.pieces)
-    return replace(coarse, pieces=pieces, hull_volume=float(sum(pc.volume for pc in pieces)))
+    if all(g is c for g, c in zip(pieces, coarse.pieces)):  # nothing grew
+        return coarse
+    err = coverage_error(mesh, pieces)  # grown, they bulge more than the decomposer measured
+    hull = float(sum(pc.volume for pc in pieces))
+    return replace(coarse, pieces=pieces, hull_volume=hull, excess=err["excess"], missed=err["missed"])
 
 
 def covering(coarse: Sequence[TriMesh], exact: Sequence[TriMesh]) -> tuple[TriMesh, ...]:

@@ -285,7 +285,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 9
+MESH_CACHE_VERSION = 10
 
 
 def _mesh_key(

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from sim.mesh import RAYS, ParityVote, TriMesh, convex_hull, face_cross
+from sim.mesh import RAYS, ParityVote, TriMesh, convex_hull, face_cross, unique_rows
 
 Points = NDArray[np.float64]
 
@@ -263,7 +263,7 @@ def open_edges(faces: NDArray[np.int64]) -> list[tuple[int, int, int]]:
     f = np.asarray(faces, dtype=np.int64)
     e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     owner = np.tile(np.arange(len(f)), 3)
-    uniq, first, count = np.unique(e, axis=0, return_index=True, return_counts=True)
+    uniq, first, _, count = unique_rows(e)
     odd = count % 2 == 1
     return [(int(a), int(b), int(owner[i])) for (a, b), i in zip(uniq[odd], first[odd])]
 
@@ -411,7 +411,7 @@ def surface(mesh: TriMesh) -> TriMesh:
     )
     f = inverse.reshape(-1)[np.asarray(mesh.faces, dtype=np.int64)]
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
-    _, keep = np.unique(np.sort(f, axis=1), axis=0, return_index=True)
+    _, keep, _, _ = unique_rows(np.sort(f, axis=1))
     return TriMesh(v[first], f[np.sort(keep)])
 
 

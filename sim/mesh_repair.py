@@ -13,7 +13,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from sim.mesh import Faces, ParityVote, TriMesh, Vertices, face_cross, mesh_volume, point_triangle_distance
+from sim.mesh import (
+    Faces,
+    ParityVote,
+    TriMesh,
+    Vertices,
+    face_cross,
+    mesh_volume,
+    point_triangle_distance,
+    unique_rows,
+)
 from sim.mesh_stitch import distinct_faces, open_edge_count, stitch_seams
 
 
@@ -79,8 +88,7 @@ def face_components(faces: Faces) -> tuple[int, NDArray[np.int64]]:
     m = len(faces)
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     owner = np.tile(np.arange(m), 3)
-    _, edge_id = np.unique(edges, axis=0, return_inverse=True)
-    edge_id = edge_id.reshape(-1)
+    _, _, edge_id, _ = unique_rows(edges)
     # faces -> edges incidence; faces sharing an edge are joined through the edge node
     graph = coo_matrix((np.ones(3 * m), (owner, m + edge_id)), shape=(m + edge_id.max() + 1,) * 2)
     _, labels = connected_components(graph, directed=False)
@@ -103,8 +111,7 @@ def _islands(faces: Faces) -> tuple[Faces, NDArray[np.int64]]:
     m = len(faces)
     directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     owner = np.tile(np.arange(m), 3)
-    _, edge_id, counts = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True, return_counts=True)
-    edge_id = edge_id.reshape(-1)
+    _, _, edge_id, counts = unique_rows(np.sort(directed, axis=1))
     slots = np.argsort(edge_id, kind="stable")
     starts = np.concatenate([[0], np.cumsum(counts)])
     two = np.flatnonzero(counts == 2)

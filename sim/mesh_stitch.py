@@ -24,7 +24,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from sim.mesh import Faces, Vertices
+from sim.mesh import Faces, Vertices, unique_rows
 
 #: A rim vertex is stitched to an open edge within this fraction of its own shortest edge (alpha's seams: at most 0.036).
 RATIO = 0.05
@@ -71,8 +71,8 @@ def _rims(faces: Faces) -> _Rims:
     start = faces.reshape(-1)
     end = np.roll(faces, -1, axis=1).reshape(-1)
     key = np.sort(np.column_stack([start, end]), axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    one = np.flatnonzero(counts[inverse.reshape(-1)] == 1)
+    _, _, inverse, counts = unique_rows(key)
+    one = np.flatnonzero(counts[inverse] == 1)
     return _Rims(start[one], end[one], one // 3, one % 3)
 
 
@@ -176,7 +176,7 @@ def _split(
 
 def distinct_faces(faces: Faces) -> Faces:
     """Each face once (the first, in either winding), in their order."""
-    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    _, first, _, _ = unique_rows(np.sort(faces, axis=1))
     return faces[np.sort(first)]
 
 
@@ -190,7 +190,7 @@ def _clean(faces: Faces) -> Faces:
 def crowded_edges(faces: Faces) -> NDArray[np.int64]:
     """The edges used by more than two faces, as sorted (a, b) rows: where a sheet meets a wall."""
     key = np.sort(np.column_stack([faces.reshape(-1), np.roll(faces, -1, axis=1).reshape(-1)]), axis=1)
-    uniq, counts = np.unique(key, axis=0, return_counts=True)
+    uniq, _, _, counts = unique_rows(key)
     return np.asarray(uniq[counts > 2])
 
 

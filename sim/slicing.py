@@ -46,9 +46,18 @@ from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
+from scipy.spatial.distance import cdist
 
 from sim.bsp import open_edges
-from sim.mesh import ParityVote, TriMesh, convex_hull, face_cross, half_solid_angles, point_triangle_distance
+from sim.mesh import (
+    ParityVote,
+    TriMesh,
+    convex_hull,
+    face_cross,
+    half_solid_angles,
+    pair_distance,
+    point_triangle_distance,
+)
 from sim.mesh_stitch import crowded_edges
 
 Tris = NDArray[np.float64]  # (m, 3, 3): triangles' corners
@@ -70,6 +79,8 @@ SEED = 0
 #: facets: with as many as in the volume, a fat arc's pieces bulged 0.34 at a 0.3 limit; with four
 #: times as many, 0.30 (and 27 pieces, not 46). Most are dropped by a distance bound before any test.
 FACET_SAMPLES = 4
+#: Behind a sheet, candidates for a part's deepest point asked of the winding number at a time.
+WINDING_BATCH = 8
 Plane = tuple[tuple[float, float, float], float]  # the half-space n.x >= d
 
 
@@ -212,6 +223,7 @@ class _Probe:
         self.rng = np.random.default_rng(seed)
         tri = np.asarray(solid.vertices, dtype=np.float64)[np.asarray(solid.faces, dtype=np.int64)]
         self.tri = tri
+        self.nearest = SurfaceDistance(tri)
         self.inside = ParityVote(tri).inside
         #: With sheets inside the solid, the winding number that confirms parity's outside (`_outside`).
         self.winding = FastWinding(tri) if len(crowded_edges(np.asarray(solid.faces, dtype=np.int64))) else None
@@ -222,6 +234,23 @@ class _Probe:
         if self.winding is None or not len(points):
             return np.ones(len(points), dtype=bool)
         return ~self.winding.inside(points)
+
+    def _deepest_outside(self, points: NDArray[np.float64], gap: NDArray[np.float64], deep: NDArray[np.int64]) -> int:
+        """Of the candidates ``deep`` (parity's outside), the deepest by ``gap`` that the winding number confirms; -1 if none.
+
+        Behind a sheet only the winding number's outside counts (`_outside`); it
+        is asked deepest first, a few at a time, and only until one is
+        confirmed: the answer is the one the whole set would give.
+        """
+        order = deep[np.argsort(-gap[deep], kind="stable")]
+        if self.winding is None:
+            return int(order[0]) if len(order) else -1
+        for start in range(0, len(order), WINDING_BATCH):
+            take = order[start : start + WINDING_BATCH]
+            confirmed = take[self._outside(points[take])]
+            if len(confirmed):
+                return int(confirmed[0])
+        return -1
 
     def hull(self, pts: NDArray[np.float64]) -> ConvexHull | None:
         """The hull of a point set, None when it is flat; the last few are kept.
@@ -280,12 +309,10 @@ class _Probe:
             take = take[dist[take] > max(best, self.depth)]
             out = take[~self.inside(probe[take])] if len(take) else take
             if len(out):
-                gap = point_triangle_distance(probe[out], self.tri, dist[out])
+                gap = self.nearest.distance(probe[out], dist[out])
                 deep = np.flatnonzero(gap > max(best, self.depth))
-                # behind a sheet, only those the winding number puts outside too
-                deep = deep[self._outside(probe[out[deep]])]
-                if len(deep):
-                    k = int(deep[np.argmax(gap[deep])])
+                k = self._deepest_outside(probe[out], gap, deep)
+                if k >= 0:
                     best, deepest = float(gap[k]), probe[out[k]]
             start, batch = start + batch, 4 * batch
         return _Part(surface, best, deepest, planes)
@@ -532,6 +559,58 @@ def _split(part: _Part, probe: _Probe, eps: float, quantum: float, gap: float) -
         if pieces:
             return pieces
     return None
+
+
+class SurfaceDistance:
+    """`sim.mesh.point_triangle_distance` to one fixed set of triangles, with what it needs made once.
+
+    The slicer asks the distance from a few probes to the whole solid's
+    surface some thousand times; on escape's robot (32,414 faces) making the
+    triangles' bounding spheres again each time, and measuring every probe
+    against every sphere, was a third of the slicing. Here the spheres are
+    made once, a probe's bound is tightened to its nearest vertex, and only
+    the triangles whose sphere comes that close are measured (found in a
+    tree of the spheres' centres; the few large triangles, a cap's fan, are
+    measured always). The nearest triangle is always among them, so the
+    answers are those of `point_triangle_distance`, bit for bit.
+    """
+
+    #: A triangle whose bounding sphere is this many times the median's is measured always, not found in the tree.
+    LARGE = 8.0
+
+    def __init__(self, tri: Tris) -> None:
+        self.tri = np.asarray(tri, dtype=np.float64).reshape(-1, 3, 3)
+        centre = self.tri.mean(axis=1)
+        self.radius = np.max(np.linalg.norm(self.tri - centre[:, None, :], axis=2), axis=1)
+        self.corners = cKDTree(self.tri.reshape(-1, 3))
+        large = self.radius > self.LARGE * float(np.median(self.radius)) if len(self.tri) else np.zeros(0, bool)
+        self.small, self.large = np.flatnonzero(~large), np.flatnonzero(large)
+        self.centres = cKDTree(centre[self.small])
+        self.reach = float(self.radius[self.small].max()) if len(self.small) else 0.0
+        self.centre = centre
+
+    def distance(self, points: NDArray[np.float64], upper: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Each point's distance to the nearest triangle, given an upper bound on it for each."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if not len(points):
+            return np.zeros(0)
+        corner, _ = self.corners.query(points)
+        bound = np.minimum(upper, corner) * (1.0 + 1e-9) + 1e-12
+        found = self.centres.query_ball_point(points, bound + self.reach)
+        count = np.array([len(f) for f in found], dtype=np.int64)
+        ii = np.repeat(np.arange(len(points)), count)
+        jj = self.small[np.concatenate([np.asarray(f, dtype=np.int64) for f in found])] if count.sum() else ii[:0]
+        d = points[ii] - self.centre[jj]
+        keep = np.sqrt(np.einsum("ij,ij->i", d, d)) - self.radius[jj] <= bound[ii]  # the sphere comes that close
+        ii, jj = ii[keep], jj[keep]
+        if len(self.large):
+            near = cdist(points, self.centre[self.large]) - self.radius[self.large][None, :]
+            bi, bj = np.nonzero(near <= bound[:, None])
+            ii, jj = np.concatenate([ii, bi]), np.concatenate([jj, self.large[bj]])
+        out = np.full(len(points), np.inf)
+        tri = self.tri
+        np.minimum.at(out, ii, pair_distance(points[ii], tri[jj, 0], tri[jj, 1], tri[jj, 2]))
+        return out
 
 
 class FastWinding:

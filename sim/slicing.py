@@ -79,8 +79,9 @@ SEED = 0
 #: facets: with as many as in the volume, a fat arc's pieces bulged 0.34 at a 0.3 limit; with four
 #: times as many, 0.30 (and 27 pieces, not 46). Most are dropped by a distance bound before any test.
 FACET_SAMPLES = 4
-#: Behind a sheet, candidates for a part's deepest point asked of the winding number at a time.
-WINDING_BATCH = 8
+#: Behind a sheet, candidates for a part's deepest point asked of the winding number at a time: on escape's
+#: robot the deepest is most often confirmed at once, and 2 took 10-15 % less of the slicing than 8.
+WINDING_BATCH = 2
 Plane = tuple[tuple[float, float, float], float]  # the half-space n.x >= d
 
 

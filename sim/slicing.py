@@ -283,13 +283,9 @@ class _Probe:
         Only probes that may lie deeper than the limit are measured: the
         distance to the nearest surface sample bounds a probe's distance to the
         part's surface from above, and that bounds its distance to the solid's
-        surface. Of those, the ones parity puts outside are measured against
-        the solid (`SurfaceDistance`), and the deepest the winding number
-        confirms is the part's depth. Among probes exactly as deep, the one
-        farthest from the part's own surface, then the first, is the deepest
-        point: what an earlier loop, which went farthest from the part's
-        surface first, chose (escape's pieces stayed the same bit for bit,
-        10 % less time).
+        surface. Probes go deepest bound first; the inside test and the
+        distance to the solid run on them in batches until no bound left
+        exceeds the deepest found.
         """
         pts = _points(surface)
         hull = self.hull(pts)
@@ -304,19 +300,22 @@ class _Probe:
         probe = probe[upper > self.depth]
         if not len(probe):
             return _Part(surface, 0.0, pts[0], planes)
-        upper = upper[upper > self.depth]
-        out = np.flatnonzero(~self.inside(probe))
-        gap = self.nearest.distance(probe[out], upper[out])
-        deep = np.flatnonzero(gap > self.depth)
-        k = self._deepest_outside(probe[out], gap, deep)
-        if k < 0:
-            return _Part(surface, 0.0, pts[0], planes)
-        tied = deep[gap[deep] == gap[k]]
-        if len(tied) > 1:  # as deep to the last bit: the one farthest from the part's own surface, then the first
-            tied = tied[self._outside(probe[out[tied]])]
-            own = point_triangle_distance(probe[out[tied]], face, upper[out[tied]])
-            k = int(tied[np.lexsort((out[tied], -own))[0]])
-        best, deepest = float(gap[k]), probe[out[k]]
+        dist = point_triangle_distance(probe, face, upper[upper > self.depth])
+        order = np.argsort(-dist, kind="stable")
+        order = order[dist[order] > self.depth]
+        best, deepest = 0.0, pts[0]
+        start, batch = 0, 32  # a batch's inside test costs about the same for 8 probes as for 32
+        while start < len(order) and dist[order[start]] > max(best, self.depth):
+            take = order[start : start + batch]
+            take = take[dist[take] > max(best, self.depth)]
+            out = take[~self.inside(probe[take])] if len(take) else take
+            if len(out):
+                gap = self.nearest.distance(probe[out], dist[out])
+                deep = np.flatnonzero(gap > max(best, self.depth))
+                k = self._deepest_outside(probe[out], gap, deep)
+                if k >= 0:
+                    best, deepest = float(gap[k]), probe[out[k]]
+            start, batch = start + batch, 4 * batch
         return _Part(surface, best, deepest, planes)
 
     def _on_hull(self, facets: NDArray[np.float64]) -> NDArray[np.float64]:

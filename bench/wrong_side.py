@@ -1,9 +1,9 @@
 """Where a wrong side's origin deviation lies, and how close to the user's path the part can be there.
 
-Usage: .venv/bin/python bench/wrong_side.py [--seeds 11 12 21 24] [--radius 5] [--every 6]
+Usage: .venv/bin/python bench/wrong_side.py [--seeds 11 12 21 24] [--radius 5] [--shift 2.5] [--every 6]
 
 Per seed: the virtual user's take of lhole, its wrong side as in
-`bench/faithful.py` (the crossing shifted 2.5, the sign by the seed's
+`bench/faithful.py` (the crossing shifted ``--shift``, 2.5 by default, the sign by the seed's
 parity), one plan. The final path's origin deviation (every 0.25 of travel,
 to the rough polyline) is split between the points whose closest rough
 segment lies in the shifted stretch and the rest. Then at every ``--every``-th
@@ -75,6 +75,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[11, 12, 21, 24])
     ap.add_argument("--radius", type=float, default=5.0)
+    ap.add_argument("--shift", type=float, default=SHIFT, help="how far the crossing moves [scene units]")
     ap.add_argument("--every", type=int, default=6, help="scan every N-th sample of the shifted stretch")
     args = ap.parse_args()
     quiet_ompl()
@@ -82,11 +83,11 @@ def main() -> int:
     with World(scene) as world:
         for seed in args.seeds:
             take = list(capture(scene, seed=seed).samples)
-            shift = SHIFT if seed % 2 else -SHIFT
+            shift = args.shift if seed % 2 else -args.shift
             samples = wrong_side(world, take, shift=shift)
             before = np.array([s.q for s in take])
             poly = np.array([s.q for s in samples])
-            weight = np.abs(poly[:, 1] - before[:, 1]) / SHIFT  # how much of the shift each sample got
+            weight = np.abs(poly[:, 1] - before[:, 1]) / args.shift  # how much of the shift each sample got
             depth = max(s.penetration for s in samples)
             rep = InteractivePlanner(world, seed=seed).plan(samples, max_penetration=depth).report
             if not rep.success:
@@ -103,7 +104,8 @@ def main() -> int:
             any_turn = np.array([s[0] for s in scan])
             rules = np.array([s[1] for s in scan])
             print(
-                f"seed {seed}, shift {shift:+}, {depth:.2f} deep: origin mean {d.mean():.2f} max {d.max():.2f}; "
+                f"seed {seed}, shift {shift:+}, {depth:.2f} deep: origin mean {d.mean():.2f} max {d.max():.2f} "
+                f"(in the {'shifted stretch' if shifted[int(np.argmax(d))] else 'rest'}); "
                 f"the shifted stretch {shifted.mean():.0%} of the path, mean {d[shifted].mean():.2f}, the rest "
                 f"{d[~shifted].mean():.2f}; closest valid placement at {len(scan)} samples: any turn "
                 f"{any_turn[np.isfinite(any_turn)].mean():.2f}, the draw's rules {rules[np.isfinite(rules)].mean():.2f} "

@@ -31,6 +31,7 @@ from sim.space import (
     axis_angle_quaternion,
     config_dim,
     displacement_bounds,
+    interpolate,
     interpolate_many,
     place_points,
     poses,
@@ -379,6 +380,9 @@ DRAW_FROM = 1.0
 #: Moves tried per vertex, pass and fraction (the closest to the user first), and passes over the path.
 DRAW_TRIES = 12
 DRAW_PASSES = 2
+#: Rounds in which a vertex whose every valid move its motions block gets a vertex halfway along
+#: each of them, and the draw one more pass (a detour's peak the neighbours pin in place).
+DRAW_SPLITS = 2
 #: The least gain in origin distance [scene units] for which a vertex is moved.
 DRAW_GAIN = 0.1
 
@@ -477,8 +481,13 @@ def towards_user(
     # a vertex tried in vain is tried again only once it or a neighbour has moved: its moves, their
     # caps and both motions would be the same, and so would their checks' answers
     retry = [True] * n
-    for _ in range(DRAW_PASSES):
+    passes = DRAW_PASSES
+    splits = 0
+    done = 0
+    while done < passes:
+        done += 1
         origin = rough.origin_distances(np.asarray(cfgs))
+        pinned: list[int] = []  # vertices whose every valid move their motions blocked
         for i in range(1, n - 1):
             if origin[i] <= DRAW_FROM or not retry[i]:
                 continue
@@ -497,12 +506,43 @@ def towards_user(
             ok = ok[np.lexsort((np.round(corner[np.isfinite(corner)], 9), gain[ok]))]
             first = np.flatnonzero(np.r_[True, gain[ok][1:] != gain[ok][:-1]])  # each fraction's first
             rank = np.arange(len(ok)) - np.repeat(first, np.diff(np.r_[first, len(ok)]))
+            blocked = False  # some move was valid, but not its motions
             for m in ok[rank < DRAW_TRIES]:
-                if valid_between(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
+                if not world.is_valid(moves[m]):  # `valid_between`, its steps apart
+                    continue
+                blocked = True
+                if world.check_motion(moves[m], cfgs[i + 1]).valid and world.check_motion(cfgs[i - 1], moves[m]).valid:
                     cfgs[i] = moves[m]
                     retry[i - 1] = retry[i] = retry[i + 1] = True
                     break
+            else:
+                if blocked:
+                    pinned.append(i)
+        if pinned and splits < DRAW_SPLITS and world.collision_checks < end:
+            # halfway along each motion of a pinned vertex: points of valid motions, valid, and each
+            # free to move where the whole motion was not
+            splits += 1
+            passes += 1
+            cfgs, retry = _split_at(world.space, cfgs, retry, pinned)
+            n = len(cfgs)
+            own_corner, _ = rough.motion_deviations(cfgs)
     return cfgs
+
+
+def _split_at(
+    space: str, cfgs: list[np.ndarray], retry: list[bool], pinned: Sequence[int]
+) -> tuple[list[np.ndarray], list[bool]]:
+    """``cfgs`` with a vertex halfway along each motion to and from the ``pinned`` ones; those and the new ones retried."""
+    cut = set(pinned) | {i + 1 for i in pinned}  # the motions (i - 1, i) for i in cut
+    out: list[np.ndarray] = [cfgs[0]]
+    again: list[bool] = [retry[0]]
+    for i in range(1, len(cfgs)):
+        if i in cut:
+            out.append(np.asarray(interpolate(space, cfgs[i - 1], cfgs[i], 0.5), dtype=np.float64))
+            again.append(True)
+        out.append(cfgs[i])
+        again.append(True if i in cut or i + 1 in cut else retry[i])
+    return out, again
 
 
 def _strays(

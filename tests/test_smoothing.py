@@ -551,10 +551,15 @@ def test_a_vertex_the_wall_keeps_from_the_user_at_every_turn_still_moves_part_of
     ids=["blocked on either side", "past the wall"],
 )  # fmt: skip
 def test_a_vertex_is_drawn_only_where_its_motions_from_and_to_its_neighbours_are_clear(
-    lhole8_m: World, user_y: float, path: list[tuple[float, float, float]], drawn: list[int]
+    monkeypatch: pytest.MonkeyPatch,
+    lhole8_m: World,
+    user_y: float,
+    path: list[tuple[float, float, float]],
+    drawn: list[int],
 ) -> None:
     from planner.smoothing import towards_user
 
+    monkeypatch.setattr(smoothing, "DRAW_SPLITS", 0)  # the vertices as they are (the split: the next test)
     assert path_penetration([list(q) for q in path], 8.0, step=0.05) < 0  # valid by the model
     user = [(-25.0, user_y, 0.0), (25.0, user_y, 0.0)]
     rough = RoughPath(lhole8_m, [(float(x), user_y, 0.0) for x in np.linspace(-25.0, 25.0, 51)])
@@ -567,6 +572,43 @@ def test_a_vertex_is_drawn_only_where_its_motions_from_and_to_its_neighbours_are
         else:  # where the model says it was drawn from the wall is clear, and not onto the user's line
             assert abs(q[1] - user_y) > 1.0 and abs(q[1] - user_y) <= abs(was[1] - user_y), (i, q)
     assert _user_corner_gap(path[1], user) > 15.0  # the vertices left were far from the user
+
+
+def test_a_vertex_its_motions_pin_gets_a_vertex_halfway_along_each_and_the_path_comes_nearer(
+    monkeypatch: pytest.MonkeyPatch, lhole8_m: World
+) -> None:
+    """The vertices through the hole that no draw can move (their motions cut wall_top's corner) are split.
+
+    Halfway along a motion lies a valid configuration free to move where the
+    whole motion was not; with a split round the path comes nearer the user,
+    by the model clear, and never farther.
+    """
+    from planner.smoothing import towards_user
+
+    user_y = 11.5
+    path = [(-25.0, 11.5, 0.0), (-17.5, -4.0, 0.1), (-13.0, -4.5, 0.1), (-6.0, -4.0, 0.0), (19.5, -4.0, 0.1), (25.0, 11.5, 0.0)]  # fmt: skip
+    rough = RoughPath(lhole8_m, [(float(x), user_y, 0.0) for x in np.linspace(-25.0, 25.0, 51)])
+    out = {}
+    for splits in (0, 2):
+        monkeypatch.setattr(smoothing, "DRAW_SPLITS", splits)
+        out[splits] = np.asarray(towards_user(lhole8_m, path, rough, limit=30.0, checks=20000))
+        assert path_penetration([list(q) for q in out[splits]], 8.0, step=0.05) < 0  # clear by the model
+        assert [tuple(out[splits][i]) for i in (0, -1)] == [path[0], path[-1]]
+    assert len(out[0]) == len(path) < len(out[2])
+    gap = {k: np.abs(v[1:-1, 1] - user_y) for k, v in out.items()}
+    assert gap[2].min() < gap[0].min() - 1.0  # a new vertex reached nearer the user than any before
+    # along the path (every 0.25 of the origin's travel), nearer the user on the whole
+    along = {k: rough.origin_distances(_along(v, 0.25)).mean() for k, v in out.items()}
+    assert along[2] < along[0] - 0.5, along
+
+
+def _along(path: np.ndarray, step: float) -> np.ndarray:
+    """A planar path's configurations about every ``step`` of its origin's travel (N x 3)."""
+    pts = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        k = max(1, int(np.ceil(np.linalg.norm(b[:2] - a[:2]) / step)))
+        pts += [a + (b - a) * t for t in np.arange(1, k + 1) / k]
+    return np.asarray(pts)
 
 
 def test_a_run_beyond_the_limit_is_not_cut_by_a_jump_through_the_wall(lhole8_m: World) -> None:
@@ -646,6 +688,7 @@ def test_a_vertex_moved_in_the_first_pass_is_drawn_on_from_there_in_the_second(
     assert path_penetration([list(q) for q in path], 8.0, step=0.05) < 0
     rough = RoughPath(lhole8_m, [(float(x), 11.0, 0.0) for x in np.linspace(-26.0, 26.0, 53)])
     drawn = {}
+    monkeypatch.setattr(smoothing, "DRAW_SPLITS", 0)  # the vertices as they are
     for passes in (1, 2):
         monkeypatch.setattr(smoothing, "DRAW_PASSES", passes)
         drawn[passes] = towards_user(lhole8_m, path, rough, limit=30.0, checks=20000)

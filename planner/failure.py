@@ -260,6 +260,12 @@ def clearance_deficit(
     a probe that close to a success failed. On the L through the r2.2 hole it
     lands within 0.05 above the analytic value (`tests/test_faithful.py`).
 
+    A part cut exactly into many pieces is eroded in its coarse ones
+    (`sim.spec.SceneSpec.for_feel`): the exact cut's slivers would leave no
+    erosion to try (alpha's tube: 7e-6, against 3.8 for its 24 coarse
+    pieces). The coarse pieces hold the exact ones, so the deficit found so
+    is an upper bound for the part itself too.
+
     Returns:
         The erosion, or None when even the largest erosion does not connect.
     """
@@ -267,11 +273,12 @@ def clearance_deficit(
     end = time.perf_counter() + params.budget
     if deadline is not None:
         end = min(end, deadline)
+    felt = scene.for_feel()
     connects, more = _continued(
-        lambda d, guide, checks: _probe(shrink_part(scene, d, PROBE_KEEP), guide, seed, params, end, checks),
+        lambda d, guide, checks: _probe(shrink_part(felt, d, PROBE_KEEP), guide, seed, params, end, checks),
         samples, params,
     )  # fmt: skip
-    return _smallest(connects, max_erosion(scene), params.tolerance, end, params.max_probes, more)
+    return _smallest(connects, max_erosion(felt), params.tolerance, end, params.max_probes, more)
 
 
 def opening_deficit(

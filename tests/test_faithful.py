@@ -315,3 +315,35 @@ def test_a_shortcut_may_not_stay_as_far_as_one_far_vertex_all_along(lhole8: Worl
     mean, worst = origin_deviation(np.array(out), np.array(rough))
     assert len(out) < len(path) and lhole8.check_path(out).valid
     assert mean <= 0.5 and worst <= 2.0 + 1e-6, (mean, worst)  # the spike cut, the path kept on the user's line
+
+
+def test_a_part_cut_exactly_into_slivers_is_eroded_in_its_coarse_pieces() -> None:
+    """The L of r2.2 cut across its thickness into 12 slabs 0.75 thick, with its two arms as coarse pieces.
+
+    Eroded slab by slab, the largest erosion (0.95 of a slab's half
+    thickness, 0.36) is far below the 1.93 the L needs: no deficit could be
+    found. Eroded in its arms, the deficit is the L's own, as the analytic
+    passage condition gives it.
+    """
+    from dataclasses import replace
+
+    from planner.failure import clearance_deficit, max_erosion
+    from sim import BoxShape, PartSpec
+    from tests.test_virtual_user import cut_box
+
+    rec = load_recording(R22)
+    scene = rec.scene_spec()
+    long_arm, short_arm = scene.part.shapes
+    assert isinstance(long_arm, BoxShape) and isinstance(short_arm, BoxShape)
+    slabs = (*cut_box(long_arm, 6, 1), *cut_box(short_arm, 6, 0))
+    cut = replace(scene, part=PartSpec("L", slabs, scene.part.color, feel=(long_arm, short_arm)))
+    assert (
+        max_erosion(replace(cut, part=replace(cut.part, feel=())))
+        < 0.4
+        < ANALYTIC_DEFICIT
+        < max_erosion(cut.for_feel())
+    )
+    params = DeficitParams(probe_budget=30.0, budget=60.0, search_checks=1_000_000)
+    found = clearance_deficit(cut, list(rec.samples), 1, params)
+    assert found is not None
+    assert -DEFICIT_BELOW <= found - ANALYTIC_DEFICIT <= DEFICIT_ABOVE, found

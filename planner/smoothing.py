@@ -388,7 +388,12 @@ DRAW_GAIN = 0.1
 
 
 def valid_between(world: World, before: ConfigLike, q: ConfigLike, after: ConfigLike) -> bool:
-    """Whether ``q`` is valid and so are the motions to it from ``before`` and from it to ``after``.
+    """Whether ``q`` is valid and so are the motions to it from ``before`` and from it to ``after``."""
+    return world.is_valid(q) and motions_clear(world, before, q, after)
+
+
+def motions_clear(world: World, before: ConfigLike, q: ConfigLike, after: ConfigLike) -> bool:
+    """Whether the motions to ``q`` from ``before`` and from it to ``after`` are valid (``q`` itself is not asked).
 
     The motion on to ``after`` is checked first: the draw moves vertices in
     path order, so ``before`` was drawn towards the user already and
@@ -397,7 +402,7 @@ def valid_between(world: World, before: ConfigLike, q: ConfigLike, after: Config
     the same in either order; a failure found first costs the other
     motion's checks no more.
     """
-    return world.is_valid(q) and world.check_motion(q, after).valid and world.check_motion(before, q).valid
+    return world.check_motion(q, after).valid and world.check_motion(before, q).valid
 
 
 @functools.lru_cache(maxsize=2)
@@ -508,10 +513,10 @@ def towards_user(
             rank = np.arange(len(ok)) - np.repeat(first, np.diff(np.r_[first, len(ok)]))
             blocked = False  # some move was valid, but not its motions
             for m in ok[rank < DRAW_TRIES]:
-                if not world.is_valid(moves[m]):  # `valid_between`, its steps apart
+                if not world.is_valid(moves[m]):  # `valid_between`, the vertex apart from its motions
                     continue
                 blocked = True
-                if world.check_motion(moves[m], cfgs[i + 1]).valid and world.check_motion(cfgs[i - 1], moves[m]).valid:
+                if motions_clear(world, cfgs[i - 1], moves[m], cfgs[i + 1]):
                     cfgs[i] = moves[m]
                     retry[i - 1] = retry[i] = retry[i + 1] = True
                     break

@@ -149,12 +149,12 @@ class MeshPieces:
         repair: What the repair did (components, merged vertices, dropped faces).
         decompositions: One per component, largest first.
         feel: Per component, its coarse pieces for the teleop proxy (`sim.decompose.feel_cut`),
-            or None where its decomposition serves; empty when no component has any.
+            or None where its decomposition serves.
     """
 
     repair: Repair
     decompositions: tuple[Decomposition, ...]
-    feel: tuple[Decomposition | None, ...] = ()
+    feel: tuple[Decomposition | None, ...]
 
     def feel_decompositions(self) -> tuple[Decomposition, ...] | None:
         """Per component, the pieces the proxy moves; None when they are the decompositions themselves."""
@@ -275,7 +275,7 @@ def mesh_pieces(
                 f"{len(coarse.pieces)} {coarse.method} pieces for the teleop proxy "
                 f"({'cache hit' if coarse.cached else 'cache miss'}, excess {coarse.excess:.1%})"
             )
-    out = MeshPieces(rep, tuple(decs), tuple(feel) if any(f is not None for f in feel) else ())
+    out = MeshPieces(rep, tuple(decs), tuple(feel))
     s = out.summary()
     progress(
         f"{label}: {n} components {s['methods']}, {s['pieces']} pieces, excess {s['excess']:.1%}, "
@@ -323,7 +323,7 @@ def _dec_of(d: Mapping[str, Any], pieces: tuple[TriMesh, ...]) -> Decomposition:
 
 def _store_mesh(file: Path, pieces: MeshPieces, centre: np.ndarray) -> None:
     rep = pieces.repair
-    feel = pieces.feel or (None,) * len(pieces.decompositions)
+    feel = pieces.feel
     meta = {
         "repair": {k: v for k, v in rep.summary().items() if k != "components"},
         "decompositions": [_dec_meta(d) for d in pieces.decompositions],
@@ -348,8 +348,7 @@ def _cached_mesh(file: Path) -> tuple[MeshPieces, np.ndarray] | None:
                 decs.append(_dec_of(d, tuple(unpack_pieces(data, f"c{i}p"))))
                 feel.append(None if f is None else _dec_of(f, tuple(unpack_pieces(data, f"c{i}q"))))
             rep = Repair(tuple(comps), **{k: int(v) for k, v in meta["repair"].items()})
-            kept = tuple(feel) if any(f is not None for f in feel) else ()
-            return MeshPieces(rep, tuple(decs), kept), np.asarray(data["centre"], dtype=np.float64)
+            return MeshPieces(rep, tuple(decs), tuple(feel)), np.asarray(data["centre"], dtype=np.float64)
     except Exception:  # a missing or broken entry is recomputed
         return None
 

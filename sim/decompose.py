@@ -359,20 +359,27 @@ def feel_cut(
 
     A part cut exactly (``dec.method == "bsp"``) into more than
     ``settings.feel_pieces`` pieces is also decomposed by the approximate
-    decomposer (cached like any cut): those pieces cover the solid, bulging a
-    little past it, and are few. None when ``dec`` serves the proxy as well
-    (an approximate cut is already coarse; see `sim.spec.PartSpec.feel`).
+    decomposer: those pieces cover the solid, bulging a little past it, and
+    are few. They are grown to hold the exact ones (`covering`) and their
+    error measured again; the grown pieces are cached like any cut, beside
+    both cuts'. None when ``dec`` serves the proxy as well (an approximate cut
+    is already coarse; see `sim.spec.PartSpec.feel`).
     """
     settings = settings or DecompositionSettings()
     if dec.method != "bsp" or len(dec.pieces) <= settings.feel_pieces:
         return None
     coarse = decompose(mesh, replace(settings, exact=False), label=label)
+    file = (settings.cache_dir or default_cache_dir()) / f"{coarse.key}-{dec.key}-feel.npz"
+    hit = _cached_pieces(file)
+    if hit is not None:
+        return _decomposition(hit, cached=True, key=coarse.key)
     pieces = covering(coarse.pieces, dec.pieces)
     if all(g is c for g, c in zip(pieces, coarse.pieces)):  # nothing grew
         return coarse
     err = coverage_error(mesh, pieces)  # grown, they bulge more than the decomposer measured
-    hull = float(sum(pc.volume for pc in pieces))
-    return replace(coarse, pieces=pieces, hull_volume=hull, excess=err["excess"], missed=err["missed"])
+    entry = _Entry(list(pieces), coarse.method, coarse.mesh_volume, err["excess"], err["missed"])
+    _store_pieces(file, entry)
+    return _decomposition(entry, cached=False, key=coarse.key)
 
 
 def covering(coarse: Sequence[TriMesh], exact: Sequence[TriMesh]) -> tuple[TriMesh, ...]:

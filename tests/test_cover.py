@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -64,3 +65,23 @@ def test_a_check_of_a_part_with_coarse_pieces_costs_the_coarse_pieces() -> None:
     scene = cut_l(load_scene("lhole3d", {"radius": 5.0}))
     assert check_cost(scene) == check_cost(scene.for_feel()) == REFERENCE_PIECES
     assert check_cost(replace(scene, part=replace(scene.part, feel=()))) == 12
+
+
+def test_the_grown_coarse_pieces_are_cached_beside_both_cuts(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A second load reads the grown pieces, their excess as measured: nothing is grown or measured again."""
+    import sim.decompose as dec_mod
+    from sim.decompose import DecompositionSettings, decompose, feel_cut
+    from tests.test_slice_bulge import arc
+
+    tube = arc(10.0, 2.0, math.pi, 6, 8)
+    settings = DecompositionSettings(cache_dir=tmp_path, feel_pieces=1)
+    exact = decompose(tube, settings)
+    first = feel_cut(tube, exact, settings)
+    assert exact.method == "bsp" and first is not None and not first.cached
+    measured: list[int] = []
+    real = dec_mod.coverage_error
+    monkeypatch.setattr(dec_mod, "coverage_error", lambda *a, **k: measured.append(1) or real(*a, **k))
+    again = feel_cut(tube, exact, settings)
+    assert again is not None and again.cached and not measured
+    assert (again.excess, again.missed, again.hull_volume) == (first.excess, first.missed, first.hull_volume)
+    assert all(np.array_equal(a.vertices, b.vertices) for a, b in zip(again.pieces, first.pieces))

@@ -41,8 +41,8 @@ from numpy.typing import NDArray
 
 from planner.report import Failure
 from planner.seeds import Seed
-from sim.bsp import open_edges
-from sim.mesh import ParityVote
+from sim.bsp import open_edges, weld
+from sim.mesh import ParityVote, unique_rows
 from sim.shapes import concave_mesh
 from sim.space import displacement_bound, interpolate, transform_points
 from sim.spec import BoxShape, MeshShape, SceneSpec, Shape
@@ -135,13 +135,8 @@ class _Drawn:
 
 def _welded(shape: MeshShape) -> NDArray[np.int64]:
     """``shape``'s faces with coincident vertices made one index (a mesh read from a file splits them at seams)."""
-    verts = np.asarray(shape.vertices, dtype=np.float64).reshape(-1, 3)
-    faces = np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)
-    scale = float(np.ptp(verts, axis=0).max()) if len(verts) else 1.0
-    _, first, index = np.unique(
-        np.round(verts / (1e-9 * max(scale, 1e-12))), axis=0, return_index=True, return_inverse=True
-    )
-    return first[index.reshape(-1)][faces]  # each vertex's index is its first coincident one's
+    first, index = weld(np.asarray(shape.vertices, dtype=np.float64).reshape(-1, 3))
+    return first[index][np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)]  # each vertex: its first coincident one
 
 
 def _outline_edges(flat: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -163,8 +158,7 @@ def _outline_edges(flat: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArr
     lo, hi = np.minimum(a, b), np.maximum(a, b)
     e, p = flat[hi] - flat[lo], flat[c] - flat[lo]
     side = np.sign(e[:, 0] * p[:, 1] - e[:, 1] * p[:, 0])
-    keys, edge = np.unique(np.stack([lo, hi], axis=1), axis=0, return_inverse=True)
-    edge = edge.reshape(-1)
+    keys, _, edge, _ = unique_rows(np.stack([lo, hi], axis=1))
     left = np.bincount(edge, weights=side > 0, minlength=len(keys))
     right = np.bincount(edge, weights=side < 0, minlength=len(keys))
     shown = ~((left == 1) & (right == 1))

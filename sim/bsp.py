@@ -405,14 +405,24 @@ def surface(mesh: TriMesh) -> TriMesh:
     would cross the surface an even number of times.
     """
     v = np.asarray(mesh.vertices, dtype=np.float64)
+    first, inverse = weld(v)
+    f = inverse[np.asarray(mesh.faces, dtype=np.int64)]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    _, keep, _, _ = unique_rows(np.sort(f, axis=1))
+    return TriMesh(v[first], f[np.sort(keep)])
+
+
+def weld(vertices: Points) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Coincident vertices (to 1e-9 of the mesh's size) as one: each distinct one's first index, and each vertex's distinct one.
+
+    ``vertices[first][inverse]`` is every vertex again, its coincident copies made one.
+    """
+    v = np.asarray(vertices, dtype=np.float64)
     size = float(np.max(v.max(axis=0) - v.min(axis=0))) if len(v) else 1.0
     _, first, inverse = np.unique(
         np.round(v / (1e-9 * max(size, 1e-300))), axis=0, return_index=True, return_inverse=True
     )
-    f = inverse.reshape(-1)[np.asarray(mesh.faces, dtype=np.int64)]
-    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
-    _, keep, _, _ = unique_rows(np.sort(f, axis=1))
-    return TriMesh(v[first], f[np.sort(keep)])
+    return first, inverse.reshape(-1)
 
 
 def _interior_point(cell: Points) -> Points:

@@ -29,8 +29,47 @@ from sim.spec import BoxShape, SceneSpec
 
 #: How far [scene units] `signed_distance` looks by default before it caps the answer.
 DEFAULT_QUERY_DISTANCE = 4.0
+#: `signed_distance` asks PyBullet out to these fractions of its cap in turn, and stops at the first
+#: that finds a point. PyBullet returns every pair of a part piece and an obstacle triangle within
+#: the cap: on escape (256 pieces, a wall of 15,744 triangles) a 4.0 cap meant tens of thousands
+#: of points and 89 ms a query, and past some ten thousand PyBullet answers wrong (a box 2.3 above
+#: a face of 3,200 triangles read 0.0 among 95,322 points) or crashes.
+CAP_LADDER = (0.0, 1.0 / 64.0, 1.0 / 16.0, 1.0 / 4.0, 1.0)
+#: A query that returns more points than this is asked again nearer (by halving the gap to the
+#: last reach that found none), at most `NARROWINGS` times.
+MAX_POINTS = 4000
+NARROWINGS = 16
 #: How many answered poses `World` remembers (about 25 MB at most); the memory is emptied when full.
 MEMO_SIZE = 1 << 16
+
+
+def nearest(client: int, part: int, body: int, cap: float) -> float:
+    """The smallest signed distance between two bodies, capped at ``cap``, asking PyBullet for few points.
+
+    The nearest pair lies within the first reach of `CAP_LADDER` that finds
+    any pair, since PyBullet returns every pair within a reach; a reach that
+    finds too many (`MAX_POINTS`) is narrowed towards the last that found
+    none, and the nearest pair is still among those it returns.
+    """
+    empty = 0.0
+    for step in CAP_LADDER:
+        reach = cap * step
+        found = p.getClosestPoints(part, body, reach, physicsClientId=client)
+        for _ in range(NARROWINGS):
+            if len(found) <= MAX_POINTS or reach <= empty:
+                break
+            mid = 0.5 * (empty + reach)
+            nearer = p.getClosestPoints(part, body, mid, physicsClientId=client)
+            if nearer:
+                found, reach = nearer, mid
+            else:
+                empty = mid
+        if found:
+            return float(min(cap, min(pt[8] for pt in found)))
+        empty = reach
+        if reach >= cap:
+            break
+    return cap
 
 
 @dataclass(frozen=True)
@@ -259,10 +298,7 @@ class World:
         solids = self._solids
         tol = self.scene.tolerance
         for body in self._obstacles:
-            near = cap
-            for pt in p.getClosestPoints(part, body, cap, physicsClientId=cid):
-                if pt[8] < near:
-                    near = pt[8]
+            near = nearest(cid, part, body, cap)
             if near < best:
                 best = near
             # a part touching the mesh within tolerance may still lie inside it: ask whenever it reads valid

@@ -634,3 +634,61 @@ def test_a_planar_part_whose_piece_sits_high_above_its_origin_is_found_inside_a_
 def test_normalize_gives_the_worlds_own_configuration_form(lhole3d: World) -> None:
     q = lhole3d.normalize([1.0, 2.0, 3.0, 0.0, 0.0, 2.0, 0.0])  # a quaternion of length 2
     assert np.allclose(q, [1.0, 2.0, 3.0, 0.0, 0.0, 1.0, 0.0])
+
+
+def _grid_cube(lo: np.ndarray, size: float, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """A closed cube of edge ``size`` at corner ``lo``, each face a k x k grid (2 k^2 triangles), outward."""
+    verts: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    t = np.linspace(0.0, 1.0, k + 1)
+    uu, vv = np.meshgrid(t, t, indexing="ij")
+    ij = np.arange((k + 1) ** 2).reshape(k + 1, k + 1)
+    quad = np.stack([ij[:-1, :-1], ij[1:, :-1], ij[1:, 1:], ij[:-1, 1:]], axis=-1).reshape(-1, 4)
+    tri = np.concatenate([quad[:, [0, 1, 2]], quad[:, [0, 2, 3]]])
+    for axis in range(3):
+        for side in (0.0, 1.0):
+            pts = np.zeros(((k + 1) ** 2, 3))
+            a, b = (axis + 1) % 3, (axis + 2) % 3
+            pts[:, axis], pts[:, a], pts[:, b] = side, uu.ravel(), vv.ravel()
+            f = tri if side == 1.0 else tri[:, ::-1]  # (a, b, axis) is right-handed: +axis outward at side 1
+            faces.append(f + sum(len(x) for x in verts))
+            verts.append(lo + size * pts)
+    return np.vstack(verts), np.vstack(faces)
+
+
+#: Run in a child process: a PyBullet segmentation fault then fails the test instead of ending the suite.
+_MANY_POINTS = """
+import sys
+import numpy as np
+from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World
+from tests.test_world import _grid_cube
+va, fa = _grid_cube(np.array([0.0, 0.0, -4.0]), 4.0, 40)  # top face at z = 0
+vb, fb = _grid_cube(np.array([10.0, 0.0, -4.0]), 4.0, 40)  # a second cube: one concave (two-part) mesh
+mesh = MeshShape.from_arrays("cubes.obj", np.vstack([va, vb]), np.vstack([fa, fb + len(va)]))
+boxes = tuple(BoxShape((0.2, 0.2, 0.2), position=(0.5 + i, 0.5 + j, 0.2)) for i in range(4) for j in range(4))
+scene = SceneSpec(
+    name="many-points", params={}, space="se3", bounds_low=(-20.0,) * 3, bounds_high=(20.0,) * 3,
+    start=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 1.0), goal=(0.0, 0.0, 6.0, 0.0, 0.0, 0.0, 1.0),
+    part=PartSpec("boxes", boxes), obstacles=(ObstacleSpec("cubes", (mesh,)),),
+)
+with World(scene) as w:
+    print(w.signed_distance([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0]), w.signed_distance([0.0, 0.0, 2.3, 0.0, 0.0, 0.0, 1.0]))
+"""
+
+
+def test_a_long_look_over_a_finely_cut_mesh_reads_the_gap_without_asking_for_every_triangle() -> None:
+    # 16 boxes over a top face of 3,200 triangles: a 4.0 look asked PyBullet for ~50,000 points,
+    # and PyBullet crashed past ~14,000 (escape's ring over its wall did so)
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    run = subprocess.run(
+        [sys.executable, "-c", _MANY_POINTS], capture_output=True, text=True, cwd=root, timeout=300,
+        env={**__import__("os").environ, "PYTHONPATH": str(root)},
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    near, far = (float(v) for v in run.stdout.split()[-2:])
+    # the boxes' bottoms at z = 0.3 and 2.3 over the top face at z = 0: gaps 0.3 and 2.3 (analytic)
+    assert near == pytest.approx(0.3, abs=2e-3)
+    assert far == pytest.approx(2.3, abs=2e-3)

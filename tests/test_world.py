@@ -636,34 +636,14 @@ def test_normalize_gives_the_worlds_own_configuration_form(lhole3d: World) -> No
     assert np.allclose(q, [1.0, 2.0, 3.0, 0.0, 0.0, 1.0, 0.0])
 
 
-def _grid_cube(lo: np.ndarray, size: float, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """A closed cube of edge ``size`` at corner ``lo``, each face a k x k grid (2 k^2 triangles), outward."""
-    verts: list[np.ndarray] = []
-    faces: list[np.ndarray] = []
-    t = np.linspace(0.0, 1.0, k + 1)
-    uu, vv = np.meshgrid(t, t, indexing="ij")
-    ij = np.arange((k + 1) ** 2).reshape(k + 1, k + 1)
-    quad = np.stack([ij[:-1, :-1], ij[1:, :-1], ij[1:, 1:], ij[:-1, 1:]], axis=-1).reshape(-1, 4)
-    tri = np.concatenate([quad[:, [0, 1, 2]], quad[:, [0, 2, 3]]])
-    for axis in range(3):
-        for side in (0.0, 1.0):
-            pts = np.zeros(((k + 1) ** 2, 3))
-            a, b = (axis + 1) % 3, (axis + 2) % 3
-            pts[:, axis], pts[:, a], pts[:, b] = side, uu.ravel(), vv.ravel()
-            f = tri if side == 1.0 else tri[:, ::-1]  # (a, b, axis) is right-handed: +axis outward at side 1
-            faces.append(f + sum(len(x) for x in verts))
-            verts.append(lo + size * pts)
-    return np.vstack(verts), np.vstack(faces)
-
-
 #: Run in a child process: a PyBullet segmentation fault then fails the test instead of ending the suite.
 _MANY_POINTS = """
 import sys
 import numpy as np
 from sim import BoxShape, MeshShape, ObstacleSpec, PartSpec, SceneSpec, World
-from tests.test_world import _grid_cube
-va, fa = _grid_cube(np.array([0.0, 0.0, -4.0]), 4.0, 40)  # top face at z = 0
-vb, fb = _grid_cube(np.array([10.0, 0.0, -4.0]), 4.0, 40)  # a second cube: one concave (two-part) mesh
+from tests.grid_meshes import grid_box
+va, fa = grid_box((0.0, 0.0, -4.0), (4.0, 4.0, 0.0), 40)  # top face at z = 0
+vb, fb = grid_box((10.0, 0.0, -4.0), (14.0, 4.0, 0.0), 40)  # a second cube: one concave (two-part) mesh
 mesh = MeshShape.from_arrays("cubes.obj", np.vstack([va, vb]), np.vstack([fa, fb + len(va)]))
 boxes = tuple(BoxShape((0.2, 0.2, 0.2), position=(0.5 + i, 0.5 + j, 0.2)) for i in range(4) for j in range(4))
 scene = SceneSpec(

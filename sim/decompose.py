@@ -209,7 +209,7 @@ def _key(mesh: TriMesh, settings: DecompositionSettings, static: bool = False) -
     h.update(f"passage-convex-v{CACHE_VERSION}:{settings.method}:{settings.threshold!r}:{settings.depth!r}:".encode())
     if static and settings.static != "pieces":  # the pieces a static mesh may take differ
         h.update(f"static:{settings.static}:".encode())
-    if not static and settings.exact and settings.moving != "surface":  # as may a moving one's
+    if not static and settings.exact and settings.moving == "surface":  # as may a moving one's
         h.update(f"moving:{settings.moving}:".encode())
     h.update(f"{settings.resolution}:{settings.max_pieces}:{settings.exact}:{settings.exact_cells}:".encode())
     h.update(np.ascontiguousarray(np.round(mesh.vertices, 9)).tobytes())

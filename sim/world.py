@@ -34,7 +34,9 @@ DEFAULT_QUERY_DISTANCE = 4.0
 #: the cap: on escape (256 pieces, a wall of 15,744 triangles) a 4.0 cap meant tens of thousands
 #: of points and 89 ms a query, and past some ten thousand PyBullet answers wrong (a box 2.3 above
 #: a face of 3,200 triangles read 0.0 among 95,322 points) or crashes.
-CAP_LADDER = (0.0, 1.0 / 64.0, 1.0 / 16.0, 1.0 / 4.0, 1.0)
+#: No reach is 0 for a cap above it: asked with a reach of 0, PyBullet reads a touching pair -0.0 where
+#: any reach above reads it -1.1e-15, and a seed on the wall counted as free.
+CAP_LADDER = (1.0 / 256.0, 1.0 / 64.0, 1.0 / 16.0, 1.0 / 4.0, 1.0)
 #: A query that returns more points than this is asked again nearer (by halving the gap to the
 #: last reach that found none), at most `NARROWINGS` times.
 MAX_POINTS = 4000

@@ -371,7 +371,7 @@ def analyze_failure(
     reach = max(INTERFERENCE_MARGIN, min(gap_ws, 4.0 * INTERFERENCE_MARGIN * 5))
     for side, q in (("a", q_a), ("b", q_b)):
         seen: set[str] = set()
-        for c in world.contacts(q, max_distance=reach):  # deepest (closest) first
+        for c in world.contacts(q, max_distance=reach, nearest_only=True):  # deepest (closest) first
             if c.obstacle in seen and c.depth < 0:
                 continue
             seen.add(c.obstacle)

@@ -308,12 +308,20 @@ class World:
         return displacement_bound(self.space, q_a, q_b, self.part_radius)
 
     # -- queries ------------------------------------------------------------------
-    def _closest(self, max_distance: float) -> list[tuple[int, tuple]]:
+    def _closest(self, max_distance: float, nearest_only: bool = False) -> list[tuple[int, tuple]]:
         out: list[tuple[int, tuple]] = []
         cid = self._client
         for body in self._obstacles:
-            for pt in p.getClosestPoints(self.part, body, max_distance, physicsClientId=cid):
-                out.append((body, pt))
+            if not nearest_only or max_distance <= 0.0:
+                out += [(body, pt) for pt in p.getClosestPoints(self.part, body, max_distance, physicsClientId=cid)]
+                continue
+            found = p.getClosestPoints(self.part, body, 0.0, physicsClientId=cid)  # every pair in collision
+            if not found:  # else the nearest pair, found by the ladder without asking for every pair in reach
+                d = nearest(cid, self.part, body, max_distance)
+                if d < max_distance:
+                    near = p.getClosestPoints(self.part, body, d + 1e-9 * max(1.0, abs(d)), physicsClientId=cid)
+                    found = [min(near, key=lambda pt: pt[8])] if near else []
+            out += [(body, pt) for pt in found]
         return out
 
     def signed_distance(self, q: ConfigLike, max_distance: float | None = None) -> float:
@@ -382,12 +390,18 @@ class World:
             return False
         return self.signed_distance(q, 0.0) >= -self.scene.tolerance
 
-    def contacts(self, q: ConfigLike, max_distance: float = 0.0) -> list[Contact]:
-        """Every closest-point pair within ``max_distance`` at ``q``, deepest first."""
+    def contacts(self, q: ConfigLike, max_distance: float = 0.0, *, nearest_only: bool = False) -> list[Contact]:
+        """Every closest-point pair within ``max_distance`` at ``q``, deepest first.
+
+        With ``nearest_only``, per obstacle only the pairs in collision, or if
+        none its nearest pair within ``max_distance``: a long reach over a
+        finely cut mesh holds tens of thousands of pairs (see `CAP_LADDER`;
+        a failure report asked for them on escape and grew past 11 GB).
+        """
         self.collision_checks += 1
         self.set_config(q)
         found: list[Contact] = []
-        for body, pt in self._closest(max_distance):
+        for body, pt in self._closest(max_distance, nearest_only):
             n = pt[7]  # contactNormalOnB: from the obstacle (B) towards the part (A)
             found.append(
                 Contact(

@@ -652,6 +652,8 @@ scene = SceneSpec(
     part=PartSpec("boxes", boxes), obstacles=(ObstacleSpec("cubes", (mesh,)),),
 )
 with World(scene) as w:
+    far = w.contacts([0.0, 0.0, 2.3, 0.0, 0.0, 0.0, 1.0], 4.0, nearest_only=True)
+    print(len(far), far[0].depth)
     print(w.signed_distance([0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 1.0]), w.signed_distance([0.0, 0.0, 2.3, 0.0, 0.0, 0.0, 1.0]))
 """
 
@@ -668,7 +670,8 @@ def test_a_long_look_over_a_finely_cut_mesh_reads_the_gap_without_asking_for_eve
         env={**__import__("os").environ, "PYTHONPATH": str(root)},
     )  # fmt: skip
     assert run.returncode == 0, run.stderr[-2000:]
-    near, far = (float(v) for v in run.stdout.split()[-2:])
+    count, depth, near, far = (float(v) for v in run.stdout.split()[-4:])
+    assert count == 1 and depth == pytest.approx(-2.3, abs=2e-3)  # the nearest pair, not the ~50,000 in reach
     # the boxes' bottoms at z = 0.3 and 2.3 over the top face at z = 0: gaps 0.3 and 2.3 (analytic)
     assert near == pytest.approx(0.3, abs=2e-3)
     assert far == pytest.approx(2.3, abs=2e-3)

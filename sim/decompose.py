@@ -461,7 +461,8 @@ def _exact(mesh: TriMesh, max_cells: int) -> _Entry | None:
 
 
 def _decomposition(entry: _Entry, *, cached: bool, key: str) -> Decomposition:
-    hull_vol = float(sum(piece.volume for piece in entry.pieces))
+    # a mesh kept as its triangles is the solid itself (an open one's signed volume means nothing)
+    hull_vol = entry.mesh_volume if entry.method == "surface" else float(sum(piece.volume for piece in entry.pieces))
     return Decomposition(
         tuple(entry.pieces), entry.method, entry.mesh_volume, hull_vol, cached, key, entry.excess, entry.missed
     )

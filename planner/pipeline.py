@@ -55,7 +55,10 @@ class PipelineParams:
             it replaces a shortcut may go [scene units], by the corner and
             the origin measure (None: only the limit), so that a take pushed
             deep into one wall does not let shortcuts stray that far where
-            the user moved freely.
+            the user moved freely. 0.1: with 0.5 the chords of a user's
+            curve in free space stayed up to 0.5 off it, the larger part of
+            a wrong side's excess over what the walls allow
+            (docs/benchmarks.md, "Faithfulness to the user").
         draw_checks: Budget [collision checks] of drawing the connected
             path's vertices back towards the user's path before the
             shortcuts (`planner.smoothing.towards_user`; 0: not drawn).
@@ -110,7 +113,7 @@ class PipelineParams:
     connect: ConnectParams = field(default_factory=ConnectParams)
     smoothing_window: int = 20
     deviation_limit: float | None = None
-    smoothing_slack: float | None = 0.5
+    smoothing_slack: float | None = 0.1
     draw_checks: int = 3000
     segment_checks: int | None = 40_000
     seed_checks: int | None = 40_000

@@ -604,9 +604,9 @@ def _spy_smoothing(monkeypatch: pytest.MonkeyPatch, replace_with: Any = None) ->
 @pytest.mark.parametrize(
     ("params", "max_penetration", "limit", "slack"),
     [
-        (PipelineParams(), None, 0.5, 0.5),  # none given: 0.5
-        (PipelineParams(), 0.2, 0.5, 0.5),  # the recording's max penetration, at least 0.5
-        (PipelineParams(), 1.3, 1.3, 0.5),
+        (PipelineParams(), None, 0.5, 0.1),  # none given: 0.5
+        (PipelineParams(), 0.2, 0.5, 0.1),  # the recording's max penetration, at least 0.5
+        (PipelineParams(), 1.3, 1.3, 0.1),
         (PipelineParams(deviation_limit=0.7, smoothing_slack=None, smoothing_window=5), 1.3, 0.7, math.inf),
     ],
 )

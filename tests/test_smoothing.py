@@ -306,6 +306,32 @@ def test_a_detour_beyond_the_limit_is_cut_wherever_it_lies(lhole8_m: World, at: 
         assert min(_corner_gap(c, d) for d in dense) <= 1.0 + 1e-6
 
 
+def test_the_pipelines_shortcuts_follow_a_users_curve(lhole8_m: World) -> None:
+    """A user's arc in free space, the path along it: the pipeline's slack keeps every chord close to the arc.
+
+    The shortcuts straighten the path; the slack is how much farther from the user a jump may go than the
+    piece it replaces. Measured against the true arc (not the rough path the smoothing measures), every
+    point of the smoothed path lies within 0.15 of it, while the path keeps a third of its vertices at most.
+    With the old slack of 0.5 the chords of this arc strayed 0.38 from it (4 vertices kept; 0.1 keeps 11).
+    """
+    from planner.pipeline import PipelineParams
+
+    slack = PipelineParams().smoothing_slack
+    assert slack is not None
+    centre, radius = np.array([-30.0, -20.0]), 20.0
+    # vertices 0.26 apart, one window (the measure is to the rough path's points: far sparser ones cannot be
+    # cut within a small slack, and a window of 20 such would cut no chord the slack matters for)
+    angles = np.linspace(math.radians(60.0), math.radians(120.0), 81)
+    path = [(float(centre[0] + radius * math.cos(a)), float(centre[1] + radius * math.sin(a)), 0.0) for a in angles]
+    assert path_penetration([list(q) for q in path], 8.0) < -1.0  # free by the model, all along
+    out = np.asarray(smooth_within(lhole8_m, path, RoughPath(lhole8_m, path), limit=3.0, window=100, slack=slack))
+    assert len(out) <= len(path) // 3
+    assert path_penetration([list(q) for q in out], 8.0) < -1.0
+    dense = _along(out, 0.05)
+    off = np.abs(np.linalg.norm(dense[:, :2] - centre, axis=1) - radius)
+    assert off.max() <= 0.15, off.max()
+
+
 def rp_dense(rough: Sequence[Sequence[float]], step: float = 0.05) -> list[tuple[float, float, float]]:
     """The rough polyline every ``step``, for the independent corner check."""
     out = [tuple(rough[0])]

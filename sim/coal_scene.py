@@ -229,13 +229,17 @@ class CoalScene:
                         fn = self._functors[j, int(k)] = coal.ComputeDistance(pc.geom, ob.geom)
                     res.clear()
                     d = float(fn(pc.tf, ob.tf, self._dreq, res))
-                    if travel is not None and d > CAP:
-                        skip[j, int(k)] = travel + (d - CAP)
-                    if d < -tolerance:
-                        point = 0.5 * (np.asarray(res.getNearestPoint1()) + np.asarray(res.getNearestPoint2()))
-                        return d, _where(q, name, -d, point, np.asarray(res.normal, dtype=np.float64))
-                    best = min(best, d)
-                    continue
+                    # no two shapes of the part's size lie deeper than its diameter: coal's box pair
+                    # answers -DBL_MAX where the boxes touch within 1e-7 (lhole r5, a smoothed path's
+                    # sample 5.6e-7 from wall_bottom by the analytic model), so ask such a pair as any other
+                    if -2.0 * self.radius <= d < math.inf:
+                        if travel is not None and d > CAP:
+                            skip[j, int(k)] = travel + (d - CAP)
+                        if d < -tolerance:
+                            point = 0.5 * (np.asarray(res.getNearestPoint1()) + np.asarray(res.getNearestPoint2()))
+                            return d, _where(q, name, -d, point, np.asarray(res.normal, dtype=np.float64))
+                        best = min(best, d)
+                        continue
                 hit = self._collide(pc.geom, pc.tf, ob)
                 if hit is None:
                     res.clear()

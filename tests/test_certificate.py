@@ -262,6 +262,21 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
     assert certify(scene, [at(touch + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
 
 
+def test_a_box_pair_touching_within_a_hair_is_valid_and_its_distance_finite() -> None:
+    # lhole r5, the L's long arm on wall_bottom's corner (a smoothed path's sample): by the analytic model
+    # 5.6e-7 apart, and within 1e-7 of it coal's box pair answers -DBL_MAX; the certificate must read a
+    # touch within the tolerance, not the part inside the wall
+    scene = load_scene("lhole", {"radius": 5.0})
+    q = (-8.140302735669977, 6.394945038905277, -0.8186105670118802)
+    for dy in (0.0, 1e-9, 1e-7):
+        at_q = (q[0], q[1] + dy, q[2])
+        gap = gm.signed_distance_2d(at_q, 5.0)
+        assert 0.0 <= gap < 1e-6
+        cert = certify(scene, [at_q])
+        assert cert.valid and cert.where is None, (dy, cert)
+        assert -scene.verified_depth <= cert.min_distance <= gap + 1e-6  # a freeing shift bounds it from below
+
+
 BIG_MESH = PartSpec("block", (BoxShape((HALF, HALF, HALF)),), original=(cubes_mesh([(0.0, 0.0, 0.0)], HALF),))
 
 

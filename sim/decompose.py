@@ -18,16 +18,6 @@ else ``~/.cache/passage/convex``; a scene file may name its own folder
 (``[decomposition] cache = "..."``, relative to the scene file). One ``.npz``
 per mesh; deleting the folder only costs the decomposition time again.
 
-A moving part that no exact cut splits is kept as its own triangles too
-(method ``"surface"``, unless ``DecompositionSettings.moving`` asks for
-pieces): sliced pieces bulge past a finely curved part (escape's twisted
-ring, 29,931 face planes, by up to 0.67 with 256 pieces, where OMPL.app's
-solution passes 0.006 from the wall), so the planner checks its triangles,
-as coal and OMPL.app's FCL do (`sim.world.World` measures them against
-thin convex wedges of the obstacles' triangles). The teleop proxy, whose
-physics needs convex pieces, moves the approximate decomposer's pieces
-(`feel_cut`).
-
 A static obstacle need not be convex pieces: it never moves and is never
 measured from inside by PyBullet alone (`sim.world.World` asks an inside
 grid where no triangle is crossed). So with ``static=True`` a component that
@@ -73,14 +63,12 @@ METHODS: dict[str, str] = {
 }
 #: How static obstacle meshes the exact cut gives up on are kept (`DecompositionSettings.static`).
 STATIC_KINDS = ("surface", "pieces")
-#: How a moving part's meshes the exact cut gives up on are kept (`DecompositionSettings.moving`).
-MOVING_KINDS = ("surface", "pieces")
 #: A static obstacle kept as its own triangles is cut exactly only within this many cells, whatever
 #: `DecompositionSettings.exact_cells` asks for the part: its triangles are exact too, and a finely
 #: curved world cut into a thousand pieces is slower to query.
 STATIC_EXACT_CELLS = 1500
 #: Bumped when the cache's contents change meaning.
-CACHE_VERSION = 10
+CACHE_VERSION = 11  # 10: a part kept as its own triangles, tried and taken out again
 
 
 @dataclass(frozen=True)
@@ -105,11 +93,7 @@ class DecompositionSettings:
             coarse cut by the approximate decomposer (`feel_cut`) for the teleop proxy, whose
             physics slows with every piece and whose penetration limit is half the thinnest.
         static: How a static obstacle's mesh that the exact cut gives up on is kept: "surface"
-            (its own triangles, exact) or "pieces" (the approximate decomposer).
-        moving: How a moving part's mesh that the exact cut gives up on is kept: "surface"
-            (its own triangles for the planner, the approximate decomposer's pieces for the
-            teleop proxy) or "pieces" (the approximate decomposer's pieces for both). With
-            ``exact`` false the approximate decomposer cuts it.
+            (its own triangles, exact) or "pieces" (the approximate decomposer, as for the part).
     """
 
     method: str = "slice"
@@ -122,15 +106,12 @@ class DecompositionSettings:
     exact_cells: int = 4000
     feel_pieces: int = 256
     static: str = "surface"
-    moving: str = "surface"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise SceneError(f"unknown decomposition method {self.method!r}; valid: {', '.join(METHODS)}")
         if self.static not in STATIC_KINDS:
             raise SceneError(f"unknown static obstacle kind {self.static!r}; valid: {', '.join(STATIC_KINDS)}")
-        if self.moving not in MOVING_KINDS:
-            raise SceneError(f"unknown moving part kind {self.moving!r}; valid: {', '.join(MOVING_KINDS)}")
         if not (0.0 < self.threshold <= 1.0):
             raise SceneError(f"decomposition threshold must be in (0, 1], got {self.threshold}")
         if not (0.0 < self.depth <= 1.0):
@@ -153,8 +134,7 @@ class Decomposition:
         method: "convex" (the mesh is its own hull, kept exactly), "prism" (a
             planar footprint cut into convex prisms exactly, `footprint_prisms`),
             "bsp" (cut exactly along its own face planes, `sim.bsp`), "surface"
-            (kept as its own triangles: a static obstacle, or a part no exact cut
-            splits), "slice", "coacd" or "vhacd".
+            (a static obstacle kept as its own triangles), "slice", "coacd" or "vhacd".
         mesh_volume: Volume of the original mesh [scene units^3] (for "bsp", of the
             solid its faces bound, which a messy export's signed volume misses).
         hull_volume: Sum of the pieces' volumes [scene units^3] (overlaps count twice).
@@ -209,8 +189,6 @@ def _key(mesh: TriMesh, settings: DecompositionSettings, static: bool = False) -
     h.update(f"passage-convex-v{CACHE_VERSION}:{settings.method}:{settings.threshold!r}:{settings.depth!r}:".encode())
     if static and settings.static != "pieces":  # the pieces a static mesh may take differ
         h.update(f"static:{settings.static}:".encode())
-    if not static and settings.exact and settings.moving == "surface":  # as may a moving one's
-        h.update(f"moving:{settings.moving}:".encode())
     h.update(f"{settings.resolution}:{settings.max_pieces}:{settings.exact}:{settings.exact_cells}:".encode())
     h.update(np.ascontiguousarray(np.round(mesh.vertices, 9)).tobytes())
     h.update(np.ascontiguousarray(mesh.faces).tobytes())
@@ -328,11 +306,11 @@ def decompose(
 
     A convex mesh is kept as its hull (the same solid). Any other mesh is cut
     exactly along its face planes (`sim.bsp`) when that takes at most
-    ``settings.exact_cells`` cells, else it is kept as its own triangles
-    (``"surface"``: a static one unless ``settings.static`` is "pieces", an
-    open static one at once, since its inside is not defined; a moving one
-    unless ``settings.moving`` is "pieces") or goes to the approximate
-    decomposer, with every piece replaced by its convex hull. The result's excess and missed volume are measured (Monte
+    ``settings.exact_cells`` cells, else a static one is kept as its own
+    triangles (``"surface"``, unless ``settings.static`` is "pieces"; an open
+    static one at once: its inside is not defined) and any other goes to the
+    approximate decomposer with every piece replaced by its
+    convex hull. The result's excess and missed volume are measured (Monte
     Carlo) and cached with it.
 
     Args:
@@ -351,7 +329,6 @@ def decompose(
         hull = convex_hull(mesh)
         return Decomposition((hull,), "convex", vol, hull.volume, False, key)
     surface = static and settings.static == "surface"
-    moving_surface = not static and settings.moving == "surface" and settings.exact
     if surface and open_edges(mesh.faces):  # an open mesh has no inside to cut: its faces are all there is
         return Decomposition((mesh,), "surface", vol, vol, False, key)
     file = (settings.cache_dir or default_cache_dir()) / f"{key}.npz"
@@ -362,8 +339,6 @@ def decompose(
     entry = _exact(mesh, cells) if settings.exact else None
     if entry is None and surface:
         return Decomposition((mesh,), "surface", vol, vol, False, key)
-    if entry is None and moving_surface:  # stored, so that the exact cut is not tried again
-        entry = _Entry([mesh], "surface", vol if vol > 0 else coverage_error(mesh, [])["volume"], 0.0, 0.0)
     if entry is None:
         if vol <= 0 and settings.method != "slice":  # the slicer reads a soup, not windings
             raise SceneError(f"{label} encloses no volume (open, flat, or inside out); a closed surface is needed")
@@ -383,17 +358,14 @@ def feel_cut(
     """Coarse pieces of a moving part's ``mesh`` for the teleop proxy, when its cut ``dec`` has too many.
 
     A part cut exactly (``dec.method == "bsp"``) into more than
-    ``settings.feel_pieces`` pieces, or kept as its own triangles
-    (``"surface"``), is also decomposed by the approximate decomposer: those
-    pieces cover the solid, bulging a little past it, and are few. Those of
-    an exact cut are grown to hold the exact ones (`covering`) and their
+    ``settings.feel_pieces`` pieces is also decomposed by the approximate
+    decomposer: those pieces cover the solid, bulging a little past it, and
+    are few. They are grown to hold the exact ones (`covering`) and their
     error measured again; the grown pieces are cached like any cut, beside
     both cuts'. None when ``dec`` serves the proxy as well (an approximate cut
     is already coarse; see `sim.spec.PartSpec.feel`).
     """
     settings = settings or DecompositionSettings()
-    if dec.method == "surface":
-        return decompose(mesh, replace(settings, exact=False), label=label)
     if dec.method != "bsp" or len(dec.pieces) <= settings.feel_pieces:
         return None
     coarse = decompose(mesh, replace(settings, exact=False), label=label)
@@ -461,8 +433,7 @@ def _exact(mesh: TriMesh, max_cells: int) -> _Entry | None:
 
 
 def _decomposition(entry: _Entry, *, cached: bool, key: str) -> Decomposition:
-    # a mesh kept as its triangles is the solid itself (an open one's signed volume means nothing)
-    hull_vol = entry.mesh_volume if entry.method == "surface" else float(sum(piece.volume for piece in entry.pieces))
+    hull_vol = float(sum(piece.volume for piece in entry.pieces))
     return Decomposition(
         tuple(entry.pieces), entry.method, entry.mesh_volume, hull_vol, cached, key, entry.excess, entry.missed
     )

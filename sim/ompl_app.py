@@ -270,9 +270,8 @@ def mesh_pieces(
                 f"{len(dec.pieces)} pieces, excess {dec.excess:.1%}, missed {dec.missed:.1%}"
             )
         if coarse is not None:
-            exact = "its own triangles" if dec.method == "surface" else f"{len(dec.pieces)} exact pieces"
             progress(
-                f"{label}: component {i + 1}/{n}: {exact} for the planner, "
+                f"{label}: component {i + 1}/{n}: {len(dec.pieces)} exact pieces for the planner, "
                 f"{len(coarse.pieces)} {coarse.method} pieces for the teleop proxy "
                 f"({'cache hit' if coarse.cached else 'cache miss'}, excess {coarse.excess:.1%})"
             )
@@ -286,7 +285,7 @@ def mesh_pieces(
 
 
 #: Bumped when a whole mesh's cache entry changes meaning.
-MESH_CACHE_VERSION = 11
+MESH_CACHE_VERSION = 12  # 11: a part kept as its own triangles, tried and taken out again
 
 
 def _mesh_key(
@@ -295,7 +294,7 @@ def _mesh_key(
     """A content hash of a mesh file's bytes and of everything that turns them into pieces."""
     h = hashlib.sha256()
     h.update(f"passage-mesh-v{MESH_CACHE_VERSION}-{CACHE_VERSION}:{planar_half_height!r}:{centred}:".encode())
-    h.update(f"{settings.static if static else 'moving:' + settings.moving}:".encode())
+    h.update(f"{settings.static if static else 'moving'}:".encode())
     h.update(f"{settings.method}:{settings.threshold!r}:{settings.depth!r}:{settings.resolution}:".encode())
     h.update(f"{settings.max_pieces}:".encode())
     h.update(f"{settings.exact}:{settings.exact_cells}:{settings.feel_pieces}:".encode())
@@ -438,14 +437,12 @@ def _pose(problem: Mapping[str, str], which: str, planar: bool) -> tuple[float, 
     return (x, y, z, float(q[0]), float(q[1]), float(q[2]), float(q[3]))
 
 
-def _shapes(decs: tuple[Decomposition, ...], path: Path, *, moving: bool = False) -> tuple[Shape, ...]:
-    """Every piece as a mesh shape; a moving part's component kept as its own triangles says so."""
+def _shapes(decs: tuple[Decomposition, ...], path: Path) -> tuple[Shape, ...]:
     return tuple(
         MeshShape(
             path=str(path),
             vertices=tuple((float(a), float(b), float(c)) for a, b, c in pc.vertices),
             faces=tuple((int(a), int(b), int(c)) for a, b, c in pc.faces),
-            triangles=moving and dec.method == "surface",
         )
         for dec in decs
         for pc in dec.pieces
@@ -556,7 +553,7 @@ def load_ompl_app(
         goal=goal,
         part=PartSpec(
             Path(robot_path).stem,
-            _shapes(robot_pieces.decompositions, robot_path, moving=True),
+            _shapes(robot_pieces.decompositions, robot_path),
             original=_originals(robot_pieces, range(len(robot_pieces.decompositions)), robot_path, robot_h),
             feel=() if (coarse := robot_pieces.feel_decompositions()) is None else _shapes(coarse, robot_path),
         ),

@@ -20,7 +20,6 @@ The schema (docs/scenes.md has a full example)::
     depth = 0.002                  # slicing: how far a piece may bulge (x the mesh's diagonal)
     threshold = 0.05               # CoACD's concavity threshold
     feel_pieces = 256              # a part cut exactly into more also gets a coarse cut for the proxy
-    moving = "surface"             # a part no exact cut splits: its own triangles, or "pieces"
     cache = "cache"                # optional folder, relative to this file
 
     [part]
@@ -55,7 +54,7 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -79,7 +78,6 @@ DECOMPOSITION_KEYS = (
     "exact",
     "exact_cells",
     "feel_pieces",
-    "moving",
 )
 BODY_KEYS = ("name", "color", "shapes")
 OBSTACLE_KEYS = (*BODY_KEYS, "group")
@@ -165,8 +163,7 @@ def _mesh_shapes(
     whole = MeshShape.from_arrays(str(path), mesh.vertices, mesh.faces, position, orientation)
     if concave:
         return [whole], whole, [whole]
-    # an obstacle mesh is cut into pieces whatever the exact cut says (``concave = true`` keeps its triangles)
-    dec = decompose(mesh, replace(ctx.settings, moving="pieces") if allow_concave else ctx.settings)
+    dec = decompose(mesh, ctx.settings)
     out[where] = dec
     # only a part (never concave) gets coarse pieces for the proxy
     coarse = None if allow_concave else feel_cut(mesh, dec, ctx.settings, label=f"{where}.mesh")
@@ -174,11 +171,7 @@ def _mesh_shapes(
         out[f"{where} (feel)"] = coarse
 
     def shapes(d: Decomposition) -> list[Shape]:
-        kept = d.method == "surface"  # the part as its own triangles (`MeshShape.triangles`)
-        return [
-            MeshShape.from_arrays(str(path), pc.vertices, pc.faces, position, orientation, triangles=kept)
-            for pc in d.pieces
-        ]
+        return [MeshShape.from_arrays(str(path), pc.vertices, pc.faces, position, orientation) for pc in d.pieces]
 
     pieces = shapes(dec)
     return pieces, whole, pieces if coarse is None else shapes(coarse)
@@ -259,7 +252,6 @@ def _settings(value: object, folder: Path) -> DecompositionSettings:
         raise SceneError(f"decomposition.exact must be true or false, got {exact!r}")
     exact_cells = _number(table.get("exact_cells", DecompositionSettings.exact_cells), "decomposition.exact_cells")
     feel = _number(table.get("feel_pieces", DecompositionSettings.feel_pieces), "decomposition.feel_pieces")
-    moving = _string(table.get("moving", DecompositionSettings.moving), "decomposition.moving")
     cache = table.get("cache")
     cache_dir = None if cache is None else (folder / _string(cache, "decomposition.cache")).expanduser()
     return DecompositionSettings(
@@ -272,7 +264,6 @@ def _settings(value: object, folder: Path) -> DecompositionSettings:
         exact=exact,
         exact_cells=int(exact_cells),
         feel_pieces=int(feel),
-        moving=moving,
     )
 
 

@@ -8,11 +8,6 @@ and a body of more pieces as one multi-link body: the base holds the first 16,
 each further link (a fixed joint at the base's frame) the next 16. One body
 id per part or obstacle keeps every caller's view simple: ``getClosestPoints``
 on the body covers all its links, and the body's id names the obstacle.
-
-A part's mesh kept as its own triangles (`MeshShape.triangles`) is a concave
-triangle mesh of its own link, and its body static: PyBullet measures such a
-mesh only against convex shapes, so the world checks it against
-`triangle_wedges` of each obstacle kept as triangles.
 """
 
 from __future__ import annotations
@@ -47,6 +42,12 @@ def piece_folders() -> tuple[str, str]:
     return _piece_folders(str(default_cache_dir()))
 
 
+@functools.lru_cache(maxsize=8)
+def _piece_folders(cache: str) -> tuple[str, str]:
+    """`piece_folders` for the decomposition cache ``cache``."""
+    return str(Path(cache).parent / "pieces"), str(Path(tempfile.gettempdir()) / "passage-pieces")
+
+
 def piece_file(shape: MeshShape, folders: tuple[str, str] | None = None) -> str:
     """A `.obj` file holding the mesh's vertices (PyBullet takes its convex hull), named by content hash.
 
@@ -70,7 +71,7 @@ def piece_file(shape: MeshShape, folders: tuple[str, str] | None = None) -> str:
     text = ""  # written only when the file is not there yet (a cached load finds every one)
     for folder in folders or piece_folders():
         name = os.path.join(folder, f"{key}.obj")
-        if os.path.isfile(name):  # a plain stat: escape's wall asks for 15,744 wedges' files
+        if os.path.isfile(name):  # a plain stat: a cached load finds every piece's file
             return name
         path = Path(name)
         text = text or "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in verts.tolist()) + "".join(
@@ -85,12 +86,6 @@ def piece_file(shape: MeshShape, folders: tuple[str, str] | None = None) -> str:
         except OSError:
             continue
     raise SceneError(f"cannot write a convex piece of mesh {shape.path!r} to disk for PyBullet")
-
-
-@functools.lru_cache(maxsize=8)
-def _piece_folders(cache: str) -> tuple[str, str]:
-    """`piece_folders` for the decomposition cache ``cache``."""
-    return str(Path(cache).parent / "pieces"), str(Path(tempfile.gettempdir()) / "passage-pieces")
 
 
 def _is_convex(shape: MeshShape) -> bool:
@@ -124,61 +119,8 @@ MAX_COMPOUND_CHILDREN = 16
 
 
 def chunks(shapes: Sequence[Shape], size: int = MAX_COMPOUND_CHILDREN) -> list[tuple[Shape, ...]]:
-    """``shapes`` cut into consecutive groups of at most ``size`` (one compound each).
-
-    A mesh kept as its own triangles (`MeshShape.triangles`) is a group of its own.
-    """
-    alone = [(s,) for s in shapes if isinstance(s, MeshShape) and s.triangles]
-    rest = [s for s in shapes if not (isinstance(s, MeshShape) and s.triangles)]
-    return alone + [tuple(rest[i : i + size]) for i in range(0, len(rest), size)]
-
-
-def has_triangles(shapes: Sequence[Shape]) -> bool:
-    """Whether any of ``shapes`` is a mesh kept as its own triangles (`MeshShape.triangles`)."""
-    return any(isinstance(s, MeshShape) and s.triangles for s in shapes)
-
-
-#: A wedge's depth under its triangle, as a fraction of the obstacle's thinnest extent (`triangle_wedges`).
-WEDGE_DEPTH = 0.05
-
-
-def triangle_wedges(mesh: MeshShape) -> tuple[MeshShape, ...]:
-    """An outward-wound mesh as one thin convex wedge per triangle: the triangle and a copy sunk under it.
-
-    The wedges' union holds the mesh's surface and reaches no farther out,
-    so a triangle of the part that crosses the surface meets a wedge: the
-    check is the triangles' own, as coal's. A wedge sinks `WEDGE_DEPTH` of
-    the mesh's thinnest extent along its face's inward normal (a thin wall
-    is not pierced); the solid beyond the wedges is the inside test's
-    (`sim.inside.InsideGrid`).
-    """
-    import numpy as np
-
-    from sim.mesh import face_cross
-
-    v = np.asarray(mesh.vertices, dtype=np.float64).reshape(-1, 3)
-    f = np.asarray(mesh.faces, dtype=np.int64).reshape(-1, 3)
-    tri = v[f]
-    n = face_cross(tri)
-    length = np.linalg.norm(n, axis=1)
-    keep = length > 0
-    tri, n = tri[keep], n[keep] / length[keep, None]
-    depth = WEDGE_DEPTH * float(np.ptp(v, axis=0).min())
-    corners = np.concatenate([tri, tri - depth * n[:, None, :]], axis=1)  # (F, 6, 3)
-    return tuple(
-        MeshShape(
-            path=mesh.path,
-            position=mesh.position,
-            orientation=mesh.orientation,
-            vertices=tuple((float(a), float(b), float(c)) for a, b, c in w),
-            faces=_WEDGE_FACES,
-        )
-        for w in corners
-    )
-
-
-#: A wedge's faces, outward: its triangle (0, 1, 2), the sunk copy (3, 4, 5) and three sides.
-_WEDGE_FACES = ((0, 1, 2), (3, 5, 4), (0, 3, 4), (0, 4, 1), (1, 4, 5), (1, 5, 2), (2, 5, 3), (2, 3, 0))
+    """``shapes`` cut into consecutive groups of at most ``size`` (one compound each)."""
+    return [tuple(shapes[i : i + size]) for i in range(0, len(shapes), size)]
 
 
 def create_collision_shape(client: int, shapes: Sequence[Shape], *, concave_ok: bool) -> int:
@@ -204,7 +146,7 @@ def create_collision_shape(client: int, shapes: Sequence[Shape], *, concave_ok: 
         )
     first = shapes[0]
     if len(shapes) == 1 and isinstance(first, MeshShape):
-        concave = concave_ok and (first.triangles or concave_mesh(shapes) is not None)
+        concave = concave_ok and concave_mesh(shapes) is not None
         return int(
             p.createCollisionShape(
                 p.GEOM_MESH,

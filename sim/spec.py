@@ -53,11 +53,6 @@ class MeshShape:
         vertices: The mesh's vertices after scale, in the mesh frame (N x 3),
             filled by the loader so bounds and radii need no file access.
         faces: Triangle indices (M x 3).
-        triangles: A part's mesh that is checked as its own triangles, not as its convex
-            hull: a component no exact cut splits (`sim.decompose`, method "surface").
-            `sim.world.World` then checks it against thin convex wedges of the
-            obstacles' triangles (PyBullet measures no triangles against triangles).
-            Obstacles ignore it (`sim.shapes.concave_mesh` decides for them).
     """
 
     path: str
@@ -66,7 +61,6 @@ class MeshShape:
     orientation: Quat = (0.0, 0.0, 0.0, 1.0)
     vertices: tuple[Vec3, ...] = ()
     faces: tuple[tuple[int, int, int], ...] = ()
-    triangles: bool = False
 
     @classmethod
     def from_arrays(
@@ -76,15 +70,11 @@ class MeshShape:
         faces: np.ndarray,
         position: Vec3 = (0.0, 0.0, 0.0),
         orientation: Quat = (0.0, 0.0, 0.0, 1.0),
-        *,
-        triangles: bool = False,
     ) -> MeshShape:
         """A mesh shape from vertex (N x 3) and face (M x 3) arrays, as plain tuples."""
         verts = tuple((float(a), float(b), float(c)) for a, b, c in np.asarray(vertices, dtype=np.float64))
         tris = tuple((int(a), int(b), int(c)) for a, b, c in np.asarray(faces, dtype=np.int64))
-        return cls(
-            path=path, position=position, orientation=orientation, vertices=verts, faces=tris, triangles=triangles
-        )
+        return cls(path=path, position=position, orientation=orientation, vertices=verts, faces=tris)
 
     def corners(self) -> np.ndarray:
         """The vertices (N x 3) in the owner's frame."""
@@ -137,8 +127,7 @@ class PartSpec:
 
     Attributes:
         name: Name for viewers and reports.
-        shapes: Convex children in the part frame [scene units], or meshes checked as their
-            own triangles (`MeshShape.triangles`).
+        shapes: Convex children in the part frame [scene units].
         color: RGBA for viewers.
         original: The part as given, before convex decomposition, in the part
             frame; empty when ``shapes`` are the original (see `ObstacleSpec`).

@@ -14,7 +14,7 @@ from sim.bsp import open_edges
 from sim.errors import SceneError
 from sim.inside import InsideGrid
 from sim.mesh import TriMesh
-from sim.shapes import body_links, concave_mesh, create_body, has_triangles, triangle_wedges
+from sim.shapes import body_links, concave_mesh, create_body
 from sim.space import (
     ConfigLike,
     Vec,
@@ -25,7 +25,7 @@ from sim.space import (
     rotate_points,
     wrap_angle,
 )
-from sim.spec import BoxShape, MeshShape, SceneSpec, Shape
+from sim.spec import BoxShape, SceneSpec
 
 #: How far [scene units] `signed_distance` looks by default before it caps the answer.
 DEFAULT_QUERY_DISTANCE = 4.0
@@ -37,6 +37,10 @@ DEFAULT_QUERY_DISTANCE = 4.0
 #: No reach is 0 for a cap above it: asked with a reach of 0, PyBullet reads a touching pair -0.0 where
 #: any reach above reads it -1.1e-15, and a seed on the wall counted as free.
 CAP_LADDER = (1.0 / 256.0, 1.0 / 64.0, 1.0 / 16.0, 1.0 / 4.0, 1.0)
+#: An obstacle kept as a triangle mesh of more faces than this is asked by the ladder; any other by
+#: one query at the cap, as the ladder's empty reaches cost a query each (alpha-1.5: 1,117 pieces
+#: over 1,008 triangles, at most 667 pairs within 4.0, and 2.7-3.7 times the time by the ladder).
+LADDER_FACES = 4000
 #: A query that returns more points than this is asked again nearer (by halving the gap to the
 #: last reach that found none), at most `NARROWINGS` times.
 MAX_POINTS = 4000
@@ -72,27 +76,6 @@ def nearest(client: int, part: int, body: int, cap: float) -> float:
         if reach >= cap:
             break
     return cap
-
-
-#: Vertices of a mesh kept as its own triangles that the inside test asks (`_inside_probes`).
-TRIANGLE_PROBES = 8
-
-
-def _inside_probes(shape: Shape) -> np.ndarray:
-    """Points of a part piece, in the part's frame, that all lie inside a solid holding the piece.
-
-    A convex piece's centre; for a mesh kept as its own triangles (its centre
-    may lie outside it: a ring's), `TRIANGLE_PROBES` of its vertices spread
-    over it: one vertex may touch a solid the part only grazes, but all of
-    them lie inside only when the component does (it crosses no triangle).
-    """
-    if isinstance(shape, BoxShape):
-        return np.asarray(shape.position, dtype=np.float64).reshape(1, 3)
-    corners = shape.corners()
-    if not (isinstance(shape, MeshShape) and shape.triangles):
-        return corners.mean(axis=0).reshape(1, 3)
-    step = max(1, len(corners) // TRIANGLE_PROBES)
-    return corners[::step][:TRIANGLE_PROBES]
 
 
 @dataclass(frozen=True)
@@ -175,15 +158,6 @@ class World:
     the solid, wholly or in part, is found; such a placement reads as deep as
     the part's radius.
 
-    A part with a mesh kept as its own triangles (`MeshShape.triangles`: a
-    component no exact cut splits) is a static body, that mesh a concave
-    triangle mesh: PyBullet measures such a mesh against convex shapes only,
-    so each obstacle kept as its own triangles is built as thin convex wedges,
-    one per triangle (`sim.shapes.triangle_wedges`). A triangle of the part
-    that crosses an obstacle's surface meets a wedge, as coal's triangle
-    check finds it; the inside test asks a few vertices of each such mesh
-    (all inside: the component lies inside, since it crosses no triangle).
-
     Args:
         scene: The scene to build.
         gui: Open PyBullet's GUI instead of DIRECT (needs a display).
@@ -212,44 +186,32 @@ class World:
         self.obstacle_names: dict[int, str] = {}
         #: Closed concave-mesh obstacles: body id -> their inside test.
         self._solids: dict[int, InsideGrid] = {}
-        #: The part has a mesh kept as its own triangles: obstacles of triangles become wedges.
-        self.part_triangles = has_triangles(scene.part.shapes)
+        #: Obstacles of so many triangles that a long look is asked by the ladder (`LADDER_FACES`).
+        self._fine: set[int] = set()
         for obs in scene.obstacles:
             # whether the obstacle is one concave mesh is decided once, here, for PyBullet and the inside test
             mesh = concave_mesh(obs.shapes)
-            if mesh is not None and self.part_triangles:
-                body = create_body(cid, triangle_wedges(mesh), mass=0.0, concave_ok=False, color=obs.color)
-            else:
-                body = create_body(cid, obs.shapes, mass=0.0, concave_ok=mesh is not None, color=obs.color)
-                if mesh is not None:
-                    p.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)
+            body = create_body(cid, obs.shapes, mass=0.0, concave_ok=mesh is not None, color=obs.color)
             self._obstacles.append(body)
             self.obstacle_names[body] = obs.name
             if mesh is not None:
+                p.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)
+                if len(mesh.faces) > LADDER_FACES:
+                    self._fine.add(body)
                 solid = TriMesh(mesh.corners(), np.asarray(mesh.faces, dtype=np.int64))
                 if not open_edges(solid.faces):
                     self._solids[body] = InsideGrid.cached(solid)
-        probes = [_inside_probes(s) for s in scene.part.shapes]
-        #: Points of each part piece in the part's frame, for the solids' inside test, end to end: the
-        #: piece lies inside when all its points do (`_probe_starts` says where each piece's begin).
-        self._centres = np.vstack(probes).reshape(-1, 3)
-        self._probe_starts = np.cumsum([0] + [len(x) for x in probes[:-1]])
-        self._probe_counts = np.array([len(x) for x in probes])
+        #: The centre of each part piece in the part's frame, for the solids' inside test.
+        self._centres = np.array(
+            [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in scene.part.shapes],
+            dtype=np.float64,
+        ).reshape(-1, 3)
         #: How far a piece centre lies from the part's origin, in space: the part's radius is planar in se2.
         self._centre_reach = float(np.linalg.norm(self._centres, axis=1).max())
         pos, orn = config_to_pose(scene.space, scene.start)
         self.part = create_body(
-            cid,
-            scene.part.shapes,
-            mass=0.0 if self.part_triangles else 1.0,  # PyBullet moves no concave mesh: the planner's part is posed
-            concave_ok=self.part_triangles,
-            color=scene.part.color,
-            position=pos,
-            orientation=orn,
+            cid, scene.part.shapes, mass=1.0, concave_ok=False, color=scene.part.color, position=pos, orientation=orn
         )
-        if self.part_triangles:
-            for link in body_links(cid, self.part):
-                p.changeDynamics(self.part, link, collisionMargin=0.0, physicsClientId=cid)
         #: The part's link indices (``-1``, the base, then one per further 16 pieces) for per-link dynamics.
         self.part_links = body_links(cid, self.part)
         self._k = len(scene.bounds_low)
@@ -353,8 +315,15 @@ class World:
         best = cap
         solids = self._solids
         tol = self.scene.tolerance
+        fine = self._fine
         for body in self._obstacles:
-            near = nearest(cid, part, body, cap)
+            if body in fine:
+                near = nearest(cid, part, body, cap)
+            else:
+                near = cap
+                for pt in p.getClosestPoints(part, body, cap, physicsClientId=cid):
+                    if pt[8] < near:
+                        near = pt[8]
             if near < best:
                 best = near
             # a part touching the mesh within tolerance may still lie inside it: ask whenever it reads valid
@@ -376,8 +345,7 @@ class World:
         if any(pos[k] + r < lo[k] or pos[k] - r > hi[k] for k in range(3)):
             return False
         pts = rotate_points(orn, self._centres) + np.asarray(pos)
-        held = np.add.reduceat(grid.holds(pts).astype(np.int64), self._probe_starts)
-        return bool(np.any(held == self._probe_counts))
+        return bool(grid.holds(pts).any())
 
     def penetration(self, q: ConfigLike) -> float:
         """Penetration depth [scene units] at ``q``: ``max(0, -signed_distance(q))``."""
@@ -396,7 +364,7 @@ class World:
         With ``nearest_only``, per obstacle only the pairs in collision, or if
         none its nearest pair within ``max_distance``: a long reach over a
         finely cut mesh holds tens of thousands of pairs (see `CAP_LADDER`;
-        a failure report asked for them on escape and grew past 11 GB).
+        a failure report on escape asked for them and grew past 11 GB).
         """
         self.collision_checks += 1
         self.set_config(q)

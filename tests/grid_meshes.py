@@ -1,12 +1,10 @@
-"""Closed, outward-wound test meshes built from numbers alone: finely gridded boxes and a torus.
+"""Closed, outward-wound test meshes built from numbers alone: finely gridded boxes.
 
 They share no code with `sim`: a test measures `sim` on them against what
-their numbers say (a box's face, a torus's inner radius).
+their numbers say (where a box's face lies).
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -32,21 +30,3 @@ def grid_box(lo: tuple[float, float, float], hi: tuple[float, float, float], k: 
     # the faces' grids share their edges: one vertex for each corner, so the box is closed
     v, inverse = np.unique(np.round(np.vstack(verts), 9), axis=0, return_inverse=True)
     return v, inverse.reshape(-1)[np.vstack(faces)]
-
-
-def torus(major: float, minor: float, around: int, across: int) -> tuple[np.ndarray, np.ndarray]:
-    """A torus about +z through the origin: ``around`` x ``across`` quads (two triangles each), outward.
-
-    Its inner surface's vertices lie ``major - minor`` from the axis; between
-    them the flat faces come nearer, by at most ``(major - minor) (1 - cos(pi / around))``.
-    """
-    u = np.arange(around) * 2.0 * math.pi / around
-    v = np.arange(across) * 2.0 * math.pi / across
-    uu, vv = np.meshgrid(u, v, indexing="ij")
-    rho = major + minor * np.cos(vv)
-    verts = np.stack([rho * np.cos(uu), rho * np.sin(uu), minor * np.sin(vv)], axis=-1).reshape(-1, 3)
-    i, j = np.meshgrid(np.arange(around), np.arange(across), indexing="ij")
-    a, b = i * across + j, ((i + 1) % around) * across + j
-    c, d = ((i + 1) % around) * across + (j + 1) % across, i * across + (j + 1) % across
-    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
-    return verts, faces

@@ -104,15 +104,9 @@ def test_the_cut_gives_up_beyond_its_cell_limit_and_decompose_falls_back(tmp_pat
     mesh = l_prism()
     with pytest.raises(TooManyCellsError):
         bsp_pieces(mesh, max_cells=2)
-    # a moving part the cut gives up on is kept as its own triangles, and that verdict is cached
-    for cached in (False, True):
-        kept = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2))
-        assert kept.method == "surface" and kept.cached is cached and len(kept.pieces) == 1
-        assert np.array_equal(kept.pieces[0].faces, mesh.faces) and kept.mesh_volume == pytest.approx(40.0)
-        assert kept.volume_error == 0.0 and kept.excess == 0.0 and kept.missed == 0.0
-    dec = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2, moving="pieces"))
+    dec = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2))
     assert dec.method == "slice" and not dec.cached
-    coacd = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2, method="coacd", moving="pieces"))
+    coacd = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=2, method="coacd"))
     assert coacd.method == "coacd" and not coacd.cached
     exact = decompose(mesh, DecompositionSettings(cache_dir=tmp_path))
     assert exact.method == "bsp" and exact.excess == 0.0 and exact.missed == 0.0 and len(exact.pieces) == 2

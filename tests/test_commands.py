@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from planner import PLANNERS
-from sim import World, load_scene
+from sim import load_scene
 from tests.geometry_model import path_penetration
 from tests.rrd_values import rrd_columns, scalars
 
@@ -126,33 +126,6 @@ def test_a_robot_in_more_exact_pieces_than_the_proxy_takes_is_felt_coarse_and_pl
     exact_only = replace(scene, part=replace(scene.part, feel=()))
     assert header["max_penetration"] == pytest.approx(penetration_limit(scene.for_feel()))
     assert penetration_limit(scene.for_feel()) < 0.9 * penetration_limit(exact_only)
-
-
-def test_a_robot_no_exact_cut_splits_is_planned_as_its_own_triangles_and_felt_as_sliced_pieces(
-    tmp_path: Path,
-) -> None:
-    """``--param exact_cells=1``: zslot's Z is kept as its triangles for the planner (its world as wedges).
-
-    The take's proxy moves the slicer's pieces; the plan, checked on the Z's
-    triangles, goes from the start to the goal, accepted by both engines.
-    """
-    from sim.coal_scene import coal_scene
-
-    params = {"exact_cells": 1.0}
-    scene = load_scene(str(ZSLOT), params)
-    assert [s.triangles for s in scene.part.shapes] == [True] and scene.part.feel
-    # the Z unturned, its arm in the slotted wall: in collision for PyBullet (triangles against wedges) and coal
-    across = (-5.0, *scene.start[1:])
-    with World(scene) as w:
-        assert w.part_triangles and not w.is_valid(across) and w.is_valid(scene.start)
-    assert coal_scene(scene).check(across, scene.tolerance)[1] is not None
-    out = tmp_path / "demo"
-    proc = passage("demo", "--scene", str(ZSLOT), "--param", "exact_cells=1", "--out", str(out), "--seed", "1")
-    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    assert "{'surface': 1}" in proc.stderr and "for the teleop proxy" in proc.stderr
-    assert "path found, verified" in proc.stdout
-    report = _report(out / "report.json")
-    assert_start_to_goal_certified(report, str(ZSLOT), params)
 
 
 def test_play_writes_a_report_an_rrd_and_a_picture_that_read_back(tmp_path: Path) -> None:

@@ -496,11 +496,10 @@ def test_exact_cells_reaches_the_robots_cut_and_is_kept_with_the_scene(
     cfg = problem_3d(tmp_path)
     write_dae(tmp_path / "robot.dae", double_sided(l_prism()), z_up=True)  # concave: cut, not kept whole
     default = load_scene(str(cfg))
-    few = load_scene(str(cfg), {"exact_cells": 2.0})  # too few for the L's 3 cells: kept as its triangles
+    few = load_scene(str(cfg), {"exact_cells": 2.0})  # too few for the L's 3 cells: it is sliced
     geometry = [s.extra["geometry"] for s in (default, few)]
     assert all(isinstance(g, dict) for g in geometry)
-    assert [g["robot"]["methods"] for g in geometry] == [{"bsp": 1}, {"surface": 1}]  # type: ignore[index]
-    assert [s.triangles for s in few.part.shapes] == [True] and few.part.feel  # sliced for the proxy
+    assert [g["robot"]["methods"] for g in geometry] == [{"bsp": 1}, {"slice": 1}]  # type: ignore[index]
     assert default.params == {} and few.params == {"exact_cells": 2.0}
     again = load_scene(few.name, few.params)  # as a recording reloads its scene
     assert again.part.shapes == few.part.shapes

@@ -191,10 +191,10 @@ def test_point_triangle_distance_against_hand_values() -> None:
 
 def test_decompose_slices_a_curved_mesh_when_the_exact_cut_gives_up(tmp_path: Path) -> None:
     mesh = torus()
-    dec = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=4, depth=0.3 / 24.0, moving="pieces"))
+    dec = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=4, depth=0.3 / 24.0))
     assert dec.method == "slice" and not dec.cached
     assert dec.missed < 0.01 and dec.excess < 0.15
-    again = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=4, depth=0.3 / 24.0, moving="pieces"))
+    again = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=4, depth=0.3 / 24.0))
     assert again.cached and len(again.pieces) == len(dec.pieces)
 
 
@@ -333,15 +333,11 @@ def test_a_static_mesh_the_exact_cut_gives_up_on_is_kept_as_its_own_triangles(tm
     assert kept.method == "surface" and kept.pieces == (mesh,) and not kept.cached
     assert kept.mesh_volume == pytest.approx(volume) and kept.hull_volume == pytest.approx(volume)
     assert kept.excess == 0.0 and kept.missed == 0.0
-    # asked for pieces, or a part asked for pieces: sliced, under the same key, which is not the surface's
+    # asked for pieces, or not static: sliced as a part is, under the same key, which is not the surface's
     pieces = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=4, static="pieces"), static=True)
-    moving = decompose(mesh, DecompositionSettings(cache_dir=tmp_path, exact_cells=4, moving="pieces"))
+    moving = decompose(mesh, settings)
     assert pieces.method == "slice" and len(pieces.pieces) > 1 and not pieces.cached
     assert moving.method == "slice" and moving.cached and moving.key == pieces.key != kept.key
-    part = decompose(mesh, settings)  # a part by default: its own triangles, under a key of its own
-    assert part.method == "surface" and not part.cached and part.key not in (pieces.key, kept.key)
     assert decompose(mesh, settings, static=True).method == "surface"  # the pieces cached do not replace it
     with pytest.raises(SceneError, match=r"unknown static obstacle kind 'hull'; valid: surface, pieces"):
         DecompositionSettings(static="hull")
-    with pytest.raises(SceneError, match=r"unknown moving part kind 'hull'; valid: surface, pieces"):
-        DecompositionSettings(moving="hull")

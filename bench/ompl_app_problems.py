@@ -15,7 +15,14 @@ the decomposition's excess and missed volume (fractions of the mesh volume),
 and how many of the shipped solution's states, and of the states between
 them (``--dense`` per segment), are in collision in Passage's world; and
 whether coal, the second engine, finds the solution collision-free on the
-original triangles (``coal``: "ok", or "bad@i" for the first segment it rejects). The
+original triangles (``coal``: "ok", or "bad@i" for the first segment it rejects);
+and whether Passage's world and coal agree on states near the solution
+(``agree``: of `AGREE_STATES` shipped states moved by N(0, 2.5 x the scene's
+resolution) and turned by N(0, 0.02) rad, "m/f": m that the world calls
+free and coal finds in collision, the misses that matter; f the other way,
+false collisions of bulging pieces). A world that reads the solution free
+but misses real contacts (a part kept as its own triangles against thin
+wedges missed 18 of 400 on escape) shows here and nowhere else. The
 solution check puts every world piece in a body of its own and the robot's
 pieces in groups of at most 16 (a PyBullet compound holds no more), so it
 does not depend on how the world packs pieces into bodies.
@@ -39,11 +46,17 @@ import_pybullet_quietly()
 
 from planner.certificate import certify  # noqa: E402
 from sim import ObstacleSpec, PartSpec, PassageError, SceneSpec, World, load_scene  # noqa: E402
+from sim.coal_scene import coal_scene  # noqa: E402
 from sim.ompl_app import read_states, shipped_solution  # noqa: E402
-from sim.space import interpolate  # noqa: E402
+from sim.space import axis_angle_quaternion, interpolate, quat_multiply  # noqa: E402
 
 #: A PyBullet compound holds at most this many children.
 MAX_CHILDREN = 16
+#: Perturbed shipped states each problem's agreement check asks both engines about.
+AGREE_STATES = 400
+#: Their move [x the scene's resolution] and turn [rad], standard deviations.
+AGREE_MOVE = 2.5
+AGREE_TURN = 0.02
 
 
 def dense(space: str, states: list[tuple[float, ...]], per_segment: int) -> list[tuple[float, ...]]:
@@ -73,6 +86,31 @@ def collisions(scene: SceneSpec, states: list[tuple[float, ...]]) -> tuple[int, 
             for i, q in enumerate(states):
                 depth[i] = max(depth[i], -world.signed_distance(q, 0.0))
     return int(np.sum(depth > scene.tolerance)), float(depth.max(initial=0.0))
+
+
+def agreement(scene: SceneSpec, states: list[tuple[float, ...]], count: int = AGREE_STATES, seed: int = 0) -> str:
+    """``"m/f"``: of ``count`` shipped states moved and turned a little, m free in the world but not in coal, f the other way.
+
+    The world is the planner's (`sim.World` of the scene as loaded); coal
+    reads the original triangles (`sim.coal_scene`).
+    """
+    rng = np.random.default_rng(seed)
+    geo = coal_scene(scene)
+    k = 2 if scene.space == "se2" else 3
+    missed = false = 0
+    with World(scene) as world:
+        for _ in range(count):
+            q = np.asarray(states[int(rng.integers(len(states)))], dtype=np.float64).copy()
+            q[:k] += rng.normal(0.0, AGREE_MOVE * scene.resolution, k)
+            if scene.space == "se2":
+                q[2] += rng.normal(0.0, AGREE_TURN)
+            else:
+                q[3:] = quat_multiply(axis_angle_quaternion(rng.normal(size=3), rng.normal(0.0, AGREE_TURN)), q[3:])
+            ours = world.is_valid(q)
+            theirs = geo.check(q, scene.tolerance)[1] is None
+            missed += ours and not theirs
+            false += theirs and not ours
+    return f"{missed}/{false}"
 
 
 def measure(cfg: Path, per_segment: int, params: dict[str, float] | None = None) -> dict[str, object]:
@@ -113,6 +151,7 @@ def measure(cfg: Path, per_segment: int, params: dict[str, float] | None = None)
         cert = certify(scene, states)
         row["coal"] = "ok" if cert.valid else f"bad@{cert.where.segment if cert.where else '?'}"
         row["coal_samples"] = cert.samples
+        row["agree"] = agreement(scene, states)
     return row
 
 
@@ -132,7 +171,7 @@ def main() -> int:
         return 2
     head = (
         f"{'problem':22}{'cold s':>8}{'cached':>8}{'pieces r/w':>12}{'feel':>6}{'excess r/w':>14}{'missed r/w':>14}"
-        f"{'states':>10}{'dense':>10}{'deepest':>9}{'coal':>9}"
+        f"{'states':>10}{'dense':>10}{'deepest':>9}{'coal':>9}{'agree':>8}"
     )
     rows = []
     for cfg in cfgs:
@@ -149,7 +188,7 @@ def main() -> int:
             f"{str(r['robot_pieces']) + '/' + str(r['world_pieces']):>12}{r['robot_feel_pieces']:>6}"
             f"{r['robot_excess']:>7.1%}/{r['world_excess']:<6.1%}{r['robot_missed']:>7.1%}/{r['world_missed']:<6.1%}"
             f"{r.get('states', '-'):>10}{r.get('dense', '-'):>10}{r.get('deepest', 0.0):>9.3g}"
-            f"{r.get('coal', '-'):>9}"
+            f"{r.get('coal', '-'):>9}{r.get('agree', '-'):>8}"
         )
     return 0
 

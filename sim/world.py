@@ -49,20 +49,29 @@ NARROWINGS = 16
 MEMO_SIZE = 1 << 16
 
 
-def nearest(client: int, part: int, body: int, cap: float) -> float:
-    """The smallest signed distance between two bodies, capped at ``cap``, asking PyBullet for few points.
+#: How an obstacle is asked (`nearest_pair`): by the ladder, narrowing above `MAX_POINTS`; or at the cap at once.
+LADDER = (CAP_LADDER, MAX_POINTS)
+AT_ONCE: tuple[tuple[float, ...], float] = ((1.0,), math.inf)
 
-    The nearest pair lies within the first reach of `CAP_LADDER` that finds
-    any pair, since PyBullet returns every pair within a reach; a reach that
-    finds too many (`MAX_POINTS`) is narrowed towards the last that found
-    none, and the nearest pair is still among those it returns.
+
+def nearest_pair(
+    client: int, part: int, body: int, cap: float, how: tuple[tuple[float, ...], float] = LADDER
+) -> tuple | None:
+    """The nearest closest-point pair of two bodies within ``cap``, asking PyBullet for few points; None if none.
+
+    ``how`` is a ladder of reaches (fractions of the cap) and a count of
+    points. The nearest pair lies within the first reach that finds any pair,
+    since PyBullet returns every pair within a reach; a reach that finds more
+    than the count is narrowed towards the last that found none, and the
+    nearest pair is still among those it returns.
     """
+    ladder, most = how
     empty = 0.0
-    for step in CAP_LADDER:
+    for step in ladder:
         reach = cap * step
         found = p.getClosestPoints(part, body, reach, physicsClientId=client)
         for _ in range(NARROWINGS):
-            if len(found) <= MAX_POINTS or reach <= empty:
+            if len(found) <= most or reach <= empty:
                 break
             mid = 0.5 * (empty + reach)
             nearer = p.getClosestPoints(part, body, mid, physicsClientId=client)
@@ -71,11 +80,11 @@ def nearest(client: int, part: int, body: int, cap: float) -> float:
             else:
                 empty = mid
         if found:
-            return float(min(cap, min(pt[8] for pt in found)))
+            return min(found, key=lambda pt: pt[8])
         empty = reach
         if reach >= cap:
             break
-    return cap
+    return None
 
 
 @dataclass(frozen=True)
@@ -186,18 +195,17 @@ class World:
         self.obstacle_names: dict[int, str] = {}
         #: Closed concave-mesh obstacles: body id -> their inside test.
         self._solids: dict[int, InsideGrid] = {}
-        #: Obstacles of so many triangles that a long look is asked by the ladder (`LADDER_FACES`).
-        self._fine: set[int] = set()
+        #: How each obstacle is asked for its nearest pair: `LADDER` for one of more than `LADDER_FACES` triangles.
+        self._asked: dict[int, tuple[tuple[float, ...], float]] = {}
         for obs in scene.obstacles:
             # whether the obstacle is one concave mesh is decided once, here, for PyBullet and the inside test
             mesh = concave_mesh(obs.shapes)
             body = create_body(cid, obs.shapes, mass=0.0, concave_ok=mesh is not None, color=obs.color)
             self._obstacles.append(body)
             self.obstacle_names[body] = obs.name
+            self._asked[body] = LADDER if mesh is not None and len(mesh.faces) > LADDER_FACES else AT_ONCE
             if mesh is not None:
                 p.changeDynamics(body, -1, collisionMargin=0.0, physicsClientId=cid)
-                if len(mesh.faces) > LADDER_FACES:
-                    self._fine.add(body)
                 solid = TriMesh(mesh.corners(), np.asarray(mesh.faces, dtype=np.int64))
                 if not open_edges(solid.faces):
                     self._solids[body] = InsideGrid.cached(solid)
@@ -279,10 +287,8 @@ class World:
                 continue
             found = p.getClosestPoints(self.part, body, 0.0, physicsClientId=cid)  # every pair in collision
             if not found:  # else the nearest pair, found by the ladder without asking for every pair in reach
-                d = nearest(cid, self.part, body, max_distance)
-                if d < max_distance:
-                    near = p.getClosestPoints(self.part, body, d + 1e-9 * max(1.0, abs(d)), physicsClientId=cid)
-                    found = [min(near, key=lambda pt: pt[8])] if near else []
+                pair = nearest_pair(cid, self.part, body, max_distance)
+                found = [] if pair is None else [pair]
             out += [(body, pt) for pt in found]
         return out
 
@@ -315,15 +321,10 @@ class World:
         best = cap
         solids = self._solids
         tol = self.scene.tolerance
-        fine = self._fine
+        asked = self._asked
         for body in self._obstacles:
-            if body in fine:
-                near = nearest(cid, part, body, cap)
-            else:
-                near = cap
-                for pt in p.getClosestPoints(part, body, cap, physicsClientId=cid):
-                    if pt[8] < near:
-                        near = pt[8]
+            pair = nearest_pair(cid, part, body, cap, asked[body])
+            near = cap if pair is None else min(cap, pair[8])
             if near < best:
                 best = near
             # a part touching the mesh within tolerance may still lie inside it: ask whenever it reads valid

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -661,13 +664,10 @@ with World(scene) as w:
 def test_a_long_look_over_a_finely_cut_mesh_reads_the_gap_without_asking_for_every_triangle() -> None:
     # 16 boxes over a top face of 3,200 triangles: a 4.0 look asked PyBullet for ~50,000 points,
     # and PyBullet crashed past ~14,000 (escape's ring over its wall did so)
-    import subprocess
-    import sys
-
     root = Path(__file__).resolve().parents[1]
     run = subprocess.run(
         [sys.executable, "-c", _MANY_POINTS], capture_output=True, text=True, cwd=root, timeout=300,
-        env={**__import__("os").environ, "PYTHONPATH": str(root)},
+        env={**os.environ, "PYTHONPATH": str(root)},
     )  # fmt: skip
     assert run.returncode == 0, run.stderr[-2000:]
     count, depth, near, far = (float(v) for v in run.stdout.split()[-4:])

@@ -156,6 +156,11 @@ class Decomposition:
     missed: float = 0.0
 
     @property
+    def approximate(self) -> bool:
+        """Whether the pieces only approximate the mesh (one of `METHODS`: they bulge past it, or miss some of it)."""
+        return self.method in METHODS
+
+    @property
     def volume_error(self) -> float:
         """``(hull_volume - mesh_volume) / mesh_volume``: > 0 means the pieces bulge out (false collisions)."""
         return (self.hull_volume - self.mesh_volume) / self.mesh_volume if self.mesh_volume > 0 else math.inf

@@ -556,6 +556,7 @@ def load_ompl_app(
             _shapes(robot_pieces.decompositions, robot_path),
             original=_originals(robot_pieces, range(len(robot_pieces.decompositions)), robot_path, robot_h),
             feel=() if (coarse := robot_pieces.feel_decompositions()) is None else _shapes(coarse, robot_path),
+            approximate=any(d.approximate for d in robot_pieces.decompositions),
         ),
         obstacles=tuple(obstacles),
         tolerance=max(1e-3, 1e-5 * diag),

@@ -322,6 +322,7 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
     part_name, part_shapes, part_color, part_original, part_feel = _body(
         data["part"], "part", ctx, default_name="part", allow_concave=False, out=decompositions
     )
+    part_decompositions = [d for w, d in decompositions.items() if not w.endswith("(feel)")]
     raw_obs = data["obstacles"]
     if not isinstance(raw_obs, list) or not raw_obs:
         raise SceneError("obstacles: needs at least one obstacle ([[obstacles]] with shapes)")
@@ -345,6 +346,7 @@ def parse_scene(data: Mapping[str, Any], *, path: Path, check: bool = True) -> S
         _color(part_color, "part.color", (0.95, 0.55, 0.15, 1.0)),
         original=part_original,
         feel=part_feel,
+        approximate=any(d.approximate for d in part_decompositions),
     )
     extra: dict[str, object] = {"label": data.get("name", path.stem)}
     if decompositions:

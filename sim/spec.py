@@ -138,6 +138,10 @@ class PartSpec:
             true to the geometry, the coarse ones keep the proxy's physics
             fast and its penetration limit that of the part, not of its
             thinnest sliver (`SceneSpec.for_feel`).
+        approximate: Whether ``shapes`` only approximate ``original``: an
+            approximate cut (the slicer's or CoACD's) whose pieces bulge past
+            the part's surface. The world then checks the original triangles
+            wherever the pieces read a collision (`sim.surface_check`).
     """
 
     name: str
@@ -145,6 +149,7 @@ class PartSpec:
     color: tuple[float, float, float, float] = (0.95, 0.55, 0.15, 1.0)
     original: tuple[Shape, ...] = ()
     feel: tuple[Shape, ...] = ()
+    approximate: bool = False
 
     def original_shapes(self) -> tuple[Shape, ...]:
         """``original`` if given, else ``shapes``: the geometry as the scene gave it."""

@@ -26,6 +26,7 @@ from sim.space import (
     wrap_angle,
 )
 from sim.spec import BoxShape, SceneSpec
+from sim.surface_check import SurfaceCheck, needs_surface_check
 
 #: How far [scene units] `signed_distance` looks by default before it caps the answer.
 DEFAULT_QUERY_DISTANCE = 4.0
@@ -167,6 +168,14 @@ class World:
     the solid, wholly or in part, is found; such a placement reads as deep as
     the part's radius.
 
+    A part cut by an approximate method (`sim.spec.PartSpec.approximate`:
+    the slicer's or CoACD's pieces, which bulge past its surface) is checked
+    again on its own triangles wherever its pieces read deeper than the
+    tolerance (`sim.surface_check`): where its original triangles meet no
+    obstacle's and no solid nests in another, the pose reads 0.0, touching
+    (its true distance is not known, only that it is not negative).
+    `surface_checks` counts those second looks.
+
     Args:
         scene: The scene to build.
         gui: Open PyBullet's GUI instead of DIRECT (needs a display).
@@ -209,6 +218,10 @@ class World:
                 solid = TriMesh(mesh.corners(), np.asarray(mesh.faces, dtype=np.int64))
                 if not open_edges(solid.faces):
                     self._solids[body] = InsideGrid.cached(solid)
+        #: The part's own triangles against the obstacles' where its pieces bulge (`sim.surface_check`), else None.
+        self._surface = SurfaceCheck(scene) if needs_surface_check(scene) else None
+        #: Queries in which the pieces read a collision and `_surface` was asked.
+        self.surface_checks = 0
         #: The centre of each part piece in the part's frame, for the solids' inside test.
         self._centres = np.array(
             [s.position if isinstance(s, BoxShape) else s.corners().mean(axis=0) for s in scene.part.shapes],
@@ -330,6 +343,10 @@ class World:
             # a part touching the mesh within tolerance may still lie inside it: ask whenever it reads valid
             if near >= -tol and body in solids and self._inside(solids[body], pos, orn):
                 best = min(best, -self.part_radius)
+        if best < -tol and self._surface is not None:
+            self.surface_checks += 1
+            if self._surface.apart(pos, orn):
+                best = 0.0  # the pieces bulge into an obstacle that the part's own triangles do not meet
         best = float(best)
         if len(self._memo) >= MEMO_SIZE:
             self._memo.clear()

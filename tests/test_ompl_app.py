@@ -500,6 +500,8 @@ def test_exact_cells_reaches_the_robots_cut_and_is_kept_with_the_scene(
     geometry = [s.extra["geometry"] for s in (default, few)]
     assert all(isinstance(g, dict) for g in geometry)
     assert [g["robot"]["methods"] for g in geometry] == [{"bsp": 1}, {"slice": 1}]  # type: ignore[index]
+    # the sliced robot's pieces bulge: its world checks its own triangles where they collide (sim.surface_check)
+    assert [s.part.approximate for s in (default, few)] == [False, True]
     assert default.params == {} and few.params == {"exact_cells": 2.0}
     again = load_scene(few.name, few.params)  # as a recording reloads its scene
     assert again.part.shapes == few.part.shapes

@@ -12,7 +12,7 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sim import SceneError, World, load_scene
+from sim import MeshShape, SceneError, World, load_scene
 from sim.decompose import coverage_error, decompose
 from sim.mesh import TriMesh, convex_inside, is_convex
 from sim.scene_file import REQUIRED_TOP, TOP_KEYS, parse_scene
@@ -121,6 +121,15 @@ def test_mesh_part_gives_the_depths_of_its_boxes(tmp_path: Path) -> None:
                 assert abs(a - b) < 0.05, (q, a, b)
                 near += 1
     assert near > 20
+
+
+def test_a_part_cut_by_the_slicer_is_marked_approximate_and_an_exact_cut_is_not(tmp_path: Path) -> None:
+    exact = load_scene(str(lhole3d_file(tmp_path)))
+    sliced = load_scene(str(lhole3d_file(tmp_path, decomposition={"cache": "cache", "exact": False})))
+    methods = [s.extra["decomposition"]["part.shapes[0]"]["method"] for s in (exact, sliced)]  # type: ignore[index]
+    assert methods == ["bsp", "slice"]
+    assert [s.part.approximate for s in (exact, sliced)] == [False, True]
+    assert all(isinstance(o, MeshShape) for o in sliced.part.original)  # the triangles its world checks again
 
 
 def test_decomposition_is_cached_by_content(tmp_path: Path) -> None:

@@ -22,10 +22,15 @@ resolution) and turned by N(0, 0.02) rad, "m/f": m that the world calls
 free and coal finds in collision, the misses that matter; f the other way,
 false collisions of bulging pieces). A world that reads the solution free
 but misses real contacts (a part kept as its own triangles against thin
-wedges missed 18 of 400 on escape) shows here and nowhere else. The
-solution check puts every world piece in a body of its own and the robot's
-pieces in groups of at most 16 (a PyBullet compound holds no more), so it
-does not depend on how the world packs pieces into bodies.
+wedges missed 18 of 400 on escape) shows here and nowhere else.
+
+``states`` and ``dense`` are the planner's world's verdicts (`sim.World` of
+the scene as loaded: for a part cut approximately, its pieces checked again
+on its own triangles, `sim.surface_check`). ``pieces`` counts the shipped
+states the convex pieces alone put in collision: every world piece in a
+body of its own and the robot's pieces in groups of at most 16 (a PyBullet
+compound holds no more), so it depends neither on how the world packs pieces
+into bodies nor on the second look at the triangles.
 """
 
 from __future__ import annotations
@@ -78,10 +83,13 @@ def split_scenes(scene: SceneSpec) -> list[SceneSpec]:
     ]
 
 
-def collisions(scene: SceneSpec, states: list[tuple[float, ...]]) -> tuple[int, float]:
-    """How many ``states`` are in collision (deeper than the scene tolerance), and the deepest [scene units]."""
+def collisions(scene: SceneSpec, states: list[tuple[float, ...]], *, pieces: bool = False) -> tuple[int, float]:
+    """How many ``states`` are in collision (deeper than the scene tolerance), and the deepest [scene units].
+
+    In the planner's world, or with ``pieces`` in the convex pieces alone (`split_scenes`).
+    """
     depth = np.zeros(len(states))
-    for sub in split_scenes(scene):
+    for sub in split_scenes(scene) if pieces else [scene]:
         with World(sub) as world:
             for i, q in enumerate(states):
                 depth[i] = max(depth[i], -world.signed_distance(q, 0.0))
@@ -144,6 +152,8 @@ def measure(cfg: Path, per_segment: int, params: dict[str, float] | None = None)
         states = read_states(solution, scene.space)
         n, deepest = collisions(scene, states)
         row["states"] = f"{n}/{len(states)}"
+        n, _ = collisions(scene, states, pieces=True)
+        row["pieces"] = f"{n}/{len(states)}"
         both = dense(scene.space, states, per_segment)
         n, deepest = collisions(scene, both)
         row["dense"] = f"{n}/{len(both)}"
@@ -171,7 +181,7 @@ def main() -> int:
         return 2
     head = (
         f"{'problem':22}{'cold s':>8}{'cached':>8}{'pieces r/w':>12}{'feel':>6}{'excess r/w':>14}{'missed r/w':>14}"
-        f"{'states':>10}{'dense':>10}{'deepest':>9}{'coal':>9}{'agree':>8}"
+        f"{'states':>10}{'pieces':>10}{'dense':>10}{'deepest':>9}{'coal':>9}{'agree':>8}"
     )
     rows = []
     for cfg in cfgs:
@@ -187,7 +197,7 @@ def main() -> int:
             f"{r['problem']:22}{r['cold_s']:>8.1f}{r['cached_s']:>8.2f}"
             f"{str(r['robot_pieces']) + '/' + str(r['world_pieces']):>12}{r['robot_feel_pieces']:>6}"
             f"{r['robot_excess']:>7.1%}/{r['world_excess']:<6.1%}{r['robot_missed']:>7.1%}/{r['world_missed']:<6.1%}"
-            f"{r.get('states', '-'):>10}{r.get('dense', '-'):>10}{r.get('deepest', 0.0):>9.3g}"
+            f"{r.get('states', '-'):>10}{r.get('pieces', '-'):>10}{r.get('dense', '-'):>10}{r.get('deepest', 0.0):>9.3g}"
             f"{r.get('coal', '-'):>9}{r.get('agree', '-'):>8}"
         )
     return 0

@@ -80,11 +80,13 @@ class DemoRun:
 def _gap(space: str, q: tuple[float, ...] | list[float], goal: tuple[float, ...]) -> tuple[float, float]:
     import numpy as np
 
+    from sim.space import wrap_angle
+
     a, g = np.asarray(q, dtype=float), np.asarray(goal, dtype=float)
     k = 2 if space == "se2" else 3
     dist = float(np.linalg.norm(a[:k] - g[:k]))
     if space == "se2":
-        return dist, abs((a[2] - g[2] + math.pi) % (2 * math.pi) - math.pi)
+        return dist, abs(wrap_angle(float(a[2] - g[2])))
     dot = abs(float(np.dot(a[3:] / np.linalg.norm(a[3:]), g[3:] / np.linalg.norm(g[3:]))))
     return dist, 2.0 * math.acos(min(1.0, dot))
 

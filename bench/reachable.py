@@ -49,14 +49,11 @@ from planner.pipeline import InteractivePlanner  # noqa: E402
 from planner.rough_variants import wrong_side  # noqa: E402
 from planner.virtual_user import capture  # noqa: E402
 from sim import World, load_scene  # noqa: E402
+from sim.space import wrap_angles  # noqa: E402
 
 # the test suite's independent model, imported by name: it is no part of the package mypy checks
 _MODEL = importlib.import_module("tests.geometry_model")
 l_part, walls = _MODEL.l_part, _MODEL.walls
-
-
-def _wrap(a: np.ndarray | float) -> np.ndarray:
-    return np.asarray((np.asarray(a) + math.pi) % (2 * math.pi) - math.pi)
 
 
 def c_obstacles(yaw: float, radius: float, tol: float) -> list[np.ndarray]:
@@ -154,7 +151,7 @@ def turn_bounds(
     """Per window and sample: the nearest valid origin with the turn within the window of the sample's yaw."""
     best = np.full((len(windows), len(rough)), np.inf)
     for yaw in np.arange(-math.pi, math.pi, 0.002):
-        off = np.abs(_wrap(yaw - rough[:, 2]))
+        off = np.abs(wrap_angles(yaw - rough[:, 2]))
         use = off <= max(windows)
         if not use.any():
             continue
@@ -179,7 +176,7 @@ def corner_bound(
     local = np.vstack(l_part(0.0, 0.0, 0.0))
     dense = [rough[0]]
     for a, b in zip(rough[:-1], rough[1:]):
-        turn = float(_wrap(b[2] - a[2]))
+        turn = float(wrap_angles(b[2] - a[2]))
         n = max(1, int(np.ceil(max(float(np.linalg.norm(b[:2] - a[:2])), 17.0 * abs(turn)) / 0.1)))
         dense += [np.array([*(a[:2] + t * (b[:2] - a[:2])), a[2] + t * turn]) for t in np.arange(1, n + 1) / n]
     dq = np.asarray(dense)
@@ -194,7 +191,7 @@ def corner_bound(
         for yaw in u[2] + np.arange(-0.8, 0.8 + 1e-9, 0.01):
             pts = u[:2] + grid
             ok = np.all((pts >= low) & (pts <= high), axis=1)
-            for eq in c_obstacles(float(_wrap(yaw)), radius, tol):
+            for eq in c_obstacles(float(wrap_angles(yaw)), radius, tol):
                 ok &= ~np.all(pts @ eq[:, :2].T + eq[:, 2] < 0, axis=1)
             idx = np.flatnonzero(ok)
             cand.append(np.column_stack([pts[idx], np.full(len(idx), yaw), np.linalg.norm(grid[idx], axis=1)]))

@@ -37,6 +37,7 @@ from planner.rough_variants import wrong_side  # noqa: E402
 from planner.smoothing import RoughPath  # noqa: E402
 from planner.virtual_user import capture  # noqa: E402
 from sim import World, load_scene  # noqa: E402
+from sim.space import wrap_angle  # noqa: E402
 
 SHIFT = 2.5
 #: The grid of placements around a sample: origin offsets along x and y [scene units], turns [rad].
@@ -61,7 +62,7 @@ def closest_placements(
             if d >= best_any and d >= best_rule:
                 continue
             for turn in TURNS:
-                c = np.array([p[0], p[1], (q[2] + turn + math.pi) % (2 * math.pi) - math.pi])
+                c = np.array([p[0], p[1], wrap_angle(float(q[2] + turn))])
                 if not world.is_valid(c):
                     continue
                 best_any = min(best_any, d)

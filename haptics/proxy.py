@@ -36,6 +36,7 @@ from sim.space import (
     normalize_config,
     pose_to_config,
     quat_multiply,
+    wrap_angle,
 )
 from sim.spec import penetration_limit
 from sim.world import World
@@ -271,7 +272,7 @@ class PhysicsProxy:
             out[:k] = q_part[:k] + d * (self.params.leash_linear / n)
         out[:k] = np.clip(out[:k], self._low, self._high)
         if self.space == "se2":
-            dyaw = (out[2] - q_part[2] + math.pi) % (2 * math.pi) - math.pi
+            dyaw = wrap_angle(float(out[2] - q_part[2]))
             lim = self.params.leash_angular
             if abs(dyaw) > lim:
                 out[2] = q_part[2] + math.copysign(lim, dyaw)

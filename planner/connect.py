@@ -16,7 +16,7 @@ from planner.ompl_setup import OmplContext
 from planner.retraction import RetractionParams, retract
 from planner.smoothing import valid_between
 from sim import ParameterError, World
-from sim.space import POSITION_DIM, ConfigLike, interpolate
+from sim.space import POSITION_DIM, ConfigLike, interpolate, wrap_angles
 
 Edge = tuple[tuple[float, ...], tuple[float, ...]]
 
@@ -199,7 +199,7 @@ def _distance(space: str, radius: float, qa: np.ndarray, qb: np.ndarray) -> np.n
     k = POSITION_DIM[space]
     trans = np.linalg.norm(qa[..., :k] - qb[..., :k], axis=-1)
     if space == "se2":
-        return trans + radius * np.abs((qa[..., 2] - qb[..., 2] + math.pi) % (2 * math.pi) - math.pi)
+        return trans + radius * np.abs(wrap_angles(qa[..., 2] - qb[..., 2]))
     dots = np.clip(np.abs(np.sum(qa[..., 3:] * qb[..., 3:], axis=-1)), 0.0, 1.0)
     return trans + radius * 2.0 * np.arccos(dots)
 

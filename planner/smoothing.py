@@ -35,6 +35,7 @@ from sim.space import (
     interpolate_many,
     place_points,
     poses,
+    wrap_angles,
 )
 
 #: Part travel [scene units] between the configurations compared for deviation.
@@ -427,7 +428,7 @@ def _draw_moves(space: str, q: np.ndarray, target: np.ndarray) -> np.ndarray:
     out = np.repeat(q[None, :], len(DRAW_FRACTIONS) * len(turns), axis=0)
     out[:, :k] = np.repeat(origins, len(turns), axis=0)
     if space == "se2":
-        out[:, 2] = (q[2] + np.tile(turns, len(DRAW_FRACTIONS)) + math.pi) % (2 * math.pi) - math.pi
+        out[:, 2] = wrap_angles(q[2] + np.tile(turns, len(DRAW_FRACTIONS)))
     else:  # each turn applied after the vertex's own rotation (Hamilton product turn * q)
         ax, ay, az, aw = turns[:, 0], turns[:, 1], turns[:, 2], turns[:, 3]
         bx, by, bz, bw = q[3], q[4], q[5], q[6]

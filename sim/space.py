@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from sim.errors import SceneError
 
@@ -44,6 +44,11 @@ def config_dim(space: str) -> int:
 def wrap_angle(a: float) -> float:
     """The angle ``a`` [rad] wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def wrap_angles(a: ArrayLike) -> NDArray[np.float64]:
+    """`wrap_angle` of every angle of ``a`` [rad], as an array."""
+    return np.asarray((np.asarray(a, dtype=np.float64) + math.pi) % (2.0 * math.pi) - math.pi)
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -169,8 +174,8 @@ def interpolate_many(
     b = np.asarray(q_b, dtype=np.float64)
     t = np.asarray(t, dtype=np.float64)
     if space == "se2":
-        d = (b[:, 2] - a[:, 2] + math.pi) % (2.0 * math.pi) - math.pi
-        yaw = (a[:, 2] + t * d + math.pi) % (2.0 * math.pi) - math.pi
+        d = wrap_angles(b[:, 2] - a[:, 2])
+        yaw = wrap_angles(a[:, 2] + t * d)
         return np.column_stack([a[:, :2] + t[:, None] * (b[:, :2] - a[:, :2]), yaw])
     qa, qb = a[:, 3:], b[:, 3:].copy()
     dot = np.einsum("ij,ij->i", qa, qb)
@@ -195,7 +200,7 @@ def displacement_bounds(
     a = np.asarray(q_a, dtype=np.float64)
     b = np.asarray(q_b, dtype=np.float64)
     if space == "se2":
-        turn = np.abs((b[:, 2] - a[:, 2] + math.pi) % (2.0 * math.pi) - math.pi)
+        turn = np.abs(wrap_angles(b[:, 2] - a[:, 2]))
         return np.asarray(np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]) + radius * turn)
     dot = np.minimum(1.0, np.abs(np.einsum("ij,ij->i", a[:, 3:], b[:, 3:])))
     return np.asarray(np.linalg.norm(b[:, :3] - a[:, :3], axis=1) + radius * 2.0 * np.arccos(dot))

@@ -17,11 +17,22 @@ from sim.space import (
     normalize_config,
     pose_to_config,
     transform_points,
+    wrap_angle,
+    wrap_angles,
 )
 
 coord = st.floats(-40, 40, allow_nan=False)
 angle = st.floats(-10, 10, allow_nan=False)
 quat = st.tuples(*[st.floats(-1, 1, allow_nan=False)] * 4).filter(lambda v: sum(x * x for x in v) > 0.01)
+
+
+@given(st.lists(angle, min_size=1, max_size=8))
+def test_angles_wrap_into_minus_pi_to_pi_one_turn_apart_at_most(angles: list[float]) -> None:
+    wrapped = wrap_angles(angles)
+    assert np.all((wrapped >= -math.pi) & (wrapped < math.pi))
+    turns = (np.asarray(angles) - wrapped) / (2.0 * math.pi)  # a whole number of turns was taken off
+    assert np.allclose(turns, np.round(turns), atol=1e-9)
+    assert wrapped.tolist() == [wrap_angle(a) for a in angles]
 
 
 @given(coord, coord, angle)

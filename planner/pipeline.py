@@ -286,8 +286,18 @@ class InteractivePlanner:
         sample than `planner.seeds.close_reach` of its depth, fresh descents
         are tried too and the nearest seed is kept, as in the first seeding. The descents end at
         ``stop`` (the segment's budget); a sample that cannot be retracted so
-        is left out. No far bound: the seeds are where the user was along
-        the way, only turned and moved across it.
+        is left out.
+
+        The turn is free, but a descent whose origin lands farther across
+        the way from its sample than `planner.seeds.far_reach` of the
+        sample's depth is not kept (`across`), the bound of every seed's
+        distance from its sample. Held, the part can slide along an
+        obstacle's face, and where the way is closed each descent starts
+        from the last seed's offset and slides on: on the r2.2 take with
+        seed 2 (a hole too small for the part) the seeds walked down
+        wall_top's face one sample at a time, to y = -19 where the user was
+        at y = 4.6-6.2, 24 across the way, and the failure was reported
+        there. A sample with no descent within the bound is left out.
         """
         world = self.world
         spacing = self.params.seeds.reseed_spacing
@@ -316,7 +326,9 @@ class InteractivePlanner:
                 r = retract(world, q, self.params.retraction, self.rng, hint=h, stop=stop, hold=way)
                 self.logger.log_retraction(j, r)
                 self.extra_retractions += 1
-                if r.success and (best is None or world.distance_bound(q, r.q) < world.distance_bound(q, best.q)):
+                if not r.success or across(q, r.q, way) > far_reach(pen):
+                    continue  # slid along a face away from where the user was: no seed of the user's
+                if best is None or world.distance_bound(q, r.q) < world.distance_bound(q, best.q):
                     best = r
                 if best is not None and world.distance_bound(q, best.q) <= close_reach(pen):
                     break
@@ -636,6 +648,13 @@ class InteractivePlanner:
         )
         log.log_result(report)
         return PipelineResult(report=report, seeds=tuple(seeds), connections=tuple(connections))
+
+
+def across(q: ConfigLike, seed: ConfigLike, way: np.ndarray) -> float:
+    """How far [scene units] the part's origin at ``seed`` lies from its place at ``q`` across ``way`` (a unit vector)."""
+    k = len(way)
+    d = np.asarray(seed[:k], dtype=np.float64) - np.asarray(q[:k], dtype=np.float64)
+    return float(np.linalg.norm(d - (d @ way) * way))
 
 
 def plan_recording(

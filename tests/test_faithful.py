@@ -176,14 +176,17 @@ def test_a_failing_deficit_probe_spends_its_own_budget_not_its_plans_retraction(
     assert 5000 <= spent <= 5000 + 32 + len(samples) + 2, spent
 
 
-def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World) -> None:
+@pytest.mark.parametrize("seed", [1, 2])
+def test_a_blocked_take_is_reported_where_the_user_was_stopped(lhole22: World, seed: int) -> None:
+    # with seed 2 the crossing's seeds are made again at the user's progress (`_held_seeds`); they used to
+    # walk down wall_top's face to y = -19 and the failure's pair was reported there, 23 from the user
     rec = load_recording(R22)
     # wall-clock caps far beyond what the counts need, so a loaded machine does not cut the search
     # and a count far beyond the default's, so the searches run to their bracket
     params = PipelineParams(
         time_budget=120.0, deficit=DeficitParams(probe_budget=30.0, budget=60.0, search_checks=1_000_000)
     )
-    rep = _plan(lhole22, list(rec.samples), seed=1, params=params)
+    rep = _plan(lhole22, list(rec.samples), seed=seed, params=params)
     assert not rep.success
     f = rep.failure
     assert f is not None

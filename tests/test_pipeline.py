@@ -725,6 +725,32 @@ def test_a_seed_pushed_out_in_front_of_the_wall_is_moved_into_the_hole_and_joine
         assert penetration(first.q, 9.0) <= world.scene.tolerance + 1e-6
 
 
+def test_seeds_held_at_the_users_progress_do_not_walk_down_a_wall_the_user_could_not_pass() -> None:
+    # the r2.2 take's crossing with seed 2, made again: the L turned -0.87 to -0.73, its long arm's end
+    # 2.9-3.8 deep in wall_top above the hole (too small for the part), moving on along a way that falls
+    # 0.19 a unit. Held at the user's progress, the part can only turn its arm upright against the wall's
+    # face and slide along it: each descent starts from the last seed's offset and slides on, and without a
+    # bound the seeds walked down the face to y = -10.6 (with OMPL's seed 3 to -18.6), 13-24 from the user
+    # across the way, and the failure was reported there
+    scene = load_scene("lhole", {"radius": 2.2})
+    way = np.array([0.982, -0.19]) / math.hypot(0.982, -0.19)
+    xs = np.linspace(-10.1, -6.4, 13)
+    qs = [(float(x), float(6.2 - 0.43 * (x + 10.1)), float(-0.87 + 0.14 * (x + 10.1) / 3.7)) for x in xs]
+    assert all(2.8 < penetration(q, 2.2) < 3.9 for q in qs)  # by the model: deep in the wall all along
+    configs = [scene.start, *qs, scene.goal]
+    with World(scene) as world:
+        held = InteractivePlanner(world, PipelineParams(deficit=None), seed=1)._held_seeds(0, 14, way, configs)
+        assert held  # the turn fits near where the user was
+        for s in held:
+            assert s.kind == "contact" and penetration(s.q, 2.2) <= world.scene.tolerance + 1e-6
+            q = np.asarray(configs[s.sample_index][:2])
+            d = np.asarray(s.q[:2]) - q
+            assert abs(float(d @ way)) < 1e-6  # the user's progress, held
+            # across the way no farther from the user than any seed from its sample (3 x depth + 2)
+            assert abs(float(d @ (way[1], -way[0]))) <= FAR_FACTOR * s.original_penetration + FAR_SLACK
+            assert pipeline.across(q, s.q, way) == pytest.approx(abs(float(d @ (way[1], -way[0]))))
+
+
 def test_a_stages_stop_is_its_own_count_never_past_the_plans() -> None:
     """The seeding's and each segment's stop: their budget from where they start, clipped to the plan's count."""
     from planner.budget import Stop

@@ -124,6 +124,7 @@ MODULES: dict[str, tuple[str, ...]] = {
                 "test_a_plans_searches_do_not_depend_on_what_ran_before_it_in_the_process",
                 "test_a_seed_pushed_out_on_the_far_side_is_retracted_again_on_its_neighbours_side",
                 "test_a_seeds_retraction_on_its_neighbours_side_ends_at_the_segments_check_budget",
+                "test_seeds_held_at_the_users_progress_do_not_walk_down_a_wall_the_user_could_not_pass",
                 "test_a_path_the_second_engine_rejects_is_no_success_and_says_why",
                 "test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit",
                 "test_a_smoothed_path_that_fails_the_dense_check_is_not_used",

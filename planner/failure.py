@@ -219,8 +219,11 @@ def _probe(
         return None, 0
     # the segment's seeds are the probe's start and goal
     probe = replace(scene, start=tuple(samples[0].q), goal=tuple(samples[-1].q))
-    # the probe's whole plan (retraction and re-seeding too) within its budget, not each seed pair's
-    pp = PipelineParams(time_budget=budget, deficit=None, segment_checks=checks, plan_checks=checks, certify=False)
+    # the probe's whole plan (retraction and re-seeding too) within its budget, not each seed pair's; its path
+    # is not drawn towards the user: nobody sees it, and the draw's checks came out of the search's budget
+    pp = PipelineParams(
+        time_budget=budget, deficit=None, segment_checks=checks, plan_checks=checks, certify=False, draw_checks=0
+    )
     with World(probe) as w:
         report = InteractivePlanner(w, pp, seed=seed).plan(samples).report
         if not (report.path_verified and report.failure is None and report.path):

@@ -461,6 +461,7 @@ def test_a_probe_plans_within_its_budget_and_counts_only_a_verified_path_without
     (world, params, seed), *_ = ok.made
     assert found is not None and checks == 77 and seed == 5
     assert (params.segment_checks, params.deficit, params.certify) == (1234, None, False)
+    assert params.draw_checks == 0  # nobody sees a probe's path: no checks spent drawing it to the user
     assert 0 < params.time_budget <= 0.5
     assert world.scene.start == r9_take[0].q and world.scene.goal == r9_take[-1].q
     # a path with a failure, or not verified, is no success of a probe

@@ -47,7 +47,7 @@ from scipy.spatial import ConvexHull
 
 from sim.bsp import open_edges
 from sim.inside import InsideGrid
-from sim.mesh import TriMesh, unique_rows
+from sim.mesh import TriMesh, is_convex, unique_rows
 from sim.mesh_repair import face_components
 from sim.spec import BoxShape, MeshShape, SceneSpec, Shape
 
@@ -130,17 +130,23 @@ def _edges(verts: NDArray[np.float64], faces: NDArray[np.int64]) -> tuple[NDArra
 
 
 class _Solid:
-    """One original shape as a solid: its inside test (a box's faces, a closed mesh's `InsideGrid`) and one vertex per component."""
+    """One original shape as a solid: its inside test and one vertex per component.
+
+    A box or a convex mesh is asked by its hull's faces, a closed concave
+    mesh by its `InsideGrid` (cached, as the world's own); an open mesh bounds
+    no solid and holds nothing (as for coal).
+    """
 
     def __init__(self, shape: Shape) -> None:
         verts, faces = shape_triangles(shape)
         self.marks = _marks(verts, faces)
         self.planes: NDArray[np.float64] | None = None
         self.grid: InsideGrid | None = None
-        if isinstance(shape, BoxShape):
+        mesh = TriMesh(verts, faces)
+        if isinstance(shape, BoxShape) or not shape.faces or is_convex(mesh):
             self.planes = np.asarray(ConvexHull(verts).equations, dtype=np.float64)
-        elif not open_edges(faces):  # an open mesh bounds no solid: it holds nothing (as for coal)
-            self.grid = InsideGrid.cached(TriMesh(verts, faces))
+        elif not open_edges(faces):
+            self.grid = InsideGrid.cached(mesh)
 
     def holds(self, points: NDArray[np.float64]) -> bool:
         """Whether any point (its frame) lies inside."""

@@ -127,6 +127,18 @@ def test_the_part_wholly_inside_a_closed_concave_obstacle_is_a_collision() -> No
         assert world.is_valid(np.array([0.0, 0.0, 20.0, 0.0, 0.0, 0.0, 1.0]))  # above the solid: free
 
 
+def test_the_part_wholly_inside_a_convex_mesh_obstacle_is_a_collision() -> None:
+    # a gridded box of edge 20 (its own triangles, convex): the cube of edge 2 inside it crosses none of them
+    v, f = grid_box((-10.0, -10.0, -10.0), (10.0, 10.0, 10.0), 4)
+    scene = replace(_l_scene((ObstacleSpec("block", (MeshShape.from_arrays("block", v, f),)),)), part=_small_part())
+    check = SurfaceCheck(scene)
+    inside, outside = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)), ((0.0, 0.0, 12.0), (0.0, 0.0, 0.0, 1.0))
+    assert not check.crossing(*inside) and check.nested(*inside)
+    assert not check.crossing(*outside) and not check.nested(*outside)
+    with World(scene) as world:
+        assert not world.is_valid(np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]))
+
+
 def _small_part() -> PartSpec:
     """A gridded cube of edge 2, its one piece its hull, marked approximate so the world looks again."""
     v, f = grid_box((-1.0, -1.0, -1.0), (1.0, 1.0, 1.0), 3)

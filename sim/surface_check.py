@@ -94,7 +94,7 @@ def _marks(verts: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.f
 
 
 class _Rays:
-    """Triangles in an Embree scene, and the edges of another set of triangles as unit rays with lengths."""
+    """Triangles in an Embree scene, asked whether ray segments meet them."""
 
     def __init__(self, triangles: NDArray[np.float64]) -> None:
         from embreex import rtcore_scene
@@ -171,8 +171,6 @@ class SurfaceCheck:
         self._world_edges = _edges(ov, of)
         self._part_solids = [_Solid(x) for x in scene.part.original_shapes()]
         self._world_solids = [_Solid(x) for o in scene.obstacles for x in o.original_shapes()]
-        self.part_triangles = len(pf)
-        self.world_triangles = len(of)
 
     @staticmethod
     def _rotation(orn: Sequence[float]) -> NDArray[np.float64]:

@@ -163,6 +163,9 @@ class RoughPath:
         )  # R x B x k
         self._origins = np.ascontiguousarray(dense[:, : self._k])
         self._origin_tree = cKDTree(self._origins) if self._n else None
+        # the origin polyline's segments, and half the longest (how far past the nearest origin to look)
+        self._links = np.diff(self._origins, axis=0)
+        self._half_link = 0.5 * float(np.linalg.norm(self._links, axis=1).max(initial=0.0))
 
     def deviation(self, path: Sequence[ConfigLike], *, origin: bool = True) -> dict[str, float]:
         """Workspace distance from ``path`` to the rough path [scene units].
@@ -171,27 +174,61 @@ class RoughPath:
         ``mean``/``max``, the distance to the closest rough-path
         configuration, where the distance of two placements is the largest
         displacement of any of the part's corners; ``origin_mean``/``origin_max``
-        (with ``origin``), the distance of the part's origin to the closest
-        point of the rough path's origins (densified every ``step``).
+        (with ``origin``), the distance of the part's origin to the rough
+        path's origin polyline (`polyline_distances`: exact, where the
+        smoothing's `origin_distances` reads up to half a step more).
         """
         if len(path) == 0 or self._n == 0:
             return {k: 0.0 for k in NO_DEVIATION if origin or not k.startswith("origin")}
         dense = _densify(self.world, path, self.step)
         out = self._corner_deviation(dense)
         if origin:
-            o = self.origin_distances(dense)
+            o = self.polyline_distances(dense)
             out["origin_mean"], out["origin_max"] = float(o.mean()), float(o.max())
         return out
 
     def origin_distances(self, configs: np.ndarray) -> np.ndarray:
-        """The distance of each configuration's origin to the closest densified rough-path origin."""
+        """The distance of each configuration's origin to the closest densified rough-path origin.
+
+        The smoothing's measure: quick (one k-d tree query), and at most half
+        a densified step (``step`` of part travel) above `polyline_distances`.
+        """
         if self._origin_tree is None:
             return np.full(len(configs), np.inf)
         return np.asarray(self._origin_tree.query(np.asarray(configs)[:, : self._k])[0], dtype=np.float64)
 
+    def polyline_distances(self, configs: np.ndarray) -> np.ndarray:
+        """The distance of each configuration's origin to the rough path's origin polyline, exact (the report's)."""
+        return self._on_polyline(np.asarray(configs)[:, : self._k])
+
     def nearest_origin(self, position: np.ndarray) -> np.ndarray:
         """The densified rough-path origin closest to ``position``'s origin (k)."""
         return np.asarray(self._origins[int(np.argmin(((self._origins - position[: self._k]) ** 2).sum(axis=1)))])
+
+    def _on_polyline(self, pts: np.ndarray) -> np.ndarray:
+        """Each point's distance to the origin polyline (N).
+
+        The nearest densified origin, at d, bounds the distance; a segment with a point within d has an end
+        within d plus half its length, so only the segments at the origins that near are measured (a k-d
+        tree finds them). Between two samples the origins move straight, so the polyline is the path's.
+        """
+        n = len(pts)
+        if self._origin_tree is None:
+            return np.full(n, np.inf)
+        d0 = np.asarray(self._origin_tree.query(pts)[0], dtype=np.float64).reshape(n)
+        if self._n < 2 or n == 0:
+            return d0
+        near = self._origin_tree.query_ball_point(pts, d0 + self._half_link + 1e-12)
+        counts = np.fromiter((len(x) for x in near), dtype=np.int64, count=n)
+        idx = np.fromiter((i for x in near for i in x), dtype=np.int64, count=int(counts.sum()))
+        who = np.repeat(np.arange(n), counts)
+        seg = np.clip(np.concatenate([idx - 1, idx]), 0, self._n - 2)  # the segments on either side
+        who = np.concatenate([who, who])
+        a, ab = self._origins[seg], self._links[seg]
+        t = np.clip(np.einsum("ij,ij->i", pts[who] - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+        d = np.linalg.norm(pts[who] - (a + t[:, None] * ab), axis=1)
+        np.minimum.at(d0, who, d)
+        return d0
 
     def corner_distances(self, configs: np.ndarray) -> np.ndarray:
         """The corner measure of each configuration: its largest corner displacement from the closest rough placement."""

@@ -306,6 +306,24 @@ def test_a_detour_beyond_the_limit_is_cut_wherever_it_lies(lhole8_m: World, at: 
         assert min(_corner_gap(c, d) for d in dense) <= 1.0 + 1e-6
 
 
+def test_the_reported_origin_distance_is_to_the_users_polyline_not_to_its_samples(lhole8_m: World) -> None:
+    # a straight rough path 10 long, densified every 1.0 of travel: a point on the line halfway between two
+    # samples is 0 from it (it read up to 0.5 against the samples), one 0.3 across it 0.3 (it read 0.58)
+    rough = RoughPath(lhole8_m, [(-30.0, 20.0, 0.0), (-20.0, 20.0, 0.0)])
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-30.0, -20.0, 50)
+    across = rng.uniform(-2.0, 2.0, 50)
+    q = np.column_stack([x, 20.0 + across, np.zeros(50)])
+    assert np.allclose(rough.polyline_distances(q), np.abs(across), atol=1e-9)
+    beyond = np.array([[-17.0, 24.0, 0.0]])  # past the end: to the end point, 5 away
+    assert rough.polyline_distances(beyond)[0] == pytest.approx(5.0)
+    # the smoothing's quick measure, to the samples, is never below it and at most half a step above
+    quick = rough.origin_distances(q)
+    assert np.all(quick >= np.abs(across) - 1e-9) and np.all(quick <= np.hypot(across, 0.5) + 1e-9)
+    on_line = [(-29.5, 20.0, 0.0), (-20.5, 20.0, 0.0)]
+    assert rough.deviation(on_line)["origin_max"] == pytest.approx(0.0, abs=1e-9)
+
+
 def test_the_pipelines_shortcuts_follow_a_users_curve(lhole8_m: World) -> None:
     """A user's arc in free space, the path along it: the pipeline's slack keeps every chord close to the arc.
 

@@ -608,7 +608,8 @@ class InteractivePlanner:
                         failure,
                         suggestion=f"the plan's check budget ({params.plan_purse:,} piece checks, {purse_checks:,} "
                         f"checks at {cost} a check) ran out before segment {last.segment} was joined: give the plan "
-                        f"a larger check budget; {failure.suggestion}",
+                        f"a larger check budget{_budget_hint(params.plan_purse, last.segment, len(seeds) - 1)}; "
+                        f"{failure.suggestion}",
                     )
                 elif out_of_time:
                     failure = replace(
@@ -648,6 +649,22 @@ class InteractivePlanner:
         )
         log.log_result(report)
         return PipelineResult(report=report, seeds=tuple(seeds), connections=tuple(connections))
+
+
+def _budget_hint(purse: int | None, segment: int, segments: int) -> str:
+    """How large a check budget would likely do, from how far the plan got: ``segment`` of ``segments``.
+
+    The segments are joined in order, so a plan that ran out at segment k
+    of n spent its budget on about k of them; twice the pace so far leaves
+    room for the narrow ones ahead (escape's guided take ran out at segment
+    222 of 565 and needed 3.9 times the default). Nothing is said before the
+    first segment is joined.
+    """
+    if purse is None or segment < 1 or segments <= segment:
+        return ""
+    need = 2.0 * purse * segments / segment
+    rounded = float(f"{need:.2g}")
+    return f" (--check-budget, about {rounded:,.0f}: it ran out at segment {segment} of {segments})"
 
 
 def across(q: ConfigLike, seed: ConfigLike, way: np.ndarray) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -316,6 +317,27 @@ def test_a_plan_out_of_time_fails_at_its_first_segment_with_no_path() -> None:
         assert rep.failure.suggestion.startswith(
             "the plan's time budget (1e-09 s) ran out before segment 0 was joined: give the plan more time"
         )
+
+
+def test_a_plan_out_of_its_check_budget_names_a_budget_that_does() -> None:
+    # 720 piece checks (240 checks of the L at 3 a check) take r9's plan 3 segments of 17 (it needs 800 checks)
+    world, result, _ = _plan_r9(PipelineParams(plan_purse=720, deficit=None))
+    with world:
+        rep = result.report
+        assert not rep.success and rep.failure is not None
+        hint = re.search(
+            r"\(--check-budget, about ([\d,]+): it ran out at segment (\d+) of (\d+)\)", rep.failure.suggestion
+        )
+        assert hint is not None, rep.failure.suggestion
+        budget, segment, segments = (int(g.replace(",", "")) for g in hint.groups())
+        assert (segment, segments) == (rep.failure.segment, len(result.seeds) - 1) and segment >= 1
+        # twice the pace so far: the budget spent on the segments before, over all of them
+        assert budget == pytest.approx(2.0 * 720 * segments / segment, rel=0.05)
+    world, result, _ = _plan_r9(PipelineParams(plan_purse=budget, deficit=None))
+    with world:
+        rep = result.report
+        assert rep.success and rep.path[0] == world.scene.start and rep.path[-1] == world.scene.goal
+    assert pipeline._budget_hint(600_000, 0, 17) == ""  # nothing joined yet: no pace to go by
 
 
 def test_a_take_of_one_sample_is_planned_from_the_start_to_the_goal() -> None:

@@ -74,7 +74,7 @@ class DeficitParams:
     first_checks: int = 30_000
     probe_checks: int = 5000
     max_probes: int = 16
-    search_checks: int = 40_000
+    search_checks: int = 60_000
     probe_budget: float = 3.0
     budget: float = 16.0
 

@@ -248,11 +248,17 @@ class SceneSpec:
 
         The same scene (name, parameters, endpoints, obstacles), so a take
         recorded in it is planned in the scene itself; itself when the part
-        has no coarse pieces.
+        has no coarse pieces and its pieces are exact. The pieces are all a
+        person feels: the proxy's physics pushes them, so a world of this
+        scene does not look again at the original triangles where they
+        collide (`PartSpec.approximate` is off), and its distances and
+        contacts are the pieces' as the forces are.
         """
-        if not self.part.feel:
+        if not self.part.feel and not self.part.approximate:
             return self
-        return replace(self, part=replace(self.part, shapes=self.part.feel, feel=()))
+        return replace(
+            self, part=replace(self.part, shapes=self.part.feel or self.part.shapes, feel=(), approximate=False)
+        )
 
     def describe(self) -> dict[str, object]:
         """The ``{name, params}`` block of reports and recordings."""

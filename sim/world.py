@@ -383,11 +383,22 @@ class World:
         none its nearest pair within ``max_distance``: a long reach over a
         finely cut mesh holds tens of thousands of pairs (see `CAP_LADDER`;
         a failure report on escape asked for them and grew past 11 GB).
+
+        For an approximate part whose own triangles meet nothing at ``q``
+        (`sim.surface_check`), the pairs its pieces read deep are reported
+        touching (depth 0), as `signed_distance` reads the pose.
         """
         self.collision_checks += 1
         self.set_config(q)
         found: list[Contact] = []
-        for body, pt in self._closest(max_distance, nearest_only):
+        pairs = self._closest(max_distance, nearest_only)
+        # the pieces of an approximate part may read deep where its own triangles meet nothing (`signed_distance`)
+        touching = (
+            self._surface is not None
+            and any(-pt[8] > self.scene.tolerance for _, pt in pairs)
+            and self._surface.apart(*config_to_pose(self.space, q))
+        )
+        for body, pt in pairs:
             n = pt[7]  # contactNormalOnB: from the obstacle (B) towards the part (A)
             found.append(
                 Contact(
@@ -395,7 +406,7 @@ class World:
                     point=tuple(float(v) for v in pt[6]),  # type: ignore[arg-type]
                     part_point=tuple(float(v) for v in pt[5]),  # type: ignore[arg-type]
                     normal=tuple(float(v) for v in n),  # type: ignore[arg-type]
-                    depth=-float(pt[8]),
+                    depth=min(0.0, -float(pt[8])) if touching else -float(pt[8]),
                 )
             )
         found.sort(key=lambda c: -c.depth)

@@ -168,3 +168,19 @@ def test_the_edge_rays_find_a_crossing_from_either_side(case: str) -> None:
     assert check.crossing((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)) == (not apart)
     # moved clear of the cube, none crosses
     assert not check.crossing((10.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))
+
+
+def test_the_felt_scene_is_the_pieces_alone_and_the_planners_contacts_are_the_triangles() -> None:
+    # a pose of the notch test that the hull piece reads deep and the L itself does not touch
+    scene = _l_scene((_box_obstacle(),))
+    q = next(q for q in _poses(300, seed=3) if _model_depth(q) < -0.5)
+    felt = scene.for_feel()
+    assert not felt.part.approximate and felt.part.shapes == scene.part.shapes and felt.name == scene.name
+    with World(scene) as planner_world, World(felt) as proxy_world:
+        assert planner_world.is_valid(q) and not proxy_world.is_valid(q)
+        assert proxy_world.surface_checks == 0  # a person feels the pieces: no second look
+        deep = proxy_world.contacts(q)
+        assert deep and max(c.depth for c in deep) > 0.5  # the pieces' depth, as the proxy's forces read it
+        touching = planner_world.contacts(q)
+        assert touching and max(c.depth for c in touching) == 0.0  # the part itself: touching at most
+        assert [c.obstacle for c in touching] == [c.obstacle for c in deep]

@@ -8,9 +8,8 @@ import numpy as np
 
 from haptics.colors import mix
 from sim.mesh import face_cross
+from sim.spec import BOX_FACES
 
-#: Corner indices of a box's six faces, in `BoxShape.corners` order (index = 4 * (x > 0) + 2 * (y > 0) + (z > 0)).
-BOX_FACES = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
 #: Where the 3D view looks from (a direction toward the viewer): the start side, from the left, above.
 VIEW_FROM = (-0.72, -0.52, 0.46)
 #: Light direction of the 3D view's shading.

@@ -14,6 +14,11 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
 
+#: Corner indices of a box's six faces, in `BoxShape.corners` order (index = 4 * (x > 0) + 2 * (y > 0) + (z > 0)),
+#: each counter-clockwise seen from outside.
+BOX_FACES = ((0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3))
+
+
 @dataclass(frozen=True)
 class BoxShape:
     """A box, as one convex child of a part or an obstacle.

@@ -48,25 +48,18 @@ from scipy.spatial import ConvexHull
 from sim.bsp import open_edges
 from sim.inside import InsideGrid
 from sim.mesh import TriMesh, is_convex, unique_rows
-from sim.mesh_repair import face_components
-from sim.spec import BoxShape, MeshShape, SceneSpec, Shape
+from sim.mesh_repair import component_vertices
+from sim.spec import BOX_FACES, BoxShape, MeshShape, SceneSpec, Shape
 
-#: A box's 12 triangles over its `BoxShape.corners` (x slowest, z fastest), outward.
-BOX_FACES = np.array(
-    [
-        [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5],  # -x, +x
-        [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],  # -y, +y
-        [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],  # -z, +z
-    ],
-    dtype=np.int64,
-)  # fmt: skip
+#: A box's 12 triangles over its `BoxShape.corners`: each face of `BOX_FACES` split along a diagonal.
+BOX_TRIANGLES = np.array([t for a, b, c, d in BOX_FACES for t in ((a, b, c), (a, c, d))], dtype=np.int64)
 
 
 def shape_triangles(shape: Shape) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """A shape's vertices (owner's frame) and triangles: a mesh's own faces, a box's 12; a mesh without faces, its hull's."""
     corners = shape.corners()
     if isinstance(shape, BoxShape):
-        return corners, BOX_FACES.copy()
+        return corners, BOX_TRIANGLES.copy()
     faces = np.asarray(shape.faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) == 0:
         faces = np.asarray(ConvexHull(corners).simplices, dtype=np.int64)
@@ -84,13 +77,6 @@ def _soup(shapes: Sequence[Shape]) -> tuple[NDArray[np.float64], NDArray[np.int6
         faces.append(f + n)
         n += len(v)
     return np.vstack(verts), np.vstack(faces)
-
-
-def _marks(verts: NDArray[np.float64], faces: NDArray[np.int64]) -> NDArray[np.float64]:
-    """One vertex of each connected component of the triangles."""
-    _, labels = face_components(faces)
-    _, first = np.unique(labels, return_index=True)
-    return verts[faces[first, 0]]
 
 
 class _Rays:
@@ -139,7 +125,7 @@ class _Solid:
 
     def __init__(self, shape: Shape) -> None:
         verts, faces = shape_triangles(shape)
-        self.marks = _marks(verts, faces)
+        self.marks = component_vertices(verts, faces)
         self.planes: NDArray[np.float64] | None = None
         self.grid: InsideGrid | None = None
         mesh = TriMesh(verts, faces)

@@ -49,7 +49,7 @@ from numpy.typing import NDArray
 
 from sim.bsp import open_edges
 from sim.mesh import PointParity
-from sim.mesh_repair import face_components
+from sim.mesh_repair import component_vertices
 from sim.space import POSITION_DIM, ConfigLike, config_to_pose, quaternions_to_matrices
 from sim.spec import BoxShape, SceneSpec, Shape
 
@@ -116,9 +116,7 @@ class _Piece:
         """One point of each connected component, in the piece's frame (a box: its centre)."""
         if self.verts is None or self.faces is None:
             return np.zeros((1, 3))
-        _, labels = face_components(self.faces)
-        _, first = np.unique(labels, return_index=True)
-        return self.verts[self.faces[first, 0]]
+        return component_vertices(self.verts, self.faces)
 
     @cached_property
     def inside(self) -> PointParity | None:

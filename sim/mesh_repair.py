@@ -97,6 +97,17 @@ def face_components(faces: Faces) -> tuple[int, NDArray[np.int64]]:
     return int(compact.max()) + 1, compact.reshape(-1).astype(np.int64)
 
 
+def component_vertices(vertices: Vertices, faces: Faces) -> NDArray[np.float64]:
+    """One vertex of each connected component of the faces (`face_components`), in component order.
+
+    Where two surfaces do not meet, each component of one lies wholly inside
+    or wholly outside the other's solid, so this one point decides it.
+    """
+    _, labels = face_components(faces)
+    _, first = np.unique(labels, return_index=True)
+    return np.asarray(vertices[faces[first, 0]], dtype=np.float64)
+
+
 def _islands(faces: Faces) -> tuple[Faces, NDArray[np.int64]]:
     """Faces wound consistently across every two-face edge, and the island (consistently wound patch) of each.
 

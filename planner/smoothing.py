@@ -197,21 +197,18 @@ class RoughPath:
             return np.full(len(configs), np.inf)
         return np.asarray(self._origin_tree.query(np.asarray(configs)[:, : self._k])[0], dtype=np.float64)
 
-    def polyline_distances(self, configs: np.ndarray) -> np.ndarray:
-        """The distance of each configuration's origin to the rough path's origin polyline, exact (the report's)."""
-        return self._on_polyline(np.asarray(configs)[:, : self._k])
-
     def nearest_origin(self, position: np.ndarray) -> np.ndarray:
         """The densified rough-path origin closest to ``position``'s origin (k)."""
         return np.asarray(self._origins[int(np.argmin(((self._origins - position[: self._k]) ** 2).sum(axis=1)))])
 
-    def _on_polyline(self, pts: np.ndarray) -> np.ndarray:
-        """Each point's distance to the origin polyline (N).
+    def polyline_distances(self, configs: np.ndarray) -> np.ndarray:
+        """The distance of each configuration's origin to the rough path's origin polyline, exact (the report's).
 
         The nearest densified origin, at d, bounds the distance; a segment with a point within d has an end
         within d plus half its length, so only the segments at the origins that near are measured (a k-d
         tree finds them). Between two samples the origins move straight, so the polyline is the path's.
         """
+        pts = np.asarray(configs)[:, : self._k]
         n = len(pts)
         if self._origin_tree is None:
             return np.full(n, np.inf)

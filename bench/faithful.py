@@ -48,11 +48,14 @@ def origin_distances(
     for a, b in zip(path[:-1], path[1:]):
         n = max(1, int(np.ceil(np.linalg.norm(b[:k] - a[:k]) / step)))
         pts.extend(interpolate(space, a, b, i / n)[:k] for i in range(1, n + 1))
-    p = np.asarray(pts)
-    a, b = rough[:-1, :k], rough[1:, :k]
+    return segment_distances(np.asarray(pts), rough[:-1, :k], rough[1:, :k])
+
+
+def segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's distance [scene units] to the nearest of the segments from ``a[i]`` to ``b[i]``, and its index."""
     ab = b - a
-    t = np.clip(((p[:, None, :] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12)[None], 0, 1)
-    d = np.linalg.norm(p[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1)
+    t = np.clip(((points[:, None, :] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12)[None], 0, 1)
+    d = np.linalg.norm(points[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=-1)
     return d.min(axis=1), d.argmin(axis=1)
 
 

@@ -43,7 +43,7 @@ from passage.quiet import import_pybullet_quietly  # noqa: E402
 
 import_pybullet_quietly()
 
-from bench.faithful import origin_deviation  # noqa: E402
+from bench.faithful import origin_deviation, segment_distances  # noqa: E402
 from planner import quiet_ompl  # noqa: E402
 from planner.pipeline import InteractivePlanner  # noqa: E402
 from planner.rough_variants import wrong_side  # noqa: E402
@@ -139,9 +139,7 @@ def nearest_valid(
     if inside.any():
         segs = free_boundary(polys, low, high)
         a, b = np.array([s[0] for s in segs]), np.array([s[1] for s in segs])
-        p, ab = points[inside], b - a
-        t = np.clip(((p[:, None] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-        out[inside] = np.linalg.norm(p[:, None] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+        out[inside] = segment_distances(points[inside], a, b)[0]
     return out
 
 
@@ -235,9 +233,7 @@ def main() -> int:
             path = np.array(rep.path)
             mean, _ = origin_deviation(scene.space, path, rough)
             sub = rough[:: args.every]
-            a, ab = path[:-1, :2], path[1:, :2] - path[:-1, :2]
-            t = np.clip(((sub[:, None, :2] - a[None]) * ab[None]).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
-            reverse = np.linalg.norm(sub[:, None, :2] - (a[None] + t[..., None] * ab[None]), axis=-1).min(axis=1)
+            reverse = segment_distances(sub[:, :2], path[:-1, :2], path[1:, :2])[0]
             turns = turn_bounds(sub, (0.25, 0.5, math.pi), args.radius, scene.tolerance, low, high)
             line = (
                 f"seed {seed}, shift {args.shift if seed % 2 else -args.shift:+}, {depth:.2f} deep: plan origin mean "

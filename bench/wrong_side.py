@@ -30,7 +30,7 @@ from passage.quiet import import_pybullet_quietly  # noqa: E402
 
 import_pybullet_quietly()
 
-from bench.faithful import origin_distances  # noqa: E402
+from bench.faithful import origin_distances, segment_distances  # noqa: E402
 from planner import quiet_ompl  # noqa: E402
 from planner.pipeline import InteractivePlanner  # noqa: E402
 from planner.rough_variants import wrong_side  # noqa: E402
@@ -52,13 +52,11 @@ def closest_placements(
 ) -> tuple[float, float]:
     """The least distance to the rough origin polyline ``poly`` of a valid placement near ``q``: any turn, the draw's rules."""
     a, b = poly[:-1], poly[1:]
-    ab = b - a
     best_any = best_rule = math.inf
     for dx in OFFSETS_X:
         for dy in OFFSETS_Y:
             p = np.array([q[0] + dx, q[1] + dy])
-            t = np.clip(((p[None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
-            d = float(np.linalg.norm(p[None] - (a + t[:, None] * ab), axis=-1).min())
+            d = float(segment_distances(p[None], a, b)[0][0])
             if d >= best_any and d >= best_rule:
                 continue
             for turn in TURNS:

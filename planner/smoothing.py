@@ -453,6 +453,19 @@ def _draw_turns(space: str) -> np.ndarray:
     return np.asarray(quats)
 
 
+@functools.lru_cache(maxsize=2)
+def _draw_turn_angles(space: str) -> np.ndarray:
+    """How far [rad] each turn of `_draw_turns` turns the part (se3: the angle of each quaternion)."""
+    if space == "se2":
+        return np.abs(np.asarray(DRAW_TURNS))
+    return 2.0 * np.arccos(np.clip(np.abs(_draw_turns(space)[:, 3]), 0.0, 1.0))
+
+
+def draw_swings(space: str, radius: float) -> np.ndarray:
+    """How far each turn of `_draw_turns` swings a point ``radius`` from the origin: its chord, 2 r sin(a / 2)."""
+    return 2.0 * radius * np.sin(_draw_turn_angles(space) / 2.0)
+
+
 def _draw_moves(space: str, q: np.ndarray, target: np.ndarray) -> np.ndarray:
     """``q`` with its origin moved each of `DRAW_FRACTIONS` of the way to ``target`` and turned by each of
     `DRAW_TURNS` (M x dim: by fraction, then by turn)."""
@@ -491,8 +504,15 @@ def towards_user(
     to the closest of them and turned by `DRAW_TURNS` (a turn about the
     origin frees the end in the wall where a move alone cannot). The moves
     that keep the vertex's corner deviation within ``limit`` (or within its
-    own motions' deviation, if larger) are tried closest to the user first:
-    by the origin's distance, and of the turns at one distance, by the
+    own motions' deviation, if larger) plus the swing of the move's own turn
+    (`draw_swings`: the chord its turn moves the part's farthest point) are
+    tried closest to the user first. The swing is the price of the user's
+    position: where the wall holds the part off the user's path at the
+    user's heading, a turn lets it follow the hand, and a turn of a rad
+    moves the far corners 2 r sin(a / 2) however close the origin comes (on
+    lhole r5's wrong sides the cap alone kept the origin 1.04 from the user
+    on average where the walls allow 0.34; docs/benchmarks.md); a move
+    without a turn gets none. Closest first means by the origin's distance, and of the turns at one distance, by the
     corner deviation (the user's own orientation there first, not the first
     turn the limit allows), `DRAW_TRIES` of them at each fraction (a vertex
     the wall keeps from the user's position at its closest turns still moves
@@ -517,6 +537,8 @@ def towards_user(
         return cfgs
     # the caps come from the path as connected: passes cannot ratchet a vertex's corner deviation up
     own_corner, _ = rough.motion_deviations(cfgs)
+    # a turned move may stray by the corners as far as its own turn swings the part's rim on top of the cap
+    swings = draw_swings(world.space, world.part_radius)
     end = world.collision_checks + checks
     # a vertex tried in vain is tried again only once it or a neighbour has moved: its moves, their
     # caps and both motions would be the same, and so would their checks' answers
@@ -539,7 +561,9 @@ def towards_user(
             moves = _draw_moves(world.space, q, rough.nearest_origin(q))
             gain = rough.origin_distances(moves)
             near = np.flatnonzero(gain <= origin[i] - DRAW_GAIN)
-            corner = rough.corner_capped(moves[near], cap)
+            allow = cap + swings[near % len(swings)]  # the moves run by fraction, then by turn
+            corner = rough.corner_capped(moves[near], float(allow.max(initial=cap)))
+            corner[corner > allow] = np.inf
             ok = near[np.isfinite(corner)]
             # the origin's distance first (a fraction's turns share it exactly), then the corners; rounded so
             # that corners equal but for rounding go by the turns' order, the smaller turn first

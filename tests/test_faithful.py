@@ -305,6 +305,41 @@ def test_a_vertex_retracted_off_the_users_path_is_turned_back_onto_it(lhole5: Wo
     assert clear and gap(out[1]) <= min(gap(q) for q in clear) + 1e-6, (out[1], [(q[2], gap(q)) for q in clear])
 
 
+def test_a_vertex_the_wall_holds_off_at_the_users_heading_is_turned_to_the_users_position(lhole5: World) -> None:
+    from planner.smoothing import RoughPath, towards_user
+
+    # the user pushed the L through the hole at yaw -0.3, 1.5 above where the wall lets it be at that yaw
+    # (the arm's tilted section through the wall is taller than the arm): the retracted path runs along that
+    # edge. Turned to yaw 0 the arm is free up to y = 2.75 in the hole, so a turn brings the origin nearer the
+    # user's, at corners farther from the user's placements than the take's depth, by about the turn's swing
+    rough = [(-2.0, 3.7, -0.3), (0.0, 3.1, -0.3), (2.0, 2.5, -0.3)]
+    path = [(-2.0, 2.13, -0.3), (0.0, 1.51, -0.3), (2.0, 0.89, -0.3)]
+    assert gm.path_penetration([list(q) for q in path], 5.0, step=0.05) < -0.04  # clear by the other model
+    depth = max(gm.penetration(q, 5.0) for q in rough)
+    assert 1.4 < depth < 1.6  # within the teleop proxy's limit on r5 (2.025): a take a person can record
+    out = towards_user(lhole5, path, RoughPath(lhole5, rough), limit=depth, checks=5000)
+    assert np.allclose(out[0], path[0]) and np.allclose(out[2], path[2])
+    assert gm.path_penetration([list(q) for q in out], 5.0, step=0.05) < 0.05
+    polyline = np.array(rough)
+
+    def origin_gap(q: Sequence[float]) -> float:
+        return origin_deviation(np.array([q, q]), polyline)[1]
+
+    assert origin_gap(path[1]) > 1.5 and origin_gap(out[1]) < origin_gap(path[1]) - 0.5, (path[1], out[1])
+    turn = abs(math.remainder(out[1][2] + 0.3, 2 * math.pi))
+    assert turn > 0.05  # by a turn: at the user's heading the wall holds the part where it was
+    users = [
+        np.vstack(gm.l_part(*(np.array(a) + (np.array(b) - np.array(a)) * t)))
+        for a, b in zip(rough[:-1], rough[1:])
+        for t in np.linspace(0.0, 1.0, 201)
+    ]
+    moved = np.vstack(gm.l_part(float(out[1][0]), float(out[1][1]), float(out[1][2])))
+    gap = min(float(np.linalg.norm(moved - u, axis=1).max()) for u in users)
+    rim = float(np.linalg.norm(np.vstack(gm.l_part(0.0, 0.0, 0.0)), axis=1).max())  # the farthest corner, 17.26
+    # beyond the depth by the corners, never by more than the turn swings the part's farthest corner
+    assert depth < gap <= depth + 2.0 * rim * math.sin(turn / 2.0) + 1e-6, (gap, depth, turn)
+
+
 def test_a_shortcut_may_not_stay_as_far_as_one_far_vertex_all_along(lhole8: World) -> None:
     from planner.smoothing import RoughPath, smooth_within
 

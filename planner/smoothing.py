@@ -583,27 +583,35 @@ def towards_user(
                 if blocked:
                     pinned.append(i)
         if pinned and splits < DRAW_SPLITS and world.collision_checks < end:
-            # halfway along each motion of a pinned vertex: points of valid motions, valid, and each
-            # free to move where the whole motion was not
+            # halfway along each motion of a pinned vertex: points of valid motions, and each free to move
+            # where the whole motion was not
             splits += 1
             passes += 1
-            cfgs, retry = _split_at(world.space, cfgs, retry, pinned)
+            cfgs, retry = _split_at(world, cfgs, retry, pinned)
             n = len(cfgs)
             own_corner, _ = rough.motion_deviations(cfgs)
     return cfgs
 
 
 def _split_at(
-    space: str, cfgs: list[np.ndarray], retry: list[bool], pinned: Sequence[int]
+    world: World, cfgs: list[np.ndarray], retry: list[bool], pinned: Sequence[int]
 ) -> tuple[list[np.ndarray], list[bool]]:
-    """``cfgs`` with a vertex halfway along each motion to and from the ``pinned`` ones; those and the new ones retried."""
+    """``cfgs`` with a vertex halfway along each motion to and from the ``pinned`` ones; those and the new ones retried.
+
+    A motion is split only where both halves pass `World.check_motion` themselves: the check
+    samples a motion where its distances lead it, so a half is sampled at other points than the
+    whole and may graze a wall the whole's samples passed by (lhole r5, a wrong side of seed 27: a
+    half 0.0017 deep, beyond the tolerance, and the dense check then threw the whole smoothing away).
+    """
     cut = set(pinned) | {i + 1 for i in pinned}  # the motions (i - 1, i) for i in cut
     out: list[np.ndarray] = [cfgs[0]]
     again: list[bool] = [retry[0]]
     for i in range(1, len(cfgs)):
         if i in cut:
-            out.append(np.asarray(interpolate(space, cfgs[i - 1], cfgs[i], 0.5), dtype=np.float64))
-            again.append(True)
+            mid = np.asarray(interpolate(world.space, cfgs[i - 1], cfgs[i], 0.5), dtype=np.float64)
+            if world.check_motion(cfgs[i - 1], mid).valid and world.check_motion(mid, cfgs[i]).valid:
+                out.append(mid)
+                again.append(True)
         out.append(cfgs[i])
         again.append(True if i in cut or i + 1 in cut else retry[i])
     return out, again

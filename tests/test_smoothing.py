@@ -646,6 +646,29 @@ def test_a_vertex_its_motions_pin_gets_a_vertex_halfway_along_each_and_the_path_
     assert along[2] < along[0] - 0.5, along
 
 
+def test_a_motion_is_split_only_where_both_its_halves_pass_the_worlds_check(lhole5: World) -> None:
+    """A half is sampled at other points than its whole: the draw splits a motion only where both halves pass.
+
+    The motion from ``a`` to ``b`` turns the L's arm past wall_bottom's face. The
+    world's check passes it (its samples step past the graze), while by the
+    separating-axis model it goes 0.01 deep between them, within the check's
+    documented slip (tolerance + resolution / 2), and its midpoint itself is
+    in the wall. Split there, the path would fail its own dense check (as a
+    wrong side of lhole r5 seed 27 did, and its whole smoothing was dropped).
+    """
+    from planner.smoothing import _split_at
+
+    a, b, c = (12.1034, -9.9473, 1.4488), (12.1427, -9.9181, 1.3942), (12.2, -9.5, 1.39)
+    assert lhole5.check_motion(a, b).valid and lhole5.check_motion(b, c).valid
+    assert path_penetration([list(a), list(b)], 5.0, step=0.001) > 0.005  # it does graze, by the other model
+    mid_ab, mid_bc = (np.asarray(interpolate("se2", *m, 0.5)) for m in ((a, b), (b, c)))
+    assert not lhole5.check_motion(a, mid_ab).valid  # the half the whole's samples passed by
+    cfgs = [np.asarray(q, dtype=np.float64) for q in (a, b, c)]
+    out, again = _split_at(lhole5, cfgs, [False, False, False], [1])  # vertex 1 pinned: both motions asked
+    assert [tuple(q) for q in out] == [a, b, tuple(mid_bc), c] and again == [False, True, True, True]
+    assert all(lhole5.check_motion(p, q).valid for p, q in zip(out[:-1], out[1:]))
+
+
 def _along(path: np.ndarray, step: float) -> np.ndarray:
     """A planar path's configurations about every ``step`` of its origin's travel (N x 3)."""
     pts = [path[0]]

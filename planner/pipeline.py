@@ -59,9 +59,17 @@ class PipelineParams:
             curve in free space stayed up to 0.5 off it, the larger part of
             a wrong side's excess over what the walls allow
             (docs/benchmarks.md, "Faithfulness to the user").
-        draw_checks: Budget [collision checks] of drawing the connected
-            path's vertices back towards the user's path before the
-            shortcuts (`planner.smoothing.towards_user`; 0: not drawn).
+        draw_checks: The least budget [collision checks] of drawing the
+            connected path's vertices back towards the user's path before
+            the shortcuts (`planner.smoothing.towards_user`; 0: not drawn).
+        draw_purse: The draw's budget in piece checks, as ``plan_purse``
+            counts them (`planner.budget.check_cost`); the draw gets the
+            larger of the two. A part of few pieces gets 15,000 checks: a
+            take pushed 3.4 deep through the wrong side of lhole r5's hole
+            needed 8,939 to draw its vertices back, and with 3,000 kept its
+            origin 1.17 from the user on average, 0.59 with them
+            (docs/benchmarks.md). A part of many pieces, whose checks cost as
+            many times more, keeps ``draw_checks``.
         segment_checks: The budget of one segment's connection [collision
             checks], all its attempts and re-seedings together: a pair of
             seeds not joined within it is blocked, and the plan ends with its
@@ -115,6 +123,7 @@ class PipelineParams:
     deviation_limit: float | None = None
     smoothing_slack: float | None = 0.1
     draw_checks: int = 3000
+    draw_purse: int = 45_000
     segment_checks: int | None = 40_000
     seed_checks: int | None = 40_000
     plan_checks: int | None = None
@@ -138,6 +147,8 @@ class PipelineParams:
             raise ParameterError(f"smoothing slack must be >= 0, got {self.smoothing_slack}")
         if self.draw_checks < 0:
             raise ParameterError(f"draw check budget must be >= 0, got {self.draw_checks}")
+        if self.draw_purse < 0:
+            raise ParameterError(f"draw piece-check budget must be >= 0, got {self.draw_purse}")
         if self.smoothing_window < 2:
             raise ParameterError("smoothing window must be >= 2 vertices")
 
@@ -578,7 +589,7 @@ class InteractivePlanner:
                 slack = math.inf if params.smoothing_slack is None else params.smoothing_slack
                 smoothed = smooth_within(
                     world, path, rough, limit=limit, window=params.smoothing_window, slack=slack,
-                    draw_checks=params.draw_checks,
+                    draw_checks=params.draw_checks and max(params.draw_checks, params.draw_purse // cost),
                 )  # fmt: skip
                 check = world.check_path(smoothed)
                 final = list(smoothed)

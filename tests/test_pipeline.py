@@ -624,16 +624,29 @@ def _spy_smoothing(monkeypatch: pytest.MonkeyPatch, replace_with: Any = None) ->
 
 
 @pytest.mark.parametrize(
-    ("params", "max_penetration", "limit", "slack"),
+    ("params", "max_penetration", "limit", "slack", "draw"),
     [
-        (PipelineParams(), None, 0.5, 0.1),  # none given: 0.5
-        (PipelineParams(), 0.2, 0.5, 0.1),  # the recording's max penetration, at least 0.5
-        (PipelineParams(), 1.3, 1.3, 0.1),
-        (PipelineParams(deviation_limit=0.7, smoothing_slack=None, smoothing_window=5), 1.3, 0.7, math.inf),
+        (PipelineParams(), None, 0.5, 0.1, 15_000),  # none given: 0.5; the draw's 45,000 piece checks at 3 a check
+        (PipelineParams(), 0.2, 0.5, 0.1, 15_000),  # the recording's max penetration, at least 0.5
+        (PipelineParams(), 1.3, 1.3, 0.1, 15_000),
+        # the draw's least budget above its purse's
+        (
+            PipelineParams(deviation_limit=0.7, smoothing_slack=None, smoothing_window=5, draw_checks=20_000),
+            1.3,
+            0.7,
+            math.inf,
+            20_000,
+        ),  # fmt: skip
+        (PipelineParams(draw_checks=0), 1.3, 1.3, 0.1, 0),  # not drawn, whatever its purse
     ],
 )
 def test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit(
-    monkeypatch: pytest.MonkeyPatch, params: PipelineParams, max_penetration: float | None, limit: float, slack: float
+    monkeypatch: pytest.MonkeyPatch,
+    params: PipelineParams,
+    max_penetration: float | None,
+    limit: float,
+    slack: float,
+    draw: int,
 ) -> None:
     calls = _spy_smoothing(monkeypatch)
     rec = load_recording(R9)
@@ -642,9 +655,7 @@ def test_the_smoothing_is_limited_by_the_takes_depth_or_the_given_limit(
         given = {} if max_penetration is None else {"max_penetration": max_penetration}
         rep = planner.plan(rec.samples, **given).report
     assert rep.success
-    assert calls == [
-        {"limit": limit, "window": params.smoothing_window, "slack": slack, "draw_checks": params.draw_checks}
-    ]
+    assert calls == [{"limit": limit, "window": params.smoothing_window, "slack": slack, "draw_checks": draw}]
 
 
 def test_a_smoothed_path_that_fails_the_dense_check_is_not_used(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -1,8 +1,10 @@
 """A picture of a plan without the viewer: a PNG of the scene seen from above.
 
 The scene's footprint (obstacles filled, the bounds framed), the rough path
-coloured by penetration, the seeds (free and contact in two colours), the
-final path with the part's outline at intervals along it, and on failure the
+as a broad translucent band over the part's outlines (so that where the
+final path leaves it, as where the user pushed through a wall, both show),
+the seeds (free and contact in two colours), the final path with the part's
+outline at intervals along it, and on failure the
 nearest pair in red with the interference normals. The part is drawn as the
 scene gave it (`PartSpec.original_shapes`, as `review.scene_log` logs it),
 not as its convex pieces: a mesh filled as its projection and outlined by
@@ -326,7 +328,17 @@ def save_picture(
 
     if len(rough) >= 2:
         xy = np.array([[q[i], q[j]] for q in rough], dtype=np.float64)
-        ax.plot(xy[:, 0], xy[:, 1], color="tab:blue", lw=1.2, alpha=0.8, zorder=3, label="rough path")
+        # a broad band over the silhouettes and under the seeds and the final path: where the two part, both show
+        ax.plot(
+            xy[:, 0],
+            xy[:, 1],
+            color="tab:blue",
+            lw=4.0,
+            alpha=0.45,
+            zorder=4.5,
+            solid_capstyle="round",
+            label="rough path",
+        )
 
     for kind, color, marker in (("free", "tab:green", "o"), ("contact", "tab:orange", "D")):
         group = [s for s in seeds if s.kind == kind]

@@ -227,18 +227,25 @@ class CoalScene:
                         fn = self._functors[j, int(k)] = coal.ComputeDistance(pc.geom, ob.geom)
                     res.clear()
                     d = float(fn(pc.tf, ob.tf, self._dreq, res))
-                    # no two shapes of the part's size lie deeper than its diameter: coal's box pair
-                    # answers -DBL_MAX where the boxes touch within 1e-7 (lhole r5, a smoothed path's
-                    # sample 5.6e-7 from wall_bottom by the analytic model), so ask such a pair as any other
-                    if -2.0 * self.radius <= d < math.inf:
+                    if -tolerance <= d < math.inf:
                         if travel is not None and d > CAP:
                             skip[j, int(k)] = travel + (d - CAP)
-                        if d < -tolerance:
-                            point = 0.5 * (np.asarray(res.getNearestPoint1()) + np.asarray(res.getNearestPoint2()))
-                            return d, _where(q, name, -d, point, np.asarray(res.normal, dtype=np.float64))
                         best = min(best, d)
                         continue
-                hit = self._collide(pc.geom, pc.tf, ob)
+                    # where the boxes touch within about 1e-6 the pair answers a depth that is not there
+                    # (-DBL_MAX at 5.6e-7 from wall_bottom by the analytic model, -23.2 at 9.4e-7 from
+                    # wall_top; lhole r5): a depth is taken only once the collision test and the freeing
+                    # shifts find the pair in collision beyond the tolerance, else asked as any other pair
+                    hit = self._collide(pc.geom, pc.tf, ob)
+                    if (
+                        hit is not None
+                        and -2.0 * self.radius <= d
+                        and self._freeing_shift(pc, ob, hit[1], tolerance) is None
+                    ):
+                        point = 0.5 * (np.asarray(res.getNearestPoint1()) + np.asarray(res.getNearestPoint2()))
+                        return d, _where(q, name, -d, point, np.asarray(res.normal, dtype=np.float64))
+                else:
+                    hit = self._collide(pc.geom, pc.tf, ob)
                 if hit is None:
                     res.clear()
                     d = float(coal.distance(pc.geom, pc.tf, ob.geom, ob.tf, self._dreq, res))

@@ -262,12 +262,21 @@ def test_contact_within_the_tolerance_is_valid_and_beyond_it_is_not(
     assert certify(scene, [at(touch + 0.3, 0.1, 0.05)]).min_distance == pytest.approx(0.3, abs=1e-6)
 
 
-def test_a_box_pair_touching_within_a_hair_is_valid_and_its_distance_finite() -> None:
-    # lhole r5, the L's long arm on wall_bottom's corner (a smoothed path's sample): by the analytic model
-    # 5.6e-7 apart, and within 1e-7 of it coal's box pair answers -DBL_MAX; the certificate must read a
-    # touch within the tolerance, not the part inside the wall
+@pytest.mark.parametrize(
+    "q",
+    [
+        # the L's long arm on wall_bottom's corner (a smoothed path's sample): by the analytic model 5.6e-7
+        # apart, and within 1e-7 of it coal's box pair answers -DBL_MAX
+        (-8.140302735669977, 6.394945038905277, -0.8186105670118802),
+        # on wall_top (sample 1084 of `passage play recordings/lhole_r5.jsonl --seed 121`): 9.4e-7 apart, and
+        # the box pair answers 23.2 deep, so the certificate rejected a valid path
+        (-7.452948328749889, 5.090188143847049, -0.6281585749449441),
+    ],
+    ids=["-DBL_MAX", "23.2-deep"],
+)
+def test_a_box_pair_touching_within_a_hair_is_valid_and_its_distance_finite(q: tuple[float, float, float]) -> None:
+    # lhole r5: the certificate must read a touch within the tolerance, not the part inside the wall
     scene = load_scene("lhole", {"radius": 5.0})
-    q = (-8.140302735669977, 6.394945038905277, -0.8186105670118802)
     for dy in (0.0, 1e-9, 1e-7):
         at_q = (q[0], q[1] + dy, q[2])
         gap = gm.signed_distance_2d(at_q, 5.0)

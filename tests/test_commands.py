@@ -130,7 +130,11 @@ def test_a_robot_in_more_exact_pieces_than_the_proxy_takes_is_felt_coarse_and_pl
 
 def test_play_writes_a_report_an_rrd_and_a_picture_that_read_back(tmp_path: Path) -> None:
     report_path, rrd, png = tmp_path / "r.json", tmp_path / "r.rrd", tmp_path / "r.png"
-    proc = passage("play", str(R5), "--report", str(report_path), "--rrd", str(rrd), "--picture", str(png))
+    # a fixed seed (play's own default draws one): with 121 coal's box pair once read a touch of wall_top as
+    # 23.2 deep and the certificate rejected the path (`test_certificate.py`, the hair's breadth)
+    proc = passage(
+        "play", str(R5), "--seed", "121", "--report", str(report_path), "--rrd", str(rrd), "--picture", str(png)
+    )
     assert proc.returncode == 0, proc.stderr
     report = _report(report_path)
     assert_start_to_goal_certified(report, "lhole", {"radius": 5.0})

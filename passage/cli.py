@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import secrets
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -92,6 +93,10 @@ def _print_result(report: PlanReport, warnings: Sequence[str] = ()) -> None:
         )
 
 
+#: ``passage play`` without ``--seed`` draws its seed below this.
+SEED_RANGE = 1_000_000
+
+
 def cmd_play(args: argparse.Namespace) -> int:
     """``passage play``: plays a recording through the pipeline."""
     from passage.run import Outputs, run_pipeline
@@ -100,7 +105,11 @@ def cmd_play(args: argparse.Namespace) -> int:
     outputs = Outputs(report=_path(args.report), rrd=_path(args.rrd), picture=_path(args.picture))
     outputs.check_writable()
     recording = load_recording(args.recording)
-    result = run_pipeline(recording, outputs, seed=args.seed, params=params)
+    seed = args.seed
+    if seed is None:  # drawn here, not by the planner, so that the report and the user can name it
+        seed = secrets.randbelow(SEED_RANGE)
+        print(f"seed {seed} (drawn; --seed {seed} plans this again)")
+    result = run_pipeline(recording, outputs, seed=seed, params=params)
     _print_result(result.report, recording.warnings)
     return EXIT_OK if result.report.success else EXIT_NO_PATH
 
@@ -256,7 +265,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--report", default=None, help="write the report (JSON) to this file")
     p.add_argument("--rrd", default=None, help="write the Rerun recording of every stage to this file")
     p.add_argument("--picture", default=None, help="write a PNG of the plan to this file")
-    p.add_argument("--seed", type=int, default=None, help="seed of the pipeline, for a repeatable run")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the pipeline, for a repeatable run (default: one drawn, printed and in the report)",
+    )
     _add_budget_args(p)
     p.add_argument("-v", "--verbose", action="store_true", help="show OMPL's own messages")
 

@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from dataclasses import replace
@@ -146,6 +147,21 @@ def test_play_writes_a_report_an_rrd_and_a_picture_that_read_back(tmp_path: Path
     path_points = columns["/result/path"]["LineStrips3D:strips"][-1][0]
     assert np.allclose(path_points[0][:2], report["path"][0][:2]) and np.allclose(path_points[-1][:2], (25.0, 0.0))
     assert_picture(png)
+
+
+def test_play_without_a_seed_names_the_one_it_drew_and_that_seed_plans_the_same_path(tmp_path: Path) -> None:
+    drawn, again = tmp_path / "drawn.json", tmp_path / "again.json"
+    proc = passage("play", str(R5), "--report", str(drawn))
+    assert proc.returncode == 0, proc.stderr
+    said = re.search(r"^seed (\d+) \(drawn; --seed \1 plans this again\)$", proc.stdout, re.M)
+    assert said, proc.stdout
+    first = _report(drawn)
+    assert first["seed"] == int(said.group(1))
+    proc = passage("play", str(R5), "--seed", said.group(1), "--report", str(again))
+    assert proc.returncode == 0 and "drawn" not in proc.stdout, proc.stdout
+    second = _report(again)
+    assert second["seed"] == first["seed"] and second["path"] == first["path"]
+    assert second["collision_checks"] == first["collision_checks"]
 
 
 def test_a_plan_out_of_its_check_budget_fails_with_a_report_that_names_the_budget(tmp_path: Path) -> None:

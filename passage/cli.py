@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import secrets
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -93,22 +92,15 @@ def _print_result(report: PlanReport, warnings: Sequence[str] = ()) -> None:
         )
 
 
-#: ``passage play`` without ``--seed`` draws its seed below this.
-SEED_RANGE = 1_000_000
-
-
 def cmd_play(args: argparse.Namespace) -> int:
     """``passage play``: plays a recording through the pipeline."""
-    from passage.run import Outputs, run_pipeline
+    from passage.run import Outputs, drawn_seed, run_pipeline
 
     params = _pipeline_params(args)
     outputs = Outputs(report=_path(args.report), rrd=_path(args.rrd), picture=_path(args.picture))
     outputs.check_writable()
     recording = load_recording(args.recording)
-    seed = args.seed
-    if seed is None:  # drawn here, not by the planner, so that the report and the user can name it
-        seed = secrets.randbelow(SEED_RANGE)
-        print(f"seed {seed} (drawn; --seed {seed} plans this again)")
+    seed = drawn_seed(args.seed, "--seed {seed} plans this again")
     result = run_pipeline(recording, outputs, seed=seed, params=params)
     _print_result(result.report, recording.warnings)
     return EXIT_OK if result.report.success else EXIT_NO_PATH

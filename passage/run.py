@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -38,6 +39,22 @@ class Outputs:
         for p in (self.report, self.rrd, self.picture):
             if p is not None:
                 check_writable(p)
+
+
+#: A seed the command draws (`drawn_seed`) lies below this.
+SEED_RANGE = 1_000_000
+
+
+def drawn_seed(seed: int | None, again: str) -> int:
+    """``seed``, or one drawn and printed with how to use it ``again``: a plan without a seed can be repeated.
+
+    Drawn by the command, not by the planner, so that the report names it (its ``seed``).
+    """
+    if seed is not None:
+        return seed
+    seed = secrets.randbelow(SEED_RANGE)
+    print(f"seed {seed} (drawn; {again.format(seed=seed)})")
+    return seed
 
 
 def check_writable(path: str | os.PathLike[str], what: str = "output") -> None:

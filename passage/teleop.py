@@ -61,7 +61,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="pace the loop to the wall clock")
     p.add_argument("--no-plan", action="store_true", help="only record; do not plan")
     p.add_argument("--max-seconds", default=None, help="stop after this much session time [s]")
-    p.add_argument("--seed", type=int, default=None, help="seed of the pipeline, for a repeatable plan")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the pipeline, for a repeatable plan (default: one drawn and printed)",
+    )
     p.add_argument(
         "--rrd",
         default=None,
@@ -154,6 +159,11 @@ def cmd_teleop(args: argparse.Namespace) -> int:
         for path in (report, rrd):
             if path.exists():
                 raise ParameterError(f"{path} exists (the plan outputs go beside --out); choose another --out")
+    seed = args.seed
+    if not args.no_plan:  # the plan's seed, drawn now if not given: `passage play TAKE --seed N` plans the take again
+        from passage.run import drawn_seed
+
+        seed = drawn_seed(seed, f"passage play {out} --seed {{seed}} plans the take again")
     pad_map = None if args.pad_map is None else PadMap.parse(args.pad_map)
     device = open_device(args.device, scene, pad_map=pad_map)
     view = TopView(scene, headless=args.headless)
@@ -176,7 +186,7 @@ def cmd_teleop(args: argparse.Namespace) -> int:
             out=out,
             max_penetration=max_pen,
             plan=not args.no_plan,
-            seed=args.seed,
+            seed=seed,
             realtime=args.realtime,
             max_seconds=max_seconds,
             # a virtual user chooses nothing: show the outcome briefly, then end

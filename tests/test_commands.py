@@ -233,6 +233,20 @@ def test_teleop_with_a_scripted_user_captures_plans_and_writes_the_plan_beside_t
     assert (tmp_path / "take.rrd").stat().st_size > 0
 
 
+def test_teleop_without_a_seed_names_the_one_it_drew_and_play_plans_the_take_again_with_it(tmp_path: Path) -> None:
+    take = tmp_path / "take.jsonl"
+    proc = passage("teleop", "--device", f"script:{R8}", "--headless", "--out", str(take))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    said = re.search(r"^seed (\d+) \(drawn; passage play (\S+) --seed \1 plans the take again\)$", proc.stdout, re.M)
+    assert said and Path(said.group(2)) == take, proc.stdout
+    report = _report(tmp_path / "take.report.json")
+    assert report["seed"] == int(said.group(1))
+    again = tmp_path / "again.json"
+    proc = passage("play", str(take), "--seed", said.group(1), "--report", str(again))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert _report(again)["path"] == report["path"]
+
+
 def _rows(out: Path) -> list[dict[str, str]]:
     with (out / "results.csv").open() as f:
         return list(csv.DictReader(f))

@@ -35,6 +35,7 @@ from sim.space import (
     interpolate_many,
     place_points,
     poses,
+    quat_angle,
     wrap_angles,
 )
 
@@ -458,7 +459,7 @@ def _draw_turn_angles(space: str) -> np.ndarray:
     """How far [rad] each turn of `_draw_turns` turns the part (se3: the angle of each quaternion)."""
     if space == "se2":
         return np.abs(np.asarray(DRAW_TURNS))
-    return 2.0 * np.arccos(np.clip(np.abs(_draw_turns(space)[:, 3]), 0.0, 1.0))
+    return np.asarray([quat_angle(q, (0.0, 0.0, 0.0, 1.0)) for q in _draw_turns(space)])
 
 
 def draw_swings(space: str, radius: float) -> np.ndarray:
@@ -512,8 +513,9 @@ def towards_user(
     moves the far corners 2 r sin(a / 2) however close the origin comes (on
     lhole r5's wrong sides the cap alone kept the origin 1.04 from the user
     on average where the walls allow 0.34; docs/benchmarks.md); a move
-    without a turn gets none. Closest first means by the origin's distance, and of the turns at one distance, by the
-    corner deviation (the user's own orientation there first, not the first
+    without a turn gets none. Closest first means by the origin's distance,
+    and of the turns at one distance, by the corner deviation (the user's
+    own orientation there first, not the first
     turn the limit allows), `DRAW_TRIES` of them at each fraction (a vertex
     the wall keeps from the user's position at its closest turns still moves
     part of the way); the first that is valid, gains at least `DRAW_GAIN`

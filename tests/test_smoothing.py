@@ -479,6 +479,29 @@ def test_a_path_within_the_limit_or_too_short_is_not_cut(lhole8_m: World) -> Non
 
 
 @pytest.mark.parametrize("space", ["se2", "se3"])
+def test_each_draw_turns_swing_is_the_farthest_a_point_at_the_radius_moves(space: str) -> None:
+    from planner.smoothing import _draw_moves, draw_swings
+
+    # points 3 from the origin all round it (in the plane for se2; on the axes and diagonals for se3), each
+    # move of a vertex at the origin turned by the draw's turns without moving: the swing is how far the
+    # farthest of them goes, 2 r sin(a / 2), which a point across the turn's axis reaches
+    r = 3.0
+    if space == "se2":
+        pts = np.array([[math.cos(t), math.sin(t), 0.0] for t in np.linspace(0.0, 2 * math.pi, 72, endpoint=False)])
+        q = np.zeros(3)
+    else:
+        dirs = [d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)]
+        pts = np.array(dirs) / np.linalg.norm(dirs, axis=1)[:, None]
+        q = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
+    moves = _draw_moves(space, q, q[: 2 if space == "se2" else 3])
+    swings = draw_swings(space, r)
+    turned = place_points(space, moves[: len(swings)], r * pts)  # the first fraction's moves, one per turn
+    moved = np.linalg.norm(turned - place_points(space, q[None], r * pts), axis=-1).max(axis=1)
+    assert np.allclose(moved, swings, atol=1e-9), (moved, swings)
+    assert swings[0] == 0.0 and swings.max() == pytest.approx(2 * r * math.sin(0.2))  # no turn; the largest, 0.4
+
+
+@pytest.mark.parametrize("space", ["se2", "se3"])
 def test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis(space: str) -> None:
     from scipy.spatial.transform import Rotation
 

@@ -11,7 +11,11 @@ A configuration is valid when no pair of a part shape and an obstacle shape
 is deeper than a tolerance:
 
 * box against box: ``coal.distance`` is the exact signed distance (negative
-  inside); valid when it is ``>= -tolerance``.
+  inside); valid when it is ``>= -tolerance``. A depth beyond the tolerance
+  is taken only once the test for meshes below confirms the pair: where two
+  boxes touch within about 1e-6, coal's box pair answers depths that are not
+  there (-DBL_MAX, or 23.2 where the analytic model finds 9.4e-7 of
+  clearance).
 * any pair with a mesh: ``coal.collide`` tests the surfaces (coal measures no
   depth between triangle meshes and ignores a negative security margin on
   them). Where they cross, the part is translated by ``tolerance`` along

@@ -115,7 +115,8 @@ class PlanReport:
             units]: ``mean``/``max`` by the corner measure (the largest
             displacement of any part corner from the closest rough-path
             placement), ``origin_mean``/``origin_max`` by the part's origin
-            (its distance to the rough path's origin polyline).
+            (its distance to the rough path's origin polyline; the mean over
+            the origin's travel, so a turn in place adds nothing to it).
         failure: Why it failed, or None.
         method: "basic_birrt", "interactive", or an OMPL planner name.
         seed: The seed of the run, if any.

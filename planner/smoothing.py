@@ -177,7 +177,11 @@ class RoughPath:
         displacement of any of the part's corners; ``origin_mean``/``origin_max``
         (with ``origin``), the distance of the part's origin to the rough
         path's origin polyline (`polyline_distances`: exact, where the
-        smoothing's `origin_distances` reads up to half a step more).
+        smoothing's `origin_distances` reads up to half a step more). The
+        origin's mean is over the origin's own travel (`travel_mean`), as a
+        distance along a path is averaged: a turn in place moves the part's
+        rim, so the configurations come dense there, but not the origin, and
+        counted one by one they read a wrong side's mean up to 0.2 high.
         """
         if len(path) == 0 or self._n == 0:
             return {k: 0.0 for k in NO_DEVIATION if origin or not k.startswith("origin")}
@@ -185,7 +189,7 @@ class RoughPath:
         out = self._corner_deviation(dense)
         if origin:
             o = self.polyline_distances(dense)
-            out["origin_mean"], out["origin_max"] = float(o.mean()), float(o.max())
+            out["origin_mean"], out["origin_max"] = travel_mean(dense[:, : self._k], o), float(o.max())
         return out
 
     def origin_distances(self, configs: np.ndarray) -> np.ndarray:
@@ -397,6 +401,22 @@ class RoughPath:
     def _corner_deviation(self, dense: np.ndarray) -> dict[str, float]:
         best = self._corner_distances(dense)
         return {"mean": float(best.mean()), "max": float(best.max())}
+
+
+def travel_mean(points: np.ndarray, values: np.ndarray) -> float:
+    """The mean of ``values`` (one per point) over the travel along ``points`` (N x k), by trapezoids.
+
+    Each stretch between two points counts by its length, so the mean is per unit of travel; with no
+    travel at all, the plain mean.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    if len(v) < 2:
+        return float(v.mean()) if len(v) else 0.0
+    lengths = np.linalg.norm(np.diff(np.asarray(points, dtype=np.float64), axis=0), axis=1)
+    total = float(lengths.sum())
+    if total <= 0.0:
+        return float(v.mean())
+    return float((0.5 * (v[:-1] + v[1:]) * lengths).sum() / total)
 
 
 def deviation(world: World, path: Sequence[ConfigLike], rough: Sequence[ConfigLike]) -> dict[str, float]:

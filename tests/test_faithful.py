@@ -61,9 +61,9 @@ def test_the_path_stays_near_a_careless_users_path(lhole5: World, kind: str) -> 
         assert mean <= 1.0 and worst <= 5.0, (mean, worst)
     else:  # the user squeezed 2.5 into wall_top all along the crossing: the part must leave it that far there
         assert mean <= 1.5 and worst <= 5.0, (mean, worst)
-    # the report's origin measure agrees with this one (densified points vs exact segments)
+    # the report's origin measure agrees with this one (both over the origin's travel; here every 0.25 of it)
     assert rep.user_deviation["origin_max"] == pytest.approx(worst, abs=0.6)
-    assert rep.user_deviation["origin_mean"] == pytest.approx(mean, abs=0.3)
+    assert rep.user_deviation["origin_mean"] == pytest.approx(mean, abs=0.1)
 
 
 def _hole_distance(q: tuple[float, ...]) -> float:

@@ -195,9 +195,10 @@ def test_the_deviation_is_measured_every_step_of_part_travel(lhole8_m: World) ->
     assert rough.deviation([[-30.0, 0.0, 0.0], [-30.0, 2.0, 0.0]], origin=False) == pytest.approx(
         {"mean": 1.0, "max": 2.0}, abs=1e-9
     )
-    # sliding past it from y = -2 to 2 in two motions: 2, 1, 0, 1, 2 off (mean 6 / 5)
+    # sliding past it from y = -2 to 2 in two motions: 2, 1, 0, 1, 2 off (mean 6 / 5); the origin's mean is
+    # over its travel, that of |y| from -2 to 2, 1
     past = [[-30.0, -2.0, 0.0], [-30.0, 1.0, 0.0], [-30.0, 2.0, 0.0]]
-    assert rough.deviation(past) == pytest.approx({"mean": 1.2, "max": 2.0, "origin_mean": 1.2, "origin_max": 2.0})
+    assert rough.deviation(past) == pytest.approx({"mean": 1.2, "max": 2.0, "origin_mean": 1.0, "origin_max": 2.0})
     # a finer step sees more of it: 2, 1.5, ... 0, ... 2 (mean 10 / 9)
     fine = RoughPath(lhole8_m, [[-30.0, 0.0, 0.0]], step=0.5).deviation(past)
     assert fine["mean"] == pytest.approx(10.0 / 9.0) and fine["max"] == pytest.approx(2.0)
@@ -253,9 +254,10 @@ def test_the_deviation_in_3d_is_the_farthest_corner_displacement(lhole3d: World)
     rough = RoughPath(lhole3d, [r])
     slide = rough.deviation([r, [-30.0, 0.0, 2.0, 0.0, 0.0, 0.0, 1.0]])  # 2 along z
     assert slide == pytest.approx({"mean": 1.0, "max": 2.0, "origin_mean": 1.0, "origin_max": 2.0}, abs=1e-9)
-    # past it from z = -2 to 2 in two motions: 2, 1, 0, 1, 2 off; every 0.5: mean 10 / 9
+    # past it from z = -2 to 2 in two motions: 2, 1, 0, 1, 2 off; every 0.5: mean 10 / 9; the origin's over its
+    # travel, 1
     past = [[-30.0, 0.0, z, 0.0, 0.0, 0.0, 1.0] for z in (-2.0, 1.0, 2.0)]
-    assert rough.deviation(past) == pytest.approx({"mean": 1.2, "max": 2.0, "origin_mean": 1.2, "origin_max": 2.0})
+    assert rough.deviation(past) == pytest.approx({"mean": 1.2, "max": 2.0, "origin_mean": 1.0, "origin_max": 2.0})
     fine = RoughPath(lhole3d, [r], step=0.5).deviation(past)
     assert fine["mean"] == pytest.approx(10.0 / 9.0) and fine["max"] == pytest.approx(2.0)
     s, c = math.sin(0.2), math.cos(0.2)  # a 0.4 rad turn about x, then one about z
@@ -322,6 +324,19 @@ def test_the_reported_origin_distance_is_to_the_users_polyline_not_to_its_sample
     assert np.all(quick >= np.abs(across) - 1e-9) and np.all(quick <= np.hypot(across, 0.5) + 1e-9)
     on_line = [(-29.5, 20.0, 0.0), (-20.5, 20.0, 0.0)]
     assert rough.deviation(on_line)["origin_max"] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_reported_origin_mean_is_over_the_origins_travel_not_over_turns_in_place(lhole8_m: World) -> None:
+    # along the user's line 10, then 2 up off its end, then a turn in place of 3 rad there (about 52 of
+    # part travel at the L's rim, none of the origin's): over the origin's travel the mean distance is
+    # (10 x 0 + 2 x 1) / 12 and the turn adds nothing; counted per configuration it read near 2
+    rough = RoughPath(lhole8_m, [(-30.0, 20.0, 0.0), (-20.0, 20.0, 0.0)])
+    path = [(-30.0, 20.0, 0.0), (-20.0, 20.0, 0.0), (-20.0, 22.0, 0.0), (-20.0, 22.0, 3.0)]
+    dev = rough.deviation(path)
+    assert dev["origin_mean"] == pytest.approx(2.0 / 12.0, abs=1e-6)
+    assert dev["origin_max"] == pytest.approx(2.0)
+    # the same path without the turn: the same mean
+    assert rough.deviation(path[:3])["origin_mean"] == pytest.approx(dev["origin_mean"], abs=1e-9)
 
 
 def test_the_pipelines_shortcuts_follow_a_users_curve(lhole8_m: World) -> None:

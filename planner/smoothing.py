@@ -677,7 +677,12 @@ def _strays(
     def strays(m: int, b: int) -> bool:
         part = slice(int(first[m]), int(first[m] + counts[m] + 1))  # jump m's points in ``dense``
         worst = float(corner[part].max())
-        if worst > limit + 1e-9:
+        # with the slack's rules a jump between two vertices beyond the limit may reach as far as they do:
+        # they stay on the path anyway (a jump with an end within the limit keeps to it, so that a detour's
+        # neighbours within it stay for `cut_beyond` to jump between)
+        ends = float(corner[part.start]), float(corner[part.stop - 1])
+        cap = max(ends) if local and min(ends) > limit else limit
+        if worst > cap + 1e-9:
             return True
         if not local:
             return False
@@ -767,7 +772,12 @@ def shortcut(
     piece it replaces by more than ``slack``: a shortcut may straighten the
     path, not take it away from where the user moved (a limit set by the
     user's deepest push would otherwise let a jump stray that far in free
-    space too).
+    space too). Bounded so by the piece, a jump between two vertices that
+    both lie beyond the limit may reach as far as the farther of them: they
+    stay on the path whatever the jump does, and where a wall holds the
+    part beyond the limit, a loop the connection left there has no jump
+    within it to be cut by (lhole r5's shipped take on the wrong side: 45
+    vertices and an origin mean of 1.11, 33 and 0.88 with such jumps).
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     out = cfgs[:1]

@@ -57,10 +57,10 @@ def test_the_path_stays_near_a_careless_users_path(lhole5: World, kind: str) -> 
     path = np.array(rep.path)
     assert gm.path_penetration(path.tolist(), 5.0, step=0.05) < 0.05  # valid by the other model
     mean, worst = origin_deviation(path, rough)
-    if kind == "sloppy":
-        assert mean <= 1.0 and worst <= 5.0, (mean, worst)
-    else:  # the user squeezed 2.5 into wall_top all along the crossing: the part must leave it that far there
-        assert mean <= 1.5 and worst <= 5.0, (mean, worst)
+    # the targets, for the wrong side too, where the user squeezed 2.5 into wall_top all along the
+    # crossing and the part must leave it that far there (a loop the connection left there, which no jump
+    # within the deviation limit could cut, had held it at 1.11)
+    assert mean <= 1.0 and worst <= 5.0, (mean, worst)
     # the report's origin measure agrees with this one (both over the origin's travel; here every 0.25 of it)
     assert rep.user_deviation["origin_max"] == pytest.approx(worst, abs=0.6)
     assert rep.user_deviation["origin_mean"] == pytest.approx(mean, abs=0.1)

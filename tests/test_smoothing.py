@@ -172,6 +172,25 @@ def test_a_jump_is_taken_only_within_the_limit_of_the_rough_path(lhole8_m: World
             assert worst <= 5.0 + 0.5
 
 
+def test_a_loop_held_beyond_the_limit_is_cut_by_a_jump_no_farther_than_its_ends(lhole8_m: World) -> None:
+    # the user went straight up x = -35; the path runs 3 beside it (beyond the limit of 1, as where a wall
+    # holds the part off the user's path) and doubles back on itself: up to y = 4, back to -4, up again
+    rough = RoughPath(lhole8_m, [[-35.0, -12.0 + i, 0.0] for i in range(25)])
+    path = _legs([-32.0, -10.0, 0.0], [-32.0, 4.0, 0.0], [-32.0, -4.0, 0.0], [-32.0, 10.0, 0.0], n=8)
+    assert lhole8_m.check_path(path).valid
+    out = shortcut(lhole8_m, path, rough, 1.0, slack=0.1)
+    assert lhole8_m.check_path(out).valid
+    ys = [float(q[1]) for q in out]
+    assert ys == sorted(ys), ys  # the loop is gone: the part only goes up
+    # by the other model: no kept point farther from the user's line than the path's 3 (every corner at
+    # yaw 0, against the closest placement of the L on x = -35)
+    dense = np.vstack([interpolate("se2", a, b, t) for a, b in zip(out[:-1], out[1:]) for t in np.linspace(0, 1, 9)])
+    line = [_model_corners_2d((-35.0, y, 0.0)) for y in np.linspace(-12.0, 12.0, 241)]
+    assert max(min(_corner_gap(_model_corners_2d(q), c) for c in line) for q in dense) <= 3.0 + 0.05
+    # without a slack nothing bounds a jump by the piece it replaces: the limit alone holds, and so does the loop
+    assert [q.tolist() for q in shortcut(lhole8_m, path, rough, 1.0)] == path
+
+
 def test_the_deviation_of_a_turn_is_the_farthest_corner_displacement(lhole8_m: World) -> None:
     r = [-30.0, 0.0, 0.0]
     rough = RoughPath(lhole8_m, [r])

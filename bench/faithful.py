@@ -1,14 +1,17 @@
 """How faithful the pipeline stays to its user on held-out rough paths, next to its speed.
 
-Usage: .venv/bin/python bench/faithful.py [--seeds 11 15] [--radius 5] [--shift 2.5] [--birrt 3] [--birrt-timeout 120]
+Usage: .venv/bin/python bench/faithful.py [--seeds 11 15] [--radius 5] [--shift 2.5] [--plan-seed 0]
+       [--birrt 3] [--birrt-timeout 120]
 
 Rough paths: fresh virtual-user takes of lhole at ``--radius`` (seeds not
-used by the shipped recordings), each also as a sloppy hand and as the
-wrong side of the hole (`planner.rough_variants`, the crossing moved
-``--shift`` sideways). Each path's deepest penetration is printed beside the
-teleop proxy's limit (`sim.spec.penetration_limit`): a path deeper than the
-limit is one no take through the proxy can record. Per path the pipeline
-plans once; the origin deviation is measured here by plain point-to-segment
+used by the shipped recordings), each also as a sloppy hand and as the wrong
+side of the hole (`planner.rough_variants`, the crossing moved ``--shift``
+sideways). Each path's deepest penetration is printed beside the teleop
+proxy's limit (`sim.spec.penetration_limit`): a path deeper than the limit
+is one no take through the proxy can record. Per path the pipeline plans
+once, with the take's seed (plus ``--plan-seed``: the same takes, as a
+capture restarts OMPL's seed generator at its own seed, planned with other
+seeds); the origin deviation is measured here by plain point-to-segment
 distances from the final path's origins (every 0.25 of travel) to the rough
 path's polyline, not by the pipeline's own measure. With ``--birrt N`` the
 basic BiRRT runs N seeds on the same scene in this process, for the ratio of
@@ -73,6 +76,9 @@ def main() -> int:
     ap.add_argument("--birrt", type=int, default=0, help="basic BiRRT seeds for the speed ratio")
     ap.add_argument("--birrt-timeout", type=float, default=120.0)
     ap.add_argument("--shift", type=float, default=2.5, help="how far the wrong side moves the crossing")
+    ap.add_argument(
+        "--plan-seed", type=int, default=0, metavar="OFFSET", help="plan each take with seed N + OFFSET (default 0)"
+    )
     args = ap.parse_args()
     quiet_ompl()
     scene = load_scene("lhole", {"radius": args.radius})
@@ -89,7 +95,7 @@ def main() -> int:
                 ("wrong side", wrong_side(world, take, shift=args.shift if seed % 2 else -args.shift)),
             ):
                 pen = max(s.penetration for s in samples)
-                rep = InteractivePlanner(world, seed=seed).plan(samples, max_penetration=pen).report
+                rep = InteractivePlanner(world, seed=seed + args.plan_seed).plan(samples, max_penetration=pen).report
                 rough = np.array([s.q for s in samples])
                 om, ox = origin_deviation(scene.space, np.array(rep.path), rough) if rep.success else (np.nan,) * 2
                 dev = rep.user_deviation

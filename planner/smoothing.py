@@ -723,10 +723,25 @@ def cut_beyond(
     ``limit`` is cut by a straight jump from the vertex before it to the
     first one after it, or to one of the `CUT_REACH` next, the nearest first,
     if the jump is valid and passes `shortcut`'s deviation rules.
+
+    A run no such jump cuts (where a wall holds the part beyond the limit,
+    the jump around it goes through the wall) is then thinned from within:
+    from each of its vertices, and the one before it, the farthest of the
+    next `CUT_REACH` + 1 vertices a jump by the same rules reaches (with a
+    slack, a jump between two vertices beyond the limit may reach as far as
+    they do: `shortcut`). A connection's peak inside such a run, which the
+    draw pulled only part of the way back, goes so: lhole r5, the wrong side
+    of seed 48 planned with seed 1048, a vertex 5.23 from the user by its
+    origin between two at 3.48 and 4.46, the jump between them valid.
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     if len(cfgs) < 3:
         return cfgs
+    local = math.isfinite(slack)
+
+    def measures() -> tuple[np.ndarray | None, OriginProfile | None]:
+        return (rough.motion_deviations(cfgs)[0], rough.origin_profile(cfgs)) if local else (None, None)
+
     corner = list(rough.corner_distances(np.asarray(cfgs)))
     k = 1
     while k < len(cfgs) - 1:
@@ -736,14 +751,23 @@ def cut_beyond(
         m = k
         while m < len(cfgs) - 1 and corner[m] > limit + 1e-9:
             m += 1
-        own_corner = rough.motion_deviations(cfgs)[0] if math.isfinite(slack) else None
-        profile = rough.origin_profile(cfgs) if math.isfinite(slack) else None
+        own_corner, profile = measures()
         reach = range(m, min(len(cfgs), m + 1 + CUT_REACH))
         for j, strays in zip(reach, _strays(rough, cfgs, k - 1, reach, limit, slack, own_corner, profile)):
             if not strays and world.check_motion(cfgs[k - 1], cfgs[j]).valid:
                 del cfgs[k:j], corner[k:j]
                 break
         else:
+            i = k - 1
+            while i < m:
+                ends = range(min(len(cfgs) - 1, i + 2 + CUT_REACH), i + 1, -1)  # the farthest first
+                for j, strays in zip(ends, _strays(rough, cfgs, i, ends, limit, slack, own_corner, profile)):
+                    if not strays and world.check_motion(cfgs[i], cfgs[j]).valid:
+                        del cfgs[i + 1 : j], corner[i + 1 : j]
+                        m -= min(j, m) - (i + 1)
+                        own_corner, profile = measures()
+                        break
+                i += 1
             k = m
     return cfgs
 

@@ -512,6 +512,41 @@ def test_a_path_within_the_limit_or_too_short_is_not_cut(lhole8_m: World) -> Non
     assert [tuple(q) for q in cut_beyond(lhole8_m, two, rough, limit=4.0)] == two
 
 
+def test_a_peak_inside_a_run_no_jump_cuts_is_cut_from_within_the_run(lhole8_m: World) -> None:
+    from planner.smoothing import cut_beyond
+
+    # the user went up x = -28, across y = 0 and down x = -21; the path runs 3 outside that U (beyond the
+    # limit of 1), with one vertex up at y = 8 on top: no jump within the limit replaces the run (straight
+    # across below the U's top it is 3.5 off), but the peak's two neighbours, both 3 off, see each other
+    u = [(-28.0, -10.0), (-28.0, 0.0), (-21.0, 0.0), (-21.0, -10.0)]
+    rough = RoughPath(
+        lhole8_m, [[x, y, 0.0] for x, y in np.vstack([np.linspace(a, b, 21) for a, b in zip(u[:-1], u[1:])])]
+    )
+    left = _legs([-28.0, -10.0, 0.0], [-28.0, -4.0, 0.0], [-31.0, -2.0, 0.0], [-31.0, 3.0, 0.0], [-26.0, 3.0, 0.0], n=4)
+    right = _legs(
+        [-23.0, 3.0, 0.0], [-18.0, 3.0, 0.0], [-18.0, -2.0, 0.0], [-21.0, -4.0, 0.0], [-21.0, -10.0, 0.0], n=4
+    )
+    path = [*left, [-24.5, 8.0, 0.0], *right]
+    assert lhole8_m.check_path(path).valid
+    out = cut_beyond(lhole8_m, path, rough, limit=1.0, slack=0.1)
+    assert lhole8_m.check_path(out).valid
+
+    def off_u(q: Sequence[float]) -> float:  # the origin's distance to the user's U (all at yaw 0)
+        return min(
+            float(np.linalg.norm(np.asarray(q[:2]) - (a + np.clip((np.asarray(q[:2]) - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1) * (b - a))))
+            for a, b in ((np.asarray(a), np.asarray(b)) for a, b in zip(u[:-1], u[1:]))
+        )  # fmt: skip
+
+    dense = [interpolate("se2", a, b, t) for a, b in zip(out[:-1], out[1:]) for t in np.linspace(0.0, 1.0, 21)]
+    assert max(float(q[1]) for q in dense) <= 3.0 + 1e-9  # the peak is gone
+    # and nothing went farther than the path's own corners outside the U's (3 across and 3 up from them)
+    assert max(off_u(q) for q in dense) <= 3.0 * math.sqrt(2.0) + 1e-6
+    # the vertices within the limit stay (the legs on the U), and so does the run's way round the U's top
+    kept = [tuple(float(v) for v in q) for q in out]
+    assert all(tuple(q) in kept for q in path if off_u(q) <= 1.0)
+    assert any(y == 3.0 and x < -24.5 for x, y, _ in kept) and any(y == 3.0 and x > -24.5 for x, y, _ in kept)
+
+
 @pytest.mark.parametrize("space", ["se2", "se3"])
 def test_each_draw_turns_swing_is_the_farthest_a_point_at_the_radius_moves(space: str) -> None:
     from planner.smoothing import _draw_moves, draw_swings

@@ -156,19 +156,13 @@ def test_a_jump_is_taken_only_within_the_limit_of_the_rough_path(lhole8_m: World
     mid = shortcut(lhole8_m, path, rough, 5.0)
     assert 2 < len(mid) < len(path)
 
-    def off_bulge(q: np.ndarray) -> float:  # the origin's distance to the user's polyline (all at yaw 0)
-        best = math.inf
-        for u, v in zip(bulge[:-1], bulge[1:]):
-            u_, v_ = np.asarray(u[:2]), np.asarray(v[:2])
-            t = float(np.clip((q[:2] - u_) @ (v_ - u_) / ((v_ - u_) @ (v_ - u_)), 0.0, 1.0))
-            best = min(best, float(np.linalg.norm(q[:2] - (u_ + t * (v_ - u_)))))
-        return best
-
     for qa, qb in zip(mid[:-1], mid[1:]):
         if np.linalg.norm(qb - qa) > 1.0 + 1e-9:  # a jump, not one of the path's own motions
             # every point of the jump within the limit of the user's path (the rough path's
             # configurations are compared every 1.0: half of that can add)
-            worst = max(off_bulge(qa + t * (qb - qa)) for t in np.linspace(0.0, 1.0, 41))
+            worst = max(
+                _off_polyline(qa + t * (qb - qa), [(x, y) for x, y, _ in bulge]) for t in np.linspace(0.0, 1.0, 41)
+            )
             assert worst <= 5.0 + 0.5
 
 
@@ -512,6 +506,15 @@ def test_a_path_within_the_limit_or_too_short_is_not_cut(lhole8_m: World) -> Non
     assert [tuple(q) for q in cut_beyond(lhole8_m, two, rough, limit=4.0)] == two
 
 
+def _off_polyline(q: Sequence[float] | np.ndarray, corners: Sequence[tuple[float, float]]) -> float:
+    """The distance of ``q``'s origin (x, y) to the polyline through ``corners``, by plain point-to-segment geometry."""
+    pt, best = np.asarray(q[:2], dtype=float), math.inf
+    for a, b in zip(np.asarray(corners[:-1], dtype=float), np.asarray(corners[1:], dtype=float)):
+        t = float(np.clip((pt - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0))
+        best = min(best, float(np.linalg.norm(pt - (a + t * (b - a)))))
+    return best
+
+
 def test_a_peak_inside_a_run_no_jump_cuts_is_cut_from_within_the_run(lhole8_m: World) -> None:
     from planner.smoothing import cut_beyond
 
@@ -531,20 +534,44 @@ def test_a_peak_inside_a_run_no_jump_cuts_is_cut_from_within_the_run(lhole8_m: W
     out = cut_beyond(lhole8_m, path, rough, limit=1.0, slack=0.1)
     assert lhole8_m.check_path(out).valid
 
-    def off_u(q: Sequence[float]) -> float:  # the origin's distance to the user's U (all at yaw 0)
-        return min(
-            float(np.linalg.norm(np.asarray(q[:2]) - (a + np.clip((np.asarray(q[:2]) - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1) * (b - a))))
-            for a, b in ((np.asarray(a), np.asarray(b)) for a, b in zip(u[:-1], u[1:]))
-        )  # fmt: skip
-
     dense = [interpolate("se2", a, b, t) for a, b in zip(out[:-1], out[1:]) for t in np.linspace(0.0, 1.0, 21)]
     assert max(float(q[1]) for q in dense) <= 3.0 + 1e-9  # the peak is gone
     # and nothing went farther than the path's own corners outside the U's (3 across and 3 up from them)
-    assert max(off_u(q) for q in dense) <= 3.0 * math.sqrt(2.0) + 1e-6
+    assert max(_off_polyline(q, u) for q in dense) <= 3.0 * math.sqrt(2.0) + 1e-6
     # the vertices within the limit stay (the legs on the U), and so does the run's way round the U's top
     kept = [tuple(float(v) for v in q) for q in out]
-    assert all(tuple(q) in kept for q in path if off_u(q) <= 1.0)
+    assert all(tuple(q) in kept for q in path if _off_polyline(q, u) <= 1.0)
     assert any(y == 3.0 and x < -24.5 for x, y, _ in kept) and any(y == 3.0 and x > -24.5 for x, y, _ in kept)
+
+
+def test_a_peak_next_to_a_runs_first_vertex_is_cut_by_the_one_jump_that_keeps_to_the_users_corner(
+    lhole8_m: World,
+) -> None:
+    from planner.smoothing import cut_beyond
+
+    # the user went up x = -35 and turned right along y = 0; the path keeps its origin on the user's way but
+    # turns the part 0.5 (beyond the limit of 1 by the corners) from A on, with one vertex P 3 off between A
+    # and the user's corner B. Every jump from A past B cuts the corner, off the user's way where the piece
+    # is on it; A to B is the one jump that removes P
+    rough = RoughPath(
+        lhole8_m,
+        [[-35.0, y, 0.0] for y in np.arange(-12.0, 0.0, 0.5)] + [[x, 0.0, 0.0] for x in np.arange(-35.0, -20.0, 0.5)],
+    )
+    a, peak, b = (-35.0, -3.0, 0.5), (-32.0, -1.5, 0.5), (-35.0, 0.0, 0.5)
+    path = [
+        (-35.0, -10.0, 0.0), (-35.0, -6.0, 0.0), a, peak, b,
+        *((x, 0.0, 0.5) for x in (-34.0, -33.0, -32.0, -31.0, -30.0, -29.0)), (-27.0, 0.0, 0.0), (-22.0, 0.0, 0.0),
+    ]  # fmt: skip
+    assert lhole8_m.check_path(path).valid
+    corner = rough.corner_distances(np.asarray(path, dtype=float))
+    assert corner[1] <= 1.0 < min(corner[2:11]) and corner[11] <= 1.0  # the run: A up to the last turned vertex
+    out = [tuple(float(v) for v in q) for q in cut_beyond(lhole8_m, path, rough, limit=1.0, slack=0.1)]
+    assert peak not in out and a in out and b in out, out
+    assert lhole8_m.check_path(out).valid
+
+    dense = [interpolate("se2", p, q, t) for p, q in zip(out[:-1], out[1:]) for t in np.linspace(0.0, 1.0, 21)]
+    way = [(-35.0, -12.0), (-35.0, 0.0), (-20.5, 0.0)]
+    assert max(_off_polyline(q, way) for q in dense) <= 1e-9  # nothing left the user's way
 
 
 @pytest.mark.parametrize("space", ["se2", "se3"])

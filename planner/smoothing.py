@@ -648,8 +648,14 @@ def _strays(
     slack: float,
     own_corner: np.ndarray | None,
     profile: OriginProfile | None,
+    *,
+    across: bool = False,
 ) -> list[bool]:
     """Whether each jump from ``cfgs[a]`` to a vertex of ``ends`` strays too far from ``rough`` (see `shortcut`).
+
+    With ``across``, a jump between two vertices beyond the limit may reach
+    as far as they do even over vertices within it (`cut_beyond`'s last
+    pass); else only when every vertex it replaces is beyond the limit too.
 
     ``own_corner`` holds the corner deviations of the motions of ``cfgs``
     (`RoughPath.motion_deviations`) and ``profile`` their origin distances
@@ -673,15 +679,23 @@ def _strays(
     dense = np.insert(dense, first - np.arange(len(ends)), q[0], axis=0)
     origin = rough.origin_distances(dense) if local else None
     corner = rough.corner_distances(dense)
+    # the least corner deviation of the vertices from ``a`` on: whether a jump replaces only vertices beyond
+    # the limit, its ends included
+    held = (
+        np.minimum.accumulate(rough.corner_distances(np.asarray(cfgs[a : max(ends) + 1])))
+        if local and not across
+        else None
+    )
 
     def strays(m: int, b: int) -> bool:
         part = slice(int(first[m]), int(first[m] + counts[m] + 1))  # jump m's points in ``dense``
         worst = float(corner[part].max())
-        # with the slack's rules a jump between two vertices beyond the limit may reach as far as they do:
-        # they stay on the path anyway (a jump with an end within the limit keeps to it, so that a detour's
-        # neighbours within it stay for `cut_beyond` to jump between)
-        ends = float(corner[part.start]), float(corner[part.stop - 1])
-        cap = max(ends) if local and min(ends) > limit else limit
+        # with the slack's rules a jump that replaces only vertices beyond the limit, its ends included, may
+        # reach as far as its ends do: they stay on the path anyway. A jump over a vertex within the limit
+        # keeps to it, so that vertex, a detour's neighbour, stays for `cut_beyond` to jump from
+        tips = float(corner[part.start]), float(corner[part.stop - 1])
+        beyond = float(held[b - a]) if held is not None else min(tips)
+        cap = max(limit, *tips) if local and beyond > limit + 1e-9 else limit
         if worst > cap + 1e-9:
             return True
         if not local:
@@ -724,15 +738,19 @@ def cut_beyond(
     first one after it, or to one of the `CUT_REACH` next, the nearest first,
     if the jump is valid and passes `shortcut`'s deviation rules.
 
-    A run no such jump cuts (where a wall holds the part beyond the limit,
-    the jump around it goes through the wall) is then thinned from within:
-    from each of its vertices, and the one before it, the farthest of the
-    next `CUT_REACH` + 1 vertices a jump by the same rules reaches (with a
-    slack, a jump between two vertices beyond the limit may reach as far as
-    they do: `shortcut`). A connection's peak inside such a run, which the
-    draw pulled only part of the way back, goes so: lhole r5, the wrong side
-    of seed 48 planned with seed 1048, a vertex 5.23 from the user by its
-    origin between two at 3.48 and 4.46, the jump between them valid.
+    With a slack, a last pass then thins what is left beyond the limit
+    (where a wall holds the part there, the jump around a run goes through
+    the wall): from each vertex beyond the limit, the longest valid jump
+    over one up to `CUT_REACH` + 1 vertices to another vertex beyond it, by
+    `shortcut`'s rules but reaching as far as its two ends do, even over
+    vertices within the limit. Only now: before, those vertices are the
+    ends the cuts above jump from (a jump over one, between two runs, left
+    the second run with no vertex within the limit before it, and so
+    uncut). So go a connection's peak inside such a run, which the draw
+    pulled only part of the way back (lhole r5, the wrong side of seed 48
+    planned with seed 1048: a vertex 5.23 from the user by its origin
+    between two at 3.48 and 4.46), and a loop whose doubling back dips
+    within the limit (the shipped take's wrong side, seed 7).
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     if len(cfgs) < 3:
@@ -758,17 +776,21 @@ def cut_beyond(
                 del cfgs[k:j], corner[k:j]
                 break
         else:
-            i = k - 1
-            while i < m:
-                ends = range(min(len(cfgs) - 1, i + 2 + CUT_REACH), i + 1, -1)  # the farthest first
-                for j, strays in zip(ends, _strays(rough, cfgs, i, ends, limit, slack, own_corner, profile)):
+            k = m
+    if local:
+        # the last pass, once no run is cut any more: the vertices within the limit have served as the cuts'
+        # ends, and a jump between two vertices beyond the limit may now pass over them too
+        own_corner, profile = measures()
+        i = 1
+        while i < len(cfgs) - 2:
+            if corner[i] > limit + 1e-9:
+                far = [j for j in range(min(len(cfgs) - 1, i + 2 + CUT_REACH), i + 1, -1) if corner[j] > limit + 1e-9]
+                for j, strays in zip(far, _strays(rough, cfgs, i, far, limit, slack, own_corner, profile, across=True)):
                     if not strays and world.check_motion(cfgs[i], cfgs[j]).valid:
                         del cfgs[i + 1 : j], corner[i + 1 : j]
-                        m -= min(j, m) - (i + 1)
                         own_corner, profile = measures()
                         break
-                i += 1
-            k = m
+            i += 1
     return cfgs
 
 
@@ -792,14 +814,14 @@ def shortcut(
     it exceeds ``limit``, however far the piece it replaces was: a detour
     beyond the limit is cut only by jumps within it, never traded for
     another one. With a finite ``slack`` it also fails when its deviation,
-    by the corner or by the origin measure, exceeds the largest of the
-    piece it replaces by more than ``slack``: a shortcut may straighten the
-    path, not take it away from where the user moved (a limit set by the
-    user's deepest push would otherwise let a jump stray that far in free
-    space too). Bounded so by the piece, a jump between two vertices that
-    both lie beyond the limit may reach as far as the farther of them: they
-    stay on the path whatever the jump does, and where a wall holds the
-    part beyond the limit, a loop the connection left there has no jump
+    by the corner or by the origin measure, exceeds the largest of the piece
+    it replaces by more than ``slack``: a shortcut may straighten the path,
+    not take it away from where the user moved (a limit set by the user's
+    deepest push would otherwise let a jump stray that far in free space
+    too). Bounded so by the piece, a jump that replaces only vertices beyond
+    the limit, its two ends included, may reach as far as the farther end:
+    the ends stay on the path whatever the jump does, and where a wall holds
+    the part beyond the limit, a loop the connection left there has no jump
     within it to be cut by (lhole r5's shipped take on the wrong side: 45
     vertices and an origin mean of 1.11, 33 and 0.88 with such jumps).
     """

@@ -74,6 +74,8 @@ MODULES: dict[str, tuple[str, ...]] = {
             "test_a_path_within_the_limit_or_too_short_is_not_cut",
             "test_a_peak_inside_a_run_no_jump_cuts_is_cut_from_within_the_run",
             "test_a_peak_next_to_a_runs_first_vertex_is_cut_by_the_one_jump_that_keeps_to_the_users_corner",
+            "test_a_jump_over_a_vertex_within_the_limit_keeps_to_the_limit_though_its_ends_are_beyond",
+            "test_a_loop_that_dips_within_the_limit_between_two_runs_is_cut_once_no_run_can_be",
             "test_a_vertex_is_drawn_part_of_the_way_to_the_user_and_turned_about_each_axis",
             "test_the_draw_keeps_the_ends_and_draws_every_far_vertex_past_a_near_one",
             "test_a_free_vertex_is_drawn_onto_the_users_own_placement_whatever_the_limit",

@@ -574,6 +574,84 @@ def test_a_peak_next_to_a_runs_first_vertex_is_cut_by_the_one_jump_that_keeps_to
     assert max(_off_polyline(q, way) for q in dense) <= 1e-9  # nothing left the user's way
 
 
+def test_a_jump_over_a_vertex_within_the_limit_keeps_to_the_limit_though_its_ends_are_beyond(lhole8_m: World) -> None:
+    from planner.smoothing import cut_beyond
+
+    # the user went up x = -30 and right along y = 0; the path rounds the corner outside it (R1, R2, R3, up
+    # to 1.47 off: a run beyond the limit of 1), comes back within it at M (0.98), strays again at C1 (1.04)
+    # and comes back at D. A jump from R3 to C1 has both ends beyond the limit, but it would take away M, the
+    # vertex the jump M to D that cuts C1 starts from (found by a review: it did)
+    way = [(-30.0, -12.0), (-30.0, 0.0), (-20.0, 0.0)]
+    rough = RoughPath(
+        lhole8_m,
+        [[-30.0, y, 0.0] for y in np.arange(-12.0, 0.0, 0.1)] + [[x, 0.0, 0.0] for x in np.arange(-30.0, -20.0, 0.1)],
+    )
+    r2, m, c1 = (-31.04, 1.04, 0.0), (-26.0, 0.98, 0.0), (-24.0, 1.04, 0.0)
+    path = [
+        (-30.0, -10.0, 0.0),
+        (-30.0, -6.0, 0.0),
+        (-31.04, -3.0, 0.0),
+        r2,
+        (-28.0, 1.04, 0.0),
+        m,
+        c1,
+        (-22.0, 0.5, 0.0),
+        (-21.0, 0.0, 0.0),
+    ]
+    assert lhole8_m.check_path(path).valid
+    assert [_off_polyline(q, way) > 1.0 for q in path] == [False, False, True, True, True, False, True, False, False]
+    for out in (
+        cut_beyond(lhole8_m, path, rough, limit=1.0, slack=0.1),
+        smooth_within(lhole8_m, path, rough, limit=1.0, slack=0.1),
+    ):
+        kept = [tuple(float(v) for v in q) for q in out]
+        assert m in kept and c1 not in kept and r2 not in kept, kept
+        assert lhole8_m.check_path(out).valid
+        # by plain geometry: from M on, the path keeps within the limit of the user's way
+        after = out[kept.index(m) :]
+        dense = [interpolate("se2", p, q, t) for p, q in zip(after[:-1], after[1:]) for t in np.linspace(0.0, 1.0, 21)]
+        assert max(_off_polyline(q, way) for q in dense) <= 1.0
+
+
+def test_a_loop_that_dips_within_the_limit_between_two_runs_is_cut_once_no_run_can_be(lhole8_m: World) -> None:
+    from planner.smoothing import cut_beyond
+
+    # the user went up x = -35, right along y = 0 and down x = -30; the path keeps its origin on the user's
+    # way, turned 0.5 (beyond the limit by the corners) from the first corner to the second, but it doubles
+    # back at W, turned back to the user's heading (within the limit). Every jump from a vertex within the
+    # limit cuts one of the user's corners, so no run is cut; A to D, both beyond, passes over W
+    way = [(-35.0, -12.0), (-35.0, 0.0), (-30.0, 0.0), (-30.0, -12.0)]
+    rough = RoughPath(
+        lhole8_m, [[x, y, 0.0] for x, y in np.vstack([np.linspace(a, b, 25) for a, b in zip(way[:-1], way[1:])])]
+    )
+    a, d, w = (-35.0, 0.0, 0.5), (-30.0, 0.0, 0.5), (-34.0, 0.0, 0.0)
+    path = [
+        (-35.0, -10.0, 0.0),
+        (-35.0, -3.0, 0.0),
+        a,
+        (-33.0, 0.0, 0.5),
+        w,
+        (-32.0, 0.0, 0.5),
+        d,
+        (-30.0, -3.0, 0.0),
+        (-30.0, -10.0, 0.0),
+    ]
+    assert lhole8_m.check_path(path).valid
+    corner = rough.corner_distances(np.asarray(path, dtype=float))
+    assert [c > 1.0 for c in corner] == [False, False, True, True, False, True, True, False, False]
+    for out in (
+        cut_beyond(lhole8_m, path, rough, limit=1.0, slack=0.1),
+        smooth_within(lhole8_m, path, rough, limit=1.0, slack=0.1),
+    ):
+        kept = [tuple(float(v) for v in q) for q in out]
+        assert w not in kept and a in kept and d in kept, kept
+        assert lhole8_m.check_path(out).valid
+        dense = [interpolate("se2", p, q, t) for p, q in zip(out[:-1], out[1:]) for t in np.linspace(0.0, 1.0, 21)]
+        assert max(_off_polyline(q, way) for q in dense) <= 1e-9  # on the user's way all along, by plain geometry
+        along = [float(q[0]) for q in dense if abs(float(q[1])) < 1e-9]
+        assert along == sorted(along)  # and no longer doubling back along y = 0
+
+
 @pytest.mark.parametrize("space", ["se2", "se3"])
 def test_each_draw_turns_swing_is_the_farthest_a_point_at_the_radius_moves(space: str) -> None:
     from planner.smoothing import _draw_moves, draw_swings

@@ -692,7 +692,8 @@ def _strays(
         worst = float(corner[part].max())
         # with the slack's rules a jump that replaces only vertices beyond the limit, its ends included, may
         # reach as far as its ends do: they stay on the path anyway. A jump over a vertex within the limit
-        # keeps to it, so that vertex, a detour's neighbour, stays for `cut_beyond` to jump from
+        # keeps to it, so that vertex, a detour's neighbour, stays for `cut_beyond` to jump from (with
+        # ``across``, its last pass, only the ends count)
         tips = float(corner[part.start]), float(corner[part.stop - 1])
         beyond = float(held[b - a]) if held is not None else min(tips)
         cap = max(limit, *tips) if local and beyond > limit + 1e-9 else limit
@@ -821,9 +822,9 @@ def shortcut(
     too). Bounded so by the piece, a jump that replaces only vertices beyond
     the limit, its two ends included, may reach as far as the farther end:
     the ends stay on the path whatever the jump does, and where a wall holds
-    the part beyond the limit, a loop the connection left there has no jump
-    within it to be cut by (lhole r5's shipped take on the wrong side: 45
-    vertices and an origin mean of 1.11, 33 and 0.88 with such jumps).
+    the part beyond the limit no jump within it exists. A jump over a vertex
+    within the limit keeps to the limit: `cut_beyond` jumps from such
+    vertices, and passes over them only last.
     """
     cfgs = [np.asarray(q, dtype=np.float64) for q in path]
     out = cfgs[:1]

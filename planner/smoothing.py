@@ -649,13 +649,17 @@ def _strays(
     own_corner: np.ndarray | None,
     profile: OriginProfile | None,
     *,
+    vertex_corner: np.ndarray | None = None,
     across: bool = False,
 ) -> list[bool]:
     """Whether each jump from ``cfgs[a]`` to a vertex of ``ends`` strays too far from ``rough`` (see `shortcut`).
 
     With ``across``, a jump between two vertices beyond the limit may reach
     as far as they do even over vertices within it (`cut_beyond`'s last
-    pass); else only when every vertex it replaces is beyond the limit too.
+    pass); else only when every vertex it replaces is beyond the limit too,
+    by ``vertex_corner``, the corner deviation of each vertex of ``cfgs``
+    (`RoughPath.corner_distances`; with a slack and without ``across``, the
+    callers have it already).
 
     ``own_corner`` holds the corner deviations of the motions of ``cfgs``
     (`RoughPath.motion_deviations`) and ``profile`` their origin distances
@@ -681,11 +685,10 @@ def _strays(
     corner = rough.corner_distances(dense)
     # the least corner deviation of the vertices from ``a`` on: whether a jump replaces only vertices beyond
     # the limit, its ends included
-    held = (
-        np.minimum.accumulate(rough.corner_distances(np.asarray(cfgs[a : max(ends) + 1])))
-        if local and not across
-        else None
-    )
+    held = None
+    if local and not across:
+        assert vertex_corner is not None
+        held = np.minimum.accumulate(vertex_corner[a : max(ends) + 1])
 
     def strays(m: int, b: int) -> bool:
         part = slice(int(first[m]), int(first[m] + counts[m] + 1))  # jump m's points in ``dense``
@@ -772,7 +775,10 @@ def cut_beyond(
             m += 1
         own_corner, profile = measures()
         reach = range(m, min(len(cfgs), m + 1 + CUT_REACH))
-        for j, strays in zip(reach, _strays(rough, cfgs, k - 1, reach, limit, slack, own_corner, profile)):
+        answers = _strays(
+            rough, cfgs, k - 1, reach, limit, slack, own_corner, profile, vertex_corner=np.asarray(corner)
+        )
+        for j, strays in zip(reach, answers):
             if not strays and world.check_motion(cfgs[k - 1], cfgs[j]).valid:
                 del cfgs[k:j], corner[k:j]
                 break
@@ -830,9 +836,11 @@ def shortcut(
     out = cfgs[:1]
     i, n = 0, len(cfgs)
     local = rough is not None and math.isfinite(slack)
-    # each motion's corner deviation and the origin's along the path, for the pieces a jump replaces
+    # each motion's corner deviation and the origin's along the path, for the pieces a jump replaces, and
+    # each vertex's corner deviation, for whether a jump replaces only vertices beyond the limit
     own_corner = rough.motion_deviations(cfgs)[0] if local and rough is not None else None
     profile = rough.origin_profile(cfgs) if local and rough is not None else None
+    vertex_corner = rough.corner_distances(np.asarray(cfgs)) if local and rough is not None else None
 
     while i < n - 1:
         # the jumps tried from vertex i, the last first and halved on every failure, down to the next vertex
@@ -843,7 +851,7 @@ def shortcut(
         far = (
             [False] * len(longer)
             if rough is None
-            else _strays(rough, cfgs, i, longer, limit, slack, own_corner, profile)
+            else _strays(rough, cfgs, i, longer, limit, slack, own_corner, profile, vertex_corner=vertex_corner)
         )
         j = next((b for b, f in zip(longer, far) if not f and world.check_motion(cfgs[i], cfgs[b]).valid), i + 1)
         out.append(cfgs[j])

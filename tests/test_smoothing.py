@@ -178,7 +178,7 @@ def test_a_loop_held_beyond_the_limit_is_cut_by_a_jump_no_farther_than_its_ends(
     assert ys == sorted(ys), ys  # the loop is gone: the part only goes up
     # by the other model: no kept point farther from the user's line than the path's 3 (every corner at
     # yaw 0, against the closest placement of the L on x = -35)
-    dense = np.vstack([interpolate("se2", a, b, t) for a, b in zip(out[:-1], out[1:]) for t in np.linspace(0, 1, 9)])
+    dense = _along(np.asarray(out, dtype=float), 0.05)
     line = [_model_corners_2d((-35.0, y, 0.0)) for y in np.linspace(-12.0, 12.0, 241)]
     assert max(min(_corner_gap(_model_corners_2d(q), c) for c in line) for q in dense) <= 3.0 + 0.05
     # without a slack nothing bounds a jump by the piece it replaces: the limit alone holds, and so does the loop
@@ -534,7 +534,7 @@ def test_a_peak_inside_a_run_no_jump_cuts_is_cut_from_within_the_run(lhole8_m: W
     out = cut_beyond(lhole8_m, path, rough, limit=1.0, slack=0.1)
     assert lhole8_m.check_path(out).valid
 
-    dense = [interpolate("se2", a, b, t) for a, b in zip(out[:-1], out[1:]) for t in np.linspace(0.0, 1.0, 21)]
+    dense = _along(np.asarray(out, dtype=float), 0.05)
     assert max(float(q[1]) for q in dense) <= 3.0 + 1e-9  # the peak is gone
     # and nothing went farther than the path's own corners outside the U's (3 across and 3 up from them)
     assert max(_off_polyline(q, u) for q in dense) <= 3.0 * math.sqrt(2.0) + 1e-6
@@ -569,7 +569,7 @@ def test_a_peak_next_to_a_runs_first_vertex_is_cut_by_the_one_jump_that_keeps_to
     assert peak not in out and a in out and b in out, out
     assert lhole8_m.check_path(out).valid
 
-    dense = [interpolate("se2", p, q, t) for p, q in zip(out[:-1], out[1:]) for t in np.linspace(0.0, 1.0, 21)]
+    dense = _along(np.asarray(out, dtype=float), 0.05)
     way = [(-35.0, -12.0), (-35.0, 0.0), (-20.5, 0.0)]
     assert max(_off_polyline(q, way) for q in dense) <= 1e-9  # nothing left the user's way
 
@@ -609,7 +609,7 @@ def test_a_jump_over_a_vertex_within_the_limit_keeps_to_the_limit_though_its_end
         assert lhole8_m.check_path(out).valid
         # by plain geometry: from M on, the path keeps within the limit of the user's way
         after = out[kept.index(m) :]
-        dense = [interpolate("se2", p, q, t) for p, q in zip(after[:-1], after[1:]) for t in np.linspace(0.0, 1.0, 21)]
+        dense = _along(np.asarray(after, dtype=float), 0.05)
         assert max(_off_polyline(q, way) for q in dense) <= 1.0
 
 
@@ -646,7 +646,7 @@ def test_a_loop_that_dips_within_the_limit_between_two_runs_is_cut_once_no_run_c
         kept = [tuple(float(v) for v in q) for q in out]
         assert w not in kept and a in kept and d in kept, kept
         assert lhole8_m.check_path(out).valid
-        dense = [interpolate("se2", p, q, t) for p, q in zip(out[:-1], out[1:]) for t in np.linspace(0.0, 1.0, 21)]
+        dense = _along(np.asarray(out, dtype=float), 0.05)
         assert max(_off_polyline(q, way) for q in dense) <= 1e-9  # on the user's way all along, by plain geometry
         along = [float(q[0]) for q in dense if abs(float(q[1])) < 1e-9]
         assert along == sorted(along)  # and no longer doubling back along y = 0
